@@ -1,0 +1,3 @@
+from trialrunner.cli import main
+
+raise SystemExit(main())

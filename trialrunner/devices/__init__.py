@@ -1,0 +1,1 @@
+"""Device roles (robot, capacitive sensor, force/torque sensor) and their backends."""

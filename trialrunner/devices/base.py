@@ -1,0 +1,154 @@
+"""The three device roles every rig provides, modelled on python-can's ``BusABC``.
+
+Each role is an abstract base: the public methods handle lifecycle and checks,
+backends implement the private hooks. Sensors *push* samples to subscribers the
+moment they arrive (from a reader thread on real hardware, from the simulated
+clock in a dry run), so the safety monitor checks every force sample on arrival.
+Simulated and real devices implement exactly these interfaces.
+
+``close()`` is idempotent; devices are context managers; a device left open when
+it is garbage-collected warns (``ResourceWarning``), so tests catch leaks.
+"""
+
+from __future__ import annotations
+
+import threading
+import warnings
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from types import TracebackType
+from typing import Generic, Self, TypeVar
+
+from trialrunner.types import CapacitanceFrame, ForceSample, Pose
+
+T = TypeVar("T")
+
+
+class DeviceError(Exception):
+    """A device could not be opened, lost its connection or reported a fault."""
+
+
+class Device(ABC):
+    """Lifecycle shared by every device: open once, close any number of times."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self._open = False
+        self._lock = threading.Lock()
+
+    @property
+    def is_open(self) -> bool:
+        return self._open
+
+    def open(self) -> None:
+        with self._lock:
+            if self._open:
+                return
+            self._open_device()
+            self._open = True
+
+    def close(self) -> None:
+        with self._lock:
+            if not self._open:
+                return
+            self._open = False
+            self._close_device()
+
+    @abstractmethod
+    def _open_device(self) -> None: ...
+
+    @abstractmethod
+    def _close_device(self) -> None: ...
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(
+        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        if getattr(self, "_open", False):
+            msg = f"{type(self).__name__} {self.name!r} was not closed"
+            warnings.warn(msg, ResourceWarning, stacklevel=1)
+
+
+class StreamingSensor(Device, Generic[T]):
+    """A sensor that pushes each sample to its subscribers as it arrives."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self._subscribers: list[Callable[[T], None]] = []
+        self._error_subscribers: list[Callable[[BaseException], None]] = []
+
+    def subscribe(self, callback: Callable[[T], None]) -> None:
+        self._subscribers = [*self._subscribers, callback]  # copy: safe against readers
+
+    def unsubscribe(self, callback: Callable[[T], None]) -> None:
+        self._subscribers = [c for c in self._subscribers if c is not callback]
+
+    def subscribe_errors(self, callback: Callable[[BaseException], None]) -> None:
+        """Called (from the reader) when the device fails; data then stops."""
+        self._error_subscribers = [*self._error_subscribers, callback]
+
+    def _publish(self, sample: T) -> None:
+        for callback in self._subscribers:
+            callback(sample)
+
+    def _publish_error(self, error: BaseException) -> None:
+        for callback in self._error_subscribers:
+            callback(error)
+
+    @property
+    @abstractmethod
+    def nominal_rate_hz(self) -> float:
+        """The rate the device is configured for (the measured rate may differ)."""
+
+
+class CapacitiveSensor(StreamingSensor[CapacitanceFrame]):
+    """Publishes one ``CapacitanceFrame`` per complete sensor frame."""
+
+
+class ForceTorqueSensor(StreamingSensor[ForceSample]):
+    """Publishes untared ``ForceSample``s; taring is done on the host."""
+
+
+class RobotAdapter(Device):
+    """A Cartesian end effector. Only the safety gate may call ``move_to``.
+
+    ``halt()`` must stop all motion at once, be callable from any thread and any
+    number of times, and never raise: it is the last line of the force stop.
+    """
+
+    def move_to(self, target: Pose) -> None:
+        if not self._open:
+            raise DeviceError(f"robot {self.name!r} is not open")
+        self._move_to(target)
+
+    def halt(self) -> Exception | None:
+        """Stop now. Returns the backend's exception instead of raising it, so the
+        caller (the safety monitor) records it and goes on to latch the stop."""
+        try:
+            self._halt()
+        except Exception as exc:  # halt must not raise: report to the caller instead
+            return exc
+        return None
+
+    @abstractmethod
+    def pose(self) -> Pose:
+        """The latest measured end-effector pose."""
+
+    @abstractmethod
+    def _move_to(self, target: Pose) -> None: ...
+
+    @abstractmethod
+    def _halt(self) -> None: ...
+
+    def _close_device(self) -> None:
+        self.halt()  # a closing robot is left holding still
+        self._disconnect()
+
+    def _disconnect(self) -> None:
+        """Release the connection (after the halt). Backends override when needed."""

@@ -1,0 +1,65 @@
+"""Device backends by name, imported lazily (the python-can interface registry model).
+
+A rig names its devices (``sim``, ``touchboard``, ``ati-can``, ``ati-rdt`` …); each
+name maps to ``module:Class`` for its role. A lab adds its own robot adapter or
+sensor as a plugin through the ``trialrunner.devices`` entry-point group, with
+names of the form ``<role>.<name>`` (e.g. ``robot.ur5e = mylab.ur:URAdapter``).
+
+Every backend class is constructed as ``Class(name, params, context)`` where
+``params`` are the rig's parameters for it (the backend validates them) and
+``context`` carries what a simulated backend needs (the clock and the world).
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import entry_points
+from typing import Any, Literal
+
+Role = Literal["robot", "capacitive", "force_torque"]
+
+BACKENDS: dict[Role, dict[str, str]] = {
+    "robot": {
+        "sim": "trialrunner.sim.devices:SimRobot",
+    },
+    "capacitive": {
+        "sim": "trialrunner.sim.devices:SimCapacitiveSensor",
+        "touchboard": "trialrunner.drivers.touchboard:TouchBoardSensor",
+    },
+    "force_torque": {
+        "sim": "trialrunner.sim.devices:SimForceTorqueSensor",
+        "ati-can": "trialrunner.drivers.ati_can:AtiNetCanSensor",
+        "ati-rdt": "trialrunner.drivers.ati_rdt:AtiRdtSensor",
+    },
+}
+
+
+class UnknownBackend(LookupError):
+    pass
+
+
+def _plugins(role: Role) -> dict[str, str]:
+    found: dict[str, str] = {}
+    for ep in entry_points(group="trialrunner.devices"):
+        prefix, _, name = ep.name.partition(".")
+        if prefix == role and name:
+            found[name] = ep.value
+    return found
+
+
+def available(role: Role) -> dict[str, str]:
+    return {**BACKENDS[role], **_plugins(role)}
+
+
+def backend_class(role: Role, name: str) -> Any:
+    """The class registered for ``name`` in ``role``; a clear error if there is none."""
+    table = available(role)
+    if name not in table:
+        known = ", ".join(sorted(table))
+        raise UnknownBackend(f"no {role} driver named {name!r}; known: {known}")
+    module_name, _, class_name = table[name].partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise UnknownBackend(f"{role} driver {name!r} could not be imported: {exc}") from exc
+    return getattr(module, class_name)

@@ -1,0 +1,38 @@
+"""User-facing input errors: every problem names its file, line, column and field.
+
+A user's mistake is reported as ``FILE:LINE:COL: <field path>: <message>`` lines on
+stderr with exit code 2 and no traceback; nothing is written.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class Problem:
+    file: str
+    line: int  # 1-based; 0 when unknown
+    col: int  # 1-based; 0 when unknown
+    path: str  # dotted field path, e.g. blocks[1].start_heights_cm[0]; "" for the file
+    message: str
+
+    def __str__(self) -> str:
+        where = f"{self.file}:{self.line}:{self.col}"
+        return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+
+
+class InputError(Exception):
+    """One or more problems in a user's input (a file or an argument)."""
+
+    def __init__(self, problems: list[Problem] | str) -> None:
+        if isinstance(problems, str):
+            problems = [Problem("<input>", 0, 0, "", problems)]
+        self.problems = problems
+        super().__init__("\n".join(str(p) for p in problems))
+
+
+def report_input_error(exc: InputError) -> None:
+    for problem in exc.problems:
+        sys.stderr.write(f"{problem}\n")

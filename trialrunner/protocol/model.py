@@ -1,0 +1,415 @@
+"""The protocol language (format ``trialrunner.protocol/1``) as pydantic models.
+
+A protocol says *what* is done in a study: blocks of trials, their conditions and
+order, and the controller, safety and sensor-model parameters. Lengths are in cm
+and times in s in the file (each field names its unit); ``params.py`` converts
+them to SI once, at the boundary.
+
+Study-level ``controller``, ``safety`` and ``sensor_model`` are defaults; a block
+(and a method) may override any of their fields. Only the fields written in the
+override count (pydantic's ``model_fields_set``), so an override never resets a
+study-level value to the built-in default by accident.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Annotated, Literal, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+FORMAT = "trialrunner.protocol/1"
+
+Slug = Annotated[
+    str,
+    Field(
+        pattern=r"^[a-z0-9][a-z0-9_-]*$",
+        max_length=64,
+        description="lower-case letters, digits, '-' and '_'",
+    ),
+]
+PositiveCm = Annotated[float, Field(gt=0, le=500)]
+# Outcomes the engine itself assigns; answers to the outcome question may not use them.
+RESERVED_OUTCOMES = frozenset({"aborted", "fault", "interrupted", "completed"})
+TRIAL_KINDS = ("practice", "trial", "demo")
+
+
+class Strict(BaseModel):
+    """Base of every file model: unknown keys, NaN and infinity are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class StudyInfo(Strict):
+    id: Slug = Field(description="Stable identifier of the study; names its data folder.")
+    title: str = Field(min_length=1, description="Human-readable title.")
+    version: str = Field(min_length=1, description="Version of this protocol (e.g. '1.0.0').")
+    approval: str = Field(
+        min_length=1, description="Ethics/IRB approval reference under which trials run."
+    )
+    consent_form_version: str = Field(
+        min_length=1,
+        description="Consent form version a participant must have signed to take part.",
+    )
+    arm: Literal["right", "left"] = Field("right", description="Which arm is dressed.")
+    description: str = Field("", description="Free text for researchers (no personal data).")
+
+
+class SensorModelSpec(Strict):
+    """d(ΔC) = alpha / (ΔC + beta): distance (cm) from the baseline-corrected reading."""
+
+    alpha_cm: float = Field(84.38, gt=0, description="alpha of d = alpha/(ΔC+beta), in cm·count.")
+    beta_counts: float = Field(4.681, gt=0, description="beta of d = alpha/(ΔC+beta), in counts.")
+    delta_c_floor_counts: float = Field(
+        -3.5, le=0, description="ΔC is clipped below at this value (counts); must stay > -beta."
+    )
+    contact_distance_cm: float = Field(
+        0.5, gt=0, le=5, description="Estimated distance below which the plate touches the arm."
+    )
+    range_cm: float = Field(10.0, gt=0, le=100, description="Useful sensing range (cm).")
+    baseline_samples: int = Field(
+        50, ge=5, le=10000, description="Frames averaged for the baseline with nothing under it."
+    )
+
+    @model_validator(mode="after")
+    def _floor_above_pole(self) -> SensorModelSpec:
+        if self.delta_c_floor_counts <= -self.beta_counts:
+            raise ValueError(
+                f"delta_c_floor_counts ({self.delta_c_floor_counts}) must be greater than "
+                f"-beta_counts ({-self.beta_counts}), or the distance would be infinite"
+            )
+        return self
+
+
+class ControllerSpec(Strict):
+    rate_hz: float = Field(10.0, gt=0, le=1000, description="Control loop rate (Hz).")
+    step_along_arm_cm: float = Field(
+        0.5, gt=0, le=5, description="Distance moved along the arm (x) per control step (cm)."
+    )
+    kp: float = Field(0.3, ge=0, le=5, description="Proportional gain of the PD law (per step).")
+    kd: float = Field(0.2, ge=0, le=5, description="Derivative gain of the PD law (per step).")
+    d_desired_cm: float = Field(
+        5.0, gt=0, le=50, description="Distance to keep between plate and arm (cm)."
+    )
+    settling_s: float = Field(
+        1.0, ge=0, le=60, description="Time after the start excluded from tracking metrics (s)."
+    )
+
+
+class WorkspaceSpec(Strict):
+    """Bounds on the end effector relative to the trial's start pose (cm)."""
+
+    x_min_cm: float = Field(-5.0, le=0, description="Lowest x (along the arm) allowed (cm).")
+    x_max_cm: float = Field(100.0, gt=0, description="Highest x (toward the shoulder) (cm).")
+    y_abs_max_cm: float = Field(10.0, gt=0, description="Largest sideways offset allowed (cm).")
+    z_min_cm: float = Field(-30.0, lt=0, description="Lowest z below the start pose (cm).")
+    z_max_cm: float = Field(30.0, gt=0, description="Highest z above the start pose (cm).")
+
+
+class SafetySpec(Strict):
+    force_limit_n: float = Field(
+        10.0,
+        gt=0,
+        le=100,
+        description="Halt when |F| of the tared force exceeds it (N).",
+    )
+    stale_ft_s: float = Field(
+        0.1, gt=0, le=5, description="Fault if no force/torque sample arrives for this long (s)."
+    )
+    stale_capacitance_s: float = Field(
+        0.25, gt=0, le=5, description="Fault if no capacitance frame arrives for this long (s)."
+    )
+    max_z_step_cm: float = Field(
+        2.0, gt=0, le=10, description="Largest vertical move one command may make (cm)."
+    )
+    workspace: WorkspaceSpec = Field(default_factory=WorkspaceSpec)
+
+
+class MethodSpec(Strict):
+    law: Literal["fixed_height", "capacitive_pd"] = Field(
+        description="Control law: keep z fixed (open loop) or track the arm with the PD law."
+    )
+    description: str = ""
+    controller: ControllerSpec | None = Field(
+        None, description="Overrides of the controller settings for this method."
+    )
+
+
+class GarmentSpec(Strict):
+    description: str = ""
+    sleeve_length_cm: PositiveCm = Field(description="Length of the sleeve (cm).")
+    opening_width_cm: PositiveCm = Field(
+        description="Height of the sleeve opening as held by the robot (cm)."
+    )
+
+
+class ClothingSpec(Strict):
+    description: str = ""
+    thickness_cm: float = Field(0.2, ge=0, le=5, description="Fabric thickness over the arm (cm).")
+
+
+class MotionSpec(Strict):
+    """How the participant moves the arm during a trial."""
+
+    profile: Literal["static", "random_tilt", "scripted"] = "static"
+    amplitude_cm: float = Field(
+        0.0, ge=0, le=50, description="Largest vertical excursion of the hand (cm)."
+    )
+    max_speed_cm_s: float = Field(
+        5.0, gt=0, le=50, description="Largest vertical speed of the hand (cm/s)."
+    )
+    waypoints: list[tuple[float, float]] = Field(
+        default_factory=list,
+        description="scripted only: (time_s, hand_offset_cm) pairs, time ascending.",
+    )
+
+    @model_validator(mode="after")
+    def _check_profile(self) -> MotionSpec:
+        if self.profile == "random_tilt" and self.amplitude_cm <= 0:
+            raise ValueError("random_tilt needs amplitude_cm > 0")
+        if self.profile == "scripted":
+            if len(self.waypoints) < 2:
+                raise ValueError("scripted motion needs at least two waypoints")
+            times = [t for t, _ in self.waypoints]
+            if any(b <= a for a, b in itertools.pairwise(times)):
+                raise ValueError("waypoint times must be strictly ascending")
+        elif self.waypoints:
+            raise ValueError(
+                f"waypoints are only used with profile 'scripted', not {self.profile!r}"
+            )
+        return self
+
+
+class FixedOrder(Strict):
+    """Heights in the order listed; within each height, repetitions of each method in turn."""
+
+    mode: Literal["fixed"] = "fixed"
+    methods_first: bool = Field(
+        False,
+        description="True: all repetitions of one method before the next (m1 m1 m2 m2); "
+        "False: one of each method per repetition (m1 m2 m1 m2).",
+    )
+
+
+class AlternateOrder(Strict):
+    """Methods alternate within each height; which leads may flip with participant parity."""
+
+    mode: Literal["alternate"] = "alternate"
+    even_leads: str | None = Field(
+        None,
+        description="Method that comes first for even-numbered participants; odd-numbered "
+        "ones start with the next method. None: the listed order for everyone.",
+    )
+
+
+class RandomizedOrder(Strict):
+    """Trials shuffled with the plan's seed (recorded in the plan)."""
+
+    mode: Literal["randomized"] = "randomized"
+    within: Literal["block", "height"] = Field(
+        "height", description="Shuffle within each height ('height') or across the block."
+    )
+
+
+class CounterbalancedOrder(Strict):
+    """Levels of one factor ordered by a balanced Latin square row chosen by participant number."""
+
+    mode: Literal["counterbalanced"] = "counterbalanced"
+    factor: Literal["method", "height"] = Field(
+        "method", description="Which factor's order the Latin square sets."
+    )
+
+
+Order = Annotated[
+    FixedOrder | AlternateOrder | RandomizedOrder | CounterbalancedOrder,
+    Field(discriminator="mode"),
+]
+
+
+class RepeatPolicy(Strict):
+    when: list[str] = Field(
+        default_factory=lambda: ["aborted", "fault", "interrupted"],
+        description="Outcomes after which the trial is attempted again.",
+    )
+    max_attempts: int = Field(3, ge=1, le=20, description="Attempts per planned trial at most.")
+
+
+class Answer(Strict):
+    key: str = Field(min_length=1, max_length=1, description="The one key the operator presses.")
+    outcome: Slug = Field(description="Outcome recorded for this answer.")
+    label: str = Field(min_length=1, description="What the operator reads.")
+    success: bool = Field(False, description="Whether this answer counts as a success.")
+
+    @field_validator("outcome")
+    @classmethod
+    def _not_reserved(cls, v: str) -> str:
+        if v in RESERVED_OUTCOMES:
+            raise ValueError(f"{v!r} is assigned by the engine; choose another outcome name")
+        return v
+
+
+class OutcomeQuestion(Strict):
+    prompt: str = Field(min_length=1, description="Question asked after each trial.")
+    answers: list[Answer] = Field(min_length=2)
+
+    @model_validator(mode="after")
+    def _unique(self) -> OutcomeQuestion:
+        for attr in ("key", "outcome"):
+            seen = [getattr(a, attr) for a in self.answers]
+            dup = sorted({v for v in seen if seen.count(v) > 1})
+            if dup:
+                raise ValueError(f"duplicate answer {attr}: {', '.join(dup)}")
+        return self
+
+
+def _default_question() -> OutcomeQuestion:
+    return OutcomeQuestion(
+        prompt="Are the arm and shoulder both in the sleeve?",
+        answers=[
+            Answer(key="s", outcome="success", label="yes, arm and shoulder in", success=True),
+            Answer(key="c", outcome="caught", label="no, fist caught on the sleeve"),
+            Answer(key="m", outcome="missed", label="no, the sleeve missed the arm"),
+        ],
+    )
+
+
+class BlockBase(Strict):
+    id: Slug = Field(description="Unique block identifier.")
+    title: str = ""
+    instructions: str = Field("", description="Shown to the operator before each trial.")
+    controller: ControllerSpec | None = Field(None, description="Overrides for this block.")
+    safety: SafetySpec | None = Field(None, description="Overrides for this block.")
+    sensor_model: SensorModelSpec | None = Field(None, description="Overrides for this block.")
+    repeat: RepeatPolicy | None = Field(None, description="Repeat policy for this block.")
+
+
+class TrialBlock(BlockBase):
+    """Trials that pull the sleeve along the arm: practice, recorded trials or demos."""
+
+    kind: Literal["practice", "trial", "demo"]
+    methods: list[str] = Field(min_length=1, description="Method names (keys of `methods`).")
+    start_heights_cm: list[PositiveCm] = Field(
+        min_length=1, description="Start heights of the plate above the top of the fist (cm)."
+    )
+    repetitions: int = Field(1, ge=1, le=100, description="Repetitions of each height × method.")
+    garment: str = Field(description="Garment name (a key of `garments`).")
+    clothing: str | None = Field(None, description="Clothing worn under it (key of `clothing`).")
+    motion: MotionSpec = Field(default_factory=MotionSpec)
+    condition: Slug = Field("static", description="Condition label used by the analysis.")
+    order: Order = Field(default_factory=FixedOrder)
+    recorded: bool | None = Field(
+        None, description="Counts toward the study's analysis (default: all but practice)."
+    )
+
+    @model_validator(mode="after")
+    def _unique_levels(self) -> TrialBlock:
+        if len(set(self.methods)) != len(self.methods):
+            raise ValueError("methods are listed more than once")
+        if len(set(self.start_heights_cm)) != len(self.start_heights_cm):
+            raise ValueError("start_heights_cm are listed more than once")
+        return self
+
+    @property
+    def is_recorded(self) -> bool:
+        return self.kind != "practice" if self.recorded is None else self.recorded
+
+
+class CalibrationBlock(BlockBase):
+    """Per-participant sweep: descend to contact, rise, descend again, at each location."""
+
+    kind: Literal["calibration"]
+    locations_cm: list[Annotated[float, Field(ge=0, le=200)]] = Field(
+        min_length=1, description="Locations along the arm from the fist (cm)."
+    )
+    start_height_cm: PositiveCm = Field(15.0, description="Start above the arm (cm).")
+    rise_cm: PositiveCm = Field(15.0, description="How far to rise after contact (cm).")
+    speed_cm_s: float = Field(1.0, gt=0, le=10, description="Vertical speed (cm/s).")
+    contact_delta_c_counts: float = Field(
+        300.0, gt=0, description="ΔC above which the plate counts as touching (counts)."
+    )
+    recorded: bool = Field(True, description="Counts toward the study's data.")
+
+
+Block = Annotated[TrialBlock | CalibrationBlock, Field(discriminator="kind")]
+
+
+def _default_methods() -> dict[str, MethodSpec]:
+    return {
+        "open_loop": MethodSpec(law="fixed_height", description="straight line, z fixed"),
+        "capacitive": MethodSpec(law="capacitive_pd", description="capacitive PD tracking"),
+    }
+
+
+class Protocol(Strict):
+    format: Literal["trialrunner.protocol/1"] = Field(description="Format and version.")
+    study: StudyInfo
+    sensor_model: SensorModelSpec = Field(default_factory=SensorModelSpec)
+    controller: ControllerSpec = Field(default_factory=ControllerSpec)
+    safety: SafetySpec = Field(default_factory=SafetySpec)
+    methods: dict[Slug, MethodSpec] = Field(default_factory=_default_methods)
+    garments: dict[Slug, GarmentSpec] = Field(min_length=1)
+    clothing: dict[Slug, ClothingSpec] = Field(default_factory=dict)
+    outcome_question: OutcomeQuestion = Field(default_factory=_default_question)
+    repeat: RepeatPolicy = Field(default_factory=RepeatPolicy)
+    blocks: list[Block] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _references(self) -> Protocol:
+        ids = [b.id for b in self.blocks]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ValueError(f"duplicate block id: {', '.join(dup)}")
+        outcomes = {a.outcome for a in self.outcome_question.answers} | RESERVED_OUTCOMES
+        for policy in [self.repeat] + [b.repeat for b in self.blocks if b.repeat]:
+            unknown = [o for o in policy.when if o not in outcomes]
+            if unknown:
+                raise ValueError(
+                    f"repeat.when names unknown outcome {unknown[0]!r}; "
+                    f"known: {', '.join(sorted(outcomes))}"
+                )
+        for b in self.blocks:
+            if isinstance(b, TrialBlock):
+                _check_trial_block(self, b)
+        return self
+
+
+def _check_trial_block(p: Protocol, b: TrialBlock) -> None:
+    for m in b.methods:
+        if m not in p.methods:
+            raise ValueError(
+                f"block {b.id!r}: unknown method {m!r}; defined: {', '.join(sorted(p.methods))}"
+            )
+    if b.garment not in p.garments:
+        raise ValueError(
+            f"block {b.id!r}: unknown garment {b.garment!r}; "
+            f"defined: {', '.join(sorted(p.garments))}"
+        )
+    if b.clothing is not None and b.clothing not in p.clothing:
+        known = ", ".join(sorted(p.clothing)) or "none"
+        raise ValueError(f"block {b.id!r}: unknown clothing {b.clothing!r}; defined: {known}")
+    order = b.order
+    if isinstance(order, AlternateOrder) and order.even_leads is not None:
+        if order.even_leads not in b.methods:
+            raise ValueError(
+                f"block {b.id!r}: order.even_leads {order.even_leads!r} is not one of the "
+                f"block's methods ({', '.join(b.methods)})"
+            )
+        if len(b.methods) < 2:
+            raise ValueError(f"block {b.id!r}: alternating order needs at least two methods")
+
+
+S = TypeVar("S", bound=Strict)
+
+
+def merge(base: S, override: S | None) -> S:
+    """Apply the fields *written* in ``override`` on top of ``base``, recursively."""
+    if override is None:
+        return base
+    update: dict[str, object] = {}
+    for name in override.model_fields_set:
+        value = getattr(override, name)
+        current = getattr(base, name)
+        if isinstance(value, Strict) and isinstance(current, Strict):
+            value = merge(current, value)
+        update[name] = value
+    return base.model_copy(update=update)

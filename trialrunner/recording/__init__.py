@@ -1,0 +1,1 @@
+"""Recording: the recorder interface, MCAP writer, journal, readers."""

@@ -1,0 +1,153 @@
+"""Core value types shared by every layer: samples, poses, commands, outcomes.
+
+Everything is SI (m, N, N·m, s) with REP 103 axes: x along the arm toward the
+shoulder, z up. Times are seconds on the session clock (see ``clock.py``).
+These types depend on nothing else in the package.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class CapacitanceFrame:
+    """One complete sensor frame, timestamped on the host when it arrived.
+
+    ``raw_counts`` is the filtered reading (Touch Board FDAT) of the wired
+    electrode: it *falls* as capacitance rises, i.e. as the arm comes near.
+    ``channels`` optionally carries every electrode's FDAT for the record.
+    """
+
+    t: float
+    raw_counts: int
+    channels: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
+class ForceSample:
+    """One untared force/torque sample in N and N·m, host-timestamped.
+
+    ``status`` is the device status word (0 = healthy); ``sequence`` the
+    device's sample counter when it has one (gaps are detected from it).
+    """
+
+    t: float
+    force: Vec3
+    torque: Vec3
+    status: int = 0
+    sequence: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """End-effector pose in the robot frame: position (m) and unit quaternion."""
+
+    position: Vec3
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+    @property
+    def x(self) -> float:
+        return self.position[0]
+
+    @property
+    def y(self) -> float:
+        return self.position[1]
+
+    @property
+    def z(self) -> float:
+        return self.position[2]
+
+    def moved(self, dx: float = 0.0, dy: float = 0.0, dz: float = 0.0) -> Pose:
+        x, y, z = self.position
+        return Pose((x + dx, y + dy, z + dz), self.orientation)
+
+
+@dataclass(frozen=True, slots=True)
+class PoseSample:
+    """The robot's reported pose at time ``t``."""
+
+    t: float
+    pose: Pose
+
+
+@dataclass(frozen=True, slots=True)
+class MotionCommand:
+    """A Cartesian position target for the end effector, issued at ``t``."""
+
+    t: float
+    target: Pose
+    source: str = "controller"
+
+
+def norm(v: Vec3) -> float:
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+class Outcome(StrEnum):
+    """How an attempt ended, from the study's point of view."""
+
+    SUCCESS = "success"
+    CAUGHT = "caught"
+    MISSED = "missed"
+    ABORTED = "aborted"
+    FAULT = "fault"
+    INTERRUPTED = "interrupted"
+    COMPLETED = "completed"  # calibration sweeps and other trials without a dressing result
+
+
+class StopReason(StrEnum):
+    """Why the robot stopped moving in an attempt."""
+
+    COMPLETED = "completed"
+    FORCE_LIMIT = "force_limit"
+    STALE_FT = "stale_ft"
+    STALE_CAPACITANCE = "stale_capacitance"
+    WORKSPACE = "workspace"
+    OPERATOR = "operator"
+    ADAPTER_ERROR = "adapter_error"
+    SENSOR_ERROR = "sensor_error"
+    RECORDER_ERROR = "recorder_error"
+    INTERRUPTED = "interrupted"
+
+
+# Stop reasons that are faults (the robot was halted by the safety layer for
+# something other than the operator or the force limit).
+FAULT_REASONS = frozenset(
+    {
+        StopReason.STALE_FT,
+        StopReason.STALE_CAPACITANCE,
+        StopReason.WORKSPACE,
+        StopReason.ADAPTER_ERROR,
+        StopReason.SENSOR_ERROR,
+        StopReason.RECORDER_ERROR,
+    }
+)
+
+
+@dataclass(frozen=True, slots=True)
+class ContactEvent:
+    """A span in which the estimated distance was below the contact threshold."""
+
+    start_t: float
+    end_t: float
+    peak_force_n: float
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_t - self.start_t
+
+
+@dataclass(slots=True)
+class SafetyStop:
+    """A latched stop: why, when, and the value that tripped it."""
+
+    reason: StopReason
+    t: float
+    detail: str
+    value: float | None = None
+    extra: dict[str, float] = field(default_factory=dict)
