@@ -1,0 +1,223 @@
+"""ATI Net F/T / Axia force/torque sensor over UDP (RDT), codec in ``ati_rdt_wire.py``.
+
+At open the driver binds a UDP socket, connects it to the box (so only the box's
+packets are read) and requests infinite high-speed streaming. A reader thread
+stamps each record with the session clock on arrival and publishes an untared
+``ForceSample`` in N and N·m (counts ÷ counts-per-unit from the rig, then the rig's
+``force_units``/``torque_units`` converted to SI). ``ForceSample.sequence`` is the
+RDT sequence; gaps are counted (``stats().lost_records``), repeats and reordered
+packets dropped.
+
+Faults — this driver's choice, documented for the engine: a non-zero status word
+publishes one ``DeviceError`` and *withholds* samples until the status is healthy
+again (values from a faulted gauge are not trusted); silence longer than
+``silence_error_s`` publishes one ``DeviceError`` and the driver re-requests
+streaming every ``restart_interval_s`` (a rebooted box forgets the request), then
+resumes publishing when records come back. Both leave the stale-F/T watchdog to
+fault the trial if they last.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from pydantic import Field
+
+from trialrunner.devices.base import DeviceError, ForceTorqueSensor
+from trialrunner.drivers._common import (
+    DriverParams,
+    GuardedThread,
+    RateMeter,
+    host_clock,
+    publish_guarded,
+    validate_params,
+)
+from trialrunner.drivers.ati_rdt_wire import (
+    CMD_SET_BIAS,
+    CMD_START_STREAMING,
+    CMD_STOP,
+    PORT,
+    RdtFormatError,
+    RdtRecord,
+    decode_packet,
+    encode_request,
+    sequence_gap,
+)
+from trialrunner.drivers.units import FORCE_TO_N, TORQUE_TO_NM
+from trialrunner.types import ForceSample
+
+
+class AtiRdtParams(DriverParams):
+    host: str = Field(min_length=1, description="Net F/T box address.")
+    port: int = Field(PORT, ge=1, le=65535, description="RDT UDP port (49152 on the box).")
+    counts_per_force: float = Field(1_000_000, gt=0, description="From the box's config page.")
+    counts_per_torque: float = Field(1_000_000, gt=0, description="From the box's config page.")
+    force_units: Literal["N", "lbf", "kN", "klbf", "kgf", "gf"] = "N"
+    torque_units: Literal["N-m", "N-mm", "lbf-in", "lbf-ft", "kN-m", "kgf-cm"] = "N-m"
+    rate_hz: float = Field(1000.0, gt=0, le=10000, description="RDT output rate set on the box.")
+    silence_error_s: float = Field(0.05, gt=0, le=10, description="No records this long: fault.")
+    restart_interval_s: float = Field(0.25, gt=0, le=10, description="Re-request streaming (s).")
+
+
+@dataclass(frozen=True, slots=True)
+class RdtStats:
+    records: int
+    lost_records: int
+    stale_packets: int
+    malformed_packets: int
+    status_errors: int
+    silences: int
+    measured_rate_hz: float
+
+
+class AtiRdtSensor(ForceTorqueSensor):
+    def __init__(self, name: str, params: dict[str, Any], context: object | None = None) -> None:
+        super().__init__(name)
+        self.params = p = validate_params(AtiRdtParams, "ati-rdt", params)
+        self._now = host_clock(context)
+        self._force_unit = FORCE_TO_N[p.force_units]
+        self._torque_unit = TORQUE_TO_NM[p.torque_units]
+        self._sock: socket.socket | None = None
+        self._thread: GuardedThread | None = None
+        self._rate = RateMeter()
+        self._last_seq: int | None = None
+        self._records = self._lost = self._stale = self._malformed = 0
+        self._status_errors = self._silences = 0
+        self._status_bad = False
+        self._silent = False
+
+    @property
+    def nominal_rate_hz(self) -> float:
+        return self.params.rate_hz
+
+    @property
+    def measured_rate_hz(self) -> float:
+        return self._rate.rate_hz
+
+    def stats(self) -> RdtStats:
+        return RdtStats(
+            records=self._records,
+            lost_records=self._lost,
+            stale_packets=self._stale,
+            malformed_packets=self._malformed,
+            status_errors=self._status_errors,
+            silences=self._silences,
+            measured_rate_hz=self._rate.rate_hz,
+        )
+
+    def device_bias(self) -> None:
+        """Ask the box to bias itself (RDT 0x0042). Not used by trialrunner, which tares
+        on the host so that recordings stay untared; here for bring-up tools."""
+        self._send(encode_request(CMD_SET_BIAS))
+
+    # ---- lifecycle ---------------------------------------------------------------
+    def _open_device(self) -> None:
+        p = self.params
+        try:
+            addr = socket.getaddrinfo(p.host, p.port, type=socket.SOCK_DGRAM)[0]
+            sock = socket.socket(addr[0], socket.SOCK_DGRAM)
+            sock.connect(addr[4])
+            sock.settimeout(min(0.01, p.silence_error_s / 2))
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        except OSError as exc:
+            raise DeviceError(
+                f"ati-rdt {self.name!r}: cannot reach {p.host}:{p.port}: {exc}"
+            ) from exc
+        self._sock = sock
+        self._send(encode_request(CMD_START_STREAMING, 0))
+        self._thread = GuardedThread(f"ati-rdt:{self.name}", self._run, self._publish_error)
+        self._thread.start()
+
+    def _close_device(self) -> None:
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.join()
+        sock, self._sock = self._sock, None
+        if sock is not None:
+            with contextlib.suppress(OSError):  # tell the box to stop; it may be gone
+                sock.send(encode_request(CMD_STOP))
+            sock.close()
+
+    def _send(self, data: bytes) -> None:
+        sock = self._sock
+        if sock is None:
+            raise DeviceError(f"ati-rdt {self.name!r} is not open")
+        try:
+            sock.send(data)
+        except OSError as exc:  # e.g. ICMP port unreachable from an earlier send
+            raise DeviceError(f"ati-rdt {self.name!r}: send failed: {exc}") from exc
+
+    # ---- the reader thread -----------------------------------------------------------
+    def _run(self, stop: threading.Event) -> None:
+        sock = self._sock
+        assert sock is not None
+        last_rx = time.monotonic()
+        last_request = last_rx
+        while not stop.is_set():
+            try:
+                data = sock.recv(4096)
+            except TimeoutError:
+                data = b""
+            except OSError:
+                data = b""  # ICMP unreachable while the box is down: same as silence
+            now = time.monotonic()
+            if data:
+                last_rx = now
+                self._packet(data)
+                continue
+            if now - last_rx > self.params.silence_error_s and not self._silent:
+                self._silent = True
+                self._silences += 1
+                self._rate.reset()
+                msg = f"ati-rdt {self.name!r}: no records for {now - last_rx:.3f} s"
+                self._publish_error(DeviceError(msg))
+            if self._silent and now - last_request > self.params.restart_interval_s:
+                last_request = now
+                with contextlib.suppress(OSError):
+                    sock.send(encode_request(CMD_START_STREAMING, 0))
+
+    def _packet(self, data: bytes) -> None:
+        t = self._now()
+        try:
+            records = decode_packet(data)
+        except RdtFormatError:
+            self._malformed += 1
+            return
+        self._silent = False
+        for record in records:
+            self._record(t, record)
+
+    def _record(self, t: float, r: RdtRecord) -> None:
+        if self._last_seq is not None:
+            gap = sequence_gap(self._last_seq, r.rdt_sequence)
+            if gap < 0:
+                self._stale += 1
+                return
+            self._lost += gap
+        self._last_seq = r.rdt_sequence
+        self._records += 1
+        self._rate.tick(t)
+        if r.status != 0:
+            if not self._status_bad:
+                self._status_bad = True
+                self._status_errors += 1
+                msg = f"ati-rdt {self.name!r}: status word 0x{r.status:08x} (sensor fault)"
+                self._publish_error(DeviceError(msg))
+            return
+        self._status_bad = False
+        cf, ct = self.params.counts_per_force, self.params.counts_per_torque
+        uf, ut = self._force_unit, self._torque_unit
+        c = r.counts
+        sample = ForceSample(
+            t=t,
+            force=(c[0] / cf * uf, c[1] / cf * uf, c[2] / cf * uf),
+            torque=(c[3] / ct * ut, c[4] / ct * ut, c[5] / ct * ut),
+            status=r.status,
+            sequence=r.rdt_sequence,
+        )
+        publish_guarded(self._publish, self._publish_error, sample)

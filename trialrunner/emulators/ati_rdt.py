@@ -1,0 +1,253 @@
+"""A Net F/T box's RDT server on UDP 127.0.0.1, streaming records at ``rate_hz``, with faults.
+
+It answers the real requests (``ati_rdt_wire``): start streaming (count 0 = until
+stopped), stop, and set bias (subsequent records read relative to the wrench at
+that moment). Values come from ``source(t)`` → (Fx, Fy, Fz, Tx, Ty, Tz) in N, N·m,
+scaled by ``counts_per_force`` / ``counts_per_torque``.
+
+Ground truth: ``sent`` holds every record that left (bounded), ``spike_sent_ns``
+the ``perf_counter_ns`` just before each spike record was sent (the force-stop
+latency bench starts its clock there).
+"""
+
+from __future__ import annotations
+
+import random
+import socket
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Self
+
+from trialrunner.drivers.ati_rdt_wire import (
+    CMD_SET_BIAS,
+    CMD_START_STREAMING,
+    CMD_STOP,
+    RdtFormatError,
+    RdtRecord,
+    decode_request,
+    encode_record,
+)
+from trialrunner.emulators.signals import SyntheticWrench
+
+Wrench = tuple[float, float, float, float, float, float]
+Source = Callable[[float], Wrench]
+
+
+@dataclass(slots=True)
+class _Faults:
+    silent_until: float = 0.0
+    gap: int = 0
+    status: int = 0
+    status_records: int = 0
+    frozen_until: float = 0.0
+    spike: Wrench | None = None
+    spike_records: int = 0
+    garbage: int = 0
+    duplicate: int = 0
+
+
+class AtiRdtEmulator:
+    def __init__(
+        self,
+        source: Source | None = None,
+        *,
+        port: int = 0,
+        rate_hz: float = 1000.0,
+        counts_per_force: float = 1_000_000,
+        counts_per_torque: float = 1_000_000,
+        history: int = 100_000,
+        seed: int = 0,
+    ) -> None:
+        self.source: Source = source or SyntheticWrench(seed=seed)
+        self.rate_hz = rate_hz
+        self.counts_per_force = counts_per_force
+        self.counts_per_torque = counts_per_torque
+        self._rng = random.Random(seed)
+        self._lock = threading.Lock()
+        self._faults = _Faults()
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(("127.0.0.1", port))
+        self._sock.settimeout(0.0)
+        self.port: int = self._sock.getsockname()[1]
+        self._client: tuple[str, int] | None = None
+        self._remaining: int | None = None  # records left to send; None = until stopped
+        self._bias: tuple[int, ...] = (0,) * 6
+        self._rdt_seq = 0
+        self._ft_seq = 0
+        self._last_counts: tuple[int, int, int, int, int, int] = (0,) * 6
+        self.sent: deque[RdtRecord] = deque(maxlen=history)
+        self.spike_sent_ns: list[int] = []
+        self.requests: list[tuple[int, int]] = []
+        self.bad_requests = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t0 = 0.0
+
+    @property
+    def address(self) -> str:
+        return f"127.0.0.1:{self.port}"
+
+    # ---- lifecycle -------------------------------------------------------------
+    def start(self) -> Self:
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="ati-rdt-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+            self._thread = None
+        self._sock.close()
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(
+        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
+
+    @property
+    def streaming(self) -> bool:
+        return self._client is not None
+
+    # ---- faults ---------------------------------------------------------------------
+    def disconnect(self, seconds: float) -> None:
+        """Send nothing for ``seconds`` (cable pulled / box rebooting) and forget the
+        streaming request, as a rebooted box does."""
+        with self._lock:
+            self._faults.silent_until = self._elapsed() + seconds
+
+    def sequence_gap(self, n: int) -> None:
+        """Skip ``n`` RDT sequence numbers (records lost on the network)."""
+        with self._lock:
+            self._faults.gap += n
+
+    def status_error(self, status: int = 0x80000000, records: int = 1) -> None:
+        with self._lock:
+            self._faults.status, self._faults.status_records = status, records
+
+    def freeze(self, seconds: float) -> None:
+        with self._lock:
+            self._faults.frozen_until = self._elapsed() + seconds
+
+    def spike(self, wrench: Wrench, records: int = 1) -> None:
+        """Add ``wrench`` (N, N·m) to the next ``records`` records."""
+        with self._lock:
+            self._faults.spike, self._faults.spike_records = wrench, records
+
+    def garbage(self, packets: int = 1) -> None:
+        """Send malformed packets (not a multiple of 36 bytes)."""
+        with self._lock:
+            self._faults.garbage += packets
+
+    def duplicate(self, packets: int = 1) -> None:
+        """Send the last packet again (UDP may duplicate)."""
+        with self._lock:
+            self._faults.duplicate += packets
+
+    # ---- the box -------------------------------------------------------------------
+    def _elapsed(self) -> float:
+        return time.monotonic() - self._t0
+
+    def _run(self) -> None:
+        period = 1.0 / self.rate_hz
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            self._serve_requests()
+            now = time.monotonic()
+            if now < next_t:
+                time.sleep(min(next_t - now, 0.002))
+                continue
+            next_t += period
+            if now - next_t > 0.05:
+                next_t = now  # fell far behind (the machine is busy): do not burst
+            self._tick()
+
+    def _serve_requests(self) -> None:
+        while True:
+            try:
+                data, addr = self._sock.recvfrom(64)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return  # e.g. ICMP unreachable from a vanished client
+            if self._elapsed() < self._faults.silent_until:
+                continue  # the box is down: requests go unanswered
+            try:
+                command, count = decode_request(data)
+            except RdtFormatError:
+                self.bad_requests += 1
+                continue
+            self.requests.append((command, count))
+            if command == CMD_START_STREAMING:
+                self._client = addr
+                self._remaining = count or None
+            elif command == CMD_STOP:
+                self._client = None
+            elif command == CMD_SET_BIAS:
+                self._bias = tuple(
+                    a + b for a, b in zip(self._bias, self._last_counts, strict=True)
+                )
+
+    def _tick(self) -> None:
+        t = self._elapsed()
+        with self._lock:
+            f = self._faults
+            silent = t < f.silent_until
+            frozen = t < f.frozen_until
+            gap, f.gap = f.gap, 0
+            status = f.status if f.status_records > 0 else 0
+            f.status_records = max(0, f.status_records - 1)
+            spike = f.spike if f.spike_records > 0 else None
+            f.spike_records = max(0, f.spike_records - 1)
+            garbage, f.garbage = f.garbage, 0
+            duplicate, f.duplicate = f.duplicate, 0
+        self._ft_seq += 1  # the box samples whether or not anyone listens
+        if silent:
+            self._client = None  # a rebooted box forgets the request
+            return
+        counts = self._last_counts if frozen else self._counts(t, spike)
+        self._last_counts = counts
+        client = self._client
+        if client is None:
+            return
+        self._rdt_seq = (self._rdt_seq + 1 + gap) % (1 << 32)
+        biased = tuple(c - b for c, b in zip(counts, self._bias, strict=True))
+        record = RdtRecord(self._rdt_seq, self._ft_seq, status, biased)  # type: ignore[arg-type]
+        packet = encode_record(record)
+        try:
+            for _ in range(garbage):
+                self._sock.sendto(self._rng.randbytes(self._rng.choice((7, 35, 37, 50))), client)
+            if spike is not None:
+                self.spike_sent_ns.append(time.perf_counter_ns())
+            self._sock.sendto(packet, client)
+            for _ in range(duplicate):
+                self._sock.sendto(packet, client)
+        except OSError:
+            return  # the client's port is gone; keep going like a box would
+        self.sent.append(record)
+        if self._remaining is not None:
+            self._remaining -= 1
+            if self._remaining <= 0:
+                self._client = None
+
+    def _counts(self, t: float, spike: Wrench | None) -> tuple[int, int, int, int, int, int]:
+        w = self.source(t)
+        if spike is not None:
+            w = tuple(a + b for a, b in zip(w, spike, strict=True))  # type: ignore[assignment]
+        cf, ct = self.counts_per_force, self.counts_per_torque
+        return (
+            round(w[0] * cf),
+            round(w[1] * cf),
+            round(w[2] * cf),
+            round(w[3] * ct),
+            round(w[4] * ct),
+            round(w[5] * ct),
+        )
