@@ -1,0 +1,243 @@
+"""An ATI Net CAN OEM board answering on a python-can bus (e.g. ``interface="virtual"``).
+
+It answers the requests of ``ati_can_wire`` — firmware, serial number, calibration
+select, matrix rows, counts per unit, unit codes, strain-gauge data — on IDs
+``(base << 4) | opcode``. Strain gauges are computed from ``source(t)`` → (Fx, Fy,
+Fz, Tx, Ty, Tz) in N and N·m through the inverse of its calibration matrix, so a
+driver that applies the matrix correctly reads back the source within one gauge
+count. Ground truth for tests: ``sent_sg`` holds (status, SG0…SG5) of every full
+answer; faults: no answers, status errors, frozen values, spikes, malformed
+frames and half answers.
+"""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any, Self
+
+import can
+import numpy as np
+
+from trialrunner.drivers.ati_can_wire import (
+    OP_CALIBRATION,
+    OP_COUNTS,
+    OP_FIRMWARE,
+    OP_MATRIX,
+    OP_MATRIX_B,
+    OP_MATRIX_C,
+    OP_SERIAL,
+    OP_SG_DATA,
+    OP_SG_DATA_B,
+    OP_UNITS,
+    Firmware,
+    can_id,
+    encode_counts,
+    encode_firmware,
+    encode_matrix_row,
+    encode_sg,
+    split_id,
+)
+from trialrunner.emulators.signals import SyntheticWrench
+
+DEFAULT_FIRMWARE = Firmware(3, 1, 42)
+Wrench = tuple[float, float, float, float, float, float]
+SG = tuple[int, int, int, int, int, int]
+
+
+def default_matrix(seed: int = 0) -> tuple[tuple[float, ...], ...]:
+    """A plausible, well-conditioned matrix (~290 N and ~5 N·m over ±30000 gauge counts
+    at 1000 counts per unit), exactly representable in float32 like the board's."""
+    rng = random.Random(seed)
+    rows = []
+    for i in range(6):
+        scale = 9.6 if i < 3 else 0.16
+        row = [scale * rng.uniform(-0.05, 0.05) for _ in range(6)]
+        row[i] = scale * rng.uniform(0.95, 1.05)
+        rows.append(tuple(float(np.float32(v)) for v in row))
+    return tuple(rows)
+
+
+@dataclass(slots=True)
+class _Faults:
+    silent_until: float = 0.0
+    status: int = 0
+    status_polls: int = 0
+    frozen_until: float = 0.0
+    spike: Wrench | None = None
+    spike_polls: int = 0
+    garbage: int = 0
+    half_answers: int = 0
+
+
+class AtiCanEmulator:
+    def __init__(
+        self,
+        source: Callable[[float], Wrench] | None = None,
+        *,
+        interface: str = "virtual",
+        channel: str = "ati-can",
+        base_id: int = 0x20,
+        matrix: tuple[tuple[float, ...], ...] | None = None,
+        counts_per_force: int = 1000,
+        counts_per_torque: int = 1000,
+        unit_codes: tuple[int, int] = (2, 3),  # N, N·m
+        firmware: Firmware = DEFAULT_FIRMWARE,
+        serial: bytes = b"FT-EMU01",
+        history: int = 100_000,
+        seed: int = 0,
+        bus_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        self.source = source or SyntheticWrench(seed=seed)
+        self.base_id = base_id
+        self.matrix = matrix or default_matrix(seed)
+        self._inverse = np.linalg.inv(np.array(self.matrix, dtype=float))
+        self.counts_per_force = counts_per_force
+        self.counts_per_torque = counts_per_torque
+        self.unit_codes = unit_codes
+        self.firmware = firmware
+        self.serial = serial
+        self.active_calibration = 0
+        self._rng = random.Random(seed)
+        self._bus = can.Bus(interface=interface, channel=channel, **(bus_kwargs or {}))
+        self._lock = threading.Lock()
+        self._faults = _Faults()
+        self._last_sg: SG = (0,) * 6
+        self.sent_sg: deque[tuple[int, SG]] = deque(maxlen=history)
+        self.requests: list[int] = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._t0 = 0.0
+
+    # ---- lifecycle ----------------------------------------------------------------------
+    def start(self) -> Self:
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="ati-can-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+            self._thread = None
+        self._bus.shutdown()
+
+    def __enter__(self) -> Self:
+        return self.start()
+
+    def __exit__(
+        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
+
+    # ---- faults -----------------------------------------------------------------------------
+    def disconnect(self, seconds: float) -> None:
+        """Answer nothing for ``seconds`` (unplugged or powered off)."""
+        with self._lock:
+            self._faults.silent_until = self._elapsed() + seconds
+
+    def status_error(self, status: int = 0x8040, polls: int = 1) -> None:
+        with self._lock:
+            self._faults.status, self._faults.status_polls = status, polls
+
+    def freeze(self, seconds: float) -> None:
+        with self._lock:
+            self._faults.frozen_until = self._elapsed() + seconds
+
+    def spike(self, wrench: Wrench, polls: int = 1) -> None:
+        with self._lock:
+            self._faults.spike, self._faults.spike_polls = wrench, polls
+
+    def garbage(self, frames: int = 1) -> None:
+        """Frames of the wrong length on the board's answer IDs, before the next answer."""
+        with self._lock:
+            self._faults.garbage += frames
+
+    def half_answers(self, polls: int = 1) -> None:
+        """Answer only the first frame of the next SG reads (a frame lost on the bus)."""
+        with self._lock:
+            self._faults.half_answers += polls
+
+    # ---- the board ---------------------------------------------------------------------------
+    def _elapsed(self) -> float:
+        return time.monotonic() - self._t0
+
+    def _id(self, opcode: int) -> int:
+        return can_id(self.base_id, opcode)
+
+    def _send(self, opcode: int, data: bytes) -> None:
+        msg = can.Message(arbitration_id=self._id(opcode), data=data, is_extended_id=False)
+        self._bus.send(msg)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            msg = self._bus.recv(0.02)
+            if msg is None or msg.is_extended_id:
+                continue
+            base, opcode = split_id(msg.arbitration_id)
+            if base != self.base_id:
+                continue
+            if self._elapsed() < self._faults.silent_until:
+                continue
+            self.requests.append(opcode)
+            self._answer(opcode, bytes(msg.data))
+
+    def _answer(self, opcode: int, data: bytes) -> None:
+        if opcode == OP_SG_DATA and not data:
+            self._answer_sg()
+        elif opcode == OP_MATRIX and len(data) == 1 and data[0] < 6:
+            for op, part in zip(
+                (OP_MATRIX, OP_MATRIX_B, OP_MATRIX_C),
+                encode_matrix_row(self.matrix[data[0]]),
+                strict=True,
+            ):
+                self._send(op, part)
+        elif opcode == OP_COUNTS and not data:
+            self._send(OP_COUNTS, encode_counts(self.counts_per_force, self.counts_per_torque))
+        elif opcode == OP_UNITS and not data:
+            self._send(OP_UNITS, bytes(self.unit_codes))
+        elif opcode == OP_FIRMWARE and not data:
+            self._send(OP_FIRMWARE, encode_firmware(self.firmware))
+        elif opcode == OP_SERIAL and not data:
+            self._send(OP_SERIAL, self.serial[:8].ljust(8, b" "))
+        elif opcode == OP_CALIBRATION and len(data) == 1 and data[0] < 16:
+            self.active_calibration = data[0]
+            self._send(OP_CALIBRATION, data)
+
+    def _answer_sg(self) -> None:
+        t = self._elapsed()
+        with self._lock:
+            f = self._faults
+            frozen = t < f.frozen_until
+            status = f.status if f.status_polls > 0 else 0
+            f.status_polls = max(0, f.status_polls - 1)
+            spike = f.spike if f.spike_polls > 0 else None
+            f.spike_polls = max(0, f.spike_polls - 1)
+            garbage, f.garbage = f.garbage, 0
+            half = f.half_answers > 0
+            f.half_answers = max(0, f.half_answers - 1)
+        sg = self._last_sg if frozen else self._gauges(t, spike)
+        self._last_sg = sg
+        for _ in range(garbage):
+            op = self._rng.choice((OP_SG_DATA, OP_SG_DATA_B))
+            self._send(op, self._rng.randbytes(self._rng.choice((0, 3, 5, 7))))
+        a, b = encode_sg(status, sg)
+        self._send(OP_SG_DATA, a)
+        if half:
+            return
+        self._send(OP_SG_DATA_B, b)
+        self.sent_sg.append((status, sg))
+
+    def _gauges(self, t: float, spike: Wrench | None) -> SG:
+        w = np.array(self.source(t), dtype=float)
+        if spike is not None:
+            w = w + np.array(spike, dtype=float)
+        counts = np.array([self.counts_per_force] * 3 + [self.counts_per_torque] * 3, dtype=float)
+        sg = np.clip(np.rint(self._inverse @ (w * counts)), -32768, 32767).astype(int)
+        return (int(sg[0]), int(sg[1]), int(sg[2]), int(sg[3]), int(sg[4]), int(sg[5]))
