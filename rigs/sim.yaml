@@ -15,7 +15,7 @@ force_torque:
   params: {rate_hz: 100}
 limits:
   force_limit_n: 10
-  max_speed_cm_s: 10
+  max_speed_cm_s: 25
 workcell:
   fist_x_cm: 60
   fist_y_cm: -50

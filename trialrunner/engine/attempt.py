@@ -1,0 +1,431 @@
+"""One attempt of a planned trial, start to stop.
+
+Dressing trials (practice, trial, demo):
+  1. the scene is set (garment on, participant in posture);
+  2. transit (through the gate, at the rig's speed) to the baseline pose: above the
+     start point at the rig's clearance height, where nothing is in sensing range;
+  3. take the capacitive baseline (mean of ``baseline_samples`` frames) and the F/T
+     tare over the same window;
+  4. descend to the start pose: ``start_height_cm`` above the top of the fist,
+     ``lead_in_cm`` before it along the arm;
+  5. at the controller rate step ``step_along_arm`` in x and, for the capacitive
+     method, dz from the PD law, until x has covered lead-in + arm length;
+  6. halt, then the outcome question (ground truth in a dry run).
+Calibration sweeps: baseline above the location, descend at the sweep speed until
+ΔC exceeds the contact threshold, rise ``rise_cm``, descend to contact again.
+
+The loop ticks at ``log_rate_hz`` (the pose is logged every tick, the watchdogs
+checked every tick); the control law runs on every k-th tick, k = log rate /
+control rate, so the PD gains keep their per-step meaning.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from trialrunner.clock import Clock
+from trialrunner.control import make_law
+from trialrunner.devices.base import CapacitiveSensor, ForceTorqueSensor, RobotAdapter
+from trialrunner.engine.result import AttemptResult
+from trialrunner.engine.scene import Answer, OutcomeSource, Scene
+from trialrunner.engine.streams import Streams
+from trialrunner.params import CM, ControllerParams, SafetyLimits, SensorModel
+from trialrunner.participant import Participant
+from trialrunner.protocol.model import SensorModelSpec, merge
+from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.recording.base import Recorder
+from trialrunner.rig import Workcell
+from trialrunner.safety import SafetyMonitor
+from trialrunner.types import ContactEvent, Pose, SafetyStop, StopReason
+
+SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
+ARRIVE_TOL_M = 0.003
+ARRIVE_TIMEOUT_S = 3.0
+BASELINE_TIMEOUT_FACTOR = 4.0  # × the nominal time to collect the baseline frames
+
+
+@dataclass(frozen=True, slots=True)
+class EngineConfig:
+    workcell: Workcell
+    max_speed_m_s: float
+    calibration: SensorModelSpec | None = None  # the rig's fit overrides the protocol's
+    log_rate_hz: float = 100.0
+
+
+class Engine:
+    def __init__(
+        self,
+        clock: Clock,
+        robot: RobotAdapter,
+        capacitive: CapacitiveSensor,
+        force_torque: ForceTorqueSensor,
+        monitor: SafetyMonitor,
+        config: EngineConfig,
+        scene: Scene,
+        outcomes: OutcomeSource,
+    ) -> None:
+        self.clock = clock
+        self.robot = robot
+        self.capacitive = capacitive
+        self.monitor = monitor
+        self.config = config
+        self.scene = scene
+        self.outcomes = outcomes
+        default_model = SensorModel.from_spec(SensorModelSpec())
+        self.streams = Streams(monitor, default_model, clock.to_ns)
+        capacitive.subscribe(self.streams.on_capacitance)
+        capacitive.subscribe_errors(self.streams.on_capacitance_error)
+        force_torque.subscribe(self.streams.on_ft)
+        force_torque.subscribe_errors(self.streams.on_ft_error)
+        monitor.add_listener(self._on_stop)
+        self._t = 0.0
+        self._dt = 1.0 / config.log_rate_hz
+        self._cmd: Pose | None = None
+        self.phase = "idle"
+        self.on_phase: Callable[[str], None] | None = None
+
+    # ---- operator ------------------------------------------------------------------
+    def abort(self, detail: str = "operator halt") -> None:
+        """Halt now (from any thread); the attempt ends as aborted."""
+        self.monitor.trip(StopReason.OPERATOR, self.clock.now(), detail)
+
+    # ---- one attempt --------------------------------------------------------------------
+    def run_attempt(
+        self, trial: PlannedTrial, attempt: int, participant: Participant, recorder: Recorder
+    ) -> AttemptResult:
+        model = SensorModel.from_spec(merge(trial.sensor_model, self.config.calibration))
+        self.monitor.configure(SafetyLimits.from_spec(trial.safety))
+        self.monitor.set_origin(None)
+        self.streams.begin(recorder, model)
+        self._t = self.clock.now()
+        started = self._t
+        self._write_marker("start", trial, attempt)
+        self.scene.begin_trial(trial, attempt)
+        self.monitor.watch(ft=True, capacitance=True)
+        self._cmd = None
+        self._tracking = _Tracking(0.0, self._t)
+        x0 = self._safe_x()
+        if trial.kind == "calibration":
+            self._run_sweep(trial, participant, model)
+        else:
+            self._run_dressing(trial, participant)
+        self.monitor.halt()
+        self._set_phase("ended")
+        truth = self.scene.end_trial()
+        ended = self.clock.now()
+        contacts = self.streams.end(ended)
+        stop = self.monitor.stopped
+        answer = self._outcome(trial, attempt, stop, truth)
+        result = AttemptResult(
+            index=trial.index,
+            attempt=attempt,
+            outcome=answer.outcome,
+            stop_reason=StopReason.COMPLETED if stop is None else stop.reason,
+            answered_by=answer.answered_by,
+            started_t=started,
+            ended_t=ended,
+            x_covered_m=max(0.0, self._safe_x() - x0),
+            peak_force_n=self.streams.peak_force_n,
+            contacts=contacts,
+            tracking_error_mean_m=self._tracking.mean() if trial.law == "capacitive_pd" else None,
+            stop=stop,
+            truth_outcome=truth,
+            note=answer.note,
+        )
+        self.streams.recorder = recorder  # the end marker still belongs to this file
+        self._write_marker("end", trial, attempt, result)
+        self.streams.end(ended)
+        return result
+
+    def _outcome(
+        self, trial: PlannedTrial, attempt: int, stop: SafetyStop | None, truth: str | None
+    ) -> Answer:
+        if trial.kind == "calibration":
+            return Answer("completed" if stop is None else "fault", "engine")
+        if stop is not None and stop.reason is StopReason.OPERATOR:
+            return Answer("aborted", "engine", stop.detail)
+        if stop is not None and stop.reason is not StopReason.FORCE_LIMIT:
+            return Answer("fault", "engine", stop.detail)
+        suggestion = "caught" if stop is not None else None
+        return self.outcomes.ask(trial, attempt, suggestion, truth)
+
+    # ---- dressing --------------------------------------------------------------------
+    def _run_dressing(self, trial: PlannedTrial, participant: Participant) -> None:
+        w = self.config.workcell
+        fist_x, fist_y = w.fist_x_cm * CM, w.fist_y_cm * CM
+        fist_z = participant.fist_height_cm * CM
+        start = Pose((fist_x - w.lead_in_cm * CM, fist_y, fist_z + trial.start_height_cm * CM))
+        above = Pose((start.x, start.y, fist_z + w.clearance_cm * CM))
+        if not self._prepare(above, start):
+            return
+        params = ControllerParams.from_spec(trial.controller)
+        assert trial.law is not None
+        self._control_loop(trial, params, start, (w.lead_in_cm + participant.arm_length_cm) * CM)
+
+    def _prepare(self, above: Pose, start: Pose) -> bool:
+        """Transit above the start, baseline and tare there, descend to the start pose."""
+        self._set_phase("transit")
+        if not self._travel(above):
+            return False
+        self.monitor.set_origin(start)
+        if not self._hold(SETTLE_S):
+            return False
+        self._set_phase("baseline")
+        if not self._take_baseline():
+            return False
+        self._set_phase("approach")
+        return self._travel(start) and self._hold(SETTLE_S)
+
+    def _control_loop(
+        self, trial: PlannedTrial, params: ControllerParams, start: Pose, length_m: float
+    ) -> None:
+        self._set_phase("running")
+        law = make_law(trial.law or "fixed_height", params)
+        k = max(1, round(self.config.log_rate_hz / params.rate_hz))
+        dt = params.period_s / k
+        self._tracking = _Tracking(params.settling_s, self._t)
+        x_end = start.x + length_m
+        cmd = self._cmd or start
+        tick = 0
+        while cmd.x < x_end - 1e-9:
+            if tick % k == 0:
+                d = self.streams.live.distance_m
+                step = law.step(d)
+                cmd = cmd.moved(dx=min(step.dx_m, x_end - cmd.x), dz=step.dz_m)
+                self._tracking.add(self._t, step.error_m)
+                self.streams.write(
+                    "/controller",
+                    self._t,
+                    {
+                        "d_desired_m": params.d_desired_m,
+                        "d_measured_m": d,
+                        "error_m": step.error_m,
+                        "dz_m": step.dz_m,
+                        "x_m": cmd.x,
+                        "z_m": cmd.z,
+                    },
+                )
+                self._write_truth()
+                if not self._send(cmd, "controller"):
+                    return
+            tick += 1
+            if not self._tick(dt):
+                return
+        self._hold(SETTLE_S)
+
+    # ---- calibration sweep ---------------------------------------------------------------
+    def _run_sweep(self, trial: PlannedTrial, participant: Participant, model: SensorModel) -> None:
+        sweep = trial.sweep
+        assert sweep is not None and trial.location_cm is not None
+        w = self.config.workcell
+        x = w.fist_x_cm * CM + trial.location_cm * CM
+        fist_z = participant.fist_height_cm * CM
+        start = Pose((x, w.fist_y_cm * CM, fist_z + sweep.start_height_cm * CM))
+        above = Pose((x, start.y, fist_z + w.clearance_cm * CM))
+        if not self._prepare(above, start):
+            return
+        speed = sweep.speed_cm_s * CM
+        floor = start.z - (sweep.start_height_cm + sweep.rise_cm) * CM
+        self._set_phase("sweep-down")
+        if not self._descend_to_contact(speed, floor, sweep.contact_delta_c_counts):
+            return
+        contact = self._cmd or start
+        self.streams.event(self._t, 2, "sweep.contact", f"contact at z = {contact.z:.4f} m")
+        self._set_phase("sweep-up")
+        if not self._travel(contact.moved(dz=sweep.rise_cm * CM), speed):
+            return
+        self._set_phase("sweep-down")
+        self._descend_to_contact(speed, floor, sweep.contact_delta_c_counts)
+
+    def _descend_to_contact(self, speed: float, floor_z: float, threshold: float) -> bool:
+        cmd = self._cmd or self._safe_pose()
+        while True:
+            dc = self.streams.live.delta_c
+            if dc is not None and dc > threshold:
+                self.monitor.halt()
+                self._cmd = None
+                return self._hold(0.0)
+            if cmd.z <= floor_z:
+                self.monitor.trip(
+                    StopReason.WORKSPACE, self._t, "no contact found within the sweep's range"
+                )
+                return False
+            cmd = cmd.moved(dz=-speed * self._dt)
+            self._write_truth()
+            if not self._send(cmd, "sweep") or not self._tick(self._dt):
+                return False
+
+    # ---- motion primitives ----------------------------------------------------------------
+    def _travel(self, target: Pose, speed: float | None = None) -> bool:
+        """Straight line to ``target`` at ``speed`` (rig maximum by default), rising first
+        when the target is higher, so transit never drags anything across the arm."""
+        v = speed or self.config.max_speed_m_s
+        pos = self._cmd or self._safe_pose()
+        if target.z > pos.z + 1e-6 and (
+            abs(target.x - pos.x) > 1e-3 or abs(target.y - pos.y) > 1e-3
+        ):
+            if not self._line(pos, Pose((pos.x, pos.y, target.z), target.orientation), v):
+                return False
+            pos = self._cmd or pos
+        if not self._line(pos, target, v):
+            return False
+        return self._arrive(target)
+
+    def _line(self, a: Pose, b: Pose, speed: float) -> bool:
+        dx, dy, dz = b.x - a.x, b.y - a.y, b.z - a.z
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
+        n = max(1, math.ceil(length / (speed * self._dt)))
+        for i in range(1, n + 1):
+            f = i / n
+            p = Pose((a.x + f * dx, a.y + f * dy, a.z + f * dz), b.orientation)
+            if not self._send(p, "transit") or not self._tick(self._dt):
+                return False
+        return True
+
+    def _arrive(self, target: Pose) -> bool:
+        deadline = self._t + ARRIVE_TIMEOUT_S
+        while self._t < deadline:
+            p = self._safe_pose()
+            if math.dist(p.position, target.position) < ARRIVE_TOL_M:
+                return True
+            if not self._tick(self._dt):
+                return False
+        return True  # a compliant arm may sag: the start error is part of the record
+
+    def _hold(self, seconds: float) -> bool:
+        end = self._t + seconds
+        while self._t < end - 1e-9:
+            if not self._tick(self._dt):
+                return False
+        return self.monitor.stopped is None
+
+    def _take_baseline(self) -> bool:
+        samples = self.streams.model.baseline_samples
+        self.streams.start_baseline(samples)
+        rate = max(self.capacitive.nominal_rate_hz, 1.0)
+        deadline = self._t + BASELINE_TIMEOUT_FACTOR * samples / rate + 1.0
+        while not self.streams.baseline_done():
+            if self._t > deadline:
+                self.monitor.trip(
+                    StopReason.STALE_CAPACITANCE, self._t, "baseline frames did not arrive"
+                )
+                return False
+            if not self._tick(self._dt):
+                return False
+        force, _ = self.streams.finish_tare()
+        base = self.streams.baseline.value if self.streams.baseline else None
+        self.streams.event(
+            self._t,
+            2,
+            "baseline",
+            f"baseline {base:.2f} counts; tare F = ({force[0]:.2f}, {force[1]:.2f}, "
+            f"{force[2]:.2f}) N",
+        )
+        return True
+
+    def _send(self, target: Pose, source: str) -> bool:
+        result = self.monitor.command(target)
+        if result.sent is None:
+            return False
+        self._cmd = result.sent
+        p = result.sent.position
+        self.streams.write(
+            "/command",
+            self._t,
+            {"x": p[0], "y": p[1], "z": p[2], "source": source, "clamped": result.clamped},
+        )
+        return True
+
+    def _tick(self, dt: float) -> bool:
+        """Advance the session clock one tick: watchdogs, then the pose record."""
+        self._t += dt
+        self.clock.sleep_until(self._t)
+        self._t = max(self._t, self.clock.now())
+        self.monitor.check_watchdogs(self._t)
+        self._log_pose()
+        return self.monitor.stopped is None
+
+    def _log_pose(self) -> None:
+        p = self._safe_pose()
+        ns = self.clock.to_ns(self._t)
+        (x, y, z), (qx, qy, qz, qw) = p.position, p.orientation
+        self.streams.write(
+            "/ee_pose",
+            self._t,
+            {
+                "timestamp": {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000},
+                "frame_id": "base",
+                "pose": {
+                    "position": {"x": x, "y": y, "z": z},
+                    "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
+                },
+            },
+        )
+
+    def _safe_pose(self) -> Pose:
+        try:
+            return self.robot.pose()
+        except Exception as exc:  # an adapter that cannot report its pose is a fault
+            self.monitor.trip(StopReason.ADAPTER_ERROR, self._t, f"pose() failed: {exc!r}")
+            return self._cmd or Pose((math.nan, math.nan, math.nan))
+
+    def _safe_x(self) -> float:
+        x = self._safe_pose().x
+        return 0.0 if math.isnan(x) else x
+
+    def _write_truth(self) -> None:
+        truth = self.scene.truth()
+        if truth is not None:
+            self.streams.write("/sim/truth", self._t, truth)
+
+    def _write_marker(
+        self, marker: str, trial: PlannedTrial, attempt: int, result: AttemptResult | None = None
+    ) -> None:
+        msg: dict[str, object] = {
+            "marker": marker,
+            "index": trial.index,
+            "attempt": attempt,
+            "spec": trial.spec(),
+            "outcome": None if result is None else result.outcome,
+            "stop_reason": None if result is None else str(result.stop_reason),
+            "answered_by": None if result is None else result.answered_by,
+        }
+        if result is not None:
+            msg["result"] = result.to_json()
+            msg["contacts"] = [_contact_json(c) for c in result.contacts]
+        self.streams.write("/trial", self._t, msg)
+
+    def _on_stop(self, stop: SafetyStop) -> None:
+        level = 3 if stop.reason is StopReason.OPERATOR else 4
+        self.streams.event(stop.t, level, f"safety.{stop.reason}", stop.detail)
+
+    def _set_phase(self, phase: str) -> None:
+        self.phase = phase
+        if self.on_phase is not None:
+            self.on_phase(phase)
+
+    _tracking: _Tracking
+
+
+class _Tracking:
+    """In-engine tracking error for the operator's display (analysis recomputes)."""
+
+    def __init__(self, settling_s: float, t0: float) -> None:
+        self._from = t0 + settling_s
+        self._sum = 0.0
+        self._n = 0
+
+    def add(self, t: float, error: float | None) -> None:
+        if error is not None and t >= self._from:
+            self._sum += abs(error)
+            self._n += 1
+
+    def mean(self) -> float | None:
+        return self._sum / self._n if self._n else None
+
+
+def _contact_json(c: ContactEvent) -> dict[str, float]:
+    return {"start_t": c.start_t, "end_t": c.end_t, "duration_s": c.duration_s,
+            "peak_force_n": c.peak_force_n}  # fmt: skip

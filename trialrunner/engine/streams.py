@@ -1,0 +1,208 @@
+"""The engine's data path: every device sample lands here the moment it arrives.
+
+Order matters and is fixed: a force sample goes to the safety monitor *first*
+(which halts the robot if it is over the limit), then to the bookkeeping and the
+recorder. A recorder or device failure trips the monitor. On real hardware these
+callbacks run in the drivers' reader threads; in a dry run, on the simulated clock.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from trialrunner.control import Baseline
+from trialrunner.params import SensorModel
+from trialrunner.recording.base import NullRecorder, Recorder, RecorderError
+from trialrunner.safety import SafetyMonitor
+from trialrunner.types import CapacitanceFrame, ContactEvent, ForceSample, StopReason, Vec3
+
+
+class _Mean:
+    """Running mean of 3-vectors (the F/T tare)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self._f = [0.0, 0.0, 0.0]
+        self._t = [0.0, 0.0, 0.0]
+
+    def add(self, f: Vec3, t: Vec3) -> None:
+        self.n += 1
+        for i in range(3):
+            self._f[i] += f[i]
+            self._t[i] += t[i]
+
+    def value(self) -> tuple[Vec3, Vec3]:
+        n = max(self.n, 1)
+        f, t = self._f, self._t
+        return (f[0] / n, f[1] / n, f[2] / n), (t[0] / n, t[1] / n, t[2] / n)
+
+
+@dataclass(slots=True)
+class LiveView:
+    """The latest values, for the operator's display (read from any thread)."""
+
+    t: float = 0.0
+    raw_counts: int | None = None
+    delta_c: float | None = None
+    distance_m: float | None = None
+    force_n: float = 0.0
+    in_contact: bool = False
+    ft_samples: int = 0
+    cap_frames: int = 0
+    contacts: list[ContactEvent] = field(default_factory=list)
+
+
+class Streams:
+    def __init__(
+        self, monitor: SafetyMonitor, model: SensorModel, to_ns: Callable[[float], int]
+    ) -> None:
+        self.monitor = monitor
+        self.to_ns = to_ns
+        self.model = model
+        self.recorder: Recorder = NullRecorder()
+        self.live = LiveView()
+        self.baseline: Baseline | None = None
+        self._tare: _Mean | None = None
+        self.peak_force_n = 0.0
+        self._contact_start: float | None = None
+        self._contact_peak = 0.0
+        self.error: str | None = None
+
+    # ---- per-attempt lifecycle -----------------------------------------------
+    def begin(self, recorder: Recorder, model: SensorModel) -> None:
+        self.recorder = recorder
+        self.model = model
+        self.baseline = None
+        self._tare = None
+        self.peak_force_n = 0.0
+        self._contact_start = None
+        self._contact_peak = 0.0
+        self.live = LiveView()
+
+    def end(self, t: float) -> list[ContactEvent]:
+        """Close an open contact at ``t`` and detach the recorder."""
+        if self._contact_start is not None:
+            self._close_contact(t)
+        self.recorder = NullRecorder()
+        return list(self.live.contacts)
+
+    def start_baseline(self, samples: int) -> None:
+        self.baseline = Baseline(samples)
+        self._tare = _Mean()
+
+    def baseline_done(self) -> bool:
+        return self.baseline is not None and self.baseline.value is not None
+
+    def finish_tare(self) -> tuple[Vec3, Vec3]:
+        assert self._tare is not None
+        bias = self._tare.value()
+        self._tare = None
+        self.monitor.set_bias(*bias)
+        return bias
+
+    # ---- the callbacks -------------------------------------------------------------
+    def on_ft(self, s: ForceSample) -> None:
+        tared = self.monitor.on_ft(s)  # the force check comes before anything else
+        live = self.live
+        live.t = s.t
+        live.force_n = tared.magnitude_n
+        live.ft_samples += 1
+        if self._tare is not None:
+            self._tare.add(s.force, s.torque)
+        if tared.magnitude_n > self.peak_force_n:
+            self.peak_force_n = tared.magnitude_n
+        if self._contact_start is not None and tared.magnitude_n > self._contact_peak:
+            self._contact_peak = tared.magnitude_n
+        f, tq = s.force, s.torque
+        g, h = tared.force, tared.torque
+        self._write(
+            "/ft/raw",
+            s.t,
+            {
+                "fx": f[0], "fy": f[1], "fz": f[2], "tx": tq[0], "ty": tq[1], "tz": tq[2],
+                "status": s.status, "sequence": s.sequence,
+            },
+        )  # fmt: skip
+        self._write(
+            "/ft",
+            s.t,
+            {"fx": g[0], "fy": g[1], "fz": g[2], "tx": h[0], "ty": h[1], "tz": h[2]},
+        )
+
+    def on_capacitance(self, frame: CapacitanceFrame) -> None:
+        self.monitor.on_capacitance_time(frame.t)
+        live = self.live
+        live.cap_frames += 1
+        live.raw_counts = frame.raw_counts
+        baseline = self.baseline
+        delta_c = distance = None
+        base_value = None
+        if baseline is not None:
+            if baseline.value is None:
+                baseline.add(frame.raw_counts)
+            else:
+                base_value = baseline.value
+                delta_c = base_value - frame.raw_counts
+                distance = self.model.distance_m(delta_c)
+                self._track_contact(frame.t, distance)
+        live.delta_c, live.distance_m = delta_c, distance
+        self._write(
+            "/capacitance",
+            frame.t,
+            {
+                "raw_counts": frame.raw_counts,
+                "baseline_counts": base_value,
+                "delta_c": delta_c,
+                "distance_m": distance,
+            },
+        )
+
+    def on_ft_error(self, error: BaseException) -> None:
+        t = self.live.t
+        self.monitor.trip(StopReason.STALE_FT, t, f"force/torque sensor failed: {error}")
+
+    def on_capacitance_error(self, error: BaseException) -> None:
+        t = self.live.t
+        detail = f"capacitive sensor failed: {error}"
+        self.monitor.trip(StopReason.STALE_CAPACITANCE, t, detail)
+
+    # ---- helpers ------------------------------------------------------------------
+    def _track_contact(self, t: float, distance: float) -> None:
+        touching = distance < self.model.contact_distance_m
+        if touching and self._contact_start is None:
+            self._contact_start, self._contact_peak = t, self.live.force_n
+            self.live.in_contact = True
+            self.event(
+                t, 3, "contact.start", f"contact: estimated distance {distance * 100:.2f} cm"
+            )
+        elif not touching and self._contact_start is not None:
+            self._close_contact(t)
+
+    def _close_contact(self, t: float) -> None:
+        assert self._contact_start is not None
+        c = ContactEvent(self._contact_start, t, self._contact_peak)
+        self.live.contacts.append(c)
+        self._contact_start = None
+        self.live.in_contact = False
+        msg = f"contact ended after {c.duration_s:.2f} s, peak {c.peak_force_n:.2f} N"
+        self.event(t, 3, "contact.end", msg)
+
+    def event(self, t: float, level: int, name: str, message: str) -> None:
+        """A ``/events`` entry (Foxglove Log: level 1 debug … 5 fatal)."""
+        ns = self.to_ns(t)
+        stamp = {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+        msg = {"timestamp": stamp, "level": level, "message": message, "name": name,
+               "file": "", "line": 0}  # fmt: skip
+        self._write("/events", t, msg)
+
+    def write(self, topic: str, t: float, message: dict[str, object]) -> None:
+        self._write(topic, t, message)
+
+    def _write(self, topic: str, t: float, message: dict[str, object]) -> None:
+        try:
+            self.recorder.write(topic, t, message)
+        except RecorderError as exc:
+            if self.error is None:
+                self.error = str(exc)
+            self.monitor.trip(StopReason.RECORDER_ERROR, t, f"recorder failed: {exc}")

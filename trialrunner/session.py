@@ -1,0 +1,159 @@
+"""The session: the plan's trials in order against one engine, every attempt kept.
+
+For each planned trial the session opens one recording per attempt
+(``trial-<index>-a<attempt>.mcap``), journals ``trial_start`` before anything moves
+and ``trial_end`` after the file is closed, and applies the repeat policy: an
+attempt whose outcome is in ``repeat.when`` is tried again, up to
+``repeat.max_attempts``. Nothing is discarded: aborted, faulted, force-stopped and
+repeated attempts all stay on disk and in the journal.
+
+Resuming re-opens the journal: an attempt that was in progress when the process
+died is closed as ``interrupted`` (its partial recording is kept), and the session
+continues from there with the same plan, which is re-derived and checked against
+the manifest's protocol hash.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from trialrunner import __version__
+from trialrunner.engine import AttemptResult, Engine
+from trialrunner.participant import Participant
+from trialrunner.protocol.plan import Plan, PlannedTrial
+from trialrunner.recording.base import Recorder, RecorderError
+from trialrunner.types import StopReason
+
+MANIFEST_FORMAT = "trialrunner.session/1"
+
+
+class Store(Protocol):
+    """What the session needs of the on-disk session (``recording.store.SessionStore``)."""
+
+    manifest: dict[str, Any]
+
+    def open_recorder(
+        self, index: int, attempt: int, clock: Any, metadata: dict[str, dict[str, str]]
+    ) -> Recorder: ...
+
+    def attempt_path(self, index: int, attempt: int) -> Any: ...
+
+    @property
+    def journal(self) -> Any: ...
+
+
+@dataclass(slots=True)
+class AttemptRecord:
+    index: int
+    attempt: int
+    outcome: str
+    stop_reason: str
+    file: str
+
+
+@dataclass(slots=True)
+class Progress:
+    """Attempts already journaled, by trial index (from a replay on resume)."""
+
+    attempts: dict[int, list[AttemptRecord]] = field(default_factory=dict)
+
+    def add(self, rec: AttemptRecord) -> None:
+        self.attempts.setdefault(rec.index, []).append(rec)
+
+
+def needs_attempt(trial: PlannedTrial, done: list[AttemptRecord]) -> bool:
+    """Whether ``trial`` needs another attempt given the attempts already made."""
+    if not done:
+        return True
+    return done[-1].outcome in trial.repeat.when and len(done) < trial.repeat.max_attempts
+
+
+# Called before each attempt; returning False ends the session (resumably).
+BeforeAttempt = Callable[[PlannedTrial, int], bool]
+AfterAttempt = Callable[[PlannedTrial, AttemptResult], None]
+
+
+class Session:
+    def __init__(
+        self,
+        store: Store,
+        engine: Engine,
+        plan: Plan,
+        participant: Participant,
+        metadata: dict[str, dict[str, str]],
+        *,
+        before_attempt: BeforeAttempt | None = None,
+        after_attempt: AfterAttempt | None = None,
+    ) -> None:
+        self.store = store
+        self.engine = engine
+        self.plan = plan
+        self.participant = participant
+        self.metadata = metadata
+        self.before_attempt = before_attempt
+        self.after_attempt = after_attempt
+        self.results: list[AttemptResult] = []
+        self.ended_early = False
+
+    def journal(self, event: str, **fields: Any) -> None:
+        self.store.journal.append(event, time.time_ns(), **fields)
+
+    def run(self, progress: Progress | None = None) -> list[AttemptResult]:
+        """Run every trial still to do; returns this run's attempts."""
+        progress = progress or Progress()
+        for trial in self.plan.trials:
+            while needs_attempt(trial, progress.attempts.get(trial.index, [])):
+                attempt = len(progress.attempts.get(trial.index, [])) + 1
+                if self.before_attempt is not None and not self.before_attempt(trial, attempt):
+                    self.ended_early = True
+                    return self.results
+                record = self._attempt(trial, attempt)
+                progress.add(record)
+        self.journal("session_end", attempts=sum(len(v) for v in progress.attempts.values()))
+        return self.results
+
+    def _attempt(self, trial: PlannedTrial, attempt: int) -> AttemptRecord:
+        file = self.store.attempt_path(trial.index, attempt).name
+        self.journal("trial_start", index=trial.index, attempt=attempt, file=file)
+        meta = dict(self.metadata)
+        meta["trial"] = {"spec": json.dumps(trial.spec(), sort_keys=True),
+                         "attempt": str(attempt)}  # fmt: skip
+        self.engine.monitor.clear()
+        recorder = self.store.open_recorder(trial.index, attempt, self.engine.clock, meta)
+        try:
+            result = self.engine.run_attempt(trial, attempt, self.participant, recorder)
+        finally:
+            close_error = _close(recorder)
+        if close_error is not None and result.stop_reason is StopReason.COMPLETED:
+            # the file could not be finished: the attempt is not safely recorded
+            result.outcome, result.stop_reason = "fault", StopReason.RECORDER_ERROR
+            result.note = close_error
+        self.results.append(result)
+        self.journal(
+            "trial_end",
+            index=trial.index,
+            attempt=attempt,
+            outcome=result.outcome,
+            stop_reason=str(result.stop_reason),
+            answered_by=result.answered_by,
+            file=file,
+        )
+        if self.after_attempt is not None:
+            self.after_attempt(trial, result)
+        return AttemptRecord(trial.index, attempt, result.outcome, str(result.stop_reason), file)
+
+
+def _close(recorder: Recorder) -> str | None:
+    try:
+        recorder.close()
+    except RecorderError as exc:
+        return str(exc)
+    return None
+
+
+def software_metadata() -> dict[str, str]:
+    return {"trialrunner": __version__}
