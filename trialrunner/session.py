@@ -16,7 +16,6 @@ the manifest's protocol hash.
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -100,7 +99,9 @@ class Session:
         self.ended_early = False
 
     def journal(self, event: str, **fields: Any) -> None:
-        self.store.journal.append(event, time.time_ns(), **fields)
+        """Journal on the session clock: wall time live, simulated time in dry runs."""
+        clock = self.engine.clock
+        self.store.journal.append(event, clock.to_ns(clock.now()), **fields)
 
     def run(self, progress: Progress | None = None) -> list[AttemptResult]:
         """Run every trial still to do; returns this run's attempts."""

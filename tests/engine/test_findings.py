@@ -1,0 +1,116 @@
+"""The dry run reproduces the paper's findings from emergent behaviour.
+
+Nothing here scripts an outcome: the simulated world decides what happens to the
+sleeve from geometry, sensing and the engine's control. The bands are the paper's
+(DESIGN.md §2), checked over several seeds for 10 simulated participants.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import Counter, defaultdict
+
+import pytest
+
+from trialrunner.params import CM
+from trialrunner.protocol.plan import plan_session
+from trialrunner.recording.base import MemoryRecorder
+
+from .simrig import paper_protocol, sim_bench
+
+PROTOCOL = paper_protocol()
+SEEDS = (0, 1, 2)
+PARTICIPANTS = range(1, 11)
+
+
+def _run_participant(number: int, seed: int) -> list[dict[str, object]]:
+    plan = plan_session(PROTOCOL, f"SIM{number:02d}", number, seed)
+    # 2 of the 5 repetitions per height and method, and the three demos: the
+    # bands need every cell, not every repetition (keeps the test short).
+    trials = [t for t in plan.trials if (t.kind == "trial" and t.repetition <= 2) or t.kind == "demo"]
+    rows = []
+    with sim_bench(PROTOCOL, number=number, seed=seed) as bench:
+        for trial in trials:
+            rec = MemoryRecorder()
+            bench.monitor.clear()
+            result = bench.engine.run_attempt(trial, 1, bench.participant.entry, rec)
+            settle_t = result.started_t
+            ctrl = [(t, m) for t, m in rec.topic("/controller") if m["d_measured_m"] is not None]
+            if ctrl:
+                settle_t = ctrl[0][0] + trial.controller.settling_s
+            d_after = [m["d_measured_m"] for t, m in ctrl if t >= settle_t]
+            rows.append(
+                {
+                    "kind": trial.kind,
+                    "condition": trial.condition,
+                    "method": trial.method,
+                    "height": trial.start_height_cm,
+                    "outcome": result.outcome,
+                    "stop": str(result.stop_reason),
+                    "peak": result.peak_force_n,
+                    "contacts": result.contacts,
+                    "in_band": (sum(4 * CM <= d <= 6 * CM for d in d_after) / len(d_after))
+                    if d_after and trial.method == "capacitive"
+                    else None,
+                    "err": result.tracking_error_mean_m,
+                }
+            )
+    return rows
+
+
+@pytest.fixture(scope="module", params=SEEDS)
+def rows(request: pytest.FixtureRequest) -> list[dict[str, object]]:
+    out: list[dict[str, object]] = []
+    for n in PARTICIPANTS:
+        out += _run_participant(n, request.param)
+    return out
+
+
+def _outcomes(rows, method, height) -> Counter[str]:
+    return Counter(str(r["outcome"]) for r in rows
+                   if r["kind"] == "trial" and r["method"] == method and r["height"] == height)  # fmt: skip
+
+
+def test_open_loop_succeeds_from_5_and_10_cm(rows) -> None:
+    for h in (5, 10):
+        c = _outcomes(rows, "open_loop", h)
+        assert c["success"] / c.total() >= 0.9, (h, c)
+
+
+def test_open_loop_fails_from_15_mostly_caught_and_20_mostly_missed(rows) -> None:
+    c15, c20 = _outcomes(rows, "open_loop", 15), _outcomes(rows, "open_loop", 20)
+    assert c15["success"] / c15.total() <= 0.2, c15
+    assert c15["caught"] > c15["missed"], c15
+    assert c20["success"] / c20.total() <= 0.2, c20
+    assert c20["missed"] > c20["caught"], c20
+
+
+def test_capacitive_succeeds_from_every_height(rows) -> None:
+    for h in (5, 10, 15, 20):
+        c = _outcomes(rows, "capacitive", h)
+        assert c["success"] / c.total() >= 0.9, (h, c)
+
+
+def test_distance_stays_within_4_to_6_cm_after_settling(rows) -> None:
+    static = [r["in_band"] for r in rows if r["kind"] == "trial" and r["in_band"] is not None]
+    assert statistics.median(static) >= 0.8  # most of each trial
+    assert sum(f >= 0.5 for f in static) / len(static) >= 0.9  # in most trials
+
+
+def test_tracking_error_under_tilt_is_of_the_papers_order(rows) -> None:
+    by_cond: dict[str, list[float]] = defaultdict(list)
+    for r in rows:
+        if r["kind"] == "demo" and r["err"] is not None:
+            by_cond[str(r["condition"])].append(float(r["err"]))  # type: ignore[arg-type]
+    for cond in ("tilt", "long-sleeve", "cardigan"):
+        mean_cm = statistics.mean(by_cond[cond]) / CM
+        assert 0.5 <= mean_cm <= 3.0, (cond, mean_cm)  # the paper: ~1.5 cm
+
+
+def test_contacts_in_capacitive_trials_are_few_short_and_light(rows) -> None:
+    cap = [r for r in rows if r["method"] == "capacitive"]
+    contacts = [c for r in cap for c in r["contacts"]]  # type: ignore[attr-defined]
+    assert len(contacts) <= 0.2 * len(cap)
+    assert all(c.duration_s < 0.4 for c in contacts)
+    assert all(c.peak_force_n < 5.0 for c in contacts)
+    assert all(r["peak"] < 10.0 for r in cap)  # never a force stop under capacitive control

@@ -1,0 +1,109 @@
+"""``trialrunner dry-run``: whole sessions for simulated participants, then the summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from trialrunner.errors import InputError
+from trialrunner.sim.participants import parse_sim_id
+
+DEFAULT_RIG = Path("rigs/sim.yaml")
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "dry-run",
+        help="run whole sessions for simulated participants and print the study summary",
+        description="Run the protocol for simulated participants on the simulated rig "
+        "(same engine, safety monitor and recorder as a live session), then summarize.",
+    )
+    p.add_argument("protocol", type=Path, help="protocol YAML file")
+    who = p.add_mutually_exclusive_group()
+    who.add_argument("--participants", type=int, metavar="N", help="simulate SIM01…SIMnn")
+    who.add_argument("--participant", nargs="+", metavar="ID", help="simulated IDs (SIM03 …)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole dry run (default 0)")
+    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes")
+    p.add_argument("--pace", type=float, metavar="X", help="run the clock at X × real time")
+    p.add_argument("--rig", type=Path, default=DEFAULT_RIG, help="simulated rig (rigs/sim.yaml)")
+    p.add_argument("--out", type=Path, help="output folder (default: a new folder in runs/)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def _numbers(args: argparse.Namespace) -> list[int]:
+    if args.participant:
+        numbers = []
+        for pid in args.participant:
+            n = parse_sim_id(pid)
+            if n is None:
+                raise InputError(f"--participant {pid}: dry runs use simulated IDs SIM01, SIM02, …")
+            numbers.append(n)
+        return numbers
+    count = args.participants if args.participants is not None else 1
+    if count < 1:
+        raise InputError("--participants must be at least 1")
+    return list(range(1, count + 1))
+
+
+def _new_run_dir() -> Path:
+    root = Path("runs")
+    n = 1
+    while (root / f"dry-run-{n:03d}").exists():
+        n += 1
+    return root / f"dry-run-{n:03d}"
+
+
+def run(args: argparse.Namespace) -> int:
+    from trialrunner.analysis.summary import render_summary, summarize_sessions
+    from trialrunner.dryrun import DryRunJob
+    from trialrunner.protocol.loader import load_protocol, load_rig
+
+    if args.workers < 1:
+        raise InputError("--workers must be at least 1")
+    if args.pace is not None and args.pace <= 0:
+        raise InputError("--pace must be positive")
+    numbers = _numbers(args)
+    load_protocol(args.protocol)  # bad input fails here, before anything is written
+    load_rig(args.rig)
+    out = args.out or _new_run_dir()
+    jobs = [DryRunJob(args.protocol, args.rig, out, n, args.seed, args.pace) for n in numbers]
+    err = Console(stderr=True)
+    started = time.perf_counter()
+    sessions = _run_jobs(jobs, args.workers, err, quiet=args.json)
+    wall = time.perf_counter() - started
+    doc = summarize_sessions(sessions)
+    if args.json:
+        json.dump(doc, sys.stdout, indent=2, sort_keys=True)
+        sys.stdout.write("\n")
+    else:
+        render_summary(doc, Console())
+    err.print(f"{len(sessions)} session(s) in {wall:.1f} s wall; recordings in {out}/")
+    return 0
+
+
+def _run_jobs(jobs: list[Any], workers: int, err: Console, *, quiet: bool) -> list[Path]:
+    from trialrunner.dryrun import run_participant
+
+    columns = (TextColumn("dry run"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=err, disable=quiet, transient=True) as bar:
+        task = bar.add_task("sessions", total=len(jobs))
+        if workers == 1:
+            sessions = []
+            for job in jobs:
+                sessions.append(run_participant(job))
+                bar.advance(task)
+            return sessions
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(run_participant, job) for job in jobs]
+            for _ in as_completed(futures):
+                bar.advance(task)
+            return [f.result() for f in futures]
