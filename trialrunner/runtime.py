@@ -1,0 +1,145 @@
+"""Assembling a runnable session from its three files: protocol, rig, participant.
+
+Shared by dry runs, live sessions and resume, so all of them run the same engine,
+safety monitor, session and recorder; they differ only in the devices the rig
+names and the clock.
+"""
+
+from __future__ import annotations
+
+import json
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from trialrunner.clock import Clock
+from trialrunner.devices.base import CapacitiveSensor, ForceTorqueSensor, RobotAdapter
+from trialrunner.devices.registry import Role, backend_class
+from trialrunner.engine import Engine, EngineConfig, OutcomeSource, Scene
+from trialrunner.params import CM, SafetyLimits
+from trialrunner.participant import Participant
+from trialrunner.protocol.loader import LoadedProtocol, LoadedRig
+from trialrunner.protocol.plan import Plan
+from trialrunner.recording.store import SessionStore
+from trialrunner.safety import SafetyMonitor
+from trialrunner.session import MANIFEST_FORMAT, software_metadata
+
+
+@dataclass
+class Runtime:
+    clock: Clock
+    robot: RobotAdapter
+    capacitive: CapacitiveSensor
+    force_torque: ForceTorqueSensor
+    monitor: SafetyMonitor
+    engine: Engine
+    _stack: ExitStack = field(repr=False)
+
+    def close(self) -> None:
+        """Halt and close every device (idempotent)."""
+        self.robot.halt()
+        self._stack.close()
+
+    def __enter__(self) -> Runtime:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_device(role: Role, rig: LoadedRig, context: object | None) -> Any:
+    spec = getattr(rig.rig, role)
+    return backend_class(role, spec.driver)(role, dict(spec.params), context)
+
+
+def build_runtime(
+    loaded: LoadedProtocol,
+    rig: LoadedRig,
+    clock: Clock,
+    scene: Scene,
+    outcomes: OutcomeSource,
+    context: object | None = None,
+) -> Runtime:
+    """Open the rig's devices and wire the monitor and engine to them."""
+    stack = ExitStack()
+    try:
+        robot = stack.enter_context(open_device("robot", rig, context))
+        capacitive = stack.enter_context(open_device("capacitive", rig, context))
+        force_torque = stack.enter_context(open_device("force_torque", rig, context))
+        speed = rig.rig.limits.max_speed_cm_s * CM
+        monitor = SafetyMonitor(
+            robot, SafetyLimits.from_spec(loaded.protocol.safety), clock, max_speed_m_s=speed
+        )
+        config = EngineConfig(
+            workcell=rig.rig.workcell, max_speed_m_s=speed, calibration=rig.rig.calibration
+        )
+        engine = Engine(clock, robot, capacitive, force_torque, monitor, config, scene, outcomes)
+    except BaseException:
+        stack.close()
+        raise
+    return Runtime(clock, robot, capacitive, force_torque, monitor, engine, stack)
+
+
+def manifest(
+    loaded: LoadedProtocol,
+    rig: LoadedRig,
+    participant: Participant,
+    plan: Plan,
+    *,
+    dry_run: bool,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """``session.json``: everything needed to re-derive the plan and read the files."""
+    return {
+        "format": MANIFEST_FORMAT,
+        "study": loaded.protocol.study.id,
+        "protocol_sha256": loaded.sha256,
+        "protocol_path": str(loaded.path),
+        "rig": rig.rig.id,
+        "rig_path": str(rig.path),
+        "participant": participant.model_dump(mode="json"),
+        "seed": plan.seed,
+        "dry_run": dry_run,
+        "software": software_metadata(),
+        "plan": plan.to_json()["trials"],
+        **(extra or {}),
+    }
+
+
+def create_store(
+    out: Path,
+    loaded: LoadedProtocol,
+    rig: LoadedRig,
+    participant: Participant,
+    plan: Plan,
+    *,
+    dry_run: bool,
+    extra: dict[str, Any] | None = None,
+) -> SessionStore:
+    return SessionStore.create(
+        out,
+        study_id=loaded.protocol.study.id,
+        participant_id=participant.id,
+        manifest=manifest(loaded, rig, participant, plan, dry_run=dry_run, extra=extra),
+        protocol_text=loaded.text,
+        rig_text=rig.text,
+    )
+
+
+def file_metadata(
+    loaded: LoadedProtocol, rig: LoadedRig, participant: Participant, seed: int, *, dry_run: bool
+) -> dict[str, dict[str, str]]:
+    """Metadata records written into every attempt's MCAP file (self-describing)."""
+    p, r = loaded.protocol, rig.rig
+    model = r.calibration if r.calibration is not None else p.sensor_model
+    return {
+        "protocol": {"sha256": loaded.sha256, "study": p.study.id, "version": p.study.version,
+                     "title": p.study.title},
+        "participant": {"id": participant.id, "number": str(participant.number)},
+        "rig": {"id": r.id, "simulated": json.dumps(r.simulated), "robot": r.robot.driver,
+                "capacitive": r.capacitive.driver, "force_torque": r.force_torque.driver},
+        "calibration": {k: json.dumps(v) for k, v in model.model_dump(mode="json").items()},
+        "session": {"seed": str(seed), "dry_run": json.dumps(dry_run)},
+        "software": software_metadata(),
+    }  # fmt: skip
