@@ -17,58 +17,26 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 from trialrunner import __version__
 from trialrunner.engine import AttemptResult, Engine
 from trialrunner.participant import Participant
 from trialrunner.protocol.plan import Plan, PlannedTrial
 from trialrunner.recording.base import Recorder, RecorderError
+from trialrunner.recording.journal import Attempt, SessionState
+from trialrunner.recording.store import SessionStore
 from trialrunner.types import StopReason
 
 MANIFEST_FORMAT = "trialrunner.session/1"
 
 
-class Store(Protocol):
-    """What the session needs of the on-disk session (``recording.store.SessionStore``)."""
-
-    manifest: dict[str, Any]
-
-    def open_recorder(
-        self, index: int, attempt: int, clock: Any, metadata: dict[str, dict[str, str]]
-    ) -> Recorder: ...
-
-    def attempt_path(self, index: int, attempt: int) -> Any: ...
-
-    @property
-    def journal(self) -> Any: ...
-
-
-@dataclass(slots=True)
-class AttemptRecord:
-    index: int
-    attempt: int
-    outcome: str
-    stop_reason: str
-    file: str
-
-
-@dataclass(slots=True)
-class Progress:
-    """Attempts already journaled, by trial index (from a replay on resume)."""
-
-    attempts: dict[int, list[AttemptRecord]] = field(default_factory=dict)
-
-    def add(self, rec: AttemptRecord) -> None:
-        self.attempts.setdefault(rec.index, []).append(rec)
-
-
-def needs_attempt(trial: PlannedTrial, done: list[AttemptRecord]) -> bool:
+def needs_attempt(trial: PlannedTrial, done: list[Attempt]) -> bool:
     """Whether ``trial`` needs another attempt given the attempts already made."""
     if not done:
         return True
-    return done[-1].outcome in trial.repeat.when and len(done) < trial.repeat.max_attempts
+    last = done[-1].outcome
+    return last in trial.repeat.when and len(done) < trial.repeat.max_attempts
 
 
 # Called before each attempt; returning False ends the session (resumably).
@@ -79,7 +47,7 @@ AfterAttempt = Callable[[PlannedTrial, AttemptResult], None]
 class Session:
     def __init__(
         self,
-        store: Store,
+        store: SessionStore,
         engine: Engine,
         plan: Plan,
         participant: Participant,
@@ -97,27 +65,59 @@ class Session:
         self.after_attempt = after_attempt
         self.results: list[AttemptResult] = []
         self.ended_early = False
+        self._redo: list[tuple[int, str]] = []
 
     def journal(self, event: str, **fields: Any) -> None:
         """Journal on the session clock: wall time live, simulated time in dry runs."""
         clock = self.engine.clock
-        self.store.journal.append(event, clock.to_ns(clock.now()), **fields)
+        self.store.journal.append(event, time_ns=clock.to_ns(clock.now()), **fields)
 
-    def run(self, progress: Progress | None = None) -> list[AttemptResult]:
-        """Run every trial still to do; returns this run's attempts."""
-        progress = progress or Progress()
+    def request_redo(self, index: int, reason: str) -> None:
+        """The operator redoes a finished trial: a deviation, and one more attempt."""
+        self.journal("deviation", kind="redo", index=index, reason=reason)
+        self._redo.append((index, reason))
+
+    def note(self, text: str) -> None:
+        self.journal("note", text=text)
+
+    def run(self, state: SessionState | None = None) -> list[AttemptResult]:
+        """Run every trial still to do (all of them, or what ``state`` leaves); returns
+        this run's attempts. Stops early, resumably, if ``before_attempt`` says so."""
+        state = state or SessionState()
         for trial in self.plan.trials:
-            while needs_attempt(trial, progress.attempts.get(trial.index, [])):
-                attempt = len(progress.attempts.get(trial.index, [])) + 1
-                if self.before_attempt is not None and not self.before_attempt(trial, attempt):
-                    self.ended_early = True
+            while True:
+                if not self._redos(state):
                     return self.results
-                record = self._attempt(trial, attempt)
-                progress.add(record)
-        self.journal("session_end", attempts=sum(len(v) for v in progress.attempts.values()))
+                if not needs_attempt(trial, state.attempts.get(trial.index, [])):
+                    break
+                if not self._one(trial, state):
+                    return self.results
+        if not self._redos(state):
+            return self.results
+        total = sum(len(v) for v in state.attempts.values())
+        self.journal("session_end", attempts=total)
         return self.results
 
-    def _attempt(self, trial: PlannedTrial, attempt: int) -> AttemptRecord:
+    def _redos(self, state: SessionState) -> bool:
+        while self._redo:
+            index, _ = self._redo.pop(0)
+            if not self._one(self.plan.trial(index), state):
+                return False
+        return True
+
+    def _one(self, trial: PlannedTrial, state: SessionState) -> bool:
+        attempt = state.next_attempt(trial.index)
+        if self.before_attempt is not None and not self.before_attempt(trial, attempt):
+            self.ended_early = True
+            return False
+        result, file = self._attempt(trial, attempt)
+        done = Attempt(attempt, result.outcome, str(result.stop_reason), file)
+        state.attempts.setdefault(trial.index, []).append(done)
+        if self.after_attempt is not None:
+            self.after_attempt(trial, result)
+        return True
+
+    def _attempt(self, trial: PlannedTrial, attempt: int) -> tuple[AttemptResult, str]:
         file = self.store.attempt_path(trial.index, attempt).name
         self.journal("trial_start", index=trial.index, attempt=attempt, file=file)
         meta = dict(self.metadata)
@@ -143,9 +143,7 @@ class Session:
             answered_by=result.answered_by,
             file=file,
         )
-        if self.after_attempt is not None:
-            self.after_attempt(trial, result)
-        return AttemptRecord(trial.index, attempt, result.outcome, str(result.stop_reason), file)
+        return result, file
 
 
 def _close(recorder: Recorder) -> str | None:
