@@ -18,6 +18,7 @@ from trialrunner.engine import Scene
 from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.protocol.loader import LoadedProtocol, load_protocol, load_rig
 from trialrunner.protocol.plan import PlannedTrial, plan_session
+from trialrunner.resume import Resumable
 from trialrunner.runtime import build_runtime, create_store, file_metadata
 from trialrunner.session import Session
 from trialrunner.sim.devices import SimContext
@@ -99,3 +100,19 @@ def run_participant(job: DryRunJob) -> Path:
         session.journal("session_start", participant=participant.id, seed=plan.seed, dry_run=True)
         session.run()
     return store.dir
+
+
+def resume_dry_run(r: Resumable, pace: float | None = None) -> Path:
+    """Continue an interrupted dry run where its journal ends."""
+    manifest = r.store.manifest
+    seed = int(manifest["sim_seed"])
+    sim = sim_participant(seed, r.participant.number)
+    # Anchor the new simulated clock after the journal's last entry: time stays monotonic.
+    clock = SimClock(wall_anchor_ns=r.last_time_ns + 1_000_000_000, pace=pace)
+    world = sim_world(clock, r.loaded, r.rig.rig.workcell, sim, seed)
+    scene = SimScene(world, seed)
+    ctx = SimContext(clock, world)
+    with r.store, build_runtime(r.loaded, r.rig, clock, scene, GroundTruthOutcomes(), ctx) as rt:
+        meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
+        Session(r.store, rt.engine, r.plan, r.participant, meta).run(r.state)
+    return r.store.dir

@@ -1,0 +1,52 @@
+"""``trialrunner resume SESSION_DIR``: continue a session after a crash or power loss."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "resume",
+        help="continue an interrupted session (live or dry run)",
+        description="Close the attempt that was in progress as 'interrupted' (its partial "
+        "recording is kept), then continue the session with the same plan. Refuses if the "
+        "protocol changed.",
+    )
+    p.add_argument("session", type=Path, help="the session folder (with session.json)")
+    p.add_argument("--pace", type=float, metavar="X", help="dry runs: X × real time")
+    p.add_argument("--json", action="store_true", help="print the session's summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from trialrunner.analysis.summary import render_summary, summarize_sessions
+    from trialrunner.resume import open_for_resume
+
+    resumable = open_for_resume(args.session)
+    err = Console(stderr=True)
+    if resumable.interrupted is not None:
+        index, attempt = resumable.interrupted
+        err.print(f"trial {index} attempt {attempt} was interrupted: marked, its file kept")
+    if not resumable.store.manifest.get("dry_run"):
+        from trialrunner.console.app import resume_live
+
+        code: int = resume_live(resumable)
+        return code
+    from trialrunner.dryrun import resume_dry_run
+
+    session = resume_dry_run(resumable, args.pace)
+    doc = summarize_sessions([session])
+    if args.json:
+        json.dump(doc, sys.stdout, indent=2, sort_keys=True)
+        sys.stdout.write("\n")
+    else:
+        render_summary(doc, Console())
+    err.print(f"session complete: {session}")
+    return 0

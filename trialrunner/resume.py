@@ -1,0 +1,98 @@
+"""Re-opening an interrupted session: re-derive the plan, check it, close the torn attempt.
+
+A session can be resumed only with the protocol it started with: the plan is
+re-derived from the protocol file, the participant and the seed in the manifest,
+and refused if the protocol's hash or the plan differ. The attempt that was in
+progress when the process died is journaled as ``interrupted`` (its partial
+recording stays on disk, readable), then the session continues — with that
+trial again if the repeat policy says so — and the rest of the plan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from trialrunner.errors import InputError, Problem
+from trialrunner.participant import Participant
+from trialrunner.protocol.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
+from trialrunner.protocol.plan import Plan, plan_session
+from trialrunner.recording.journal import SessionState
+from trialrunner.recording.store import SessionStore
+from trialrunner.types import Outcome, StopReason
+
+
+@dataclass
+class Resumable:
+    store: SessionStore
+    loaded: LoadedProtocol
+    rig: LoadedRig
+    participant: Participant
+    plan: Plan
+    state: SessionState
+    last_time_ns: int
+    interrupted: tuple[int, int] | None  # (index, attempt) closed as interrupted now
+
+
+def _refuse(where: Path, message: str) -> InputError:
+    return InputError([Problem(str(where), 0, 0, "", message)])
+
+
+def _protocol(store: SessionStore) -> LoadedProtocol:
+    manifest = store.manifest
+    path = Path(manifest["protocol_path"])
+    if not path.exists():
+        raise _refuse(path, "the session's protocol file is gone; restore it to resume "
+                      f"(a copy is kept in {store.dir / 'protocol.yaml'})")  # fmt: skip
+    loaded = load_protocol(path)
+    if loaded.sha256 != manifest["protocol_sha256"]:
+        raise _refuse(
+            path,
+            "the protocol changed since this session started (sha256 "
+            f"{manifest['protocol_sha256'][:12]}… then, {loaded.sha256[:12]}… now); resume "
+            "refuses: restore the original (a copy is in the session folder) or start a "
+            "new session",
+        )
+    return loaded
+
+
+def open_for_resume(session_dir: Path) -> Resumable:
+    if not (session_dir / "session.json").is_file():
+        raise _refuse(session_dir, "not a session folder (no session.json)")
+    store = SessionStore.open(session_dir)
+    try:
+        return _prepare(store)
+    except BaseException:
+        store.close()
+        raise
+
+
+def _prepare(store: SessionStore) -> Resumable:
+    manifest = store.manifest
+    loaded = _protocol(store)
+    rig = load_rig(Path(manifest["rig_path"]))
+    if rig.rig.id != manifest["rig"]:
+        raise _refuse(rig.path, f"rig is {rig.rig.id!r}, the session ran on {manifest['rig']!r}")
+    participant = Participant.model_validate(manifest["participant"])
+    plan = plan_session(loaded.protocol, participant.id, participant.number, int(manifest["seed"]))
+    if plan.to_json()["trials"] != manifest["plan"]:
+        raise _refuse(store.dir / "session.json", "the re-derived plan differs from the "
+                      "session's plan; resume refuses")  # fmt: skip
+    entries = store.entries()
+    state = store.state()
+    if state.ended:
+        raise _refuse(store.dir, "this session is complete; there is nothing to resume")
+    last_ns = max((int(e["time_ns"]) for e in entries), default=0)
+    interrupted = None
+    if state.in_progress is not None:
+        ip = state.in_progress
+        last_ns += 1
+        store.journal.append(
+            "trial_end", time_ns=last_ns, index=ip.index, attempt=ip.attempt,
+            outcome=str(Outcome.INTERRUPTED), stop_reason=str(StopReason.INTERRUPTED),
+            answered_by="engine", file=ip.file,
+        )  # fmt: skip
+        interrupted = (ip.index, ip.attempt)
+    last_ns += 1
+    store.journal.append("resume", time_ns=last_ns, interrupted=interrupted)
+    return Resumable(store, loaded, rig, participant, plan, store.state(), last_ns, interrupted)
