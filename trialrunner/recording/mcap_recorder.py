@@ -1,0 +1,368 @@
+"""The MCAP recorder: one file per trial attempt, written by its own thread.
+
+Callers (the engine, sensor callbacks) only JSON-encode and append to a bounded
+queue; a chunk close can stall for several milliseconds and an fsync for more, so
+only the writer thread ever touches the ``mcap`` Writer or the file. Crash safety
+comes from flushing: the open chunk is closed and written at least every
+``flush_interval_s`` of session time *and* of wall time (so a kill loses at most
+that much), and fsync'ed every ``flush_interval_s`` of wall time and on ``flush()``.
+
+Failure is loud, never a silent drop: if the queue is full or the writer thread has
+failed (disk full, no permission), ``write``/``flush``/``close`` raise
+``RecorderError``, and the engine halts the robot. Counters (enqueued, written,
+dropped) are written into the file at close as a ``/recorder`` message and a
+``recorder_stats`` metadata record.
+
+Messages are encoded with sorted keys and fixed separators, so the same data gives
+the same bytes; ``log_time`` = ``publish_time`` = ``to_ns(t)`` on the session clock.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+
+from trialrunner import __version__
+from trialrunner.recording.base import Recorder, RecorderError
+from trialrunner.recording.provenance import recorder_metadata
+from trialrunner.recording.topics import RECORDER, topic_spec
+
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+
+# 256 KiB chunks: zstd closes one in ~1-2 ms on the writer thread; the one-second flush
+# usually closes them earlier anyway.
+DEFAULT_CHUNK_SIZE = 256 * 1024
+_POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
+_WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
+_JOIN_TIMEOUT_S = 30.0
+
+_encode = json.JSONEncoder(separators=(",", ":"), sort_keys=True, allow_nan=False).encode
+
+
+def encode_message(message: Mapping[str, Any]) -> bytes:
+    """Deterministic JSON bytes of a message (sorted keys, no spaces, no NaN)."""
+    return _encode(message).encode()
+
+
+@dataclass(frozen=True, slots=True)
+class RecorderStats:
+    enqueued: int
+    written: int
+    dropped: int
+
+    def to_dict(self) -> dict[str, int]:
+        return {"enqueued": self.enqueued, "written": self.written, "dropped": self.dropped}
+
+
+class McapRecorder(Recorder):
+    """Record topics to ``path`` (created; an existing file is never overwritten)."""
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        to_ns: Callable[[float], int],
+        metadata: Mapping[str, Mapping[str, str]],
+        attachments: Sequence[tuple[str, str, bytes]] = (),
+        queue_size: int = 65536,
+        flush_interval_s: float = 1.0,
+        compression: str = "zstd",
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        start_t: float = 0.0,
+        max_wait_s: float = 0.0,
+    ) -> None:
+        if compression not in _COMPRESSION:
+            raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}")
+        if queue_size < 1 or flush_interval_s <= 0:
+            raise ValueError("queue_size must be ≥ 1 and flush_interval_s > 0")
+        self.path = Path(path)
+        self._to_ns = to_ns
+        self._metadata = _checked_metadata(metadata)
+        self._attachments = tuple(attachments)
+        self._queue_size = queue_size
+        # Back-pressure, for simulated time only: a producer that outruns the writer
+        # waits (up to max_wait_s) for the queue to drain to a quarter. Live sessions
+        # keep 0, so a sensor callback never waits on the disk.
+        self._max_wait = max_wait_s
+        self._high_water = queue_size if max_wait_s <= 0 else max(1, queue_size // 2)
+        self._low_water = max(0, queue_size // 4)
+        self._interval = flush_interval_s
+        self._compression = compression
+        self._chunk_size = chunk_size
+        self._start_t = start_t
+
+        self._queue: deque[tuple[str, float, bytes]] = deque()
+        self._known_topics: set[str] = set()
+        self._unavailable = False  # set once failed or closed: the one flag write() reads
+        self._error: BaseException | None = None
+        self._closed = False
+        self._stop = False
+        self._popped = 0  # writer thread only
+        self._written = 0  # writer thread only
+        self._dropped = 0  # under _lock
+        self._lock = threading.Lock()
+        self._flush_requested = 0
+        self._flush_done = 0
+        self._flush_cond = threading.Condition()
+        self._started = threading.Event()
+        self._last_t = start_t  # latest session time written (writer thread)
+
+        try:
+            self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - owned by the thread
+        except OSError as exc:
+            raise RecorderError(f"cannot create recording {self.path}: {exc}") from exc
+        self._thread = threading.Thread(
+            target=self._run, name=f"mcap-writer:{self.path.name}", daemon=True
+        )
+        self._thread.start()
+        self._started.wait()
+        if self._error is not None:
+            self._thread.join()
+            self._closed = True
+            raise RecorderError(f"cannot start recording {self.path}: {self._error}")
+
+    # -- caller side ------------------------------------------------------------------
+
+    def write(self, topic: str, t: float, message: Mapping[str, Any]) -> None:
+        if self._unavailable:
+            self._count_drop()
+            self._raise_unavailable()
+        if topic not in self._known_topics:
+            if topic_spec(topic) is None or topic == RECORDER:
+                raise RecorderError(f"unknown topic {topic!r} (see recording/topics.py)")
+            self._known_topics.add(topic)
+        try:
+            data = _encode(message).encode()
+        except (TypeError, ValueError) as exc:
+            self._count_drop()
+            raise RecorderError(f"message on {topic} is not JSON-encodable: {exc}") from exc
+        queue = self._queue
+        # Unlocked length check: with several producer threads the bound may be passed
+        # by a few messages, never silently exceeded by more.
+        if len(queue) >= self._high_water:
+            self._wait_for_room()
+        queue.append((topic, t, data))
+
+    def flush(self, timeout_s: float = 10.0) -> None:
+        """Block until everything written so far is in the file and fsync'ed."""
+        if self._unavailable:
+            self._raise_unavailable()
+        with self._flush_cond:
+            self._flush_requested += 1
+            target = self._flush_requested
+            done = self._flush_cond.wait_for(
+                lambda: self._flush_done >= target or self._error is not None, timeout_s
+            )
+        if self._error is not None:
+            self._raise_unavailable()
+        if not done:
+            raise RecorderError(f"recorder flush of {self.path} timed out after {timeout_s} s")
+
+    def close(self) -> None:
+        """Drain, write the counters, finish the file; idempotent.
+
+        Raises ``RecorderError`` if the writer failed: the file is then torn (readable
+        up to its last flush with ``reader.read_messages``, fixable with ``recover``).
+        Dropped messages were each reported by the ``write`` that dropped them.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        self._unavailable = True
+        self._stop = True
+        self._thread.join(_JOIN_TIMEOUT_S)
+        if self._thread.is_alive():
+            raise RecorderError(f"recorder for {self.path} did not finish in {_JOIN_TIMEOUT_S} s")
+        if self._error is not None:
+            raise RecorderError(f"recording to {self.path} failed: {self._error}")
+
+    @property
+    def stats(self) -> RecorderStats:
+        popped = self._popped
+        return RecorderStats(
+            enqueued=popped + len(self._queue),
+            written=self._written,
+            dropped=self._dropped + (popped - self._written if self._error else 0),
+        )
+
+    @property
+    def failed(self) -> bool:
+        return self._error is not None
+
+    def __enter__(self) -> McapRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def _wait_for_room(self) -> None:
+        deadline = time.monotonic() + self._max_wait
+        while len(self._queue) > self._low_water and time.monotonic() < deadline:
+            if self._error is not None:
+                break
+            time.sleep(0.0005)  # hands the GIL to the writer thread
+        if self._error is not None:
+            self._count_drop()
+            self._raise_unavailable()
+        if len(self._queue) >= self._queue_size:
+            self._count_drop()
+            raise RecorderError(
+                f"recorder queue full ({self._queue_size} messages): the disk cannot keep up"
+            )
+
+    def _count_drop(self) -> None:
+        with self._lock:
+            self._dropped += 1
+
+    def _raise_unavailable(self) -> None:
+        if self._error is not None:
+            raise RecorderError(f"recording to {self.path} failed: {self._error}")
+        raise RecorderError(f"recording {self.path} is closed")
+
+    # -- writer thread ------------------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            writer = self._start_writer()
+        except BaseException as exc:  # report any failure to the constructor
+            self._fail(exc)
+            self._started.set()
+            return
+        self._started.set()
+        try:
+            self._loop(writer)
+            self._finish(writer)
+        except BaseException as exc:  # disk full, no permission, a bad clock: surface it
+            self._fail(exc)
+
+    def _start_writer(self) -> Writer:
+        writer = Writer(
+            self._file, chunk_size=self._chunk_size, compression=_COMPRESSION[self._compression]
+        )
+        writer.start(profile="", library=f"trialrunner/{__version__}")
+        for name, record in self._metadata.items():
+            writer.add_metadata(name, record)
+        writer.add_metadata(
+            "recorder",
+            {
+                **recorder_metadata(),
+                "compression": self._compression,
+                "queue_size": str(self._queue_size),
+                "flush_interval_s": repr(self._interval),
+            },
+        )
+        log_time = self._to_ns(self._start_t)
+        for name, media_type, data in self._attachments:
+            writer.add_attachment(0, log_time, name, media_type, data)
+        self._sync(writer)
+        return writer
+
+    def _loop(self, writer: Writer) -> None:
+        queue, pop, to_ns, add = self._queue, self._queue.popleft, self._to_ns, writer.add_message
+        channels: dict[str, list[int]] = {}  # topic -> [channel id, next sequence]
+        interval = self._interval
+        next_wall_flush = time.monotonic() + interval
+        next_log_flush: float | None = None
+        while True:
+            stopping = self._stop  # read before draining: nothing is enqueued after close
+            flush_target = self._flush_requested
+            n = 0
+            last_t = self._last_t
+            while queue:
+                topic, t, data = pop()
+                self._popped += 1
+                channel = channels.get(topic)
+                if channel is None:
+                    channel = channels[topic] = [self._register(writer, topic), 0]
+                log_time = to_ns(t)
+                last_t = t
+                add(channel[0], log_time, data, log_time, channel[1])
+                channel[1] += 1
+                self._written += 1
+                if next_log_flush is None:
+                    next_log_flush = t + interval
+                elif t >= next_log_flush:
+                    writer.flush()  # type: ignore[no-untyped-call]  # close the chunk: a kill now loses < interval of data
+                    next_log_flush = t + interval
+                n += 1
+                if n % _WALL_CHECK_EVERY == 0 and time.monotonic() >= next_wall_flush:
+                    self._sync(writer)
+                    next_wall_flush = time.monotonic() + interval
+            self._last_t = max(self._last_t, last_t)
+            if flush_target > self._flush_done:
+                self._sync(writer)
+                next_wall_flush = time.monotonic() + interval
+                with self._flush_cond:
+                    self._flush_done = flush_target
+                    self._flush_cond.notify_all()
+            if stopping:
+                return
+            if time.monotonic() >= next_wall_flush:
+                self._sync(writer)
+                next_wall_flush = time.monotonic() + interval
+            if not queue:
+                time.sleep(_POLL_S)
+
+    def _register(self, writer: Writer, topic: str) -> int:
+        spec = topic_spec(topic)
+        assert spec is not None  # write() checked it
+        schema_id = writer.register_schema(
+            spec.schema_name, "jsonschema", encode_message(spec.json_schema)
+        )
+        return int(writer.register_channel(topic, "json", schema_id))
+
+    def _sync(self, writer: Writer) -> None:
+        writer.flush()  # type: ignore[no-untyped-call]
+        os.fsync(self._file.fileno())
+
+    def _finish(self, writer: Writer) -> None:
+        with self._lock:  # a write racing close() is counted, not lost silently
+            self._dropped += len(self._queue)
+            self._queue.clear()
+        stats = self.stats.to_dict()
+        channel = self._register(writer, RECORDER)
+        log_time = self._to_ns(self._last_t)
+        writer.add_message(channel, log_time, encode_message(stats), log_time, 0)
+        writer.add_metadata("recorder_stats", {k: str(v) for k, v in stats.items()})
+        writer.finish()  # type: ignore[no-untyped-call]
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+
+    def _fail(self, exc: BaseException) -> None:
+        self._error = exc
+        self._unavailable = True
+        with self._flush_cond:
+            self._flush_cond.notify_all()
+        # The buffered tail cannot be written either; the file stays torn (but readable).
+        with contextlib.suppress(OSError):
+            self._file.close()
+
+
+def _checked_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict[str, str]]:
+    checked: dict[str, dict[str, str]] = {}
+    for name, record in metadata.items():
+        if not all(isinstance(k, str) and isinstance(v, str) for k, v in record.items()):
+            raise TypeError(f"metadata record {name!r} must map str to str")
+        checked[name] = dict(record)
+    return checked

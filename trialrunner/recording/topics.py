@@ -1,0 +1,287 @@
+"""The topic contract: every topic a trial recording carries and its JSON Schema.
+
+Analysis scripts are written against these names and fields, so they change only
+with a new major version. Units are SI (m, N, N·m); axes as in REP 103 (x along the
+arm toward the shoulder, z up).
+
+Two topics use Foxglove's well-known schemas, because their messages are exactly
+those schemas (checked against foxglove-sdk ``schemas/jsonschema/PoseInFrame.json``
+and ``Log.json``; the optional ``message_id`` / ``lineage`` fields are never sent):
+``/ee_pose`` is ``foxglove.PoseInFrame`` and ``/events`` is ``foxglove.Log``. Every
+other schema has a ``trialrunner.*`` name so no viewer mistakes it for a Foxglove type.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any
+
+CAPACITANCE = "/capacitance"
+FT = "/ft"
+FT_RAW = "/ft/raw"
+EE_POSE = "/ee_pose"
+COMMAND = "/command"
+CONTROLLER = "/controller"
+EVENTS = "/events"
+TRIAL = "/trial"
+SIM_TRUTH = "/sim/truth"
+RECORDER = "/recorder"  # written by the recorder itself when it closes
+SIM_PREFIX = "/sim/"  # any /sim/<name> topic carries simulator ground truth
+
+JSON_SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
+
+
+class LogLevel(IntEnum):
+    """``foxglove.LogLevel`` values."""
+
+    UNKNOWN = 0
+    DEBUG = 1
+    INFO = 2
+    WARNING = 3
+    ERROR = 4
+    FATAL = 5
+
+
+@dataclass(frozen=True, slots=True)
+class TopicSpec:
+    schema_name: str
+    json_schema: dict[str, Any]
+
+
+def _number(description: str) -> dict[str, Any]:
+    return {"type": "number", "description": description}
+
+
+def _nullable_number(description: str) -> dict[str, Any]:
+    return {"type": ["number", "null"], "description": description}
+
+
+def _object(
+    title: str, properties: dict[str, Any], *, additional: bool | dict[str, Any] = False
+) -> dict[str, Any]:
+    return {
+        "$schema": JSON_SCHEMA_DRAFT,
+        "title": title,
+        "type": "object",
+        "properties": properties,
+        "required": sorted(properties),
+        "additionalProperties": additional,
+    }
+
+
+_TIME = {
+    "type": "object",
+    "title": "time",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
+    },
+}
+
+
+def _wrench(title: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    properties: dict[str, Any] = {
+        "fx": _number("force along x (N)"),
+        "fy": _number("force along y (N)"),
+        "fz": _number("force along z (N)"),
+        "tx": _number("torque about x (N·m)"),
+        "ty": _number("torque about y (N·m)"),
+        "tz": _number("torque about z (N·m)"),
+    }
+    properties.update(extra or {})
+    return _object(title, properties)
+
+
+_POSE_IN_FRAME: dict[str, Any] = {
+    "title": "foxglove.PoseInFrame",
+    "description": "A timestamped pose for an object or reference frame in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": {**_TIME, "description": "Timestamp of pose"},
+        "frame_id": {
+            "type": "string",
+            "description": "Frame of reference for pose position and orientation",
+        },
+        "pose": {
+            "title": "foxglove.Pose",
+            "description": "Pose in 3D space",
+            "type": "object",
+            "properties": {
+                "position": {
+                    "title": "foxglove.Vector3",
+                    "type": "object",
+                    "properties": {axis: {"type": "number"} for axis in "xyz"},
+                    "required": ["x", "y", "z"],
+                },
+                "orientation": {
+                    "title": "foxglove.Quaternion",
+                    "type": "object",
+                    "properties": {axis: {"type": "number"} for axis in "xyzw"},
+                    "required": ["x", "y", "z", "w"],
+                },
+            },
+            "required": ["position", "orientation"],
+        },
+    },
+    "required": ["timestamp", "frame_id", "pose"],
+}
+
+_LOG: dict[str, Any] = {
+    "title": "foxglove.Log",
+    "description": "A log message",
+    "type": "object",
+    "properties": {
+        "timestamp": {**_TIME, "description": "Timestamp of log message"},
+        "level": {
+            "title": "foxglove.LogLevel",
+            "description": "Log level",
+            "oneOf": [{"title": level.name, "const": int(level)} for level in LogLevel],
+        },
+        "message": {"type": "string", "description": "Log message"},
+        "name": {"type": "string", "description": "Event kind, e.g. safety.force_limit"},
+        "file": {"type": "string", "description": "Filename"},
+        "line": {"type": "integer", "minimum": 0, "description": "Line number in the file"},
+    },
+    "required": ["timestamp", "level", "message", "name", "file", "line"],
+}
+
+_SIM_TRUTH = {
+    "$schema": JSON_SCHEMA_DRAFT,
+    "title": "trialrunner.SimTruth",
+    "description": "Simulator ground truth (dry runs only): true distance, arm, garment, forces",
+    "type": "object",
+    "additionalProperties": {"type": ["number", "string", "boolean", "null"]},
+}
+
+TOPICS: dict[str, TopicSpec] = {
+    CAPACITANCE: TopicSpec(
+        "trialrunner.Capacitance",
+        _object(
+            "trialrunner.Capacitance",
+            {
+                "raw_counts": {"type": "integer", "description": "filtered reading (FDAT)"},
+                "baseline_counts": _nullable_number("host baseline; null until taken"),
+                "delta_c": _nullable_number("baseline − raw, clipped at ≥ −3.5"),
+                "distance_m": _nullable_number("sensor-model distance (m)"),
+            },
+        ),
+    ),
+    FT: TopicSpec("trialrunner.Wrench", _wrench("trialrunner.Wrench")),
+    FT_RAW: TopicSpec(
+        "trialrunner.RawWrench",
+        _wrench(
+            "trialrunner.RawWrench",
+            {
+                "status": {"type": "integer", "description": "device status word (0 = ok)"},
+                "sequence": {"type": ["integer", "null"], "description": "device counter"},
+            },
+        ),
+    ),
+    EE_POSE: TopicSpec("foxglove.PoseInFrame", _POSE_IN_FRAME),
+    COMMAND: TopicSpec(
+        "trialrunner.Command",
+        _object(
+            "trialrunner.Command",
+            {
+                "x": _number("target x (m)"),
+                "y": _number("target y (m)"),
+                "z": _number("target z (m)"),
+                "source": {"type": "string", "description": "who issued it"},
+                "clamped": {"type": "boolean", "description": "changed by the safety gate"},
+            },
+        ),
+    ),
+    CONTROLLER: TopicSpec(
+        "trialrunner.ControllerStep",
+        _object(
+            "trialrunner.ControllerStep",
+            {
+                "d_desired_m": _number("distance set point (m)"),
+                "d_measured_m": _nullable_number("measured distance (m)"),
+                "error_m": _nullable_number("d_desired − d_measured (m)"),
+                "dz_m": _number("vertical step commanded (m)"),
+                "x_m": _number("position along the arm (m)"),
+                "z_m": _number("height (m)"),
+            },
+        ),
+    ),
+    EVENTS: TopicSpec("foxglove.Log", _LOG),
+    TRIAL: TopicSpec(
+        "trialrunner.TrialMarker",
+        _object(
+            "trialrunner.TrialMarker",
+            {
+                "marker": {"enum": ["start", "end"]},
+                "index": {"type": "integer", "minimum": 1},
+                "attempt": {"type": "integer", "minimum": 1},
+                "spec": {"type": "object"},
+                "outcome": {"type": ["string", "null"]},
+                "stop_reason": {"type": ["string", "null"]},
+                "answered_by": {"type": ["string", "null"]},
+            },
+            additional=True,
+        ),
+    ),
+    SIM_TRUTH: TopicSpec("trialrunner.SimTruth", _SIM_TRUTH),
+    RECORDER: TopicSpec(
+        "trialrunner.RecorderStats",
+        _object(
+            "trialrunner.RecorderStats",
+            {
+                "enqueued": {"type": "integer"},
+                "written": {"type": "integer"},
+                "dropped": {"type": "integer"},
+            },
+        ),
+    ),
+}
+
+
+def topic_spec(topic: str) -> TopicSpec | None:
+    """The spec of a known topic; any ``/sim/<name>`` is simulator truth."""
+    spec = TOPICS.get(topic)
+    if spec is None and topic.startswith(SIM_PREFIX) and len(topic) > len(SIM_PREFIX):
+        return TOPICS[SIM_TRUTH]
+    return spec
+
+
+def _stamp(t_ns: int) -> dict[str, int]:
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def pose_in_frame(
+    t_ns: int,
+    x: float,
+    y: float,
+    z: float,
+    qx: float,
+    qy: float,
+    qz: float,
+    qw: float,
+    frame_id: str = "base",
+) -> dict[str, Any]:
+    """A ``foxglove.PoseInFrame`` message."""
+    return {
+        "timestamp": _stamp(t_ns),
+        "frame_id": frame_id,
+        "pose": {
+            "position": {"x": x, "y": y, "z": z},
+            "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
+        },
+    }
+
+
+def log_message(
+    t_ns: int, level: int, name: str, message: str, file: str = "", line: int = 0
+) -> dict[str, Any]:
+    """A ``foxglove.Log`` message; ``name`` is the event kind (``contact.start``)."""
+    return {
+        "timestamp": _stamp(t_ns),
+        "level": int(level),
+        "message": message,
+        "name": name,
+        "file": file,
+        "line": line,
+    }
