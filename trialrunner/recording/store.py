@@ -1,0 +1,218 @@
+"""The on-disk session: one folder per session, nothing in its path but pseudonyms.
+
+Layout (documented in the README)::
+
+    <out>/<study>/<participant>/session-NN/
+        session.json            manifest (replaced atomically: tmp + fsync + rename)
+        protocol.yaml, rig.yaml the exact files the session ran with
+        journal.jsonl           append-only, fsync'ed log of every state change
+        trial-<index:03d>-a<attempt>.mcap   one recording per attempt, never overwritten
+
+Session folders are numbered ``session-01``, ``session-02``, … in creation order;
+``os.mkdir`` claims the next free number atomically, so two operators cannot share
+one. No dates or names appear in any path.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from trialrunner.clock import Clock, SimClock
+from trialrunner.recording.journal import Journal, SessionState, read_journal, replay
+from trialrunner.recording.mcap_recorder import McapRecorder
+
+MANIFEST = "session.json"
+JOURNAL = "journal.jsonl"
+PROTOCOL_COPY = "protocol.yaml"
+RIG_COPY = "rig.yaml"
+_SESSION_DIR = re.compile(r"^session-(\d{2,})$")
+_SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
+# In simulated time a producer may wait for the writer (nothing real is moving);
+# on a live rig it never does: a full queue faults the trial instead.
+SIM_MAX_WAIT_S = 10.0
+
+
+class SessionStoreError(Exception):
+    """A session folder that cannot be created, opened or updated."""
+
+
+def _check_id(kind: str, value: str) -> str:
+    if not _SAFE_ID.match(value):
+        raise ValueError(f"{kind} {value!r} cannot name a folder (letters, digits, _ and -)")
+    return value
+
+
+def write_json_atomic(path: Path, data: Mapping[str, Any]) -> None:
+    """Replace ``path`` so a reader sees the old or the new content, never a mix."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    text = json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _write_durable(path: Path, text: str) -> None:
+    with open(path, "x", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _claim_session_dir(parent: Path) -> Path:
+    parent.mkdir(parents=True, exist_ok=True)
+    taken = [int(m.group(1)) for p in parent.iterdir() if (m := _SESSION_DIR.match(p.name))]
+    number = max(taken, default=0) + 1
+    while True:
+        candidate = parent / f"session-{number:02d}"
+        try:
+            candidate.mkdir()
+        except FileExistsError:
+            number += 1
+            continue
+        _fsync_dir(parent)
+        return candidate
+
+
+class SessionStore:
+    """A session folder: manifest, journal, protocol/rig copies and attempt files."""
+
+    def __init__(self, session_dir: Path, manifest: dict[str, Any], journal: Journal) -> None:
+        self.dir = session_dir
+        self._manifest = manifest
+        self.journal = journal
+
+    @classmethod
+    def create(
+        cls,
+        out: Path,
+        *,
+        study_id: str,
+        participant_id: str,
+        manifest: Mapping[str, Any],
+        protocol_text: str,
+        rig_text: str,
+    ) -> SessionStore:
+        parent = (
+            Path(out)
+            / _check_id("study id", study_id)
+            / _check_id("participant id", participant_id)
+        )
+        try:
+            session_dir = _claim_session_dir(parent)
+            full = {
+                **manifest,
+                "study_id": study_id,
+                "participant_id": participant_id,
+                "session": session_dir.name,
+            }
+            _write_durable(session_dir / PROTOCOL_COPY, protocol_text)
+            _write_durable(session_dir / RIG_COPY, rig_text)
+            write_json_atomic(session_dir / MANIFEST, full)
+            journal = Journal(session_dir / JOURNAL)
+        except OSError as exc:
+            raise SessionStoreError(f"cannot create a session under {parent}: {exc}") from exc
+        return cls(session_dir, full, journal)
+
+    @classmethod
+    def open(cls, session_dir: Path) -> SessionStore:
+        session_dir = Path(session_dir)
+        manifest_path = session_dir / MANIFEST
+        try:
+            manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+        except FileNotFoundError as exc:
+            raise SessionStoreError(
+                f"{session_dir} is not a session folder (no {MANIFEST})"
+            ) from exc
+        except ValueError as exc:
+            raise SessionStoreError(f"{manifest_path}: not valid JSON: {exc}") from exc
+        if not isinstance(manifest, dict):
+            raise SessionStoreError(f"{manifest_path}: the manifest must be a JSON object")
+        return cls(session_dir, manifest, Journal(session_dir / JOURNAL))
+
+    @property
+    def manifest(self) -> dict[str, Any]:
+        return dict(self._manifest)
+
+    @property
+    def protocol_text(self) -> str:
+        return (self.dir / PROTOCOL_COPY).read_text(encoding="utf-8")
+
+    @property
+    def rig_text(self) -> str:
+        return (self.dir / RIG_COPY).read_text(encoding="utf-8")
+
+    def update_manifest(self, **fields: Any) -> None:
+        updated = {**self._manifest, **fields}
+        write_json_atomic(self.dir / MANIFEST, updated)
+        self._manifest = updated
+
+    def attempt_path(self, index: int, attempt: int) -> Path:
+        if index < 1 or attempt < 1:
+            raise ValueError("trial index and attempt are 1-based")
+        return self.dir / f"trial-{index:03d}-a{attempt}.mcap"
+
+    def attempt_files(self) -> list[Path]:
+        return sorted(self.dir.glob("trial-*-a*.mcap"))
+
+    def open_recorder(
+        self,
+        index: int,
+        attempt: int,
+        clock: Clock,
+        metadata: Mapping[str, Mapping[str, str]],
+        attachments: Sequence[tuple[str, str, bytes]] | None = None,
+        **options: Any,
+    ) -> McapRecorder:
+        """A recorder for this attempt. Attachments default to the session's protocol
+        and rig copies; ``options`` go to ``McapRecorder`` (e.g. ``compression``)."""
+        if attachments is None:
+            attachments = (
+                (PROTOCOL_COPY, "application/yaml", (self.dir / PROTOCOL_COPY).read_bytes()),
+                (RIG_COPY, "application/yaml", (self.dir / RIG_COPY).read_bytes()),
+            )
+        options.setdefault("max_wait_s", SIM_MAX_WAIT_S if isinstance(clock, SimClock) else 0.0)
+        return McapRecorder(
+            self.attempt_path(index, attempt),
+            to_ns=clock.to_ns,
+            metadata=metadata,
+            attachments=attachments,
+            start_t=clock.now(),
+            **options,
+        )
+
+    def entries(self) -> list[dict[str, Any]]:
+        return read_journal(self.journal.path)
+
+    def state(self) -> SessionState:
+        return replay(self.entries())
+
+    def close(self) -> None:
+        self.journal.close()
+
+    def __enter__(self) -> SessionStore:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
