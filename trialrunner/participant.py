@@ -8,15 +8,26 @@ no name, e-mail, birth date or free-text note can slip into a registry file.
 
 from __future__ import annotations
 
+import re
 from typing import Literal
 
 from pydantic import Field
 
+from trialrunner.errors import InputError
 from trialrunner.protocol.model import Strict
 
 PARTICIPANT_FORMAT = "trialrunner.participant/1"
-DEFAULT_ID_PATTERN = r"^P[0-9]{1,6}$"
-SIM_ID_PATTERN = r"^SIM[0-9]{2,6}$"
+ID_PATTERN = r"^[A-Z][A-Z0-9]{1,15}$"  # any pseudonym the format can hold
+DEFAULT_ID_PATTERN = r"^P[0-9]{1,6}$"  # what a registry accepts unless told otherwise
+SIM_ID_PATTERN = r"^SIM[0-9]{2,6}$"  # simulated participants: never in a registry
+PARTICIPANT_PATTERN_HELP = {
+    ID_PATTERN: "an upper-case letter, then 1 to 15 upper-case letters or digits "
+    "(a pseudonym such as P07, never a name)",
+    DEFAULT_ID_PATTERN: "'P' and 1 to 6 digits, e.g. P07",
+}
+# Simulated participants span the paper's arm lengths (0.65–0.76 m), deterministically.
+SIM_ARM_LENGTHS_CM = tuple(float(cm) for cm in range(65, 77))
+SIM_FIST_HEIGHT_CM = 80.0
 
 
 class Consent(Strict):
@@ -29,7 +40,7 @@ class Consent(Strict):
 class Participant(Strict):
     format: Literal["trialrunner.participant/1"] = Field(description="Format and version.")
     id: str = Field(
-        pattern=r"^[A-Z][A-Z0-9]{1,15}$",
+        pattern=ID_PATTERN,
         description="Pseudonymous ID (default pattern P + digits, e.g. P07).",
     )
     number: int = Field(ge=1, le=100000, description="Enrollment number (parity, Latin square).")
@@ -44,3 +55,22 @@ class Participant(Strict):
 
     def consents_to(self, form_version: str) -> bool:
         return self.consent.status == "given" and self.consent.form_version == form_version
+
+
+def simulated_participant(pid: str, consent_form_version: str = "1") -> Participant:
+    """A participant for dry runs: SIMnn has number nn and an arm length from the
+    paper's range (65 + (nn-1) mod 12 cm); no registry entry needed."""
+    if not re.fullmatch(SIM_ID_PATTERN, pid):
+        raise InputError(f"{pid!r} is not a simulated participant id (SIM01, SIM02, …)")
+    number = int(pid[3:])
+    if number < 1:
+        raise InputError(f"{pid}: simulated participant numbers start at 1 (SIM01)")
+    return Participant(
+        format=PARTICIPANT_FORMAT,
+        id=pid,
+        number=number,
+        arm_length_cm=SIM_ARM_LENGTHS_CM[(number - 1) % len(SIM_ARM_LENGTHS_CM)],
+        fist_height_cm=SIM_FIST_HEIGHT_CM,
+        handedness="right",
+        consent=Consent(status="given", form_version=consent_form_version),
+    )

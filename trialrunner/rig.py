@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, StrictBool
 
 from trialrunner.protocol.model import SensorModelSpec, Strict
 
@@ -54,7 +54,7 @@ class Rig(Strict):
     format: Literal["trialrunner.rig/1"] = Field(description="Format and version.")
     id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)
     description: str = ""
-    simulated: bool = Field(False, description="True if any device is simulated (dry runs).")
+    simulated: StrictBool = Field(False, description="True if any device is simulated (dry runs).")
     robot: DeviceSpec
     capacitive: DeviceSpec
     force_torque: DeviceSpec

@@ -14,16 +14,23 @@ study-level value to the built-in default by accident.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterable, Sequence
 from typing import Annotated, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 FORMAT = "trialrunner.protocol/1"
+SLUG_PATTERN = r"^[a-z0-9][a-z0-9_-]*$"
+# What a pattern means, for error messages (a regex is no help to a protocol author).
+PATTERN_HELP = {
+    SLUG_PATTERN: "lower-case letters, digits, '-' and '_', starting with a letter or digit "
+    "(at most 64)",
+}
 
 Slug = Annotated[
     str,
     Field(
-        pattern=r"^[a-z0-9][a-z0-9_-]*$",
+        pattern=SLUG_PATTERN,
         max_length=64,
         description="lower-case letters, digits, '-' and '_'",
     ),
@@ -32,6 +39,34 @@ PositiveCm = Annotated[float, Field(gt=0, le=500)]
 # Outcomes the engine itself assigns; answers to the outcome question may not use them.
 RESERVED_OUTCOMES = frozenset({"aborted", "fault", "interrupted", "completed"})
 TRIAL_KINDS = ("practice", "trial", "demo")
+
+FieldPath = tuple[str | int, ...]
+
+
+class FieldErrors(ValueError):
+    """Validation problems found by a model validator, each at a path inside the model.
+
+    pydantic reports a model validator's error at the model itself; the file loader
+    reads ``items`` (kept in the error's context) to point at the exact field instead.
+    """
+
+    def __init__(self, items: Sequence[tuple[FieldPath, str]]) -> None:
+        self.items = list(items)
+        super().__init__("; ".join(f"{_dotted(p)}: {m}" if p else m for p, m in self.items))
+
+
+def _dotted(path: FieldPath) -> str:
+    return "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path).lstrip(".")
+
+
+def _raise_if(items: list[tuple[FieldPath, str]]) -> None:
+    if items:
+        raise FieldErrors(items)
+
+
+def _repeated(values: Sequence[object]) -> list[int]:
+    """Indices of values that already appeared earlier in the sequence."""
+    return [i for i, v in enumerate(values) if v in values[:i]]
 
 
 class Strict(BaseModel):
@@ -74,9 +109,14 @@ class SensorModelSpec(Strict):
     @model_validator(mode="after")
     def _floor_above_pole(self) -> SensorModelSpec:
         if self.delta_c_floor_counts <= -self.beta_counts:
-            raise ValueError(
-                f"delta_c_floor_counts ({self.delta_c_floor_counts}) must be greater than "
-                f"-beta_counts ({-self.beta_counts}), or the distance would be infinite"
+            raise FieldErrors(
+                [
+                    (
+                        ("delta_c_floor_counts",),
+                        f"must be greater than -beta_counts ({-self.beta_counts}), "
+                        "or the distance would be infinite",
+                    )
+                ]
             )
         return self
 
@@ -166,16 +206,26 @@ class MotionSpec(Strict):
     @model_validator(mode="after")
     def _check_profile(self) -> MotionSpec:
         if self.profile == "random_tilt" and self.amplitude_cm <= 0:
-            raise ValueError("random_tilt needs amplitude_cm > 0")
+            raise FieldErrors([(("amplitude_cm",), "profile random_tilt needs amplitude_cm > 0")])
         if self.profile == "scripted":
             if len(self.waypoints) < 2:
-                raise ValueError("scripted motion needs at least two waypoints")
+                raise FieldErrors([(("waypoints",), "scripted motion needs at least two")])
             times = [t for t, _ in self.waypoints]
-            if any(b <= a for a, b in itertools.pairwise(times)):
-                raise ValueError("waypoint times must be strictly ascending")
+            _raise_if(
+                [
+                    (("waypoints", i + 1, 0), f"time {b} s is not after the previous ({a} s)")
+                    for i, (a, b) in enumerate(itertools.pairwise(times))
+                    if b <= a
+                ]
+            )
         elif self.waypoints:
-            raise ValueError(
-                f"waypoints are only used with profile 'scripted', not {self.profile!r}"
+            raise FieldErrors(
+                [
+                    (
+                        ("waypoints",),
+                        f"only used with profile 'scripted', not {self.profile!r}",
+                    )
+                ]
             )
         return self
 
@@ -184,7 +234,7 @@ class FixedOrder(Strict):
     """Heights in the order listed; within each height, repetitions of each method in turn."""
 
     mode: Literal["fixed"] = "fixed"
-    methods_first: bool = Field(
+    methods_first: StrictBool = Field(
         False,
         description="True: all repetitions of one method before the next (m1 m1 m2 m2); "
         "False: one of each method per repetition (m1 m2 m1 m2).",
@@ -238,7 +288,7 @@ class Answer(Strict):
     key: str = Field(min_length=1, max_length=1, description="The one key the operator presses.")
     outcome: Slug = Field(description="Outcome recorded for this answer.")
     label: str = Field(min_length=1, description="What the operator reads.")
-    success: bool = Field(False, description="Whether this answer counts as a success.")
+    success: StrictBool = Field(False, description="Whether this answer counts as a success.")
 
     @field_validator("outcome")
     @classmethod
@@ -254,11 +304,16 @@ class OutcomeQuestion(Strict):
 
     @model_validator(mode="after")
     def _unique(self) -> OutcomeQuestion:
+        items: list[tuple[FieldPath, str]] = []
         for attr in ("key", "outcome"):
             seen = [getattr(a, attr) for a in self.answers]
-            dup = sorted({v for v in seen if seen.count(v) > 1})
-            if dup:
-                raise ValueError(f"duplicate answer {attr}: {', '.join(dup)}")
+            items += [
+                (("answers", i, attr), f"{seen[i]!r} is already used by an earlier answer")
+                for i in _repeated(seen)
+            ]
+        if not any(a.success for a in self.answers):
+            items.append((("answers",), "no answer has success: true; mark the successful one"))
+        _raise_if(items)
         return self
 
 
@@ -297,16 +352,22 @@ class TrialBlock(BlockBase):
     motion: MotionSpec = Field(default_factory=MotionSpec)
     condition: Slug = Field("static", description="Condition label used by the analysis.")
     order: Order = Field(default_factory=FixedOrder)
-    recorded: bool | None = Field(
+    recorded: StrictBool | None = Field(
         None, description="Counts toward the study's analysis (default: all but practice)."
     )
 
     @model_validator(mode="after")
     def _unique_levels(self) -> TrialBlock:
-        if len(set(self.methods)) != len(self.methods):
-            raise ValueError("methods are listed more than once")
-        if len(set(self.start_heights_cm)) != len(self.start_heights_cm):
-            raise ValueError("start_heights_cm are listed more than once")
+        _raise_if(
+            [
+                ((name, i), f"{values[i]!r} is listed more than once")
+                for name, values in (
+                    ("methods", self.methods),
+                    ("start_heights_cm", self.start_heights_cm),
+                )
+                for i in _repeated(values)
+            ]
+        )
         return self
 
     @property
@@ -327,7 +388,7 @@ class CalibrationBlock(BlockBase):
     contact_delta_c_counts: float = Field(
         300.0, gt=0, description="ΔC above which the plate counts as touching (counts)."
     )
-    recorded: bool = Field(True, description="Counts toward the study's data.")
+    recorded: StrictBool = Field(True, description="Counts toward the study's data.")
 
 
 Block = Annotated[TrialBlock | CalibrationBlock, Field(discriminator="kind")]
@@ -355,47 +416,99 @@ class Protocol(Strict):
 
     @model_validator(mode="after")
     def _references(self) -> Protocol:
+        items: list[tuple[FieldPath, str]] = []
         ids = [b.id for b in self.blocks]
-        dup = sorted({i for i in ids if ids.count(i) > 1})
-        if dup:
-            raise ValueError(f"duplicate block id: {', '.join(dup)}")
+        items += [(("blocks", i, "id"), f"duplicate block id {ids[i]!r}") for i in _repeated(ids)]
         outcomes = {a.outcome for a in self.outcome_question.answers} | RESERVED_OUTCOMES
-        for policy in [self.repeat] + [b.repeat for b in self.blocks if b.repeat]:
-            unknown = [o for o in policy.when if o not in outcomes]
-            if unknown:
-                raise ValueError(
-                    f"repeat.when names unknown outcome {unknown[0]!r}; "
-                    f"known: {', '.join(sorted(outcomes))}"
+        policies: list[tuple[FieldPath, RepeatPolicy]] = [(("repeat",), self.repeat)]
+        policies += [
+            (("blocks", i, "repeat"), b.repeat) for i, b in enumerate(self.blocks) if b.repeat
+        ]
+        for where, policy in policies:
+            items += [
+                (
+                    (*where, "when", j),
+                    f"unknown outcome {o!r}; known: {', '.join(sorted(outcomes))}",
                 )
-        for b in self.blocks:
+                for j, o in enumerate(policy.when)
+                if o not in outcomes
+            ]
+        for i, b in enumerate(self.blocks):
             if isinstance(b, TrialBlock):
-                _check_trial_block(self, b)
+                items += [(("blocks", i, *p), m) for p, m in _trial_block_problems(self, b)]
+            else:
+                items += [(("blocks", i, *p), m) for p, m in _calibration_problems(self, b)]
+        _raise_if(items)
         return self
 
 
-def _check_trial_block(p: Protocol, b: TrialBlock) -> None:
-    for m in b.methods:
-        if m not in p.methods:
-            raise ValueError(
-                f"block {b.id!r}: unknown method {m!r}; defined: {', '.join(sorted(p.methods))}"
-            )
+def _defined(names: Iterable[str]) -> str:
+    listed = ", ".join(sorted(names))
+    return f"defined: {listed}" if listed else "none are defined"
+
+
+def _trial_block_problems(p: Protocol, b: TrialBlock) -> list[tuple[FieldPath, str]]:
+    items: list[tuple[FieldPath, str]] = [
+        (("methods", j), f"unknown method {m!r}; {_defined(p.methods)}")
+        for j, m in enumerate(b.methods)
+        if m not in p.methods
+    ]
     if b.garment not in p.garments:
-        raise ValueError(
-            f"block {b.id!r}: unknown garment {b.garment!r}; "
-            f"defined: {', '.join(sorted(p.garments))}"
-        )
+        items.append((("garment",), f"unknown garment {b.garment!r}; {_defined(p.garments)}"))
     if b.clothing is not None and b.clothing not in p.clothing:
-        known = ", ".join(sorted(p.clothing)) or "none"
-        raise ValueError(f"block {b.id!r}: unknown clothing {b.clothing!r}; defined: {known}")
+        items.append((("clothing",), f"unknown clothing {b.clothing!r}; {_defined(p.clothing)}"))
     order = b.order
     if isinstance(order, AlternateOrder) and order.even_leads is not None:
         if order.even_leads not in b.methods:
-            raise ValueError(
-                f"block {b.id!r}: order.even_leads {order.even_leads!r} is not one of the "
-                f"block's methods ({', '.join(b.methods)})"
+            items.append(
+                (
+                    ("order", "even_leads"),
+                    f"{order.even_leads!r} is not one of the block's methods "
+                    f"({', '.join(b.methods)})",
+                )
             )
-        if len(b.methods) < 2:
-            raise ValueError(f"block {b.id!r}: alternating order needs at least two methods")
+        elif len(b.methods) < 2:
+            items.append((("order", "even_leads"), "alternating needs at least two methods"))
+    # The PD law descends toward d_desired: from the highest start that is a drop the
+    # workspace must allow, or the workspace stop would end every such trial.
+    safety = merge(p.safety, b.safety)
+    controller = merge(p.controller, b.controller)
+    for m in b.methods:
+        spec = p.methods.get(m)
+        if spec is None or spec.law != "capacitive_pd":
+            continue
+        drop = max(b.start_heights_cm) - merge(controller, spec.controller).d_desired_cm
+        if drop > -safety.workspace.z_min_cm:
+            items.append(
+                (
+                    ("start_heights_cm",),
+                    f"method {m!r} would descend {drop:g} cm from the highest start, below "
+                    f"the workspace's z_min_cm ({safety.workspace.z_min_cm:g})",
+                )
+            )
+    return items
+
+
+def _calibration_problems(p: Protocol, b: CalibrationBlock) -> list[tuple[FieldPath, str]]:
+    ws = merge(p.safety, b.safety).workspace
+    items: list[tuple[FieldPath, str]] = []
+    if b.start_height_cm >= -ws.z_min_cm:
+        items.append(
+            (
+                ("start_height_cm",),
+                f"the sweep descends to contact {b.start_height_cm:g} cm below its start, "
+                f"beyond the workspace's z_min_cm ({ws.z_min_cm:g})",
+            )
+        )
+    if b.rise_cm - b.start_height_cm > ws.z_max_cm:
+        items.append(
+            (
+                ("rise_cm",),
+                f"rising {b.rise_cm:g} cm from contact ends above the workspace's z_max_cm "
+                f"({ws.z_max_cm:g})",
+            )
+        )
+    return items
 
 
 S = TypeVar("S", bound=Strict)

@@ -1,0 +1,217 @@
+"""``trialrunner protocol check|plan|schema``: validate protocols, show a session's plan.
+
+The output is a contract scripts rely on (issue 2): ``check`` prints one ``OK`` line
+per valid file, and per problem ``FILE:LINE:COL: field.path: message`` on stderr with
+exit 2; ``plan --json`` prints exactly ``protocol_sha256``, ``seed``, ``participant``
+and ``trials`` (each with the keys of ``PlannedTrial.summary()``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import secrets
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from rich import box
+from rich.console import Console, JustifyMethod
+from rich.table import Table
+
+from trialrunner.errors import InputError, Problem, report_input_error
+from trialrunner.participant import Participant, simulated_participant
+from trialrunner.protocol.loader import (
+    LoadedProtocol,
+    LoadedRig,
+    check_against_rig,
+    load_protocol,
+    load_rig,
+    resolve_participant,
+)
+from trialrunner.protocol.plan import Plan, plan_session
+from trialrunner.protocol.schema import MODELS, schema_text
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+MAX_SEED = 2**63 - 1
+KIND_NAMES = {"practice": "practice", "trial": "trials", "demo": "demos", "calibration": "sweeps"}
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("protocol", help="check a protocol, plan a session, schema")
+    sub = parser.add_subparsers(dest="protocol_command", metavar="ACTION")
+    sub.required = True
+
+    check = sub.add_parser("check", help="validate protocol files")
+    check.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    check.add_argument("--rig", type=Path, help="also check against this rig's hard maxima")
+    check.set_defaults(func=run_check)
+
+    plan = sub.add_parser("plan", help="the trials of one participant's session, in order")
+    plan.add_argument("file", type=Path, metavar="FILE")
+    who = plan.add_mutually_exclusive_group(required=True)
+    who.add_argument("--participant", metavar="ID", help="registry ID, or SIM01… (simulated)")
+    who.add_argument("--participant-number", type=_positive_int, metavar="N")
+    plan.add_argument(
+        "--participants", type=Path, metavar="DIR", help="registry folder (default participants/)"
+    )
+    plan.add_argument("--seed", type=_seed, help="seed for randomized orders (default: random)")
+    plan.add_argument("--json", action="store_true", help="machine-readable output")
+    plan.set_defaults(func=run_plan)
+
+    schema = sub.add_parser("schema", help="JSON Schema of the file format, to stdout")
+    schema.add_argument("kind", nargs="?", default="protocol", choices=sorted(MODELS))
+    schema.set_defaults(func=run_schema)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be 1 or more, not {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be between 0 and {MAX_SEED}")
+    return value
+
+
+def run_check(args: argparse.Namespace) -> int:
+    problems: list[Problem] = []
+    rig: LoadedRig | None = None
+    if args.rig is not None:
+        try:
+            rig = load_rig(args.rig)
+        except InputError as exc:
+            problems += exc.problems
+    for path in args.files:
+        try:
+            loaded = load_protocol(path)
+        except InputError as exc:
+            problems += exc.problems
+            continue
+        found = check_against_rig(loaded, rig) if rig is not None else []
+        if found:
+            problems += found
+            continue
+        print(f"OK {path}: {_describe(loaded)}" + (f", fits rig {rig.rig.id}" if rig else ""))
+    if problems:
+        report_input_error(InputError(problems))
+        return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def _describe(loaded: LoadedProtocol) -> str:
+    study = loaded.protocol.study
+    plan = plan_session(loaded.protocol, "SIM01", 1, 0)  # counts do not depend on who
+    counts = Counter(t.kind for t in plan.trials)
+    parts = ", ".join(f"{counts[k]} {KIND_NAMES[k]}" for k in KIND_NAMES if counts[k])
+    recorded = sum(t.recorded for t in plan.trials if t.kind == "trial")
+    return (
+        f"{study.id} {study.version}, {len(plan.trials)} planned ({parts}; "
+        f"{recorded} recorded trials), sha256 {loaded.sha256[:12]}"
+    )
+
+
+def _participant(args: argparse.Namespace) -> Participant:
+    if args.participant_number is not None:
+        if args.participants is not None:
+            raise InputError("--participants is only used with --participant ID")
+        return simulated_participant(f"SIM{args.participant_number:02d}")
+    registry = args.participants if args.participants is not None else Path("participants")
+    return resolve_participant(args.participant, registry)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    loaded = load_protocol(args.file)
+    participant = _participant(args)
+    chosen = args.seed is None
+    seed: int = secrets.randbelow(2**31) if chosen else args.seed
+    plan = plan_session(loaded.protocol, participant.id, participant.number, seed)
+    _warn_consent(participant, loaded)
+    if chosen:
+        sys.stderr.write(f"seed {seed} chosen at random: pass --seed {seed} to plan the same\n")
+    if args.json:
+        print(json.dumps(plan_json(plan), indent=2))
+    else:
+        _print_plan(plan, loaded, participant)
+    return EXIT_OK
+
+
+def plan_json(plan: Plan) -> dict[str, Any]:
+    """Exactly the documented keys of ``protocol plan --json``."""
+    return {
+        "protocol_sha256": plan.protocol_sha256,
+        "seed": plan.seed,
+        "participant": plan.participant,
+        "trials": [t.summary() for t in plan.trials],
+    }
+
+
+def _warn_consent(participant: Participant, loaded: LoadedProtocol) -> None:
+    form = loaded.protocol.study.consent_form_version
+    if not participant.consents_to(form):
+        c = participant.consent
+        sys.stderr.write(
+            f"note: {participant.id} has consent {c.status!r} on form {c.form_version!r}; "
+            f"this protocol needs 'given' on form {form!r}, so a session would not start\n"
+        )
+
+
+def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) -> None:
+    study = loaded.protocol.study
+    console = Console(highlight=False)
+    console.print(
+        f"[bold]{study.title}[/] ({study.id} {study.version}) — {loaded.path}\n"
+        f"protocol sha256 {plan.protocol_sha256}\n"
+        f"participant {participant.id} (number {participant.number}), seed {plan.seed}"
+    )
+    table = Table(box=box.SIMPLE_HEAD, header_style="bold", pad_edge=False, collapse_padding=True)
+    columns: list[tuple[str, JustifyMethod]] = [
+        ("#", "right"),
+        ("block", "left"),
+        ("kind", "left"),
+        ("method", "left"),
+        ("start cm", "right"),
+        ("condition", "left"),
+        ("rep", "right"),
+        ("recorded", "left"),
+    ]
+    rows = [
+        [
+            str(t.index),
+            t.block,
+            t.kind,
+            t.method or "—",
+            f"{t.start_height_cm:g}",
+            t.condition,
+            str(t.repetition),
+            "yes" if t.recorded else "no",
+        ]
+        for t in plan.trials
+    ]
+    for i, (name, justify) in enumerate(columns):
+        # Never abbreviate a block or method name: the operator reads them.
+        widest = max([len(name), *(len(r[i]) for r in rows)])
+        table.add_column(name, justify=justify, min_width=widest, no_wrap=True)
+    for row in rows:
+        table.add_row(*row)
+    console.print(table)
+    counts = Counter(t.kind for t in plan.trials)
+    recorded = sum(t.recorded for t in plan.trials)
+    summary = ", ".join(f"{counts[k]} {KIND_NAMES[k]}" for k in KIND_NAMES if counts[k])
+    console.print(f"{len(plan.trials)} planned: {summary}; {recorded} recorded")
+
+
+def run_schema(args: argparse.Namespace) -> int:
+    sys.stdout.write(schema_text(args.kind))
+    return EXIT_OK
