@@ -82,8 +82,28 @@ class YamlDocument:
     positions: Mapping[FieldPath, Mark] = field(default_factory=dict)  # where a value starts
     key_positions: Mapping[FieldPath, Mark] = field(default_factory=dict)  # its key, if any
 
+    def value(self, path: FieldPath) -> Any:
+        """The data at ``path`` (None if there is nothing written there)."""
+        node = self.data
+        for part in path:
+            if not isinstance(node, (dict, list)):
+                return None
+            try:
+                node = node[part]  # type: ignore[index]
+            except (KeyError, IndexError, TypeError):
+                return None
+        return node
+
+    def is_collection(self, path: FieldPath) -> bool:
+        return isinstance(self.value(path), (dict, list))
+
     def locate(self, path: FieldPath, *, prefer_key: bool = False) -> Mark:
-        """The position of ``path``, or of its nearest written ancestor (1:1 at worst)."""
+        """The position of ``path``, or of its nearest written ancestor (1:1 at worst).
+
+        A list or mapping is located at its key (the line that names it), a scalar at
+        its value; ``prefer_key`` points at the key of a scalar too.
+        """
+        prefer_key = prefer_key or self.is_collection(path)
         for n in range(len(path), -1, -1):
             p = path[:n]
             if prefer_key and p in self.key_positions:

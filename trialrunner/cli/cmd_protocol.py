@@ -170,6 +170,8 @@ def _warn_consent(participant: Participant, loaded: LoadedProtocol) -> None:
 def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) -> None:
     study = loaded.protocol.study
     console = Console(highlight=False)
+    if not console.is_terminal:  # piped into a file or a pager: never crop columns
+        console.width = max(console.width, 120)
     console.print(
         f"[bold]{study.title}[/] ({study.id} {study.version}) — {loaded.path}\n"
         f"protocol sha256 {plan.protocol_sha256}\n"

@@ -85,15 +85,24 @@ def _is_model(tp: Any) -> bool:
     return isinstance(tp, type) and issubclass(tp, BaseModel)
 
 
-def _tag_values(member: Any) -> set[str]:
-    """The literal values a union member's discriminator field accepts."""
+def _literal_fields(member: Any) -> dict[str, set[str]]:
     if not _is_model(member):
-        return set()
-    values: set[str] = set()
-    for f in member.model_fields.values():
-        if get_origin(f.annotation) is Literal:
-            values |= {str(a) for a in get_args(f.annotation)}
-    return values
+        return {}
+    return {
+        name: {str(a) for a in get_args(f.annotation)}
+        for name, f in member.model_fields.items()
+        if get_origin(f.annotation) is Literal
+    }
+
+
+def _tags(members: list[Any]) -> dict[str, Any]:
+    """tag → member of a discriminated union (the Literal field all members share)."""
+    fields = [_literal_fields(m) for m in members]
+    common = set.intersection(*(set(f) for f in fields)) if fields else set()
+    if len(common) != 1:
+        return {}
+    (disc,) = common
+    return {tag: m for m, f in zip(members, fields, strict=True) for tag in f[disc]}
 
 
 def _walk(root: type[BaseModel], loc: tuple[int | str, ...]) -> _Where:
@@ -104,8 +113,7 @@ def _walk(root: type[BaseModel], loc: tuple[int | str, ...]) -> _Where:
         tp = _strip(tp)
         members = _union_members(tp)
         if members is not None:  # elem names the member tried: a tag, not data
-            chosen = [m for m in members if str(elem) in _tag_values(m)]
-            tp = chosen[0] if chosen else None
+            tp = _tags(members).get(str(elem))
             continue
         if elem == "[key]" and i == len(loc) - 1:
             return _Where(tuple(path), parent, tp, True)
@@ -182,9 +190,7 @@ def _describe(
         return path, _pattern_or(msg, ctx, value), True
     if kind in ("union_tag_invalid", "union_tag_not_found"):
         disc = str(ctx.get("discriminator", "")).strip("'")
-        tags = sorted(
-            {t for m in (_union_members(_strip(where.final_type)) or []) for t in _tag_values(m)}
-        )
+        tags = sorted(_tags(_union_members(_strip(where.final_type)) or []))
         expected = ", ".join(tags) or str(ctx.get("expected_tags", ""))
         if kind == "union_tag_not_found":
             return path, f"missing field {disc!r}; one of: {expected}", False
@@ -200,8 +206,8 @@ def _describe(
     if kind == "string_type" and isinstance(value, (int, float, bool)):
         return path, f'expected text{got}; quote it if it is text: "{value}"', False
     if kind == "bool_type":
-        hint = " (in YAML 1.2 yes/no/on/off are text)" if isinstance(value, str) else ""
-        return path, f"expected true or false{got}{hint}", False
+        hint = " (in YAML 1.2, yes/no/on/off are text)" if isinstance(value, str) else ""
+        return path, f"expected true or false, not {_shown(value)}{hint}", False
     if kind == "finite_number":
         return path, f"must be a finite number{got}", False
     if kind == "value_error":
@@ -209,7 +215,7 @@ def _describe(
     text = msg[0].lower() + msg[1:] if msg else kind
     text = text.replace("input should be", "should be")
     scalar = not isinstance(value, (dict, list))
-    return path, text + (got if scalar and kind not in ("literal_error",) else ""), False
+    return path, text + (got if scalar else ""), False
 
 
 def _field_description(model: type[BaseModel] | None, name: str | int) -> str:

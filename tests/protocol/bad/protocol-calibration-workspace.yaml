@@ -1,0 +1,15 @@
+# expect: 15:22 blocks[1].start_height_cm beyond the workspace's z_min_cm
+format: trialrunner.protocol/1
+study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
+garments:
+  gown: {sleeve_length_cm: 25, opening_width_cm: 20}
+blocks:
+  - id: trials
+    kind: trial
+    methods: [open_loop, capacitive]
+    start_heights_cm: [5, 10]
+    garment: gown
+  - id: sweep
+    kind: calibration
+    locations_cm: [0]
+    start_height_cm: 40

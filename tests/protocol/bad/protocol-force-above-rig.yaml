@@ -1,0 +1,13 @@
+# expect: 13:25 safety.force_limit_n above the hard maximum of rig 'sim'
+# rig: ../../../rigs/sim.yaml
+format: trialrunner.protocol/1
+study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
+garments:
+  gown: {sleeve_length_cm: 25, opening_width_cm: 20}
+blocks:
+  - id: trials
+    kind: trial
+    methods: [open_loop, capacitive]
+    start_heights_cm: [5, 10]
+    garment: gown
+safety: {force_limit_n: 15}

@@ -1,0 +1,2 @@
+# expect: 1:1  mapping of fields
+- format: trialrunner.protocol/1

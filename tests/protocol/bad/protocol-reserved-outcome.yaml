@@ -1,0 +1,16 @@
+# expect: 16:25 outcome_question.answers[1].outcome assigned by the engine
+format: trialrunner.protocol/1
+study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
+garments:
+  gown: {sleeve_length_cm: 25, opening_width_cm: 20}
+blocks:
+  - id: trials
+    kind: trial
+    methods: [open_loop, capacitive]
+    start_heights_cm: [5, 10]
+    garment: gown
+outcome_question:
+  prompt: Dressed?
+  answers:
+    - {key: s, outcome: success, label: "yes", success: true}
+    - {key: a, outcome: aborted, label: "no"}
