@@ -35,7 +35,21 @@ from trialrunner.protocol.schema import MODELS, schema_text
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 MAX_SEED = 2**63 - 1
-KIND_NAMES = {"practice": "practice", "trial": "trials", "demo": "demos", "calibration": "sweeps"}
+KIND_NAMES = {
+    "practice": ("practice trial", "practice trials"),
+    "trial": ("trial", "trials"),
+    "demo": ("demo", "demos"),
+    "calibration": ("calibration sweep", "calibration sweeps"),
+}
+
+
+def _counts(plan: Plan) -> str:
+    counts = Counter(t.kind for t in plan.trials)
+    return ", ".join(
+        f"{counts[k]} {one if counts[k] == 1 else many}"
+        for k, (one, many) in KIND_NAMES.items()
+        if counts[k]
+    )
 
 
 def register(subparsers: Any) -> None:
@@ -93,6 +107,7 @@ def run_check(args: argparse.Namespace) -> int:
             rig = load_rig(args.rig)
         except InputError as exc:
             problems += exc.problems
+    rig_failed = bool(problems)  # then no protocol is OK: none was checked against it
     for path in args.files:
         try:
             loaded = load_protocol(path)
@@ -103,7 +118,9 @@ def run_check(args: argparse.Namespace) -> int:
         if found:
             problems += found
             continue
-        print(f"OK {path}: {_describe(loaded)}" + (f", fits rig {rig.rig.id}" if rig else ""))
+        if not rig_failed:
+            fits = f", fits rig {rig.rig.id}" if rig is not None else ""
+            print(f"OK {path}: {_describe(loaded)}{fits}")
     if problems:
         report_input_error(InputError(problems))
         return EXIT_BAD_INPUT
@@ -113,12 +130,10 @@ def run_check(args: argparse.Namespace) -> int:
 def _describe(loaded: LoadedProtocol) -> str:
     study = loaded.protocol.study
     plan = plan_session(loaded.protocol, "SIM01", 1, 0)  # counts do not depend on who
-    counts = Counter(t.kind for t in plan.trials)
-    parts = ", ".join(f"{counts[k]} {KIND_NAMES[k]}" for k in KIND_NAMES if counts[k])
-    recorded = sum(t.recorded for t in plan.trials if t.kind == "trial")
+    recorded = sum(t.recorded for t in plan.trials)
     return (
-        f"{study.id} {study.version}, {len(plan.trials)} planned ({parts}; "
-        f"{recorded} recorded trials), sha256 {loaded.sha256[:12]}"
+        f"{study.id} {study.version}, {len(plan.trials)} planned ({_counts(plan)}; "
+        f"{recorded} recorded), sha256 {loaded.sha256[:12]}"
     )
 
 
@@ -208,10 +223,8 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
     for row in rows:
         table.add_row(*row)
     console.print(table)
-    counts = Counter(t.kind for t in plan.trials)
     recorded = sum(t.recorded for t in plan.trials)
-    summary = ", ".join(f"{counts[k]} {KIND_NAMES[k]}" for k in KIND_NAMES if counts[k])
-    console.print(f"{len(plan.trials)} planned: {summary}; {recorded} recorded")
+    console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {recorded} recorded")
 
 
 def run_schema(args: argparse.Namespace) -> int:

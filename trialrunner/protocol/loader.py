@@ -256,7 +256,8 @@ def load_rig(path: str | Path) -> LoadedRig:
                 str(path),
                 *doc.locate(("simulated",), prefer_key=True),
                 "simulated",
-                f"{', '.join(sim)} use the 'sim' driver: set simulated: true",
+                f"{' and '.join(sim)} {'uses' if len(sim) == 1 else 'use'} the 'sim' driver: "
+                "set simulated: true (a rig that is partly simulated is a dry-run rig)",
             )
         )
     if problems:

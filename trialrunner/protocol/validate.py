@@ -228,7 +228,7 @@ def _unknown_field(where: _Where, reason: str) -> str:
     name = str(where.path[-1]) if where.path else ""
     allowed = list(where.parent_model.model_fields) if where.parent_model else []
     text = f"unknown field {name!r}"
-    close = difflib.get_close_matches(name, allowed, n=1, cutoff=0.6)
+    close = difflib.get_close_matches(name, allowed, n=1, cutoff=0.75)
     if close:
         text += f"; did you mean {close[0]!r}?"
     if reason:

@@ -1,4 +1,4 @@
-# expect: 12:15 blocks[0].recorded expected true or false (got 'yes')
+# expect: 12:15 blocks[0].recorded expected true or false, not 'yes' (in YAML 1.2, yes/no/on/off are text)
 format: trialrunner.protocol/1
 study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
 garments:

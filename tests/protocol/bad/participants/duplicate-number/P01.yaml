@@ -1,0 +1,7 @@
+format: trialrunner.participant/1
+id: P01
+number: 1
+arm_length_cm: 70
+fist_height_cm: 80
+handedness: right
+consent: {status: given, form_version: "1"}

@@ -1,0 +1,7 @@
+# expect: 2:1 consent required field is missing
+format: trialrunner.participant/1
+id: P01
+number: 1
+arm_length_cm: 70
+fist_height_cm: 80
+handedness: right

@@ -1,0 +1,8 @@
+# expect: 5:16 arm_length_cm should be greater than 30 (got -70)
+format: trialrunner.participant/1
+id: P01
+number: 1
+arm_length_cm: -70
+fist_height_cm: 80
+handedness: right
+consent: {status: given, form_version: "1"}
