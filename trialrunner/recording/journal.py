@@ -39,6 +39,11 @@ EVENTS: Final = frozenset(
 class JournalError(Exception):
     """A journal that cannot be written, or a line that is not a journal entry."""
 
+    def __init__(self, message: str, *, line: int = 0, detail: str = "") -> None:
+        super().__init__(message)
+        self.line = line  # 1-based line of a bad entry; 0 when not about one line
+        self.detail = detail or message
+
 
 class Journal:
     """Append entries to ``path`` (created if missing), each durable on return."""
@@ -111,9 +116,11 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
         try:
             entry = json.loads(raw)
         except ValueError as exc:
-            raise JournalError(f"{path}:{number}: not a JSON line: {exc}") from exc
+            detail = f"not a JSON line: {exc}"
+            raise JournalError(f"{path}:{number}: {detail}", line=number, detail=detail) from exc
         if not isinstance(entry, dict) or "event" not in entry or "time_ns" not in entry:
-            raise JournalError(f"{path}:{number}: a journal entry needs 'event' and 'time_ns'")
+            detail = "a journal entry needs 'event' and 'time_ns'"
+            raise JournalError(f"{path}:{number}: {detail}", line=number, detail=detail)
         entries.append(entry)
     del torn_tail  # never acknowledged to its writer: not part of the journal
     return entries

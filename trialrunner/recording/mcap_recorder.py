@@ -113,7 +113,8 @@ class McapRecorder(Recorder):
         self._closed = False
         self._stop = False
         self._popped = 0  # writer thread only
-        self._written = 0  # writer thread only
+        self._written = 0  # writer thread only: handed to the mcap Writer
+        self._persisted = 0  # writer thread only: written and flushed to the OS
         self._dropped = 0  # under _lock
         self._lock = threading.Lock()
         self._flush_requested = 0
@@ -193,12 +194,13 @@ class McapRecorder(Recorder):
 
     @property
     def stats(self) -> RecorderStats:
-        popped = self._popped
-        return RecorderStats(
-            enqueued=popped + len(self._queue),
-            written=self._written,
-            dropped=self._dropped + (popped - self._written if self._error else 0),
-        )
+        """Enqueued = accepted by ``write``; written = in the file (after a failure: up
+        to the last successful flush); dropped = refused by ``write`` or lost in a
+        failure."""
+        enqueued = self._popped + len(self._queue)
+        if self._error is None:
+            return RecorderStats(enqueued, self._written, self._dropped)
+        return RecorderStats(enqueued, self._persisted, self._dropped + enqueued - self._persisted)
 
     @property
     def failed(self) -> bool:
@@ -302,7 +304,9 @@ class McapRecorder(Recorder):
                 if next_log_flush is None:
                     next_log_flush = t + interval
                 elif t >= next_log_flush:
-                    writer.flush()  # type: ignore[no-untyped-call]  # close the chunk: a kill now loses < interval of data
+                    # Close the chunk: a kill from now on loses less than an interval.
+                    writer.flush()  # type: ignore[no-untyped-call]
+                    self._persisted = self._written
                     next_log_flush = t + interval
                 n += 1
                 if n % _WALL_CHECK_EVERY == 0 and time.monotonic() >= next_wall_flush:
@@ -333,6 +337,7 @@ class McapRecorder(Recorder):
 
     def _sync(self, writer: Writer) -> None:
         writer.flush()  # type: ignore[no-untyped-call]
+        self._persisted = self._written
         os.fsync(self._file.fileno())
 
     def _finish(self, writer: Writer) -> None:

@@ -32,6 +32,7 @@ JOURNAL = "journal.jsonl"
 PROTOCOL_COPY = "protocol.yaml"
 RIG_COPY = "rig.yaml"
 _SESSION_DIR = re.compile(r"^session-(\d{2,})$")
+_ATTEMPT_FILE = re.compile(r"^trial-(\d{3,})-a(\d+)\.mcap$")
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
 # In simulated time a producer may wait for the writer (nothing real is moving);
 # on a live rig it never does: a full queue faults the trial instead.
@@ -88,6 +89,15 @@ def _claim_session_dir(parent: Path) -> Path:
             continue
         _fsync_dir(parent)
         return candidate
+
+
+def attempt_files(session_dir: Path) -> list[Path]:
+    """The attempt recordings of a session, by trial index then attempt."""
+    found = []
+    for path in Path(session_dir).iterdir():
+        if m := _ATTEMPT_FILE.match(path.name):
+            found.append((int(m.group(1)), int(m.group(2)), path))
+    return [path for _, _, path in sorted(found)]
 
 
 class SessionStore:
@@ -169,7 +179,7 @@ class SessionStore:
         return self.dir / f"trial-{index:03d}-a{attempt}.mcap"
 
     def attempt_files(self) -> list[Path]:
-        return sorted(self.dir.glob("trial-*-a*.mcap"))
+        return attempt_files(self.dir)
 
     def open_recorder(
         self,

@@ -1,0 +1,245 @@
+"""McapRecorder: round trip through the stock mcap reader, determinism, failures."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+
+from trialrunner import __version__
+from trialrunner.recording import topics
+from trialrunner.recording.base import RecorderError
+from trialrunner.recording.mcap_recorder import McapRecorder
+from trialrunner.recording.reader import file_info, read_messages
+from trialrunner.recording.topics import LogLevel, log_message, pose_in_frame
+
+from .schema_check import errors
+
+ANCHOR_NS = 1_700_000_000_000_000_000
+METADATA = {
+    "protocol": {"sha256": "ab" * 32, "study": "erickson2018-dressing", "version": "1.0.0"},
+    "participant": {"id": "P07", "number": "7"},
+    "session": {"seed": "42", "dry_run": "true"},
+}
+ATTACHMENTS = [("protocol.yaml", "application/yaml", b"study:\n  id: demo\n")]
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not reached"
+        time.sleep(0.005)
+
+
+def to_ns(t: float) -> int:
+    return ANCHOR_NS + round(t * 1e9)
+
+
+def trial_messages(n: int = 300) -> list[tuple[str, float, dict[str, Any]]]:
+    """A small trial: markers, 100 Hz sensors, 10 Hz control, an event."""
+    out: list[tuple[str, float, dict[str, Any]]] = [
+        (
+            topics.TRIAL,
+            0.0,
+            {
+                "marker": "start",
+                "index": 1,
+                "attempt": 1,
+                "spec": {"a": 1},
+                "outcome": None,
+                "stop_reason": None,
+                "answered_by": None,
+            },
+        ),
+    ]
+    for i in range(n):
+        t = i / 100
+        out.append(
+            (topics.FT, t, {"fx": 0.01 * i, "fy": 0.0, "fz": -0.5, "tx": 0, "ty": 0, "tz": 0})
+        )
+        out.append(
+            (
+                topics.CAPACITANCE,
+                t,
+                {
+                    "raw_counts": 640 - i % 50,
+                    "baseline_counts": 640.0,
+                    "delta_c": float(i % 50),
+                    "distance_m": 0.05,
+                },
+            )
+        )
+        out.append((topics.EE_POSE, t, pose_in_frame(to_ns(t), 0.4 + i * 1e-4, 0, 0.2, 0, 0, 0, 1)))
+        if i % 10 == 0:
+            out.append(
+                (
+                    topics.COMMAND,
+                    t,
+                    {"x": 0.4, "y": 0.0, "z": 0.2, "source": "controller", "clamped": False},
+                )
+            )
+            out.append((topics.SIM_TRUTH, t, {"true_distance_m": 0.05, "garment": "gown"}))
+    out.append((topics.EVENTS, 1.5, log_message(to_ns(1.5), LogLevel.INFO, "contact.start", "c")))
+    return out
+
+
+def record(
+    path: Path, messages: list[tuple[str, float, dict[str, Any]]], **kw: Any
+) -> McapRecorder:
+    with McapRecorder(path, to_ns=to_ns, metadata=METADATA, attachments=ATTACHMENTS, **kw) as rec:
+        for topic, t, message in messages:
+            rec.write(topic, t, message)
+    return rec
+
+
+def stock_read(path: Path) -> list[tuple[str, str, int, bytes]]:
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        return [
+            (channel.topic, schema.name if schema else "", message.log_time, message.data)
+            for schema, channel, message in reader.iter_messages(log_time_order=False)
+        ]
+
+
+def test_round_trip_through_the_stock_reader(tmp_path: Path) -> None:
+    messages = trial_messages()
+    path = tmp_path / "trial-001-a1.mcap"
+    rec = record(path, messages)
+    assert rec.stats.to_dict() == {
+        "enqueued": len(messages),
+        "written": len(messages),
+        "dropped": 0,
+    }
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        assert {s.encoding for s in summary.schemas.values()} == {"jsonschema"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"json"}
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        attachments = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
+        decoded = [
+            (channel.topic, message.log_time, json.loads(message.data), schema)
+            for schema, channel, message in reader.iter_messages(log_time_order=False)
+        ]
+    assert attachments == ATTACHMENTS
+    for name, record_ in METADATA.items():
+        assert metadata[name] == record_
+    assert metadata["recorder"]["version"] == __version__
+    assert metadata["recorder"]["git_revision"]  # a revision or "unknown", never empty
+    assert metadata["recorder_stats"] == {
+        "enqueued": str(len(messages)),
+        "written": str(len(messages)),
+        "dropped": "0",
+    }
+
+    *body, stats = decoded
+    assert [(t, ts, m) for t, ts, m, _ in body] == [(t, to_ns(s), m) for t, s, m in messages]
+    assert stats[0] == topics.RECORDER and stats[2]["written"] == len(messages)
+    for topic, _, message, schema in decoded:
+        assert schema.name == topics.topic_spec(topic).schema_name
+        assert errors(message, json.loads(schema.data)) == [], topic
+
+
+def test_same_inputs_give_byte_identical_message_data(tmp_path: Path) -> None:
+    messages = trial_messages()
+    record(tmp_path / "a.mcap", messages)
+    # Different flush cadence and compression: chunking differs, message bytes must not.
+    record(tmp_path / "b.mcap", messages, flush_interval_s=0.05, compression="lz4")
+    a, b = stock_read(tmp_path / "a.mcap"), stock_read(tmp_path / "b.mcap")
+    assert a == b
+    # Keys are encoded sorted, so construction order does not change the bytes either.
+    reordered = [(t, s, dict(reversed(list(m.items())))) for t, s, m in messages]
+    record(tmp_path / "c.mcap", reordered)
+    assert stock_read(tmp_path / "c.mcap") == a
+
+
+def test_unknown_topic_and_unencodable_messages_are_refused(tmp_path: Path) -> None:
+    with McapRecorder(tmp_path / "x.mcap", to_ns=to_ns, metadata={}) as rec:
+        with pytest.raises(RecorderError, match="unknown topic"):
+            rec.write("/force", 0.0, {"fx": 1.0})
+        with pytest.raises(RecorderError, match="unknown topic"):
+            rec.write(topics.RECORDER, 0.0, {"enqueued": 1, "written": 1, "dropped": 0})
+        with pytest.raises(RecorderError, match="not JSON"):
+            rec.write(topics.FT, 0.0, {"fx": float("nan")})
+        with pytest.raises(RecorderError, match="not JSON"):
+            rec.write(topics.FT, 0.0, {"fx": object()})
+        rec.write("/sim/arm", 0.0, {"arm_z_m": 0.1})
+    assert rec.stats.dropped == 2  # the two unencodable ones; unknown topics are bugs
+    assert [t for t, _, _ in read_messages(tmp_path / "x.mcap")] == ["/sim/arm", topics.RECORDER]
+
+
+def test_close_is_idempotent_and_writing_after_close_raises(tmp_path: Path) -> None:
+    rec = McapRecorder(tmp_path / "x.mcap", to_ns=to_ns, metadata={})
+    rec.write(topics.FT, 0.0, {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0})
+    rec.close()
+    rec.close()
+    with pytest.raises(RecorderError, match="closed"):
+        rec.write(topics.FT, 0.1, {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0})
+    with pytest.raises(RecorderError, match="closed"):
+        rec.flush()
+
+
+def test_an_existing_recording_is_never_overwritten(tmp_path: Path) -> None:
+    path = tmp_path / "trial-001-a1.mcap"
+    record(path, trial_messages(10))
+    before = path.read_bytes()
+    with pytest.raises(RecorderError, match="cannot create"):
+        McapRecorder(path, to_ns=to_ns, metadata={})
+    assert path.read_bytes() == before
+
+
+def test_a_full_queue_raises_and_is_counted_never_silently_dropped(tmp_path: Path) -> None:
+    release = threading.Event()
+
+    def stalled_to_ns(t: float) -> int:
+        # The writer thread converts times, so blocking here stalls it like a hung disk.
+        if t > 0:
+            release.wait(10)
+        return to_ns(t)
+
+    rec = McapRecorder(tmp_path / "x.mcap", to_ns=stalled_to_ns, metadata={}, queue_size=8)
+    sample = {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0}
+    accepted = 0
+    with pytest.raises(RecorderError, match="queue full"):
+        for i in range(1, 100):
+            rec.write(topics.FT, i * 0.01, sample)
+            accepted += 1
+    assert 8 <= accepted <= 9  # the one the writer holds plus a full queue
+    release.set()
+    rec.close()
+    assert rec.stats.to_dict() == {"enqueued": accepted, "written": accepted, "dropped": 1}
+    info = file_info(tmp_path / "x.mcap")
+    assert info["streams"][topics.FT]["count"] == accepted
+    assert info["metadata"]["recorder_stats"]["dropped"] == "1"
+
+
+def test_flush_puts_everything_on_disk_before_returning(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    messages = trial_messages(50)
+    with McapRecorder(path, to_ns=to_ns, metadata={}, flush_interval_s=3600) as rec:
+        for topic, t, message in messages:
+            rec.write(topic, t, message)
+        rec.flush()
+        # The file has no footer yet; what a kill would leave now holds every message.
+        assert file_info(path)["torn"]
+        on_disk = [(t, m) for t, _, m in read_messages(path)]
+        assert on_disk == [(t, m) for t, _, m in messages]
+
+
+def test_the_open_chunk_spans_at_most_the_flush_interval_of_session_time(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    sample = {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0}
+    with McapRecorder(path, to_ns=to_ns, metadata={}, flush_interval_s=1.0) as rec:
+        for i in range(501):  # 5 s of session time at 100 Hz, written in a blink
+            rec.write(topics.FT, i / 100, sample)
+        wait_until(lambda: rec.stats.written == 501)
+        last_on_disk = max(ns for _, ns, _ in read_messages(path))
+    assert (to_ns(5.0) - last_on_disk) / 1e9 <= 1.0

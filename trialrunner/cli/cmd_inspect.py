@@ -1,0 +1,162 @@
+"""``trialrunner inspect FILE.mcap|SESSION_DIR [--json]``: what a recording holds.
+
+For a file: streams (schema, count, rate), duration, metadata, attachments, and
+whether it is torn (read linearly up to the last complete chunk). For a session
+folder: the manifest, a journal summary (attempts per trial, the attempt a crash
+interrupted, whether the session ended) and one line per attempt file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from trialrunner.errors import InputError, Problem
+from trialrunner.recording.journal import JournalError, read_journal, replay
+from trialrunner.recording.reader import ReaderError, file_info
+from trialrunner.recording.store import JOURNAL, MANIFEST, attempt_files
+
+_MAX_VALUE = 100  # characters of a metadata value shown in text output
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "inspect", help="show what a recording or a session folder holds", description=__doc__
+    )
+    parser.add_argument("path", type=Path, metavar="FILE.mcap|SESSION_DIR")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    path: Path = args.path
+    if path.is_dir():
+        report = _session_report(path)
+        text = _session_text(report)
+    elif path.is_file():
+        report = _file_report(path)
+        text = _file_text(report)
+    else:
+        raise _problem(path, "no such file or session folder")
+    if args.json:
+        json.dump(report, sys.stdout, indent=2, sort_keys=True)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def _problem(path: Path, message: str) -> InputError:
+    return InputError([Problem(str(path), 0, 0, "", message)])
+
+
+def _file_report(path: Path) -> dict[str, Any]:
+    try:
+        return file_info(path)
+    except ReaderError as exc:
+        raise _problem(path, "not an MCAP file") from exc
+
+
+def _session_report(path: Path) -> dict[str, Any]:
+    manifest_path = path / MANIFEST
+    if not manifest_path.is_file():
+        raise _problem(path, f"not a session folder (no {MANIFEST})")
+    try:
+        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise _problem(manifest_path, f"not valid JSON: {exc}") from exc
+    journal_path = path / JOURNAL
+    try:
+        entries = read_journal(journal_path) if journal_path.is_file() else []
+    except JournalError as exc:
+        problem = Problem(str(journal_path), exc.line, 1 if exc.line else 0, "", exc.detail)
+        raise InputError([problem]) from exc
+    state = replay(entries)
+    events: dict[str, int] = {}
+    for entry in entries:
+        events[entry["event"]] = events.get(entry["event"], 0) + 1
+    in_progress = state.in_progress
+    return {
+        "session": str(path),
+        "manifest": manifest,
+        "journal": {
+            "entries": len(entries),
+            "events": events,
+            "started": state.started,
+            "ended": state.ended,
+            "resumes": state.resumes,
+            "in_progress": None
+            if in_progress is None
+            else {"index": in_progress.index, "attempt": in_progress.attempt},
+            "trials": {
+                str(index): [
+                    {
+                        "attempt": a.attempt,
+                        "outcome": a.outcome,
+                        "stop_reason": a.stop_reason,
+                        "file": a.file,
+                    }
+                    for a in attempts
+                ]
+                for index, attempts in sorted(state.attempts.items())
+            },
+        },
+        "files": [_file_report(p) for p in attempt_files(path)],
+    }
+
+
+def _file_text(info: dict[str, Any]) -> str:
+    lines = [f"{info['path']}"]
+    status = "TORN (no footer): read up to the last complete chunk" if info["torn"] else "complete"
+    lines.append(f"  status     {status}")
+    lines.append(f"  messages   {info['messages']}")
+    lines.append(f"  duration   {info['duration_s']:.3f} s")
+    if info["torn"]:
+        lost = info["bytes"] - info["bytes_readable"]
+        lines.append(f"  unreadable {lost} bytes at the end (the open chunk)")
+    lines.append("  streams")
+    width = max((len(t) for t in info["streams"]), default=0)
+    for topic, stream in info["streams"].items():
+        rate = "-" if stream["rate_hz"] is None else f"{stream['rate_hz']:.1f} Hz"
+        lines.append(f"    {topic:<{width}}  {stream['count']:>8}  {rate:>10}  {stream['schema']}")
+    lines.append("  metadata")
+    for name, record in info["metadata"].items():
+        lines.append(f"    {name}")
+        for key, value in record.items():
+            shown = value if len(value) <= _MAX_VALUE else value[:_MAX_VALUE] + "…"
+            lines.append(f"      {key}: {shown}")
+    lines.append("  attachments")
+    for attachment in info["attachments"]:
+        lines.append(
+            f"    {attachment['name']} ({attachment['media_type']}, {attachment['bytes']} bytes)"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _session_text(report: dict[str, Any]) -> str:
+    journal = report["journal"]
+    manifest = report["manifest"]
+    lines = [f"session {report['session']}"]
+    for key in sorted(manifest):
+        value = json.dumps(manifest[key], sort_keys=True)
+        shown = value if len(value) <= _MAX_VALUE else value[:_MAX_VALUE] + "…"
+        lines.append(f"  {key}: {shown}")
+    state = "ended" if journal["ended"] else "not ended (resume it with `trialrunner resume`)"
+    lines.append(f"journal: {journal['entries']} entries, {state}, {journal['resumes']} resumes")
+    if journal["in_progress"] is not None:
+        current = journal["in_progress"]
+        lines.append(f"  interrupted: trial {current['index']} attempt {current['attempt']}")
+    for index, attempts in journal["trials"].items():
+        shown = ", ".join(f"a{a['attempt']} {a['outcome']} ({a['stop_reason']})" for a in attempts)
+        lines.append(f"  trial {int(index):>3}: {shown}")
+    lines.append(f"files: {len(report['files'])}")
+    for info in report["files"]:
+        torn = "  TORN" if info["torn"] else ""
+        lines.append(
+            f"  {Path(info['path']).name}  {info['messages']:>8} messages"
+            f"  {info['duration_s']:8.2f} s{torn}"
+        )
+    return "\n".join(lines) + "\n"

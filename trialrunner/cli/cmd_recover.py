@@ -1,0 +1,58 @@
+"""``trialrunner recover FILE [-o OUT]``: rewrite a torn recording into a clean one.
+
+The output holds the same schemas, channels, messages, metadata and attachments
+as the readable part of FILE, plus a ``recovery`` metadata record, and opens with
+any MCAP reader. FILE itself is never modified; OUT is never overwritten.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from trialrunner.errors import InputError, Problem
+from trialrunner.recording.reader import ReaderError, recover
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "recover", help="rewrite a torn MCAP recording into a clean file", description=__doc__
+    )
+    parser.add_argument("file", type=Path, metavar="FILE")
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=None,
+        metavar="OUT",
+        help="where to write (default: FILE with .recovered.mcap)",
+    )
+    parser.set_defaults(func=run)
+
+
+def default_output(src: Path) -> Path:
+    return src.with_name(f"{src.stem}.recovered.mcap")
+
+
+def run(args: argparse.Namespace) -> int:
+    src: Path = args.file
+    dst: Path = args.output or default_output(src)
+    if not src.is_file():
+        raise InputError([Problem(str(src), 0, 0, "", "no such file")])
+    if dst.exists():
+        raise InputError(
+            [Problem(str(dst), 0, 0, "", "already exists (recover never overwrites; pick -o OUT)")]
+        )
+    try:
+        result = recover(src, dst)
+    except ReaderError as exc:
+        raise InputError([Problem(str(src), 0, 0, "", "not an MCAP file")]) from exc
+    state = "torn" if result["torn"] else "complete (not torn; rewritten anyway)"
+    sys.stdout.write(
+        f"{src}: {state}\n"
+        f"wrote {dst}: {result['messages']} messages, {result['metadata']} metadata records, "
+        f"{result['attachments']} attachments\n"
+    )
+    return 0
