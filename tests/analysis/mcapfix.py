@@ -33,7 +33,7 @@ def write_mcap(
     path: Path,
     messages: Iterable[Message],
     metadata: dict[str, dict[str, str]] | None = None,
-    chunk_size: int = 1024 * 1024,
+    chunk_size: int = 16 * 1024,  # small chunks, as a recorder flushing each second makes
 ) -> None:
     """Write ``messages`` (topic, log_time_ns, payload) in the given order."""
     with path.open("wb") as f:

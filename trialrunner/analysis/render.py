@@ -1,0 +1,140 @@
+"""Rich tables of a summary document (the terminal view of ``summarize``/``dry-run``).
+
+The tables mirror the paper's: success by start height × method, contacts, and
+tracking error by condition, each over participants as mean ± SD.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+
+def _f(x: float | None, digits: int = 2) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _msd(cell: dict[str, Any], digits: int = 2, scale: float = 1.0) -> str:
+    mean, sd = cell.get("mean"), cell.get("sd")
+    if mean is None:
+        return "–"
+    if sd is None:
+        return f"{mean * scale:.{digits}f}"
+    return f"{mean * scale:.{digits}f} ± {sd * scale:.{digits}f}"
+
+
+def _sessions(doc: dict[str, Any]) -> Table:
+    t = Table(title="Sessions")
+    for c in ("participant", "session", "status", "attempts", "torn files"):
+        t.add_column(c)
+    for s in doc["sessions"]:
+        status = s["status"] + (" (journal torn)" if s["journal_torn"] else "")
+        style = "" if s["status"] == "complete" and not s["torn_files"] else "yellow"
+        t.add_row(
+            s["participant"],
+            s["path"],
+            status,
+            str(s["attempts_n"]),
+            ", ".join(s["torn_files"]) or "–",
+            style=style,
+        )
+    return t
+
+
+def _design(doc: dict[str, Any]) -> Table:
+    rows = doc["study"]["design"]
+    heights = sorted({r["start_height_cm"] for r in rows})
+    methods = sorted({r["method"] for r in rows})
+    t = Table(
+        title="Success by start height × method (final attempts; % mean ± SD over participants)"
+    )
+    t.add_column("method")
+    for h in heights:
+        t.add_column(f"{h:g} cm", justify="right")
+    for m in methods:
+        cells = []
+        for h in heights:
+            r = next((r for r in rows if r["method"] == m and r["start_height_cm"] == h), None)
+            if r is None:
+                cells.append("–")
+                continue
+            ok = r["outcome_counts"].get("success", 0)
+            other = ", ".join(f"{o} {n}" for o, n in r["outcome_counts"].items() if o != "success")
+            cells.append(
+                f"{_msd(r['success_fraction'], 0, 100)}%\n{ok}/{r['n']}"
+                + (f" ({other})" if other else "")
+            )
+        t.add_row(m, *cells)
+    return t
+
+
+def _tracking(doc: dict[str, Any]) -> Table:
+    t = Table(title="Capacitive tracking after settling (mean ± SD over participants)")
+    for c in (
+        "condition",
+        "participants",
+        "|error| mean (cm)",
+        "RMS (cm)",
+        "within ±1 cm (%)",
+        "true |error| (cm)",
+        "contacts / participant",
+    ):
+        t.add_column(c, justify="left" if c == "condition" else "right")
+    for r in doc["study"]["tracking"]:
+        t.add_row(
+            r["condition"],
+            str(r["participants_n"]),
+            _msd(r["tracking_error_mean_cm"]),
+            _msd(r["tracking_error_rms_cm"]),
+            _msd(r["within_1cm_fraction"], 0, 100),
+            _msd(r["true_tracking_error_mean_cm"]),
+            _msd(r["contact_count"], 1),
+        )
+    return t
+
+
+def _contacts(doc: dict[str, Any]) -> Table:
+    t = Table(title="Contacts and forces per participant (trials and demos, final attempts)")
+    for c in (
+        "participant",
+        "attempts",
+        "contacts",
+        "with contact",
+        "longest (s)",
+        "max contact |F| (N)",
+        "peak |F| (N)",
+        "force stops",
+    ):
+        t.add_column(c, justify="left" if c == "participant" else "right")
+    for p in doc["participants"]:
+        c = p["contacts"]
+        t.add_row(
+            p["participant"],
+            str(c["attempts_n"]),
+            str(c["contact_count"]),
+            str(c["attempts_with_contact_n"]),
+            _f(c["contact_max_duration_s"]),
+            _f(c["contact_max_force_n"], 1),
+            _f(c["peak_force_max_n"], 1),
+            str(c["force_stops_n"]),
+        )
+    return t
+
+
+def render_summary(doc: dict[str, Any], console: Console) -> None:
+    """Print the summary's tables to ``console``."""
+    console.print(_sessions(doc))
+    if doc["study"]["design"]:
+        console.print(_design(doc))
+    if doc["study"]["tracking"]:
+        console.print(_tracking(doc))
+    if doc["participants"]:
+        console.print(_contacts(doc))
+    partial = [s for s in doc["sessions"] if s["status"] != "complete" or s["torn_files"]]
+    if partial:
+        console.print(
+            f"[yellow]{len(partial)} session(s) partial or with torn files: "
+            "figures cover the attempts that were recorded.[/yellow]"
+        )

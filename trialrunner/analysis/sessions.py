@@ -1,0 +1,107 @@
+"""Finding session folders and reading what each holds: manifest, journal, attempts.
+
+A session folder (issue 4) holds ``session.json`` (manifest), ``journal.jsonl``
+(append-only state changes) and one ``trial-<index:03d>-a<attempt>.mcap`` per
+attempt, under ``<out>/<study>/<participant>/<session>/``. A folder with either the
+manifest or the journal counts as a session, so a session torn before its manifest
+was complete still summarizes. A journal without ``session_end`` marks the session
+``partial``; a file without a footer is ``torn`` (read up to the tear).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from trialrunner.errors import InputError, Problem
+
+ATTEMPT_FILE = re.compile(r"^trial-(?P<index>\d{3,})-a(?P<attempt>\d+)\.mcap$")
+MARKERS = ("session.json", "journal.jsonl")
+
+
+@dataclass(slots=True)
+class SessionFolder:
+    path: Path
+    manifest: dict[str, Any] = field(default_factory=dict)
+    journal: list[dict[str, Any]] = field(default_factory=list)
+    journal_torn: bool = False  # last line cut off (a kill during a write)
+    attempts: list[tuple[int, int, Path]] = field(default_factory=list)  # index, attempt, file
+
+    @property
+    def complete(self) -> bool:
+        return any(e.get("event") == "session_end" for e in self.journal)
+
+    def participant(self) -> str:
+        for key in ("participant", "participant_id"):
+            value = self.manifest.get(key)
+            if isinstance(value, str) and value:
+                return value
+            if isinstance(value, dict) and isinstance(value.get("id"), str):
+                return str(value["id"])
+        return self.path.parent.name  # layout <study>/<participant>/<session>
+
+    def journal_ends(self) -> dict[tuple[int, int], dict[str, Any]]:
+        """The journal's ``trial_end`` entry of each (index, attempt)."""
+        ends: dict[tuple[int, int], dict[str, Any]] = {}
+        for e in self.journal:
+            if e.get("event") == "trial_end" and "index" in e and "attempt" in e:
+                ends[int(e["index"]), int(e["attempt"])] = e
+        return ends
+
+
+def find_sessions(paths: list[Path]) -> list[Path]:
+    """Session folders at or below each path, sorted, without duplicates."""
+    found: set[Path] = set()
+    for root in paths:
+        if not root.is_dir():
+            raise InputError([Problem(str(root), 0, 0, "", "not a folder")])
+        if any((root / m).is_file() for m in MARKERS):
+            found.add(root.resolve())
+            continue
+        for marker in MARKERS:
+            found.update(p.parent.resolve() for p in root.rglob(marker))
+    return sorted(found)
+
+
+def _read_journal(path: Path) -> tuple[list[dict[str, Any]], bool]:
+    entries: list[dict[str, Any]] = []
+    if not path.is_file():
+        return entries, False
+    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    torn = False
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            entry = json.loads(line)
+        except ValueError:
+            if i == len(lines) - 1:
+                torn = True  # the line being written when the process died
+                continue
+            raise InputError(
+                [Problem(str(path), i + 1, 1, "", "not a JSON object (journal corrupt)")]
+            ) from None
+        if isinstance(entry, dict):
+            entries.append(entry)
+    return entries, torn
+
+
+def read_session(path: Path) -> SessionFolder:
+    s = SessionFolder(path=path)
+    manifest = path / "session.json"
+    if manifest.is_file():
+        try:
+            data = json.loads(manifest.read_text(encoding="utf-8"))
+            s.manifest = data if isinstance(data, dict) else {}
+        except ValueError:
+            s.manifest = {}  # torn manifest: the journal and files still tell the story
+    s.journal, s.journal_torn = _read_journal(path / "journal.jsonl")
+    for f in path.iterdir():
+        m = ATTEMPT_FILE.match(f.name)
+        if m and f.is_file():
+            s.attempts.append((int(m.group("index")), int(m.group("attempt")), f))
+    s.attempts.sort()
+    return s

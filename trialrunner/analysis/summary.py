@@ -1,0 +1,284 @@
+"""The study summary document, from recordings only: trials, participants, study.
+
+``summarize_sessions(paths)`` reads every session folder at or below ``paths`` and
+returns ``{"format", "sessions", "trials", "participants", "study"}`` (JSON-ready;
+every key names its unit: ``_cm``, ``_s``, ``_n``, ``_count``, ``_fraction``).
+
+Which attempts count where:
+- the design table (success by start height × method) uses the *final* attempt of
+  each planned ``trial``-kind, recorded trial whose outcome is a dressing result (not
+  aborted / fault / interrupted); earlier attempts are kept and listed, not counted;
+- contacts are counted over every final attempt of kind ``trial`` and ``demo``
+  (practice and calibration sweeps touch the arm on purpose or are not analysed);
+- tracking error by condition uses final attempts with the capacitive law
+  (``capacitive_pd``) of kind ``trial`` and ``demo``: open loop does not track.
+A success is the outcome ``success`` (the paper's "arm and shoulder in the sleeve").
+Study figures are mean ± SD (ddof=1) over participants of each participant's figure.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from trialrunner.analysis.attempt import DRESSING_FAILURES, summarize_attempt
+from trialrunner.analysis.read import load_recording
+from trialrunner.analysis.sessions import SessionFolder, find_sessions, read_session
+from trialrunner.analysis.streams import streams_from_recording
+
+FORMAT = "trialrunner.summary/1"
+TOPICS = ("/trial", "/ft", "/capacitance", "/controller", "/ee_pose", "/sim/truth")
+ANALYSED_KINDS = ("trial", "demo")
+CONDITION_ORDER = ("static", "tilt", "long-sleeve", "cardigan")
+Entry = dict[str, Any]
+
+
+def _trial_entry(session: SessionFolder, index: int, attempt: int, path: Path) -> Entry:
+    rec = load_recording(path, TOPICS)
+    streams = streams_from_recording(rec)
+    summary = summarize_attempt(streams)
+    journal = session.journal_ends().get((index, attempt))
+    if not summary["ended"] and journal is not None:
+        # The file was cut before its end marker; the journal knows how it ended.
+        summary["outcome"] = journal.get("outcome") or summary["outcome"]
+        summary["stop_reason"] = journal.get("stop_reason") or summary["stop_reason"]
+    spec = streams.spec
+    return {
+        "participant": session.participant(),
+        "session": session.path.name,
+        "index": int(spec.get("index", index)),
+        "attempt": attempt,
+        "block": spec.get("block"),
+        "kind": spec.get("kind"),
+        "method": spec.get("method"),
+        "law": spec.get("law"),
+        "start_height_cm": spec.get("start_height_cm"),
+        "condition": spec.get("condition"),
+        "recorded": spec.get("recorded"),
+        "repetition": spec.get("repetition"),
+        "location_cm": spec.get("location_cm"),
+        "file": path.name,
+        "read_error": rec.error,
+        **summary,
+    }
+
+
+def _mark_final(entries: list[Entry]) -> None:
+    last: dict[tuple[str, str, int], int] = {}
+    for e in entries:
+        key = (e["participant"], e["session"], e["index"])
+        last[key] = max(last.get(key, 0), e["attempt"])
+    for e in entries:
+        e["final"] = e["attempt"] == last[(e["participant"], e["session"], e["index"])]
+
+
+def _session_entry(s: SessionFolder, trials: list[Entry], root: Path | None) -> Entry:
+    return {
+        "participant": s.participant(),
+        "session": s.path.name,
+        "path": str(s.path if root is None else _relative(s.path, root)),
+        "status": "complete" if s.complete else "partial",
+        "journal_torn": s.journal_torn,
+        "attempts_n": len(trials),
+        "torn_files": [t["file"] for t in trials if t["torn"]],
+        "protocol_sha256": s.manifest.get("protocol_sha256"),
+    }
+
+
+def _relative(path: Path, root: Path) -> Path:
+    try:
+        return path.relative_to(root)
+    except ValueError:
+        return path
+
+
+def _mean(xs: Iterable[float | None]) -> float | None:
+    vals = [x for x in xs if x is not None and math.isfinite(x)]
+    return sum(vals) / len(vals) if vals else None
+
+
+def _mean_sd(xs: Iterable[float | None]) -> dict[str, float | int | None]:
+    vals = [x for x in xs if x is not None and math.isfinite(x)]
+    if not vals:
+        return {"mean": None, "sd": None, "n": 0}
+    mean = sum(vals) / len(vals)
+    sd = math.sqrt(sum((v - mean) ** 2 for v in vals) / (len(vals) - 1)) if len(vals) > 1 else None
+    return {"mean": mean, "sd": sd, "n": len(vals)}
+
+
+def _design_rows(trials: list[Entry]) -> list[Entry]:
+    cells: dict[tuple[str, float], list[str]] = {}
+    for t in trials:
+        if (
+            t["final"]
+            and t["kind"] == "trial"
+            and t["recorded"] is not False
+            and t["outcome"] not in DRESSING_FAILURES
+        ):
+            cells.setdefault((t["method"], t["start_height_cm"]), []).append(t["outcome"])
+    rows = []
+    for (method, height), outcomes in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        counts = {o: outcomes.count(o) for o in sorted(set(outcomes))}
+        rows.append(
+            {
+                "method": method,
+                "start_height_cm": height,
+                "n": len(outcomes),
+                "outcome_counts": counts,
+                "success_fraction": counts.get("success", 0) / len(outcomes),
+            }
+        )
+    return rows
+
+
+def _analysed(trials: list[Entry]) -> list[Entry]:
+    return [t for t in trials if t["final"] and t["kind"] in ANALYSED_KINDS]
+
+
+def _contacts(trials: list[Entry]) -> Entry:
+    used = _analysed(trials)
+    durations = [c["duration_s"] for t in used for c in t["contacts"]]
+    forces = [c["peak_force_n"] for t in used for c in t["contacts"] if c["peak_force_n"]]
+    return {
+        "attempts_n": len(used),
+        "contact_count": sum(t["contact_count"] for t in used),
+        "attempts_with_contact_n": sum(1 for t in used if t["contact_count"]),
+        "contact_max_duration_s": max(durations, default=None),
+        "contact_mean_duration_s": _mean(durations),
+        "contact_max_force_n": max(forces, default=None),
+        "peak_force_max_n": max((t["peak_force_n"] or 0.0 for t in used), default=None),
+        "force_stops_n": sum(1 for t in used if t["stop_reason"] == "force_limit"),
+    }
+
+
+def _condition_key(c: str | None) -> tuple[int, str]:
+    c = c or ""
+    return (CONDITION_ORDER.index(c) if c in CONDITION_ORDER else len(CONDITION_ORDER), c)
+
+
+TRACKING_KEYS = (
+    "tracking_error_mean_cm",
+    "tracking_error_rms_cm",
+    "within_1cm_fraction",
+    "true_tracking_error_mean_cm",
+)
+
+
+def _tracking(trials: list[Entry]) -> list[Entry]:
+    by_condition: dict[str, list[Entry]] = {}
+    for t in _analysed(trials):
+        if t["law"] == "capacitive_pd":
+            by_condition.setdefault(t["condition"], []).append(t)
+    rows = []
+    for condition in sorted(by_condition, key=_condition_key):
+        group = by_condition[condition]
+        row: Entry = {"condition": condition, "attempts_n": len(group)}
+        row.update({k: _mean(t[k] for t in group) for k in TRACKING_KEYS})
+        row["contact_count"] = sum(t["contact_count"] for t in group)
+        rows.append(row)
+    return rows
+
+
+def _participants(trials: list[Entry], sessions: list[Entry]) -> list[Entry]:
+    out = []
+    for pid in sorted({t["participant"] for t in trials} | {s["participant"] for s in sessions}):
+        mine = [t for t in trials if t["participant"] == pid]
+        out.append(
+            {
+                "participant": pid,
+                "sessions_n": sum(1 for s in sessions if s["participant"] == pid),
+                "attempts_n": len(mine),
+                "complete": all(
+                    s["status"] == "complete" for s in sessions if s["participant"] == pid
+                ),
+                "design": _design_rows(mine),
+                "contacts": _contacts(mine),
+                "tracking": _tracking(mine),
+            }
+        )
+    return out
+
+
+def _across(
+    participants: list[Entry], rows: Callable[[Entry], list[Entry]], key: Callable[[Entry], Any]
+) -> dict[Any, list[Entry]]:
+    cells: dict[Any, list[Entry]] = {}
+    for p in participants:
+        for row in rows(p):
+            cells.setdefault(key(row), []).append(row)
+    return cells
+
+
+def _study(participants: list[Entry]) -> Entry:
+    design = []
+    cells = _across(
+        participants, lambda p: p["design"], lambda r: (r["start_height_cm"], r["method"])
+    )
+    for (height, method), rows in sorted(cells.items()):
+        outcomes: dict[str, int] = {}
+        for r in rows:
+            for o, n in r["outcome_counts"].items():
+                outcomes[o] = outcomes.get(o, 0) + n
+        design.append(
+            {
+                "method": method,
+                "start_height_cm": height,
+                "participants_n": len(rows),
+                "n": sum(r["n"] for r in rows),
+                "outcome_counts": dict(sorted(outcomes.items())),
+                "success_fraction": _mean_sd(r["success_fraction"] for r in rows),
+            }
+        )
+    tracking = []
+    cond = _across(participants, lambda p: p["tracking"], lambda r: r["condition"])
+    for condition in sorted(cond, key=_condition_key):
+        rows = cond[condition]
+        entry: Entry = {"condition": condition, "participants_n": len(rows)}
+        entry.update({k: _mean_sd(r[k] for r in rows) for k in TRACKING_KEYS})
+        entry["contact_count"] = _mean_sd(r["contact_count"] for r in rows)
+        tracking.append(entry)
+    contacts = [p["contacts"] for p in participants]
+    return {
+        "participants_n": len(participants),
+        "design": design,
+        "tracking": tracking,
+        "contacts": {
+            "contact_count": _mean_sd(c["contact_count"] for c in contacts),
+            "contact_max_duration_s": max(
+                (c["contact_max_duration_s"] for c in contacts if c["contact_max_duration_s"]),
+                default=None,
+            ),
+            "contact_max_force_n": max(
+                (c["contact_max_force_n"] for c in contacts if c["contact_max_force_n"]),
+                default=None,
+            ),
+            "peak_force_max_n": max(
+                (c["peak_force_max_n"] for c in contacts if c["peak_force_max_n"] is not None),
+                default=None,
+            ),
+            "force_stops_n": sum(c["force_stops_n"] for c in contacts),
+        },
+    }
+
+
+def summarize_sessions(paths: list[Path]) -> dict[str, Any]:
+    """The summary document of every session at or below ``paths`` (see module doc)."""
+    root = paths[0].resolve() if len(paths) == 1 else None
+    trials: list[Entry] = []
+    sessions: list[Entry] = []
+    for folder in find_sessions(paths):
+        session = read_session(folder)
+        mine = [_trial_entry(session, i, a, f) for i, a, f in session.attempts]
+        _mark_final(mine)
+        trials.extend(mine)
+        sessions.append(_session_entry(session, mine, root))
+    participants = _participants(trials, sessions)
+    return {
+        "format": FORMAT,
+        "sessions": sessions,
+        "trials": trials,
+        "participants": participants,
+        "study": _study(participants),
+    }

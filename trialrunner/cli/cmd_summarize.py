@@ -1,0 +1,47 @@
+"""``trialrunner summarize DIR... [--json] [--csv OUTDIR]``: the study summary from recordings."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rich.console import Console
+
+from trialrunner.analysis.render import render_summary
+from trialrunner.analysis.summary import summarize_sessions
+from trialrunner.analysis.tables import write_summary_tables
+from trialrunner.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = subparsers.add_parser(
+        "summarize",
+        help="summarize recorded sessions",
+        description="Summarize every session at or below DIR from its recordings: per attempt, "
+        "per participant (success by height × method, contacts, tracking error by condition) "
+        "and over the study (mean ± SD over participants). Partial sessions and torn files "
+        "are read as far as they go and marked.",
+    )
+    p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print the summary document as JSON")
+    p.add_argument("--csv", type=Path, metavar="OUTDIR", help="write tidy CSV tables here")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    doc = summarize_sessions(list(args.dirs))
+    if not doc["sessions"]:
+        where = ", ".join(map(str, args.dirs))
+        raise InputError(f"no sessions (folders with session.json or journal.jsonl) under {where}")
+    if args.csv is not None:
+        written = write_summary_tables(doc, args.csv)
+    if args.json:
+        sys.stdout.write(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    else:
+        console = Console()
+        render_summary(doc, console)
+        if args.csv is not None:
+            console.print(f"wrote {len(written)} tables to {args.csv}")
+    return 0
