@@ -106,7 +106,13 @@ def write_session(
 ) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "session.json").write_text(
-        json.dumps({"participant": participant, "protocol_sha256": "ab" * 32})
+        json.dumps(
+            {
+                "participant_id": participant,
+                "participant": {"id": participant},
+                "protocol_sha256": "ab" * 32,
+            }
+        )
     )
     journal = [{"event": "session_start", "time_ns": T0}]
     t = T0
@@ -115,7 +121,11 @@ def write_session(
         journal.append(
             {"event": "trial_start", "time_ns": t, "index": a.spec["index"], "attempt": a.attempt}
         )
-        write_mcap(folder / name, attempt_messages(a, t), {"trial": {"participant": participant}})
+        write_mcap(
+            folder / name,
+            attempt_messages(a, t),
+            {"participant": {"id": participant, "number": "1"}},
+        )
         if a.outcome is not None:
             journal.append({"event": "trial_end", "time_ns": t, "index": a.spec["index"],
                             "attempt": a.attempt, "outcome": a.outcome,

@@ -175,7 +175,7 @@ def _recorded_sweep(
                 },
             )
         )
-    write_mcap(path, msgs, {"session": {"participant": participant}})
+    write_mcap(path, msgs, {"participant": {"id": participant, "number": "1"}})
     return dc, z
 
 

@@ -27,7 +27,14 @@ def _msd(cell: dict[str, Any], digits: int = 2, scale: float = 1.0) -> str:
 
 def _sessions(doc: dict[str, Any]) -> Table:
     t = Table(title="Sessions")
-    for c in ("participant", "session", "status", "attempts", "torn files"):
+    for c in (
+        "participant",
+        "session",
+        "status",
+        "trials finished / planned",
+        "attempts",
+        "torn files",
+    ):
         t.add_column(c)
     for s in doc["sessions"]:
         status = s["status"] + (" (journal torn)" if s["journal_torn"] else "")
@@ -36,6 +43,7 @@ def _sessions(doc: dict[str, Any]) -> Table:
             s["participant"],
             s["path"],
             status,
+            f"{s['finished_n']} / {'?' if s['planned_n'] is None else s['planned_n']}",
             str(s["attempts_n"]),
             ", ".join(s["torn_files"]) or "–",
             style=style,
@@ -60,7 +68,7 @@ def _design(doc: dict[str, Any]) -> Table:
             if r is None:
                 cells.append("–")
                 continue
-            ok = r["outcome_counts"].get("success", 0)
+            ok = r["success_count"]
             other = ", ".join(f"{o} {n}" for o, n in r["outcome_counts"].items() if o != "success")
             cells.append(
                 f"{_msd(r['success_fraction'], 0, 100)}%\n{ok}/{r['n']}"

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from trialrunner.errors import InputError, Problem
 
 ATTEMPT_FILE = re.compile(r"^trial-(?P<index>\d{3,})-a(?P<attempt>\d+)\.mcap$")
@@ -42,6 +44,21 @@ class SessionFolder:
             if isinstance(value, dict) and isinstance(value.get("id"), str):
                 return str(value["id"])
         return self.path.parent.name  # layout <study>/<participant>/<session>
+
+    @property
+    def planned_n(self) -> int | None:
+        plan = self.manifest.get("plan")
+        return len(plan) if isinstance(plan, list) else None
+
+    def success_outcomes(self) -> frozenset[str]:
+        """Outcomes the session's protocol counts as success (its copy in the folder)."""
+        try:
+            data = yaml.safe_load((self.path / "protocol.yaml").read_text(encoding="utf-8"))
+            answers = data["outcome_question"]["answers"]
+            found = frozenset(a["outcome"] for a in answers if a.get("success"))
+        except (OSError, yaml.YAMLError, KeyError, TypeError):
+            found = frozenset()
+        return found or frozenset({"success"})
 
     def journal_ends(self) -> dict[tuple[int, int], dict[str, Any]]:
         """The journal's ``trial_end`` entry of each (index, attempt)."""

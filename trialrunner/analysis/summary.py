@@ -12,7 +12,8 @@ Which attempts count where:
   (practice and calibration sweeps touch the arm on purpose or are not analysed);
 - tracking error by condition uses final attempts with the capacitive law
   (``capacitive_pd``) of kind ``trial`` and ``demo``: open loop does not track.
-A success is the outcome ``success`` (the paper's "arm and shoulder in the sleeve").
+A success is an outcome the session's protocol copy (``protocol.yaml``) marks
+``success: true`` (the paper's "arm and shoulder in the sleeve"), else ``success``.
 Study figures are mean ± SD (ddof=1) over participants of each participant's figure.
 """
 
@@ -25,8 +26,11 @@ from typing import Any
 
 from trialrunner.analysis.attempt import DRESSING_FAILURES, summarize_attempt
 from trialrunner.analysis.read import load_recording
+from trialrunner.analysis.render import render_summary
 from trialrunner.analysis.sessions import SessionFolder, find_sessions, read_session
 from trialrunner.analysis.streams import streams_from_recording
+
+__all__ = ["FORMAT", "render_summary", "summarize_sessions"]
 
 FORMAT = "trialrunner.summary/1"
 TOPICS = ("/trial", "/ft", "/capacitance", "/controller", "/ee_pose", "/sim/truth")
@@ -35,7 +39,9 @@ CONDITION_ORDER = ("static", "tilt", "long-sleeve", "cardigan")
 Entry = dict[str, Any]
 
 
-def _trial_entry(session: SessionFolder, index: int, attempt: int, path: Path) -> Entry:
+def _trial_entry(
+    session: SessionFolder, index: int, attempt: int, path: Path, success: frozenset[str]
+) -> Entry:
     rec = load_recording(path, TOPICS)
     streams = streams_from_recording(rec)
     summary = summarize_attempt(streams)
@@ -45,6 +51,7 @@ def _trial_entry(session: SessionFolder, index: int, attempt: int, path: Path) -
         summary["outcome"] = journal.get("outcome") or summary["outcome"]
         summary["stop_reason"] = journal.get("stop_reason") or summary["stop_reason"]
     spec = streams.spec
+    dressing = summary["outcome"] not in DRESSING_FAILURES
     return {
         "participant": session.participant(),
         "session": session.path.name,
@@ -62,6 +69,7 @@ def _trial_entry(session: SessionFolder, index: int, attempt: int, path: Path) -
         "file": path.name,
         "read_error": rec.error,
         **summary,
+        "success": (summary["outcome"] in success) if dressing else None,
     }
 
 
@@ -80,6 +88,8 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path | None) -> 
         "session": s.path.name,
         "path": str(s.path if root is None else _relative(s.path, root)),
         "status": "complete" if s.complete else "partial",
+        "planned_n": s.planned_n,
+        "finished_n": len({t["index"] for t in trials if t["ended"] and t["final"]}),
         "journal_torn": s.journal_torn,
         "attempts_n": len(trials),
         "torn_files": [t["file"] for t in trials if t["torn"]],
@@ -109,25 +119,26 @@ def _mean_sd(xs: Iterable[float | None]) -> dict[str, float | int | None]:
 
 
 def _design_rows(trials: list[Entry]) -> list[Entry]:
-    cells: dict[tuple[str, float], list[str]] = {}
+    cells: dict[tuple[str, float], list[Entry]] = {}
     for t in trials:
         if (
             t["final"]
             and t["kind"] == "trial"
             and t["recorded"] is not False
-            and t["outcome"] not in DRESSING_FAILURES
+            and t["success"] is not None
         ):
-            cells.setdefault((t["method"], t["start_height_cm"]), []).append(t["outcome"])
+            cells.setdefault((t["method"], t["start_height_cm"]), []).append(t)
     rows = []
-    for (method, height), outcomes in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        counts = {o: outcomes.count(o) for o in sorted(set(outcomes))}
+    for (method, height), results in sorted(cells.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        outcomes = [t["outcome"] for t in results]
         rows.append(
             {
                 "method": method,
                 "start_height_cm": height,
-                "n": len(outcomes),
-                "outcome_counts": counts,
-                "success_fraction": counts.get("success", 0) / len(outcomes),
+                "n": len(results),
+                "success_count": sum(1 for t in results if t["success"]),
+                "outcome_counts": {o: outcomes.count(o) for o in sorted(set(outcomes))},
+                "success_fraction": sum(1 for t in results if t["success"]) / len(results),
             }
         )
     return rows
@@ -227,6 +238,7 @@ def _study(participants: list[Entry]) -> Entry:
                 "start_height_cm": height,
                 "participants_n": len(rows),
                 "n": sum(r["n"] for r in rows),
+                "success_count": sum(r["success_count"] for r in rows),
                 "outcome_counts": dict(sorted(outcomes.items())),
                 "success_fraction": _mean_sd(r["success_fraction"] for r in rows),
             }
@@ -270,7 +282,8 @@ def summarize_sessions(paths: list[Path]) -> dict[str, Any]:
     sessions: list[Entry] = []
     for folder in find_sessions(paths):
         session = read_session(folder)
-        mine = [_trial_entry(session, i, a, f) for i, a, f in session.attempts]
+        success = session.success_outcomes()
+        mine = [_trial_entry(session, i, a, f, success) for i, a, f in session.attempts]
         _mark_final(mine)
         trials.extend(mine)
         sessions.append(_session_entry(session, mine, root))
