@@ -1,0 +1,165 @@
+"""``trialrunner emulate touchboard|ati-can|ati-rdt``: run a sensor emulator in the foreground.
+
+For demos, rehearsals (``rigs/emulated.yaml``) and bring-up without hardware. Each
+emulator speaks the device's real bytes on the real transport and prints where to
+connect. Faults are injected on demand: type a command (``help`` lists them) on
+stdin, or schedule them with ``--fault "SECONDS COMMAND"`` (repeatable), e.g.
+``--fault "5 disconnect 2"``. Runs until Ctrl-C or ``--seconds``.
+
+The ``virtual`` python-can interface is in-process only: to reach an ``ati-can``
+emulator from another process use a shared bus, e.g. ``--interface udp_multicast
+--channel 239.74.163.2`` or ``--interface socketcan --channel vcan0``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from trialrunner.errors import InputError
+
+EXIT_OK = 0
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser("emulate", help="run a byte-level sensor emulator")
+    sub = parser.add_subparsers(dest="emulator", metavar="DEVICE")
+    sub.required = True
+
+    tb = sub.add_parser("touchboard", help="Touch Board DataStream on a pty (or TCP)")
+    tb.add_argument("--link", type=Path, help="make this symlink point at the pty")
+    tb.add_argument("--tcp", type=int, metavar="PORT", help="serve socket://127.0.0.1:PORT")
+    tb.add_argument("--rate-hz", type=float, default=50.0, help="frames per second")
+    tb.add_argument("--electrode", type=int, default=0, help="the wired electrode (0–12)")
+    _common(tb)
+
+    rdt = sub.add_parser("ati-rdt", help="Net F/T RDT server on UDP 127.0.0.1")
+    rdt.add_argument("--port", type=int, default=49152, help="UDP port (0: any free)")
+    rdt.add_argument("--rate-hz", type=float, default=1000.0, help="records per second")
+    rdt.add_argument("--counts-per-force", type=float, default=1_000_000)
+    rdt.add_argument("--counts-per-torque", type=float, default=1_000_000)
+    _common(rdt)
+
+    cn = sub.add_parser("ati-can", help="Net CAN OEM board on a python-can bus")
+    cn.add_argument("--interface", default="virtual", help="python-can interface")
+    cn.add_argument("--channel", required=True, help="bus channel (e.g. vcan0)")
+    cn.add_argument("--base-id", type=lambda s: int(s, 0), default=0x20, help="7-bit base ID")
+    _common(cn)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, help="stop after this long")
+    p.add_argument("--fault", action="append", default=[], metavar='"T COMMAND"',
+                   help="inject COMMAND at T seconds (repeatable)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic signal")
+    p.set_defaults(func=run)
+
+
+def _schedule(items: list[str]) -> list[tuple[float, str]]:
+    out = []
+    for item in items:
+        when, _, command = item.strip().partition(" ")
+        try:
+            t = float(when)
+        except ValueError:
+            raise InputError(f"--fault {item!r}: expected 'SECONDS COMMAND'") from None
+        if t < 0 or not command.strip():
+            raise InputError(f"--fault {item!r}: expected 'SECONDS COMMAND'")
+        out.append((t, command.strip()))
+    return sorted(out)
+
+
+def _build(args: argparse.Namespace) -> Any:
+    from trialrunner.emulators.ati_can import AtiCanEmulator
+    from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+    from trialrunner.emulators.touchboard import TouchBoardEmulator
+
+    try:
+        if args.emulator == "touchboard":
+            if args.link is not None and args.tcp is not None:
+                raise InputError("--link is for the pty; --tcp serves a socket instead")
+            return TouchBoardEmulator(
+                electrode=args.electrode, rate_hz=args.rate_hz, seed=args.seed, link=args.link,
+                transport="tcp" if args.tcp is not None else "pty", tcp_port=args.tcp or 0,
+            )  # fmt: skip
+        if args.emulator == "ati-rdt":
+            return AtiRdtEmulator(
+                port=args.port, rate_hz=args.rate_hz, seed=args.seed,
+                counts_per_force=args.counts_per_force, counts_per_torque=args.counts_per_torque,
+            )  # fmt: skip
+        return AtiCanEmulator(
+            interface=args.interface, channel=args.channel, base_id=args.base_id, seed=args.seed
+        )
+    except (ValueError, OSError) as exc:
+        raise InputError(f"emulate {args.emulator}: {exc}") from None
+
+
+def _where(emulator: Any, args: argparse.Namespace) -> str:
+    if args.emulator == "touchboard":
+        return f"touchboard DataStream on {emulator.port}"
+    if args.emulator == "ati-rdt":
+        return f"ati-rdt on udp://{emulator.address} (counts/force {args.counts_per_force:g})"
+    return f"ati-can base 0x{args.base_id:02x} on {args.interface}:{args.channel}"
+
+
+def run(args: argparse.Namespace) -> int:
+    from trialrunner.emulators.faults import BY_DEVICE, apply_fault, usage
+
+    if args.seconds is not None and args.seconds <= 0:
+        raise InputError("--seconds must be positive")
+    schedule = _schedule(args.fault)
+    known = BY_DEVICE[args.emulator]
+    for _, command in schedule:  # reject a bad schedule before opening anything
+        name = command.split()[0].lower()
+        if name not in known:
+            raise InputError(
+                f"--fault {command!r}: unknown fault {name!r}; one of: {', '.join(known)}"
+            )
+    emulator = _build(args)
+    lock = threading.Lock()
+
+    def inject(command: str) -> None:
+        with lock:
+            try:
+                done = apply_fault(emulator, command)
+            except ValueError as exc:
+                sys.stderr.write(f"{exc}\n")
+                return
+        sys.stderr.write(f"[{time.monotonic() - t0:7.2f} s] fault: {done}\n")
+
+    emulator.start()
+    t0 = time.monotonic()
+    print(_where(emulator, args), flush=True)
+    sys.stderr.write("type a fault command ('help' lists them), Ctrl-C to stop\n")
+    reader = threading.Thread(
+        target=_read_commands, args=(inject, lambda: usage(emulator)), daemon=True
+    )
+    reader.start()
+    try:
+        end = t0 + args.seconds if args.seconds else None
+        while end is None or time.monotonic() < end:
+            now = time.monotonic() - t0
+            while schedule and schedule[0][0] <= now:
+                inject(schedule.pop(0)[1])
+            time.sleep(0.01)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.stop()
+    return EXIT_OK
+
+
+def _read_commands(inject: Any, help_text: Any) -> None:
+    """Fault commands typed on stdin; end of input just ends the reading."""
+    with contextlib.suppress(ValueError, OSError):  # stdin closed under us
+        for line in sys.stdin:
+            command = line.strip()
+            if command in ("help", "?"):
+                sys.stderr.write(help_text() + "\n")
+            elif command:
+                inject(command)
