@@ -21,6 +21,7 @@ Prints {"n", "p50_ms", "p99_ms", "max_ms", "missed", "ft_rate_hz", "lost_records
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import statistics
 import tempfile
@@ -83,7 +84,7 @@ def control_loop(clock: WallClock, monitor: SafetyMonitor, robot: BenchRobot,
 def measure(stops: int, tmp: Path) -> dict[str, float | int]:
     clock = WallClock()
     robot = BenchRobot()
-    limits = SafetyLimits.from_spec(SafetySpec())
+    limits = SafetyLimits.from_spec(SafetySpec(force_limit_n=10.0))  # the paper's limit
     monitor = SafetyMonitor(robot, limits, clock, max_speed_m_s=0.1)
     streams = Streams(monitor, SensorModel.from_spec(SensorModelSpec()), clock.to_ns)
     recorder = McapRecorder(tmp / "bench.mcap", to_ns=clock.to_ns,
@@ -124,7 +125,7 @@ def measure(stops: int, tmp: Path) -> dict[str, float | int]:
             lost = sensor.stats().lost_records
     recorder.close()
     stats = recorder.stats
-    periods = [(b - a) * 1000 for a, b in zip(wakes, wakes[1:], strict=False)]
+    periods = [(b - a) * 1000 for a, b in itertools.pairwise(wakes)]
     jitter = [abs(p - 1000 / CONTROL_HZ) for p in periods]
     return {
         "n": len(latencies),
@@ -159,8 +160,9 @@ def main() -> None:
         f"latency p50 {result['p50_ms']} ms, p99 {result['p99_ms']} ms, max {result['max_ms']} ms"
     )
     print(f"F/T {result['ft_rate_hz']} Hz measured, {result['lost_records']} records lost")
-    print(f"10 Hz control period: mean {result['control_period_mean_ms']} ms, "
-          f"SD {result['control_period_sd_ms']} ms, p99 {result['control_period_p99_ms']} ms")  # fmt: skip
+    mean, sd = result["control_period_mean_ms"], result["control_period_sd_ms"]
+    print(f"10 Hz control period: mean {mean} ms, SD {sd} ms, "
+          f"p99 {result['control_period_p99_ms']} ms")  # fmt: skip
     print(json.dumps(result))
 
 
