@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import time
 
 import pytest
@@ -251,3 +252,14 @@ def test_fuzz_random_packets_decode_or_raise_format_error(data: bytes) -> None:
     else:
         assert len(out) * RECORD_SIZE == len(data)
         assert b"".join(encode_record(r) for r in out) == data
+
+
+def test_no_box_fails_open_clearly() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # bound but silent: a box that never answers
+        params = {"host": "127.0.0.1", "port": port, "first_record_timeout_s": 0.2}
+        sensor = AtiRdtSensor("ft", params, None)
+        with pytest.raises(DeviceError, match="no RDT records"):
+            sensor.open()
+        assert not sensor.is_open

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -142,7 +143,7 @@ def test_loop_url_parses_what_is_written() -> None:
     from trialrunner.drivers.touchboard_wire import encode_frame
 
     frame = DataStreamFrame((0,) * 13, (40,) * 13, (20,) * 13, (650,) * 13, (652,) * 13, (2,) * 13)
-    with TouchBoardSensor("cap", {"port": "loop://"}) as sensor:
+    with TouchBoardSensor("cap", {"port": "loop://", "first_frame_timeout_s": 0}) as sensor:
         sink = attach(sensor)
         port = sensor._port
         assert port is not None
@@ -198,3 +199,15 @@ def test_close_while_unplugged_is_prompt(tmp_path: Path) -> None:
         t0 = time.monotonic()
         sensor.close()
         assert time.monotonic() - t0 < 0.5
+
+
+def test_a_port_without_datastream_output_fails_open() -> None:
+    master, slave = os.openpty()
+    try:
+        sensor = TouchBoardSensor("cap", {"port": os.ttyname(slave), "first_frame_timeout_s": 0.2})
+        with pytest.raises(DeviceError, match="no DataStream frame"):
+            sensor.open()
+        assert not sensor.is_open
+    finally:
+        os.close(master)
+        os.close(slave)

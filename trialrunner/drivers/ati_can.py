@@ -99,6 +99,8 @@ class CanStats:
 
 
 class AtiNetCanSensor(ForceTorqueSensor):
+    Params = AtiCanParams  # for loaders that check a rig before opening anything
+
     def __init__(self, name: str, params: dict[str, Any], context: object | None = None) -> None:
         super().__init__(name)
         self.params = validate_params(AtiCanParams, "ati-can", params)

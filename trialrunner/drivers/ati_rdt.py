@@ -62,6 +62,9 @@ class AtiRdtParams(DriverParams):
     rate_hz: float = Field(1000.0, gt=0, le=10000, description="RDT output rate set on the box.")
     silence_error_s: float = Field(0.05, gt=0, le=10, description="No records this long: fault.")
     restart_interval_s: float = Field(0.25, gt=0, le=10, description="Re-request streaming (s).")
+    first_record_timeout_s: float = Field(
+        1.0, ge=0, le=60, description="open() waits this long for a record (0: do not wait)."
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +79,8 @@ class RdtStats:
 
 
 class AtiRdtSensor(ForceTorqueSensor):
+    Params = AtiRdtParams  # for loaders that check a rig before opening anything
+
     def __init__(self, name: str, params: dict[str, Any], context: object | None = None) -> None:
         super().__init__(name)
         self.params = p = validate_params(AtiRdtParams, "ati-rdt", params)
@@ -90,6 +95,7 @@ class AtiRdtSensor(ForceTorqueSensor):
         self._status_errors = self._silences = 0
         self._status_bad = False
         self._silent = False
+        self._first_record = threading.Event()
 
     @property
     def nominal_rate_hz(self) -> float:
@@ -130,8 +136,15 @@ class AtiRdtSensor(ForceTorqueSensor):
             ) from exc
         self._sock = sock
         self._send(encode_request(CMD_START_STREAMING, 0))
+        self._first_record.clear()
         self._thread = GuardedThread(f"ati-rdt:{self.name}", self._run, self._publish_error)
         self._thread.start()
+        wait = p.first_record_timeout_s
+        if wait > 0 and not self._first_record.wait(wait):
+            self._close_device()
+            raise DeviceError(
+                f"ati-rdt {self.name!r}: no RDT records from {p.host}:{p.port} within {wait:g} s"
+            )
 
     def _close_device(self) -> None:
         thread, self._thread = self._thread, None
@@ -189,6 +202,7 @@ class AtiRdtSensor(ForceTorqueSensor):
             self._malformed += 1
             return
         self._silent = False
+        self._first_record.set()
         for record in records:
             self._record(t, record)
 

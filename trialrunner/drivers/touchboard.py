@@ -47,6 +47,9 @@ class TouchBoardParams(DriverParams):
     nominal_rate_hz: float = Field(
         50.0, gt=0, le=1000, description="Expected frame rate (the board's is undocumented)."
     )
+    first_frame_timeout_s: float = Field(
+        2.0, ge=0, le=60, description="open() waits this long for a frame (0: do not wait)."
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +67,8 @@ class TouchBoardStats:
 
 
 class TouchBoardSensor(CapacitiveSensor):
+    Params = TouchBoardParams  # for loaders that check a rig before opening anything
+
     def __init__(self, name: str, params: dict[str, Any], context: object | None = None) -> None:
         super().__init__(name)
         self.params = validate_params(TouchBoardParams, "touchboard", params)
@@ -75,6 +80,7 @@ class TouchBoardSensor(CapacitiveSensor):
         self._thread: GuardedThread | None = None
         self._disconnects = 0
         self._reconnects = 0
+        self._first_frame = threading.Event()
 
     @property
     def nominal_rate_hz(self) -> float:
@@ -102,8 +108,16 @@ class TouchBoardSensor(CapacitiveSensor):
     # ---- lifecycle ------------------------------------------------------------
     def _open_device(self) -> None:
         self._port = self._connect()  # a port that cannot be opened fails open() itself
+        self._first_frame.clear()
         self._thread = GuardedThread(f"touchboard:{self.name}", self._run, self._publish_error)
         self._thread.start()
+        wait = self.params.first_frame_timeout_s
+        if wait > 0 and not self._first_frame.wait(wait):
+            self._close_device()
+            raise DeviceError(
+                f"touchboard {self.name!r}: no DataStream frame on {self.params.port!r} within "
+                f"{wait:g} s (is the DataStream sketch running at {self.params.baudrate} baud?)"
+            )
 
     def _close_device(self) -> None:
         thread, self._thread = self._thread, None
@@ -162,6 +176,7 @@ class TouchBoardSensor(CapacitiveSensor):
         t = self._now()
         electrode = self.params.electrode
         for frame in self._parser.feed(data):
+            self._first_frame.set()
             self._rate.tick(t)
             sample = CapacitanceFrame(t=t, raw_counts=frame.fdat[electrode], channels=frame.fdat)
             publish_guarded(self._publish, self._publish_error, sample)
