@@ -14,7 +14,6 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from trialrunner.errors import InputError
-from trialrunner.sim.participants import parse_sim_id
 
 DEFAULT_RIG = Path("rigs/sim.yaml")
 
@@ -40,6 +39,8 @@ def register(sub: Any) -> None:
 
 
 def _numbers(args: argparse.Namespace) -> list[int]:
+    from trialrunner.sim.participants import parse_sim_id
+
     if args.participant:
         numbers = []
         for pid in args.participant:
