@@ -1,0 +1,148 @@
+"""The participant's arm as a tapered body: its top surface and the plate's distance to it.
+
+Coordinates: ``s`` runs along the arm from the front of the fist (s = 0) toward the
+shoulder (s = arm length), which is robot +x from ``fist_x``. Heights are relative
+to the fist top with the arm level.
+
+Top surface (piecewise linear through these knots, from ``Body``):
+
+- fist: flat at 0 from s = 0 to the fist length (knuckles vertical, the top is
+  the index-finger knuckle row and the thumb);
+- wrist, 2 cm behind the fist: the forearm top, ``wrist_drop`` below the fist top;
+  the arm's axis is one wrist radius below that;
+- widest forearm (70 % of the way to the elbow), elbow, mid upper arm (biceps) and
+  shoulder: axis + that section's radius (girth / 2π), so the top rises as the arm
+  thickens toward the shoulder;
+- a flat shoulder cap for 8 cm past the shoulder point; nothing beyond it, and
+  nothing in front of the fist.
+
+Arm motion: a hand offset h is made partly by lifting the whole arm (fraction f,
+``Body.lift_fraction``) and the rest by rotating it about the shoulder, so the
+surface at s moves by h·(f + (1 − f)·(L − s)/L), and the shoulder cap by h·f
+(small-angle: a rotation of ±20 cm over 0.7 m is 16°, where cos is 0.96).
+
+Plate distance: the plate (11.5 cm along the arm × 8.5 cm across, the paper's
+electrode) is centred over the arm. Its distance to the arm is the shortest
+distance from the plate rectangle to the surface: straight down to the highest
+surface point under the footprint, or diagonally to a knot outside it (the
+fringe field sees the fist's top edge before the plate is over it). Negative
+means the plate is pressed into the surface by that much.
+"""
+
+from __future__ import annotations
+
+import math
+
+from trialrunner.sim.participants import Body
+
+PLATE_LENGTH_M = 0.115  # along the arm (x)
+PLATE_WIDTH_M = 0.085  # across the arm (y)
+HALF_PLATE = PLATE_LENGTH_M / 2.0
+WRIST_GAP_M = 0.02  # fist's back edge to the wrist's narrowest section
+SHOULDER_CAP_M = 0.08
+FRINGE_M = 0.10  # knots further than this outside the footprint cannot be nearest
+
+
+class ArmSurface:
+    """The top surface of one arm; heights relative to the fist top (level arm)."""
+
+    def __init__(self, body: Body) -> None:
+        b = body
+        axis = -b.wrist_drop_m - b.r_wrist_m
+        s_wrist = b.fist_length_m + WRIST_GAP_M
+        s_elbow = b.arm_length_m - b.upper_arm_m
+        s_forearm = s_wrist + 0.7 * (s_elbow - s_wrist)
+        s_biceps = s_elbow + 0.5 * b.upper_arm_m
+        knots = [
+            (0.0, 0.0),
+            (b.fist_length_m, 0.0),
+            (s_wrist, -b.wrist_drop_m),
+            (s_forearm, axis + b.r_forearm_m),
+            (s_elbow, axis + b.r_elbow_m),
+            (s_biceps, axis + b.r_biceps_m),
+            (b.arm_length_m, axis + b.r_shoulder_m),
+            (b.arm_length_m + SHOULDER_CAP_M, axis + b.r_shoulder_m),
+        ]
+        self.length = b.arm_length_m
+        self.lift = b.lift_fraction
+        self.s = tuple(k[0] for k in knots)
+        self.z = tuple(k[1] for k in knots)
+        self.end = self.s[-1]
+        # radius of the section at each knot (for the sleeve's girth)
+        self.radius = (
+            b.fist_extent_m / 2.0,
+            b.fist_extent_m / 2.0,
+            b.r_wrist_m,
+            b.r_forearm_m,
+            b.r_elbow_m,
+            b.r_biceps_m,
+            b.r_shoulder_m,
+            b.r_shoulder_m,
+        )
+        self._n = len(knots)
+
+    def height(self, s: float, hand: float = 0.0) -> float:
+        """Top surface at ``s`` (−inf where there is no body) with hand offset ``hand``."""
+        if s < 0.0 or s > self.end:
+            return -math.inf
+        return self._level(s) + self._tilt(s, hand)
+
+    def radius_at(self, s: float) -> float:
+        """The section's radius at ``s`` (0 outside the arm)."""
+        ks, kr = self.s, self.radius
+        if s < 0.0 or s > self.end:
+            return 0.0
+        for i in range(1, self._n):
+            if s <= ks[i]:
+                f = (s - ks[i - 1]) / (ks[i] - ks[i - 1])
+                return kr[i - 1] + f * (kr[i] - kr[i - 1])
+        return kr[-1]
+
+    def _level(self, s: float) -> float:
+        ks, kz = self.s, self.z
+        for i in range(1, self._n):
+            if s <= ks[i]:
+                f = (s - ks[i - 1]) / (ks[i] - ks[i - 1])
+                return kz[i - 1] + f * (kz[i] - kz[i - 1])
+        return kz[-1]
+
+    def _tilt(self, s: float, hand: float) -> float:
+        f = self.lift
+        if s >= self.length:
+            return hand * f
+        return hand * (f + (1.0 - f) * (self.length - s) / self.length)
+
+    def plate_distance(self, s_plate: float, z_plate: float, hand: float) -> float:
+        """Shortest distance (m) from the plate at (s_plate, z_plate) to the surface.
+
+        ``z_plate`` is relative to the level fist top. Negative: pressed in.
+        """
+        lo = s_plate - HALF_PLATE
+        hi = s_plate + HALF_PLATE
+        best = math.inf
+        length = self.length
+        lift = hand * self.lift
+        rot = (hand - lift) / length  # surface offset = lift + rot·(L − s) for s < L
+        # straight down: the footprint's ends and every knot under it
+        for s in (lo, hi):
+            if 0.0 <= s <= self.end:
+                g = z_plate - self._level(s) - lift - (rot * (length - s) if s < length else 0.0)
+                if g < best:
+                    best = g
+        ks, kz = self.s, self.z
+        for i in range(self._n):
+            s = ks[i]
+            if s < lo - FRINGE_M:
+                continue
+            if s > hi + FRINGE_M:
+                break
+            g = z_plate - kz[i] - lift - (rot * (length - s) if s < length else 0.0)
+            if lo <= s <= hi:
+                if g < best:
+                    best = g
+            else:  # outside the footprint: the diagonal to that edge of the body
+                off = lo - s if s < lo else s - hi
+                d = math.sqrt(g * g + off * off) if g > 0.0 else off
+                if d < best:
+                    best = d
+        return best

@@ -1,0 +1,344 @@
+"""Simulated devices: the robot, the Touch Board and the F/T sensor of the sim rig.
+
+They implement the same interfaces as the real drivers (``devices/base.py``) and
+are registered as the ``sim`` backend of each role. Each is constructed
+``Cls(name, params, context)`` with ``context = SimContext(clock, world)`` and the
+rig's ``params`` (validated here; unknown keys are errors).
+
+Sensors publish on their own schedule. On a ``SimClock`` they schedule one event
+per sample (``clock.schedule``), rescheduling from the event; on any other clock
+a reader thread waits for each sample time. Sample k of a sensor at rate r is at
+k/r on the session clock (devices at the same rate sample together, so the world
+advances once for both).
+
+- ``SimCapacitiveSensor``: ``CapacitanceFrame(t, raw_counts=FDAT)`` per frame
+  (``sensing.py`` for the counts).
+- ``SimForceTorqueSensor``: untared ``ForceSample`` (N, N·m, robot frame) = the
+  world's wrench + this sensor's bias (a few N, as an un-biased ATI Mini45 reads;
+  the host tares) + white noise (0.05 N, 0.002 N·m s.d.; the Mini45's resolution
+  is 1/16 N) and a ``sequence`` counter.
+- ``SimRobot``: forwards targets to the world's manipulator; ``pose()`` is the
+  measured pose; ``halt()`` holds the measured position at once. Every target is
+  kept in ``commands`` and every halt time in ``halts``.
+
+Fault injection for stop-path tests (times on the session clock):
+``SimForceTorqueSensor.inject("stop" | "spike" | "error", at_t, value)``,
+``SimCapacitiveSensor.inject("stop" | "error" | "freeze", at_t)``,
+``SimRobot.inject("error", at_t)``.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from trialrunner.clock import Clock, SimClock
+from trialrunner.devices.base import (
+    CapacitiveSensor,
+    DeviceError,
+    ForceTorqueSensor,
+    RobotAdapter,
+)
+from trialrunner.errors import InputError
+from trialrunner.sim import sensing
+from trialrunner.sim.noise import Ar1Noise, GaussianStream
+from trialrunner.sim.world import SimWorld
+from trialrunner.types import CapacitanceFrame, ForceSample, MotionCommand, Pose
+
+
+@dataclass(frozen=True, slots=True)
+class SimContext:
+    clock: SimClock | Clock
+    world: SimWorld
+
+
+class _Params(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class CapacitiveParams(_Params):
+    rate_hz: float = Field(100.0, gt=0, le=1000)
+    baseline_counts: float = Field(sensing.BASELINE_COUNTS, ge=100, le=1000)
+    noise_counts: float = Field(sensing.NOISE_COUNTS, ge=0, le=20)
+    alpha_m: float = Field(sensing.ALPHA_M, gt=0)
+    beta_counts: float = Field(sensing.BETA_COUNTS, gt=0)
+
+
+class ForceTorqueParams(_Params):
+    rate_hz: float = Field(100.0, gt=0, le=10000)
+    noise_n: float = Field(0.05, ge=0, le=5)
+    noise_nm: float = Field(0.002, ge=0, le=1)
+    bias_n: float = Field(3.0, ge=0, le=50, description="Scale of the untared offset (N).")
+
+
+class RobotParams(_Params):
+    pass
+
+
+def _params(model: type[_Params], name: str, params: dict[str, Any]) -> Any:
+    try:
+        return model.model_validate(params)
+    except ValidationError as exc:
+        msgs = "; ".join(
+            f"params.{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors()
+        )
+        raise InputError(f"sim device {name!r}: {msgs}") from exc
+
+
+def _context(context: object) -> SimContext:
+    if not isinstance(context, SimContext):
+        raise DeviceError("simulated devices need a SimContext(clock, world)")
+    return context
+
+
+class _Sampler:
+    """Calls ``fire(t)`` at k/rate on the clock until stopped (events or a thread)."""
+
+    def __init__(self, clock: Clock, rate_hz: float, fire: Callable[[float], bool]) -> None:
+        self.clock = clock
+        self.period = 1.0 / rate_hz
+        self.fire = fire  # returns False to stop sampling
+        self._gen = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        self._gen += 1
+        k = math.floor(self.clock.now() / self.period) + 1
+        if isinstance(self.clock, SimClock):
+            self._schedule(k, self._gen)
+        else:
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._run, args=(k,), daemon=True)
+            self._thread.start()
+
+    def stop(self) -> None:
+        self._gen += 1
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=1.0)
+        self._thread = None
+
+    def _schedule(self, k: int, gen: int) -> None:
+        clock = self.clock
+        assert isinstance(clock, SimClock)
+
+        def event(t: float) -> None:
+            if gen == self._gen and self.fire(t):
+                self._schedule(k + 1, gen)
+
+        clock.schedule(k * self.period, event)
+
+    def _run(self, k: int) -> None:
+        while not self._stop.is_set():
+            wait = k * self.period - self.clock.now()
+            if wait > 0 and self._stop.wait(wait):
+                return
+            if not self.fire(self.clock.now()):
+                return
+            k += 1
+
+
+class _Faults:
+    """Pending injected faults of one device, cheap to check when there are none."""
+
+    def __init__(self) -> None:
+        self.pending: list[tuple[float, str, float]] = []
+        self.next_t = math.inf
+
+    def add(self, kind: str, at_t: float, value: float) -> None:
+        self.pending.append((at_t, kind, value))
+        self.pending.sort()
+        self.next_t = self.pending[0][0]
+
+    def due(self, t: float) -> list[tuple[str, float]]:
+        out = []
+        while self.pending and self.pending[0][0] <= t:
+            _, kind, value = self.pending.pop(0)
+            out.append((kind, value))
+        self.next_t = self.pending[0][0] if self.pending else math.inf
+        return out
+
+
+class SimCapacitiveSensor(CapacitiveSensor):
+    """A Touch Board's FDAT for the plate over the simulated arm."""
+
+    FAULTS = ("stop", "error", "freeze")
+
+    def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
+        super().__init__(name)
+        self.params: CapacitiveParams = _params(CapacitiveParams, name, params)
+        ctx = _context(context)
+        self.clock, self.world = ctx.clock, ctx.world
+        body = self.world.body
+        self.model = sensing.CapacitanceModel(
+            self.params.alpha_m, self.params.beta_counts, body.alpha_factor, body.beta_factor
+        )
+        rng = random.Random(f"trialrunner.sim.capacitive:{self.world.seed}:{name}")
+        self._gauss = GaussianStream(rng)
+        self._noise = Ar1Noise(self.params.noise_counts, sensing.NOISE_TAU_S, self.params.rate_hz)
+        self._lpf = 1.0 - math.exp(-1.0 / (sensing.FILTER_TAU_S * self.params.rate_hz))
+        self._drift_phase = rng.uniform(0.0, 2.0 * math.pi)
+        self._drift_w = 2.0 * math.pi / sensing.DRIFT_PERIOD_S
+        self._dc = 0.0
+        self._frozen: int | None = None
+        self._last = int(self.params.baseline_counts)
+        self._faults = _Faults()
+        self._sampler = _Sampler(self.clock, self.params.rate_hz, self._sample)
+
+    @property
+    def nominal_rate_hz(self) -> float:
+        return self.params.rate_hz
+
+    def inject(self, kind: str, at_t: float) -> None:
+        if kind not in self.FAULTS:
+            raise ValueError(f"capacitive fault must be one of {self.FAULTS}, not {kind!r}")
+        self._faults.add(kind, at_t, 0.0)
+
+    def _open_device(self) -> None:
+        self._dc = self.model.delta_c(self.world.sensing_gap(self.clock.now()))
+        self._sampler.start()
+
+    def _close_device(self) -> None:
+        self._sampler.stop()
+
+    def read_counts(self, t: float) -> int:
+        """The FDAT the board would report at ``t`` (advances the filter and noise)."""
+        dc = self.model.delta_c(self.world.sensing_gap(t))
+        self._dc += (dc - self._dc) * self._lpf
+        p = self.params
+        drift = sensing.DRIFT_COUNTS * math.sin(self._drift_w * t + self._drift_phase)
+        raw = p.baseline_counts + drift - self._dc + self._noise.next(self._gauss.next())
+        counts = int(raw + 0.5) if raw > 0.0 else 0
+        return counts if counts < sensing.FDAT_MAX else sensing.FDAT_MAX
+
+    def _sample(self, t: float) -> bool:
+        if not self._open:
+            return False
+        if self._faults.next_t <= t:
+            for kind, _ in self._faults.due(t):
+                if kind == "stop":
+                    return False
+                if kind == "error":
+                    self._publish_error(DeviceError(f"{self.name}: serial port lost (injected)"))
+                    return False
+                self._frozen = self._last
+        counts = self.read_counts(t) if self._frozen is None else self._frozen
+        self._last = counts
+        self._publish(CapacitanceFrame(t, counts))
+        return True
+
+
+class SimForceTorqueSensor(ForceTorqueSensor):
+    """An ATI-like six-axis sensor in the tool, reading the simulated forces."""
+
+    FAULTS = ("stop", "spike", "error")
+
+    def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
+        super().__init__(name)
+        self.params: ForceTorqueParams = _params(ForceTorqueParams, name, params)
+        ctx = _context(context)
+        self.clock, self.world = ctx.clock, ctx.world
+        rng = random.Random(f"trialrunner.sim.force_torque:{self.world.seed}:{name}")
+        b = self.params.bias_n
+        self.bias = tuple(rng.uniform(-b, b) for _ in range(3)) + tuple(
+            rng.uniform(-0.05 * b, 0.05 * b) for _ in range(3)
+        )
+        self._gauss = GaussianStream(rng)
+        self._seq = 0
+        self._faults = _Faults()
+        self._sampler = _Sampler(self.clock, self.params.rate_hz, self._sample)
+
+    @property
+    def nominal_rate_hz(self) -> float:
+        return self.params.rate_hz
+
+    def inject(self, kind: str, at_t: float, value: float = 0.0) -> None:
+        if kind not in self.FAULTS:
+            raise ValueError(f"force/torque fault must be one of {self.FAULTS}, not {kind!r}")
+        self._faults.add(kind, at_t, value)
+
+    def _open_device(self) -> None:
+        self._sampler.start()
+
+    def _close_device(self) -> None:
+        self._sampler.stop()
+
+    def _sample(self, t: float) -> bool:
+        if not self._open:
+            return False
+        spike = 0.0
+        if self._faults.next_t <= t:
+            for kind, value in self._faults.due(t):
+                if kind == "stop":
+                    return False
+                if kind == "error":
+                    self._publish_error(
+                        DeviceError(f"{self.name}: no reply from sensor (injected)")
+                    )
+                    return False
+                spike += value
+        fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
+        b, g = self.bias, self._gauss
+        nf, nt = self.params.noise_n, self.params.noise_nm
+        self._seq += 1
+        self._publish(
+            ForceSample(
+                t,
+                (
+                    fx + b[0] + nf * g.next(),
+                    fy + b[1] + nf * g.next(),
+                    fz + b[2] + nf * g.next() + spike,
+                ),
+                (tx + b[3] + nt * g.next(), ty + b[4] + nt * g.next(), tz + b[5] + nt * g.next()),
+                0,
+                self._seq,
+            )
+        )
+        return True
+
+
+class SimRobot(RobotAdapter):
+    """The simulated compliant arm; targets go to the world's manipulator."""
+
+    def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
+        super().__init__(name)
+        self.params: RobotParams = _params(RobotParams, name, params)
+        ctx = _context(context)
+        self.clock, self.world = ctx.clock, ctx.world
+        self.commands: list[MotionCommand] = []
+        self.halts: list[float] = []
+        self._error_at = math.inf
+
+    def inject(self, kind: str, at_t: float) -> None:
+        if kind != "error":
+            raise ValueError(f"robot fault must be 'error', not {kind!r}")
+        self._error_at = at_t
+
+    def _open_device(self) -> None:
+        pass
+
+    def _close_device(self) -> None:
+        super()._close_device()
+
+    def _move_to(self, target: Pose) -> None:
+        t = self.clock.now()
+        self.commands.append(MotionCommand(t, target))
+        if t >= self._error_at:
+            raise DeviceError(f"{self.name}: controller rejected the command (injected)")
+        x, y, z = target.position
+        self.world.command(t, x, y, z)
+
+    def _halt(self) -> None:
+        t = self.clock.now()
+        self.halts.append(t)
+        self.world.halt(t)
+
+    def pose(self) -> Pose:
+        return Pose(self.world.ee_position(self.clock.now()))

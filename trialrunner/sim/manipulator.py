@@ -1,0 +1,96 @@
+"""The simulated end effector: a compliant, low-gain arm following Cartesian targets.
+
+Each axis follows its target through two equal first-order lags (a critically
+damped second-order response), τ = 0.12 s each: a 0.5 cm step is 90 % done after
+about 0.47 s and a steady 5 cm/s ramp is followed 2τ = 0.24 s (1.2 cm) behind,
+the "time constant ~0.1–0.2 s" of a PR2 arm on low gains. With a target held
+constant between commands the lags have an exact solution, so advancing by any
+dt is exact (no integration error, no fixed step):
+
+    e1(t) = e1·a,  e2(t) = (e2 + e1·dt/τ)·a,  a = exp(−dt/τ),  e = state − target.
+
+Sag: the paper saw the end effector dip 1.2 ± 0.5 cm at the start of the
+open-loop trials and put it down to "the low gains of the PR2 and its outstretched
+arm". Modelled as the z loop's error from the outstretched arm's inertial coupling
+while the controller's slow integral action catches up: the dip is κ times the
+high-passed x speed (time constant τ_s = 0.8 s), so it appears when the arm starts
+moving along x and fades within about a second of steady motion:
+
+    sag = κ·(v_x − v̄_x),   dv̄_x/dt = (v_x − v̄_x)/τ_s,   κ = κ0·(reach/0.75 m)²·k_trial
+
+κ0 = 0.27 s makes the dip 1.2 cm when the arm starts at 5 cm/s (the paper's
+stepping speed); k_trial ~ N(1, 0.4) per trial gives the ± 0.5 cm; the square of the
+horizontal reach from the robot's shoulder (the origin) is the outstretched-arm
+lever. The measured pose (forward kinematics) includes the sag, as on the PR2.
+
+``halt()`` freezes the target at the measured position and zeroes the lag and sag
+states, so the arm stops where it is at once and stays there.
+"""
+
+from __future__ import annotations
+
+import math
+
+TAU_S = 0.12
+SAG_TAU_S = 0.8
+KAPPA0_S = 0.27
+REACH0_M = 0.75
+
+
+class Manipulator:
+    """Position state of the end effector (robot frame, metres)."""
+
+    def __init__(self, position: tuple[float, float, float]) -> None:
+        x, y, z = position
+        self.target = [x, y, z]
+        self._s1 = [x, y, z]  # first lag
+        self._s2 = [x, y, z]  # second lag: the commanded-path position
+        self._vbar = 0.0  # slow average of the x speed (the integral's view)
+        self.sag = 0.0
+        self.kappa_trial = 1.0
+        self.t = 0.0
+
+    def set_target(self, x: float, y: float, z: float) -> None:
+        self.target[0], self.target[1], self.target[2] = x, y, z
+
+    def halt(self) -> None:
+        """Hold the measured position: the lags and the sag stop where they are."""
+        p = list(self.position())
+        self.target[:] = p
+        self._s1[:] = p
+        self._s2[:] = p
+        self._vbar = 0.0
+        self.sag = 0.0
+
+    def advance(self, dt: float) -> None:
+        if dt <= 0.0:
+            return
+        a = math.exp(-dt / TAU_S)
+        k = dt / TAU_S
+        tgt, s1, s2 = self.target, self._s1, self._s2
+        for i in (0, 1, 2):
+            e1 = s1[i] - tgt[i]
+            e2 = s2[i] - tgt[i]
+            s1[i] = tgt[i] + e1 * a
+            s2[i] = tgt[i] + (e2 + e1 * k) * a
+        vx = (s1[0] - s2[0]) / TAU_S
+        self._vbar += (vx - self._vbar) * (1.0 - math.exp(-dt / SAG_TAU_S))
+        reach2 = (s2[0] * s2[0] + s2[1] * s2[1]) / (REACH0_M * REACH0_M)
+        self.sag = KAPPA0_S * reach2 * self.kappa_trial * (vx - self._vbar)
+        self.t += dt
+
+    def position(self) -> tuple[float, float, float]:
+        """The measured end-effector position (includes the sag)."""
+        s2 = self._s2
+        return (s2[0], s2[1], s2[2] - self.sag)
+
+    def velocity(self) -> tuple[float, float, float]:
+        s1, s2 = self._s1, self._s2
+        return ((s1[0] - s2[0]) / TAU_S, (s1[1] - s2[1]) / TAU_S, (s1[2] - s2[2]) / TAU_S)
+
+    def acceleration(self) -> tuple[float, float, float]:
+        tgt, s1, s2 = self.target, self._s1, self._s2
+        t2 = TAU_S * TAU_S
+        return tuple(  # type: ignore[return-value]
+            ((tgt[i] - s1[i]) - (s1[i] - s2[i])) / t2 for i in (0, 1, 2)
+        )

@@ -1,0 +1,141 @@
+"""How a participant moves the hand during a trial: the vertical hand offset h(t).
+
+Profiles (``MotionSpec.profile``), all relative to the trial's start time:
+
+- ``static``: the arm is held still, but nobody holds perfectly still: a slow sway
+  of a few millimetres (``Body.sway_m``, period 3–8 s) around where the fist was
+  placed this trial.
+- ``random_tilt``: the participant starts level and still, and starts tilting
+  1.5–3 s after the robot starts pulling (so the fist enters the sleeve with the
+  arm level), then moves the hand to random targets within ±amplitude, at least
+  4 cm each, with pauses of 0–0.3 s. A move cruises at ``fraction · max_speed``
+  (fraction 0.85–1 of the participant's ``tilt_speed_fraction``) with half-cosine
+  speed ramps of 0.3 s at both ends, so position and speed are continuous and
+  |dh/dt| ≤ max_speed and |h| ≤ amplitude always hold.
+- ``scripted``: smooth moves between the (time, offset) waypoints (speed ramps up
+  and down over each half of the interval); the offset holds before the first
+  and after the last. The protocol author owns the
+  speed (max_speed_cm_s is not applied).
+
+Evaluation keeps a cursor: queries come in increasing time, so each is O(1).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random
+
+from trialrunner.protocol.model import MotionSpec
+
+CM = 0.01
+HOLD_S = (1.5, 3.0)
+PAUSE_S = (0.0, 0.3)
+RAMP_S = 0.3  # speeding up / slowing down at the ends of a move
+MIN_MOVE_M = 0.04
+HORIZON_S = 600.0  # segments are generated this far ahead (trials last ~20 s)
+
+
+class HandMotion:
+    """h(t): the vertical offset of the hand from where it was placed (m).
+
+    Time starts at ``t0`` (or at ``start(t)``: the world starts it when the robot
+    starts pulling along the arm); before that the hand is where it was placed.
+    """
+
+    def __init__(
+        self,
+        spec: MotionSpec,
+        t0: float | None,
+        rng: random.Random,
+        *,
+        sway_m: float,
+        sway_period_s: float,
+        speed_fraction: float,
+    ) -> None:
+        self.t0 = t0
+        self.profile = spec.profile
+        self._sway = sway_m if spec.profile == "static" else 0.0
+        self._sway_w = 2.0 * math.pi / sway_period_s
+        self._sway_phase = rng.uniform(0.0, 2.0 * math.pi)
+        self._sway0 = math.sin(self._sway_phase)  # the sway starts where the fist was placed
+        self._segs: list[Segment] = []  # empty: h = 0
+        if spec.profile == "random_tilt":
+            self._segs = _random_segments(spec, rng, speed_fraction)
+        elif spec.profile == "scripted":
+            self._segs = _scripted_segments(spec)
+        self._i = 0
+
+    def start(self, t0: float) -> None:
+        """The participant starts moving (when the robot starts pulling)."""
+        if self.t0 is None:
+            self.t0 = t0
+
+    def offset(self, t: float) -> float:
+        if self.t0 is None:
+            return 0.0
+        tau = t - self.t0
+        h = 0.0
+        if self._sway:
+            h = self._sway * (math.sin(self._sway_w * tau + self._sway_phase) - self._sway0)
+        segs = self._segs
+        if not segs:
+            return h
+        i = self._i
+        while i + 1 < len(segs) and segs[i + 1][0] <= tau:
+            i += 1
+        while i > 0 and segs[i][0] > tau:  # a query in the past (rare)
+            i -= 1
+        self._i = i
+        start, dur, h0, dh, vp, ta = segs[i]
+        r = tau - start
+        if r <= 0.0:
+            return h + h0
+        if r >= dur:
+            return h + h0 + dh
+        return h + h0 + math.copysign(_ramp_distance(r, dur, vp, ta), dh)
+
+
+def _ramp_distance(r: float, dur: float, vp: float, ta: float) -> float:
+    """Distance covered after ``r`` of a move with half-cosine speed ramps of ``ta``."""
+    if r < ta:
+        return vp * (0.5 * r - ta / (2.0 * math.pi) * math.sin(math.pi * r / ta))
+    total = vp * (dur - ta)
+    back = dur - r
+    if back < ta:
+        return total - vp * (0.5 * back - ta / (2.0 * math.pi) * math.sin(math.pi * back / ta))
+    return vp * (0.5 * ta + (r - ta))
+
+
+Segment = tuple[float, float, float, float, float, float]  # start, dur, h0, dh, vp, ta
+
+
+def _random_segments(spec: MotionSpec, rng: random.Random, speed_fraction: float) -> list[Segment]:
+    amp = spec.amplitude_cm * CM
+    vmax = spec.max_speed_cm_s * CM * speed_fraction
+    t = rng.uniform(*HOLD_S)
+    h = 0.0
+    segs: list[Segment] = []
+    while t < HORIZON_S:
+        target = h
+        for _ in range(20):
+            target = rng.uniform(-amp, amp)
+            if abs(target - h) >= min(MIN_MOVE_M, amp):
+                break
+        dh = target - h
+        vp = vmax * rng.uniform(0.85, 1.0)
+        ta = min(RAMP_S, abs(dh) / vp)
+        dur = abs(dh) / vp + ta
+        segs.append((t, dur, h, dh, vp, ta))
+        h = target
+        t += dur + rng.uniform(*PAUSE_S)
+    return segs
+
+
+def _scripted_segments(spec: MotionSpec) -> list[Segment]:
+    pts = [(t, h * CM) for t, h in spec.waypoints]
+    segs: list[Segment] = [(pts[0][0], 0.0, pts[0][1], 0.0, 0.0, 0.0)]
+    for (ta, ha), (tb, hb) in itertools.pairwise(pts):
+        dur = tb - ta
+        segs.append((ta, dur, ha, hb - ha, abs(hb - ha) / (0.5 * dur), 0.5 * dur))
+    return segs

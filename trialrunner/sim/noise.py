@@ -1,0 +1,52 @@
+"""Cheap, deterministic gaussian noise for per-sample use (a few tens of ns a draw).
+
+``random.gauss`` costs ~0.3 µs; a sensor sample needs up to six draws. A table
+of 4096 standard normals drawn once from the device's seeded generator is read
+with a random odd stride from a random offset; every pass through the table
+picks a new offset and stride, so the sequence does not repeat with a short
+period and stays exactly reproducible for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+TABLE_SIZE = 4096
+
+
+class GaussianStream:
+    def __init__(self, rng: random.Random, size: int = TABLE_SIZE) -> None:
+        self._rng = rng
+        self._table = [rng.gauss(0.0, 1.0) for _ in range(size)]
+        self._mask = size - 1
+        assert size & self._mask == 0, "size must be a power of two"
+        self._left = 0
+        self._i = 0
+        self._stride = 1
+        self._new_pass()
+
+    def _new_pass(self) -> None:
+        self._i = self._rng.randrange(self._mask + 1)
+        self._stride = 2 * self._rng.randrange((self._mask + 1) // 2) + 1
+        self._left = self._mask + 1
+
+    def next(self) -> float:
+        if self._left == 0:
+            self._new_pass()
+        self._left -= 1
+        self._i = (self._i + self._stride) & self._mask
+        return self._table[self._i]
+
+
+class Ar1Noise:
+    """Correlated gaussian noise n_k = a·n_{k−1} + √(1−a²)·σ·g_k at a fixed rate."""
+
+    def __init__(self, sigma: float, tau_s: float, rate_hz: float) -> None:
+        self.a = math.exp(-1.0 / (tau_s * rate_hz)) if tau_s > 0 else 0.0
+        self.b = math.sqrt(1.0 - self.a * self.a) * sigma
+        self.value = 0.0
+
+    def next(self, g: float) -> float:
+        self.value = self.a * self.value + self.b * g
+        return self.value

@@ -1,0 +1,174 @@
+"""Simulated participants: a pseudonymous registry entry plus the hidden body truth.
+
+``sample_participant(number, seed)`` draws one adult deterministically. The entry
+(``SimParticipant.entry``) is what an operator would measure and type in: arm
+length and fist height. The body (``SimParticipant.body``) is what the simulator
+knows and the engine never sees: segment lengths, girths, the fist's shape, how
+the person couples to the capacitive plate and how they move.
+
+Where the numbers come from (all lengths in metres):
+
+- Sex: 7 of the paper's 10 participants were men, so P(woman) = 0.3.
+- Shoulder–elbow length 0.36 ± 0.02 (men) / 0.33 ± 0.02 (women); forearm–hand
+  (elbow to fingertip) 0.48 ± 0.02 / 0.44 ± 0.02 (ANSUR II means, rounded).
+- The trial's arm length runs from the front of the fist to the front of the
+  shoulder: shoulder–elbow + forearm–hand − finger curl (≈ 0.45 of the hand
+  length, 0.09 / 0.08) − 0.03 (shoulder point in front of the acromion). That gives
+  0.72 / 0.67 on average; draws are kept inside the study's 0.65–0.76 m range.
+- Hand breadth, which is the fist's vertical extent with the knuckles vertical:
+  0.089 ± 0.004 / 0.079 ± 0.004 (ANSUR II). Fist length 0.100 / 0.092 ± 0.005.
+- Girths (circumference / 2π gives the radius used for the top surface): wrist
+  0.17 / 0.15, forearm 0.29 / 0.25, elbow 0.27 / 0.24, biceps 0.33 / 0.28,
+  shoulder (deltoid, as a vertical half-thickness 0.060 / 0.055), each ± 5 %.
+- Fist-top-to-forearm offset: the fist stands above the wrist by half the
+  difference of hand breadth and wrist thickness, plus the thumb (0.003 ± 0.004).
+- Capacitive coupling: the paper found "low variability across participants"
+  (distance s.d. < 0.2 cm), so α varies ± 3 % and β ± 5 % between people.
+- Fist height: robot-frame z of the fist top, 0.80 ± 0.04 within 0.70–0.90.
+- Motion: how far from the mark a participant holds the fist each trial
+  (s.d. 0.5–1.0 cm), how slowly the arm sways when "still" (a few mm), and what
+  fraction of the allowed speed they use when asked to tilt (0.75–1.0), and how
+  much of a hand movement comes from lifting the whole arm (shoulder girdle and
+  trunk) rather than rotating it at the shoulder (0.3–0.6; people raise a
+  straight arm with the scapula and trunk as well as the shoulder joint).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import re
+from dataclasses import dataclass
+
+from trialrunner.participant import Consent, Participant
+
+SIM_ID = re.compile(r"^SIM([0-9]{2,6})$")
+ARM_LENGTH_RANGE_M = (0.65, 0.76)
+FIST_HEIGHT_RANGE_M = (0.70, 0.90)
+P_WOMAN = 0.3
+
+# (men, women) means; s.d. in the comments of the module docstring.
+_UPPER = (0.36, 0.33)
+_FOREARM_HAND = (0.48, 0.44)
+_CURL = (0.09, 0.08)
+_SHOULDER_POINT = 0.03
+_HAND_BREADTH = (0.089, 0.079)
+_FIST_LENGTH = (0.100, 0.092)
+_GIRTH = {
+    "wrist": (0.17, 0.15),
+    "forearm": (0.29, 0.25),
+    "elbow": (0.27, 0.24),
+    "biceps": (0.33, 0.28),
+}
+_SHOULDER_HALF = (0.060, 0.055)
+
+
+@dataclass(frozen=True, slots=True)
+class Body:
+    """The hidden truth about one simulated participant (metres, robot frame)."""
+
+    sex: str  # "m" | "f"
+    arm_length_m: float  # front of the fist to the front of the shoulder
+    upper_arm_m: float  # shoulder–elbow
+    fist_length_m: float  # knuckles to wrist, along the arm
+    fist_extent_m: float  # vertical extent of the fist (hand breadth)
+    wrist_drop_m: float  # fist top above the forearm top at the wrist
+    r_wrist_m: float
+    r_forearm_m: float
+    r_elbow_m: float
+    r_biceps_m: float
+    r_shoulder_m: float
+    alpha_factor: float  # this person's capacitive coupling relative to the model
+    beta_factor: float
+    hold_sd_m: float  # s.d. of where the fist is held from the mark, per trial
+    sway_m: float  # amplitude of the slow sway of a "still" arm
+    sway_period_s: float
+    tilt_speed_fraction: float  # share of the allowed hand speed used when tilting
+    lift_fraction: float  # share of a hand movement made by lifting the whole arm
+
+    def girth_m(self, radius_m: float) -> float:
+        return 2.0 * math.pi * radius_m
+
+
+@dataclass(frozen=True, slots=True)
+class SimParticipant:
+    entry: Participant
+    body: Body
+
+
+def sim_id(number: int) -> str:
+    return f"SIM{number:02d}"
+
+
+def parse_sim_id(participant_id: str) -> int:
+    """``"SIM03"`` → 3. Raises ``ValueError`` for anything that is not a sim ID."""
+    m = SIM_ID.match(participant_id)
+    if m is None or int(m.group(1)) < 1:
+        raise ValueError(f"{participant_id!r} is not a simulated participant ID (SIM01, SIM02 …)")
+    return int(m.group(1))
+
+
+def _clipped(rng: random.Random, mean: float, sd: float, lo: float, hi: float) -> float:
+    """A normal draw redrawn until it lies in [lo, hi] (truncated normal)."""
+    for _ in range(100):
+        v = rng.gauss(mean, sd)
+        if lo <= v <= hi:
+            return v
+    return min(max(mean, lo), hi)
+
+
+def sample_participant(number: int, seed: int) -> SimParticipant:
+    """Simulated participant ``number`` for ``seed``: the same inputs, the same person."""
+    if number < 1:
+        raise ValueError("participant numbers start at 1")
+    rng = random.Random(f"trialrunner.sim.participant:{seed}:{number}")
+    k = 1 if rng.random() < P_WOMAN else 0
+    sex = "f" if k else "m"
+    upper = fist_len = 0.0
+    arm = 0.0
+    for _ in range(100):  # redraw whole arms until the length is in the study's range
+        upper = rng.gauss(_UPPER[k], 0.02)
+        forearm_hand = rng.gauss(_FOREARM_HAND[k], 0.02)
+        curl = rng.gauss(_CURL[k], 0.005)
+        arm = upper + forearm_hand - curl - _SHOULDER_POINT
+        if ARM_LENGTH_RANGE_M[0] <= arm <= ARM_LENGTH_RANGE_M[1]:
+            break
+    arm = min(max(arm, ARM_LENGTH_RANGE_M[0]), ARM_LENGTH_RANGE_M[1])
+    fist_len = rng.gauss(_FIST_LENGTH[k], 0.005)
+    breadth = rng.gauss(_HAND_BREADTH[k], 0.004)
+
+    def radius(part: str) -> float:
+        return rng.gauss(_GIRTH[part][k], 0.05 * _GIRTH[part][k]) / (2.0 * math.pi)
+
+    r_wrist = radius("wrist")
+    body = Body(
+        sex=sex,
+        arm_length_m=arm,
+        upper_arm_m=upper,
+        fist_length_m=fist_len,
+        fist_extent_m=breadth,
+        wrist_drop_m=max(0.005, (breadth - 2.0 * r_wrist) / 2.0 + rng.gauss(0.003, 0.004)),
+        r_wrist_m=r_wrist,
+        r_forearm_m=radius("forearm"),
+        r_elbow_m=radius("elbow"),
+        r_biceps_m=radius("biceps"),
+        r_shoulder_m=rng.gauss(_SHOULDER_HALF[k], 0.05 * _SHOULDER_HALF[k]),
+        alpha_factor=rng.gauss(1.0, 0.03),
+        beta_factor=rng.gauss(1.0, 0.05),
+        hold_sd_m=rng.uniform(0.005, 0.010),
+        sway_m=rng.uniform(0.001, 0.004),
+        sway_period_s=rng.uniform(3.0, 8.0),
+        tilt_speed_fraction=rng.uniform(0.85, 1.0),
+        lift_fraction=rng.uniform(0.4, 0.8),
+    )
+    fist_height = _clipped(rng, 0.80, 0.04, *FIST_HEIGHT_RANGE_M)
+    entry = Participant(
+        format="trialrunner.participant/1",
+        id=sim_id(number),
+        number=number,
+        arm_length_cm=round(arm * 100.0, 1),
+        fist_height_cm=round(fist_height * 100.0, 1),
+        handedness="left" if rng.random() < 0.1 else "right",
+        consent=Consent(status="given", form_version="1"),
+    )
+    return SimParticipant(entry=entry, body=body)

@@ -1,0 +1,364 @@
+"""The simulated world: participant, arm motion, garment and end effector, on one clock.
+
+Robot frame (REP 103, metres): the fist top is at (fist_x, fist_y, fist_height)
+= (workcell.fist_x_cm, workcell.fist_y_cm, participant.fist_height_cm) / 100,
+and the arm runs along +x from the fist to the shoulder at fist_x + arm length.
+Each trial the participant places the fist at the mark with an error of
+``Body.hold_sd_m`` (s.d. 0.5–1 cm), then moves as the trial's motion profile says
+(``motion.py``).
+
+``advance_to(t)`` is lazy and idempotent: every query first advances the physics
+to its time, in internal steps of at most 10 ms (the manipulator's lags are
+solved exactly within a step; the garment's state machine and the contact
+statistics are updated once per step). A query for a time already reached
+changes nothing, so the same world runs on a ``SimClock`` (queries come from
+the clock's events, in order) or on a ``WallClock`` with devices on threads (a
+lock serializes queries).
+
+Garment and clothing specs are not in a ``PlannedTrial``: the constructor takes
+the protocol's ``garments`` and ``clothing`` tables, and ``begin_trial`` looks the
+trial's names up in them.
+
+Forces on the tool, as the F/T sensor sees them (before its own bias and noise):
+the tool below the sensor (0.45 kg: gravity and −m·a inertia), the garment
+(``garment.py``) and plate contact: a spring of 1500 N/m (soft tissue over the
+forearm, ~1.5 N per mm) up, with friction μ = 0.4 against the motion along x.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import threading
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+
+from trialrunner.clock import Clock
+from trialrunner.protocol.model import ClothingSpec, GarmentSpec
+from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.rig import Workcell
+from trialrunner.sim import garment as gm
+from trialrunner.sim.arm import ArmSurface
+from trialrunner.sim.manipulator import Manipulator
+from trialrunner.sim.motion import HandMotion
+from trialrunner.sim.participants import SimParticipant
+from trialrunner.sim.sensing import effective_gap
+
+CM = 0.01
+G = 9.81
+MAX_STEP_S = 0.01
+TOOL_MASS_KG = 0.45
+SKIN_STIFFNESS_N_M = 1500.0
+SKIN_FRICTION = 0.4
+GRIPPER_BELOW_SENSOR_M = 0.06  # lever arm of garment forces about the sensor
+PLATE_BELOW_SENSOR_M = 0.04  # lever arm of contact forces
+SAG_TRIAL_SD = 0.4
+START_VX_M_S = 0.01  # the robot pulling along the arm: the participant's cue
+
+
+@dataclass(frozen=True, slots=True)
+class TrialTruth:
+    """What physically happened in one trial (the simulator's ground truth)."""
+
+    outcome: str  # success | caught | missed
+    garment: str | None
+    reached_fist: bool  # the opening got as far as the fist
+    entry_t: float | None  # when the opening reached the fist (session time)
+    hem_offset_m: float | None  # hem height minus fist top at that moment
+    sleeve_progress_m: float  # how far past the front of the fist the armhole got
+    dressed_fraction: float  # sleeve progress / arm length (0–1)
+    max_true_force_n: float  # largest |interaction force| (garment + contact)
+    max_penetration_m: float  # deepest the plate pressed into the arm
+    contact_time_s: float  # time the plate touched the arm
+    min_distance_m: float  # closest plate–surface distance
+    duration_s: float
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+class SimWorld:
+    """One simulated participant at the simulated rig."""
+
+    def __init__(
+        self,
+        clock: Clock,
+        participant: SimParticipant,
+        workcell: Workcell,
+        seed: int,
+        garments: Mapping[str, GarmentSpec] | None = None,
+        clothing: Mapping[str, ClothingSpec] | None = None,
+    ) -> None:
+        self.clock = clock
+        self.participant = participant
+        self.body = participant.body
+        self.workcell = workcell
+        self.seed = seed
+        self.garments = dict(garments or {})
+        self.clothing = dict(clothing or {})
+        self.fist_x = workcell.fist_x_cm * CM
+        self.fist_y = workcell.fist_y_cm * CM
+        self.fist_top = participant.entry.fist_height_cm * CM
+        self.arm = ArmSurface(self.body)
+        self._lock = threading.RLock()
+        self._t = clock.now()
+        home = (
+            self.fist_x - workcell.lead_in_cm * CM,
+            self.fist_y,
+            self.fist_top + workcell.clearance_cm * CM,
+        )
+        self.robot = Manipulator(home)
+        self._hold = 0.0
+        self._motion: HandMotion | None = None
+        self._hand = 0.0
+        self._thickness = 0.0
+        self._gap = math.inf  # plate to the outer surface (clothing if worn)
+        self._trial: PlannedTrial | None = None
+        self._garment: gm.GarmentGeometry | None = None
+        self._state = gm.HELD
+        self._reset_stats()
+        self._update_geometry()
+
+    # ---- trials -------------------------------------------------------------------
+
+    def begin_trial(self, trial: PlannedTrial, seed: int) -> None:
+        """Set the garment, clothing and motion for ``trial``; the sleeve is on the tool."""
+        with self._lock:
+            self._advance(self.clock.now())
+            rng = random.Random(f"trialrunner.sim.trial:{self.seed}:{seed}:{trial.index}")
+            self._trial = trial
+            self._garment = None
+            if trial.garment is not None:
+                spec = self.garments.get(trial.garment)
+                if spec is None:
+                    known = ", ".join(sorted(self.garments)) or "none"
+                    raise ValueError(
+                        f"trial {trial.index}: garment {trial.garment!r} not given to SimWorld "
+                        f"(known: {known})"
+                    )
+                self._garment = gm.GarmentGeometry.from_spec(trial.garment, spec)
+            self._thickness = 0.0
+            if trial.clothing is not None:
+                cspec = self.clothing.get(trial.clothing)
+                if cspec is None:
+                    raise ValueError(
+                        f"trial {trial.index}: clothing {trial.clothing!r} not given to SimWorld"
+                    )
+                self._thickness = cspec.thickness_cm * CM
+            self._state = gm.HELD
+            self._hold = rng.gauss(0.0, self.body.hold_sd_m)
+            self._motion = HandMotion(
+                trial.motion,
+                None,  # starts when the robot starts pulling along the arm
+                rng,
+                sway_m=self.body.sway_m,
+                sway_period_s=self.body.sway_period_s,
+                speed_fraction=self.body.tilt_speed_fraction,
+            )
+            self.robot.kappa_trial = max(0.0, rng.gauss(1.0, SAG_TRIAL_SD))
+            self._reset_stats()
+            self._update_geometry()
+
+    def end_trial(self) -> TrialTruth:
+        """The physical result of the trial; the garment is taken off the tool."""
+        with self._lock:
+            self._advance(self.clock.now())
+            progress = self._progress if self._state == gm.ENTERED else 0.0
+            if self._state == gm.ENTERED:
+                full = progress >= self.body.arm_length_m - gm.SHOULDER_MARGIN_M
+                outcome = "success" if full else "caught"  # stopped with the sleeve on the arm
+            elif self._state == gm.CAUGHT:
+                outcome = "caught"
+            else:
+                outcome = "missed"  # passed above the arm, or never reached it
+            truth = TrialTruth(
+                outcome=outcome,
+                garment=None if self._garment is None else self._garment.name,
+                reached_fist=self._entry_t is not None,
+                entry_t=self._entry_t,
+                hem_offset_m=self._entry_u,
+                sleeve_progress_m=progress,
+                dressed_fraction=min(1.0, progress / self.body.arm_length_m),
+                max_true_force_n=self._max_force,
+                max_penetration_m=self._max_pen,
+                contact_time_s=self._contact_s,
+                min_distance_m=self._min_gap,
+                duration_s=self._t - self._t0,
+            )
+            self._trial = None
+            self._garment = None
+            self._state = gm.HELD
+            self._motion = None
+            self._thickness = 0.0
+            return truth
+
+    def _reset_stats(self) -> None:
+        self._t0 = self._t
+        self._entry_t: float | None = None
+        self._entry_u: float | None = None
+        self._progress = 0.0
+        self._catch: tuple[float, float, float, float] | None = None
+        self._armed = False
+        self._max_force = 0.0
+        self._max_pen = 0.0
+        self._contact_s = 0.0
+        self._min_gap = math.inf
+
+    # ---- physics ------------------------------------------------------------------
+
+    def advance_to(self, t: float) -> None:
+        with self._lock:
+            self._advance(t)
+
+    def _advance(self, t: float) -> None:
+        while self._t < t:
+            dt = t - self._t
+            if dt > MAX_STEP_S:
+                dt = MAX_STEP_S
+                self._t += dt
+            else:
+                self._t = t
+            self.robot.advance(dt)
+            self._update_geometry()
+            if self._garment is not None:
+                self._update_garment()
+            if self._gap < 0.0:
+                self._contact_s += dt
+                if -self._gap > self._max_pen:
+                    self._max_pen = -self._gap
+            if self._gap < self._min_gap:
+                self._min_gap = self._gap
+
+    def _update_geometry(self) -> None:
+        m = self._motion
+        if m is not None and m.t0 is None and self.robot.velocity()[0] > START_VX_M_S:
+            m.start(self._t)
+        self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
+        x, _, z = self.robot.position()
+        gap = self.arm.plate_distance(x - self.fist_x, z - self.fist_top, self._hand)
+        self._gap = gap - self._thickness
+
+    def _update_garment(self) -> None:
+        g = self._garment
+        assert g is not None
+        x, _, z = self.robot.position()
+        s_open = x - self.fist_x
+        if self._state == gm.HELD:
+            if s_open < 0.0:
+                self._armed = True  # the opening is in front of the fist
+                return
+            if not self._armed:  # still coming back from behind the fist
+                return
+            fist_top = self.fist_top + self._hand
+            u = (z - g.hem_below_plate_m) - fist_top
+            self._entry_t, self._entry_u = self._t, u
+            self._state = gm.classify_entry(u, self.body.fist_extent_m)
+            if self._state == gm.CAUGHT:
+                hem_z = z - g.hem_below_plate_m
+                self._catch = (self.fist_x, hem_z, self._hand, g.hang_m)
+        if self._state == gm.ENTERED and s_open > self._progress:
+            self._progress = s_open
+
+    # ---- forces -------------------------------------------------------------------
+
+    def _interaction(self) -> tuple[float, float, float]:
+        """Garment + contact force on the tool (N), without the held garment's weight."""
+        fx = fy = fz = 0.0
+        g = self._garment
+        x, _, z = self.robot.position()
+        if g is not None:
+            if self._state == gm.ENTERED:
+                engaged = min(self._progress, g.sleeve_length_m)
+                mid = self._progress - 0.5 * engaged
+                girth = 2.0 * math.pi * self.arm.radius_at(mid)
+                fx -= gm.sleeve_drag_n(engaged, girth, g.circumference_m)
+                fz += 0.5 * gm.HELD_WEIGHT_N * engaged / g.sleeve_length_m  # the arm carries it
+            elif self._state == gm.CAUGHT and self._catch is not None:
+                cx, cz, h0, rest = self._catch
+                grip_z = z - gm.TOP_BELOW_PLATE_M
+                dx = cx - x
+                dz = (cz + (self._hand - h0)) - grip_z
+                tension = gm.catch_tension_n(dx, dz, rest)
+                if tension > 0.0:
+                    r = math.sqrt(dx * dx + dz * dz)
+                    fx += tension * dx / r
+                    fz += tension * dz / r
+            elif self._state == gm.MISSED and x > self.fist_x:
+                fx -= gm.MISSED_DRAG_N
+        if self._gap < 0.0:
+            push = SKIN_STIFFNESS_N_M * -self._gap
+            fz += push
+            vx = self.robot.velocity()[0]
+            if vx > 1e-4:
+                fx -= SKIN_FRICTION * push
+            elif vx < -1e-4:
+                fx += SKIN_FRICTION * push
+        return fx, fy, fz
+
+    def sensor_wrench(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """Force (N) and torque (N·m) at the F/T sensor, robot frame, before bias and noise."""
+        with self._lock:
+            self._advance(t)
+            fx, fy, fz = self._interaction()
+            mag = math.sqrt(fx * fx + fy * fy + fz * fz)
+            if mag > self._max_force:
+                self._max_force = mag
+            # torques about the sensor: garment forces act at the gripper, contact at
+            # the plate; one lever arm (the gripper's) is close enough for both.
+            tx = GRIPPER_BELOW_SENSOR_M * fy
+            ty = -GRIPPER_BELOW_SENSOR_M * fx
+            ax, ay, az = self.robot.acceleration()
+            held = gm.HELD_WEIGHT_N if self._garment is not None else 0.0
+            fx -= TOOL_MASS_KG * ax
+            fy -= TOOL_MASS_KG * ay
+            fz -= TOOL_MASS_KG * (G + az) + held
+            return fx, fy, fz, tx, ty, 0.0
+
+    # ---- device-facing queries ------------------------------------------------------
+
+    def sensing_gap(self, t: float) -> float:
+        """The capacitive plate's dielectric-weighted gap to the skin (m)."""
+        with self._lock:
+            self._advance(t)
+            return effective_gap(self._gap, self._thickness)
+
+    def command(self, t: float, x: float, y: float, z: float) -> None:
+        with self._lock:
+            self._advance(t)
+            self.robot.set_target(x, y, z)
+
+    def halt(self, t: float) -> None:
+        with self._lock:
+            self._advance(t)
+            self.robot.halt()
+
+    def ee_position(self, t: float) -> tuple[float, float, float]:
+        with self._lock:
+            self._advance(t)
+            return self.robot.position()
+
+    # ---- ground truth -------------------------------------------------------------
+
+    def truth(self) -> dict[str, float | str]:
+        """The true state now: distances (m), heights (m), forces (N), garment state."""
+        with self._lock:
+            self._advance(self.clock.now())
+            x, y, z = self.robot.position()
+            s = x - self.fist_x
+            height = self.arm.height(s, self._hand)
+            fx, fy, fz = self._interaction()
+            return {
+                "t": self._t,
+                "distance_m": self._gap,
+                "plate_x_m": x,
+                "plate_y_m": y,
+                "plate_z_m": z,
+                "arm_height_m": self.fist_top + height if math.isfinite(height) else math.nan,
+                "hand_offset_m": self._hand,
+                "fist_top_m": self.fist_top + self._hand,
+                "garment_state": "none" if self._garment is None else self._state,
+                "sleeve_progress_m": self._progress,
+                "fx": fx,
+                "fy": fy,
+                "fz": fz,
+            }
