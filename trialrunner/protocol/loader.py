@@ -272,6 +272,8 @@ def check_against_rig(loaded: LoadedProtocol, rig: LoadedRig) -> list[Problem]:
 
     def problem(at: FieldPath, message: str) -> None:
         line, col = loaded.document.locate(at)
+        if at not in loaded.document.positions:
+            message += f" (the built-in default: write {format_path(at)} in the protocol)"
         problems.append(Problem(str(loaded.path), line, col, format_path(at), message))
 
     def force(at: FieldPath, value: float) -> None:
