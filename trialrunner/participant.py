@@ -51,7 +51,7 @@ class Participant(Strict):
         ge=0, le=250, description="Height of the top of the fist in the robot frame (cm)."
     )
     handedness: Literal["right", "left", "ambidextrous"] = Field(description="Dominant hand.")
-    consent: Consent
+    consent: Consent = Field(description="Consent status and the form version signed.")
 
     def consents_to(self, form_version: str) -> bool:
         return self.consent.status == "given" and self.consent.form_version == form_version

@@ -52,14 +52,20 @@ class Workcell(Strict):
 
 class Rig(Strict):
     format: Literal["trialrunner.rig/1"] = Field(description="Format and version.")
-    id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)
-    description: str = ""
+    id: str = Field(
+        pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64, description="Name of this rig."
+    )
+    description: str = Field("", description="What the rig is, for people.")
     simulated: StrictBool = Field(False, description="True if any device is simulated (dry runs).")
-    robot: DeviceSpec
-    capacitive: DeviceSpec
-    force_torque: DeviceSpec
+    robot: DeviceSpec = Field(description="The robot adapter.")
+    capacitive: DeviceSpec = Field(description="The capacitive proximity sensor driver.")
+    force_torque: DeviceSpec = Field(description="The force/torque sensor driver.")
     calibration: SensorModelSpec | None = Field(
         None, description="This tool's fitted sensor model; overrides the protocol's."
     )
-    limits: HardLimits = Field(default_factory=HardLimits)
-    workcell: Workcell = Field(default_factory=Workcell)
+    limits: HardLimits = Field(
+        default_factory=HardLimits, description="Hard maxima no protocol may exceed."
+    )
+    workcell: Workcell = Field(
+        default_factory=Workcell, description="Where the participant sits in the robot frame."
+    )

@@ -162,21 +162,24 @@ class SafetySpec(Strict):
     max_z_step_cm: float = Field(
         2.0, gt=0, le=10, description="Largest vertical move one command may make (cm)."
     )
-    workspace: WorkspaceSpec = Field(default_factory=WorkspaceSpec)
+    workspace: WorkspaceSpec = Field(
+        default_factory=WorkspaceSpec,
+        description="Bounds on the end effector relative to the trial's start pose.",
+    )
 
 
 class MethodSpec(Strict):
     law: Literal["fixed_height", "capacitive_pd"] = Field(
         description="Control law: keep z fixed (open loop) or track the arm with the PD law."
     )
-    description: str = ""
+    description: str = Field("", description="What the method is, for researchers.")
     controller: ControllerSpec | None = Field(
         None, description="Overrides of the controller settings for this method."
     )
 
 
 class GarmentSpec(Strict):
-    description: str = ""
+    description: str = Field("", description="What the garment is (e.g. 'hospital gown').")
     sleeve_length_cm: PositiveCm = Field(description="Length of the sleeve (cm).")
     opening_width_cm: PositiveCm = Field(
         description="Height of the sleeve opening as held by the robot (cm)."
@@ -184,14 +187,18 @@ class GarmentSpec(Strict):
 
 
 class ClothingSpec(Strict):
-    description: str = ""
+    description: str = Field("", description="What is worn under the garment.")
     thickness_cm: float = Field(0.2, ge=0, le=5, description="Fabric thickness over the arm (cm).")
 
 
 class MotionSpec(Strict):
     """How the participant moves the arm during a trial."""
 
-    profile: Literal["static", "random_tilt", "scripted"] = "static"
+    profile: Literal["static", "random_tilt", "scripted"] = Field(
+        "static",
+        description="static: the arm is held still; random_tilt: the participant tilts it "
+        "freely within amplitude_cm; scripted: the hand follows waypoints (simulation).",
+    )
     amplitude_cm: float = Field(
         0.0, ge=0, le=50, description="Largest vertical excursion of the hand (cm)."
     )
@@ -233,7 +240,7 @@ class MotionSpec(Strict):
 class FixedOrder(Strict):
     """Heights in the order listed; within each height, repetitions of each method in turn."""
 
-    mode: Literal["fixed"] = "fixed"
+    mode: Literal["fixed"] = Field("fixed", description="Selects this ordering.")
     methods_first: StrictBool = Field(
         False,
         description="True: all repetitions of one method before the next (m1 m1 m2 m2); "
@@ -244,7 +251,7 @@ class FixedOrder(Strict):
 class AlternateOrder(Strict):
     """Methods alternate within each height; which leads may flip with participant parity."""
 
-    mode: Literal["alternate"] = "alternate"
+    mode: Literal["alternate"] = Field("alternate", description="Selects this ordering.")
     even_leads: str | None = Field(
         None,
         description="Method that comes first for even-numbered participants; odd-numbered "
@@ -255,7 +262,7 @@ class AlternateOrder(Strict):
 class RandomizedOrder(Strict):
     """Trials shuffled with the plan's seed (recorded in the plan)."""
 
-    mode: Literal["randomized"] = "randomized"
+    mode: Literal["randomized"] = Field("randomized", description="Selects this ordering.")
     within: Literal["block", "height"] = Field(
         "height", description="Shuffle within each height ('height') or across the block."
     )
@@ -264,7 +271,9 @@ class RandomizedOrder(Strict):
 class CounterbalancedOrder(Strict):
     """Levels of one factor ordered by a balanced Latin square row chosen by participant number."""
 
-    mode: Literal["counterbalanced"] = "counterbalanced"
+    mode: Literal["counterbalanced"] = Field(
+        "counterbalanced", description="Selects this ordering."
+    )
     factor: Literal["method", "height"] = Field(
         "method", description="Which factor's order the Latin square sets."
     )
@@ -300,7 +309,9 @@ class Answer(Strict):
 
 class OutcomeQuestion(Strict):
     prompt: str = Field(min_length=1, description="Question asked after each trial.")
-    answers: list[Answer] = Field(min_length=2)
+    answers: list[Answer] = Field(
+        min_length=2, description="The answers the operator chooses from (one key each)."
+    )
 
     @model_validator(mode="after")
     def _unique(self) -> OutcomeQuestion:
@@ -330,7 +341,7 @@ def _default_question() -> OutcomeQuestion:
 
 class BlockBase(Strict):
     id: Slug = Field(description="Unique block identifier.")
-    title: str = ""
+    title: str = Field("", description="Shown to the operator as the block starts.")
     instructions: str = Field("", description="Shown to the operator before each trial.")
     controller: ControllerSpec | None = Field(None, description="Overrides for this block.")
     safety: SafetySpec | None = Field(None, description="Overrides for this block.")
@@ -341,7 +352,10 @@ class BlockBase(Strict):
 class TrialBlock(BlockBase):
     """Trials that pull the sleeve along the arm: practice, recorded trials or demos."""
 
-    kind: Literal["practice", "trial", "demo"]
+    kind: Literal["practice", "trial", "demo"] = Field(
+        description="practice: not analysed; trial: the study's recorded trials; "
+        "demo: demonstrations (recorded, analysed separately)."
+    )
     methods: list[str] = Field(min_length=1, description="Method names (keys of `methods`).")
     start_heights_cm: list[PositiveCm] = Field(
         min_length=1, description="Start heights of the plate above the top of the fist (cm)."
@@ -349,9 +363,15 @@ class TrialBlock(BlockBase):
     repetitions: int = Field(1, ge=1, le=100, description="Repetitions of each height × method.")
     garment: str = Field(description="Garment name (a key of `garments`).")
     clothing: str | None = Field(None, description="Clothing worn under it (key of `clothing`).")
-    motion: MotionSpec = Field(default_factory=MotionSpec)
+    motion: MotionSpec = Field(
+        default_factory=MotionSpec, description="How the participant moves the arm."
+    )
     condition: Slug = Field("static", description="Condition label used by the analysis.")
-    order: Order = Field(default_factory=FixedOrder)
+    order: Order = Field(
+        default_factory=FixedOrder,
+        description="Order of the block's trials (mode: fixed, alternate, randomized, "
+        "counterbalanced).",
+    )
     recorded: StrictBool | None = Field(
         None, description="Counts toward the study's analysis (default: all but practice)."
     )
@@ -378,7 +398,7 @@ class TrialBlock(BlockBase):
 class CalibrationBlock(BlockBase):
     """Per-participant sweep: descend to contact, rise, descend again, at each location."""
 
-    kind: Literal["calibration"]
+    kind: Literal["calibration"] = Field(description="A calibration sweep block.")
     locations_cm: list[Annotated[float, Field(ge=0, le=200)]] = Field(
         min_length=1, description="Locations along the arm from the fist (cm)."
     )
@@ -403,16 +423,39 @@ def _default_methods() -> dict[str, MethodSpec]:
 
 class Protocol(Strict):
     format: Literal["trialrunner.protocol/1"] = Field(description="Format and version.")
-    study: StudyInfo
-    sensor_model: SensorModelSpec = Field(default_factory=SensorModelSpec)
-    controller: ControllerSpec = Field(default_factory=ControllerSpec)
-    safety: SafetySpec = Field(default_factory=SafetySpec)
-    methods: dict[Slug, MethodSpec] = Field(default_factory=_default_methods)
-    garments: dict[Slug, GarmentSpec] = Field(min_length=1)
-    clothing: dict[Slug, ClothingSpec] = Field(default_factory=dict)
-    outcome_question: OutcomeQuestion = Field(default_factory=_default_question)
-    repeat: RepeatPolicy = Field(default_factory=RepeatPolicy)
-    blocks: list[Block] = Field(min_length=1)
+    study: StudyInfo = Field(description="What the study is and under which approval.")
+    sensor_model: SensorModelSpec = Field(
+        default_factory=SensorModelSpec,
+        description="Capacitance-to-distance model (a rig's calibration overrides it).",
+    )
+    controller: ControllerSpec = Field(
+        default_factory=ControllerSpec, description="Controller defaults for every block."
+    )
+    safety: SafetySpec = Field(
+        default_factory=SafetySpec, description="Safety defaults for every block."
+    )
+    methods: dict[Slug, MethodSpec] = Field(
+        default_factory=_default_methods,
+        description="Methods by name (default: open_loop = fixed_height, "
+        "capacitive = capacitive_pd).",
+    )
+    garments: dict[Slug, GarmentSpec] = Field(
+        min_length=1, description="Garments by name (at least one)."
+    )
+    clothing: dict[Slug, ClothingSpec] = Field(
+        default_factory=dict, description="Clothing worn under a garment, by name."
+    )
+    outcome_question: OutcomeQuestion = Field(
+        default_factory=_default_question,
+        description="Asked after each trial (default: the paper's question, answers "
+        "success / caught / missed).",
+    )
+    repeat: RepeatPolicy = Field(
+        default_factory=RepeatPolicy, description="Default repeat policy for every block."
+    )
+    blocks: list[Block] = Field(
+        min_length=1, description="The session's blocks, run in the order listed."
+    )
 
     @model_validator(mode="after")
     def _references(self) -> Protocol:
