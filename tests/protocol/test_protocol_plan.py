@@ -7,6 +7,8 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from trialrunner.protocol.loader import load_protocol
 from trialrunner.protocol.model import Protocol
@@ -281,3 +283,51 @@ def test_block_overrides_do_not_reset_study_values() -> None:
     latin = _block(trials, "heights-latin")
     assert {t.safety.force_limit_n for t in latin} == {5}
     assert {t.safety.stale_ft_s for t in latin} == {0.1}
+
+
+ORDERS = [
+    {"mode": "fixed"},
+    {"mode": "fixed", "methods_first": True},
+    {"mode": "alternate"},
+    {"mode": "alternate", "even_leads": "capacitive"},
+    {"mode": "randomized", "within": "height"},
+    {"mode": "randomized", "within": "block"},
+    {"mode": "counterbalanced", "factor": "method"},
+    {"mode": "counterbalanced", "factor": "height"},
+]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    order=st.sampled_from(ORDERS),
+    heights=st.lists(
+        st.sampled_from([2.0, 5.0, 7.5, 10.0, 15.0, 20.0]), min_size=1, max_size=5, unique=True
+    ),
+    extra=st.lists(st.sampled_from(["open_loop", "soft", "hard"]), max_size=3, unique=True),
+    reps=st.integers(1, 4),
+    number=st.integers(1, 500),
+    seed=st.integers(0, 2**63 - 1),
+)
+def test_every_order_runs_each_cell_exactly_once(
+    order: dict[str, object],
+    heights: list[float],
+    extra: list[str],
+    reps: int,
+    number: int,
+    seed: int,
+) -> None:
+    assume(extra or "even_leads" not in order)  # alternating needs two methods (tested above)
+    methods = ["capacitive", *extra]
+    p = _with_order(order, methods=methods, start_heights_cm=heights, repetitions=reps)
+    plan = plan_session(p, "X", number, seed)
+    cells = Counter((t.start_height_cm, t.method, t.repetition) for t in plan.trials)
+    assert cells == Counter(
+        {(h, m, r): 1 for h in heights for m in methods for r in range(1, reps + 1)}
+    )
+    assert [t.index for t in plan.trials] == list(range(1, len(plan.trials) + 1))
+    assert plan == plan_session(p, "X", number, seed)
+
+
+def test_alternating_a_single_method_is_refused() -> None:
+    with pytest.raises(ValueError, match="alternating needs at least two methods"):
+        _with_order({"mode": "alternate", "even_leads": "capacitive"}, methods=["capacitive"])

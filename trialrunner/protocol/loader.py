@@ -157,9 +157,12 @@ def load_participant(path: str | Path, *, id_pattern: str = DEFAULT_ID_PATTERN) 
     return _participant(Path(path), id_pattern)[0]
 
 
+REGISTRY_DOCS = frozenset({"README.md"})
+
+
 def _registry_files(directory: Path) -> Iterator[Path]:
     for p in sorted(directory.iterdir()):
-        if p.is_file() and p.suffix in (".yaml", ".yml") and not p.name.startswith("."):
+        if p.is_file() and not p.name.startswith(".") and p.name not in REGISTRY_DOCS:
             yield p
 
 
@@ -176,6 +179,19 @@ def load_registry(
     for path in _registry_files(directory):
         if path.suffix == ".yml":
             problems.append(Problem(str(path), 0, 0, "", "name registry files <ID>.yaml"))
+            continue
+        if path.suffix != ".yaml":
+            # A stray spreadsheet here may well be the pseudonym key: say so loudly.
+            problems.append(
+                Problem(
+                    str(path),
+                    0,
+                    0,
+                    "",
+                    "not a registry file: this folder holds only <ID>.yaml entries and "
+                    "README.md; keep anything else, above all the pseudonym key, outside it",
+                )
+            )
             continue
         try:
             participant, doc = _participant(path, id_pattern)
