@@ -200,7 +200,11 @@ def _describe(
             False,
         )
     if kind in ("model_type", "dict_type", "model_attributes_type"):
-        return path, f"expected a mapping of fields (key: value lines){got}", False
+        return (
+            path,
+            f"expected a mapping of fields (key: value lines){got}{_tag_hint(where, value)}",
+            False,
+        )
     if kind == "string_pattern_mismatch":
         return path, _pattern_or(msg, ctx, value), False
     if kind == "string_type" and isinstance(value, (int, float, bool)):
@@ -216,6 +220,17 @@ def _describe(
     text = text.replace("input should be", "should be")
     scalar = not isinstance(value, (dict, list))
     return path, text + (got if scalar else ""), False
+
+
+def _tag_hint(where: _Where, value: Any) -> str:
+    """``order: alternate`` is a tag written as the whole value: show the mapping form."""
+    members = _union_members(_strip(where.final_type)) or []
+    tags = _tags(members)
+    if not isinstance(value, str) or value not in tags:
+        return ""
+    fields = [set(_literal_fields(m)) for m in members]
+    (disc,) = set.intersection(*fields)
+    return f"; write {{{disc}: {value}}}"
 
 
 def _field_description(model: type[BaseModel] | None, name: str | int) -> str:
