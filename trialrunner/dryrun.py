@@ -1,0 +1,118 @@
+"""Dry runs: whole sessions for simulated participants on the simulated rig.
+
+The same session, engine, safety monitor and recorder as a live session; only the
+devices (the rig's ``sim`` backends) and the clock (discrete-event, as fast as the
+CPU allows, or ``pace`` × real time) differ. Deterministic for a seed: the plan
+seed and the simulated participant derive from (seed, participant number).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from trialrunner.clock import SimClock
+from trialrunner.engine import Scene
+from trialrunner.engine.scene import GroundTruthOutcomes
+from trialrunner.protocol.loader import LoadedProtocol, load_protocol, load_rig
+from trialrunner.protocol.plan import PlannedTrial, plan_session
+from trialrunner.resume import Resumable
+from trialrunner.runtime import build_runtime, create_store, file_metadata
+from trialrunner.session import Session
+from trialrunner.sim.devices import SimContext
+from trialrunner.sim.participants import SimParticipant, sample_participant
+from trialrunner.sim.world import SimWorld
+
+# A fixed anchor for the simulated clock, so the same seed gives the same bytes.
+WALL_ANCHOR_NS = 1_700_000_000_000_000_000
+
+
+def derive_seed(seed: int, *parts: object) -> int:
+    text = ":".join(str(p) for p in (seed, *parts))
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:4], "big")
+
+
+class SimScene(Scene):
+    """The simulated world sets each trial's scene and knows what really happened."""
+
+    def __init__(self, world: SimWorld, seed: int) -> None:
+        self.world = world
+        self.seed = seed
+
+    def begin_trial(self, trial: PlannedTrial, attempt: int) -> None:
+        self.world.begin_trial(trial, derive_seed(self.seed, trial.index, attempt))
+
+    def end_trial(self) -> str | None:
+        outcome: str = self.world.end_trial().outcome
+        return outcome
+
+    def truth(self) -> dict[str, Any] | None:
+        return self.world.truth()
+
+
+@dataclass(frozen=True, slots=True)
+class DryRunJob:
+    protocol: Path
+    rig: Path
+    out: Path
+    number: int
+    seed: int
+    pace: float | None = None
+
+
+def sim_participant(seed: int, number: int) -> SimParticipant:
+    return sample_participant(number, derive_seed(seed, "participant", number))
+
+
+def sim_world(clock: SimClock, loaded: LoadedProtocol, workcell: Any, sim: SimParticipant,
+              seed: int) -> SimWorld:  # fmt: skip
+    p = loaded.protocol
+    return SimWorld(
+        clock, sim, workcell, derive_seed(seed, "world", sim.entry.number),
+        garments=dict(p.garments), clothing=dict(p.clothing),
+    )  # fmt: skip
+
+
+def run_participant(job: DryRunJob) -> Path:
+    """One simulated participant's whole session; returns the session folder."""
+    loaded = load_protocol(job.protocol)
+    rig = load_rig(job.rig)
+    sim = sim_participant(job.seed, job.number)
+    participant = sim.entry
+    plan = plan_session(
+        loaded.protocol,
+        participant.id,
+        participant.number,
+        derive_seed(job.seed, "plan", job.number),
+    )
+    clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS, pace=job.pace)
+    world = sim_world(clock, loaded, rig.rig.workcell, sim, job.seed)
+    extra = {"sim_seed": job.seed}
+    store = create_store(job.out, loaded, rig, participant, plan, dry_run=True, extra=extra)
+    scene = SimScene(world, job.seed)
+    with build_runtime(
+        loaded, rig, clock, scene, GroundTruthOutcomes(), SimContext(clock, world)
+    ) as rt:
+        meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
+        session = Session(store, rt.engine, plan, participant, meta)
+        session.journal("session_start", participant=participant.id, seed=plan.seed, dry_run=True)
+        session.run()
+    return store.dir
+
+
+def resume_dry_run(r: Resumable, pace: float | None = None) -> Path:
+    """Continue an interrupted dry run where its journal ends."""
+    manifest = r.store.manifest
+    seed = int(manifest["sim_seed"])
+    sim = sim_participant(seed, r.participant.number)
+    # Anchor the new simulated clock after the journal's last entry: time stays monotonic.
+    clock = SimClock(wall_anchor_ns=r.last_time_ns + 1_000_000_000, pace=pace)
+    world = sim_world(clock, r.loaded, r.rig.rig.workcell, sim, seed)
+    scene = SimScene(world, seed)
+    ctx = SimContext(clock, world)
+    with r.store, build_runtime(r.loaded, r.rig, clock, scene, GroundTruthOutcomes(), ctx) as rt:
+        meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
+        Session(r.store, rt.engine, r.plan, r.participant, meta).run(r.state)
+    return r.store.dir
