@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from trialrunner import __version__
 from trialrunner.recording import topics
 from trialrunner.recording.base import RecorderError
-from trialrunner.recording.mcap_recorder import McapRecorder
+from trialrunner.recording.mcap_recorder import McapRecorder, encode_message
 from trialrunner.recording.reader import file_info, read_messages
 from trialrunner.recording.topics import LogLevel, log_message, pose_in_frame
 
@@ -243,3 +243,25 @@ def test_the_open_chunk_spans_at_most_the_flush_interval_of_session_time(tmp_pat
         wait_until(lambda: rec.stats.written == 501)
         last_on_disk = max(ns for _, ns, _ in read_messages(path))
     assert (to_ns(5.0) - last_on_disk) / 1e9 <= 1.0
+
+
+def test_encoding_is_the_json_module_s_canonical_form() -> None:
+    messages: list[Any] = [
+        {"b": 1, "a": [1.5, None, True, "ü"], "c": {"z": -0.0, "y": 1e-300}},
+        pose_in_frame(to_ns(1.25), 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 1.0),
+        {"text": 'quote " and \\ and \n'},
+    ]
+    for message in messages:
+        expected = json.dumps(message, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        assert encode_message(message) == expected.encode()
+        assert json.loads(encode_message(message)) == message
+
+
+def test_a_cyclic_message_is_refused(tmp_path: Path) -> None:
+    cyclic: dict[str, Any] = {}
+    cyclic["self"] = cyclic
+    with (
+        McapRecorder(tmp_path / "x.mcap", to_ns=to_ns, metadata={}) as rec,
+        pytest.raises(RecorderError, match="not JSON"),
+    ):
+        rec.write("/sim/x", 0.0, cyclic)
