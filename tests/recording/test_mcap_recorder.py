@@ -168,12 +168,23 @@ def test_unknown_topic_and_unencodable_messages_are_refused(tmp_path: Path) -> N
         with pytest.raises(RecorderError, match="unknown topic"):
             rec.write(topics.RECORDER, 0.0, {"enqueued": 1, "written": 1, "dropped": 0})
         with pytest.raises(RecorderError, match="not JSON"):
-            rec.write(topics.FT, 0.0, {"fx": float("nan")})
-        with pytest.raises(RecorderError, match="not JSON"):
             rec.write(topics.FT, 0.0, {"fx": object()})
+        with pytest.raises(RecorderError, match="not JSON"):
+            rec.write(topics.FT, 0.0, {1j: 0.0})
         rec.write("/sim/arm", 0.0, {"arm_z_m": 0.1})
     assert rec.stats.dropped == 2  # the two unencodable ones; unknown topics are bugs
     assert [t for t, _, _ in read_messages(tmp_path / "x.mcap")] == ["/sim/arm", topics.RECORDER]
+
+
+def test_non_finite_numbers_are_recorded_as_null(tmp_path: Path) -> None:
+    nan, inf = float("nan"), float("inf")
+    with McapRecorder(tmp_path / "x.mcap", to_ns=to_ns, metadata={}) as rec:
+        rec.write("/sim/truth", 0.0, {"arm_height_m": nan, "distance_m": 0.05})
+        rec.write(topics.EE_POSE, 0.0, pose_in_frame(0, nan, -inf, inf, 0, 0, 0, 1))
+    assert rec.stats.dropped == 0
+    (_, _, truth), (_, _, pose), _ = read_messages(tmp_path / "x.mcap")
+    assert truth == {"arm_height_m": None, "distance_m": 0.05}
+    assert pose["pose"]["position"] == {"x": None, "y": None, "z": None}
 
 
 def test_close_is_idempotent_and_writing_after_close_raises(tmp_path: Path) -> None:

@@ -14,13 +14,15 @@ dropped) are written into the file at close as a ``/recorder`` message and a
 ``recorder_stats`` metadata record.
 
 Messages are encoded with sorted keys and fixed separators, so the same data gives
-the same bytes; ``log_time`` = ``publish_time`` = ``to_ns(t)`` on the session clock.
+the same bytes (NaN and infinity, which JSON lacks, become null);
+``log_time`` = ``publish_time`` = ``to_ns(t)`` on the session clock.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import threading
 import time
@@ -80,9 +82,26 @@ def _make_encoder() -> Callable[[Any], str]:
 _encode = _make_encoder()
 
 
+def _finite(value: Any) -> Any:
+    """``value`` with every NaN or infinity replaced by None (JSON has neither)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
 def encode_message(message: Mapping[str, Any]) -> bytes:
-    """Deterministic JSON bytes of a message (sorted keys, no spaces, no NaN)."""
-    return _encode(message).encode()
+    """Deterministic JSON bytes of a message: sorted keys, no spaces, and NaN or
+    infinity (an unknown value, e.g. a pose a failed adapter cannot report) as null.
+
+    Raises TypeError for a value JSON cannot hold and RecursionError for a cycle."""
+    try:
+        return _encode(message).encode()
+    except ValueError:  # a non-finite float: the rare path re-encodes a cleaned copy
+        return _encode(_finite(message)).encode()
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,7 +193,7 @@ class McapRecorder(Recorder):
                 raise RecorderError(f"unknown topic {topic!r} (see recording/topics.py)")
             self._known_topics.add(topic)
         try:
-            data = _encode(message).encode()
+            data = encode_message(message)
         except (TypeError, ValueError, RecursionError) as exc:
             self._count_drop()
             raise RecorderError(f"message on {topic} is not JSON-encodable: {exc}") from exc
