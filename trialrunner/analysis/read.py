@@ -1,19 +1,27 @@
 """One attempt's MCAP file as per-topic message lists, torn files included.
 
-Messages come from the recorder's own reader (``recording/reader.py``): a finished
-file through the seeking reader, a torn one (killed writer: no summary, no footer)
-linearly up to its last complete chunk. A file is ``torn`` when it does not end with
-the MCAP magic that follows the footer (DESIGN.md §4).
+Every file, finished or torn, is read front to back with the stock ``mcap``
+``StreamReader`` (DESIGN.md §4): a torn file (killed writer: no summary, no footer)
+yields every message up to its last complete chunk. File order is enough because
+each topic is sorted by log time afterwards; skipping the seeking reader's
+log-time merge halves the time a study summary takes (``bench/summary_speed.py``).
+Only wanted topics are decoded. A file is ``torn`` when its footer was not reached.
 """
 
 from __future__ import annotations
 
+import json
+import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from trialrunner.recording.reader import MAGIC, ReaderError, file_info, read_messages
+from mcap.exceptions import McapError
+from mcap.records import Channel, Footer, Message
+from mcap.stream_reader import StreamReader
+
+from trialrunner.recording.reader import file_info
 
 Msg = tuple[int, dict[str, Any]]  # (log_time_ns, decoded message)
 
@@ -31,25 +39,31 @@ class Recording:
         return self.topics.get(topic, [])
 
 
-def is_torn(path: Path) -> bool:
-    with path.open("rb") as f:
-        size = f.seek(0, 2)
-        if size < 2 * len(MAGIC):
-            return True
-        f.seek(size - len(MAGIC))
-        return f.read() != MAGIC
-
-
 def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording:
     """Read ``path``; ``topics`` limits which topics are decoded (all when None)."""
-    rec = Recording(path=path, torn=is_torn(path))
-    try:
-        for topic, t, msg in read_messages(path, topics):
-            rec.topics.setdefault(topic, []).append((t, msg))
-    except (ReaderError, ValueError, KeyError) as exc:
-        # Not MCAP, a message cut by the tear, a channel lost with it: keep what was read.
-        rec.error = f"{type(exc).__name__}: {exc}"
-        rec.torn = True
+    wanted = None if topics is None else frozenset(topics)
+    rec = Recording(path=path, torn=True)
+    names: dict[int, str | None] = {}  # channel id → topic, None when not wanted
+    with path.open("rb") as f:
+        try:
+            for record in StreamReader(f, record_size_limit=1 << 30).records:
+                if isinstance(record, Message):
+                    topic = names.get(record.channel_id)
+                    if topic is not None:
+                        rec.topics.setdefault(topic, []).append(
+                            (record.log_time, json.loads(record.data))
+                        )
+                elif isinstance(record, Channel):
+                    keep = record.message_encoding == "json" and (
+                        wanted is None or record.topic in wanted
+                    )
+                    names[record.id] = record.topic if keep else None
+                elif isinstance(record, Footer):
+                    rec.torn = False
+        except (McapError, struct.error, ValueError, EOFError) as exc:
+            # The torn tail (or a message cut by it): keep what was read before.
+            rec.error = f"{type(exc).__name__}: {exc}"
+            rec.torn = True
     return rec
 
 

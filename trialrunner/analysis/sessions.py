@@ -122,3 +122,11 @@ def read_session(path: Path) -> SessionFolder:
             s.attempts.append((int(m.group("index")), int(m.group("attempt")), f))
     s.attempts.sort()
     return s
+
+
+def final_attempts(s: SessionFolder) -> list[tuple[int, int, Path]]:
+    """The last attempt of each planned trial (the one that counts)."""
+    last: dict[int, tuple[int, int, Path]] = {}
+    for entry in s.attempts:
+        last[entry[0]] = entry  # attempts are sorted, so the last one wins
+    return [last[i] for i in sorted(last)]

@@ -1,0 +1,218 @@
+"""``report``: the summary's tables and the figures, as a Markdown file with PNGs.
+
+Everything comes from the recordings (and, optionally, extra CSV calibration sweeps):
+the summary document (``summary.py``), the streams of each final recorded trial for
+the figures (``figures.py``), and the recorded calibration sweeps with a fit of the
+sensor model to them (``calibration.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from trialrunner.analysis import figures
+from trialrunner.analysis.calibration import (
+    CM,
+    CalibrationError,
+    Fit,
+    Generalization,
+    Sweep,
+    fit_sweeps,
+    generalization,
+)
+from trialrunner.analysis.read import load_recording
+from trialrunner.analysis.sessions import final_attempts, find_sessions, read_session
+from trialrunner.analysis.streams import streams_from_recording
+from trialrunner.analysis.summary import summarize_sessions
+from trialrunner.analysis.sweeps import load_csv_sweeps, load_recorded_sweep
+from trialrunner.errors import InputError
+
+FIGURE_TOPICS = ("/trial", "/controller", "/capacitance", "/ee_pose", "/sim/truth")
+
+
+@dataclass
+class ReportData:
+    doc: dict[str, Any]
+    trials: list[figures.Labelled] = field(default_factory=list)
+    tilt: figures.Labelled | None = None
+    sweeps: list[Sweep] = field(default_factory=list)
+    fit: Fit | None = None
+    generalization: Generalization | None = None
+
+
+def collect(paths: list[Path], calibration_csv: Sequence[Path] = ()) -> ReportData:
+    doc = summarize_sessions(paths)
+    entries = {(t["participant"], t["session"], t["index"], t["attempt"]): t for t in doc["trials"]}
+    data = ReportData(doc=doc)
+    for folder in find_sessions(paths):
+        session = read_session(folder)
+        for index, attempt, path in final_attempts(session):
+            entry = entries.get((session.participant(), folder.name, index, attempt))
+            if entry is None:
+                continue
+            if entry["kind"] == "calibration":
+                try:
+                    data.sweeps.append(load_recorded_sweep(path))
+                except InputError:
+                    continue  # a sweep cut before contact has no distance reference
+            elif entry["kind"] == "trial" or (entry["kind"] == "demo" and data.tilt is None):
+                streams = streams_from_recording(load_recording(path, FIGURE_TOPICS))
+                if entry["kind"] == "trial":
+                    data.trials.append((entry, streams))
+                elif entry["condition"] == "tilt":
+                    data.tilt = (entry, streams)
+    data.sweeps += load_csv_sweeps(list(calibration_csv))
+    if data.sweeps:
+        try:
+            data.fit = fit_sweeps(data.sweeps)
+            data.generalization = generalization(data.fit, data.sweeps)
+        except CalibrationError:
+            data.fit = None
+    return data
+
+
+def _msd(cell: dict[str, Any], scale: float = 1.0, digits: int = 2) -> str:
+    if cell.get("mean") is None:
+        return "–"
+    if cell.get("sd") is None:
+        return f"{cell['mean'] * scale:.{digits}f}"
+    return f"{cell['mean'] * scale:.{digits}f} ± {cell['sd'] * scale:.{digits}f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return [*out, ""]
+
+
+def _design_md(study: dict[str, Any]) -> list[str]:
+    rows = study["design"]
+    heights = sorted({r["start_height_cm"] for r in rows})
+    lines = []
+    for method in sorted({r["method"] for r in rows}):
+        cells = []
+        for h in heights:
+            r = next((r for r in rows if r["method"] == method and r["start_height_cm"] == h), None)
+            if r is None:
+                cells.append("–")
+                continue
+            other = ", ".join(f"{o} {n}" for o, n in r["outcome_counts"].items() if o != "success")
+            cells.append(
+                f"{r['success_count']}/{r['n']} ({_msd(r['success_fraction'], 100, 0)} %)"
+                + (f" — {other}" if other else "")
+            )
+        lines.append([method, *cells])
+    return _table(["method", *[f"start {h:g} cm" for h in heights]], lines)
+
+
+def _tracking_md(study: dict[str, Any]) -> list[str]:
+    rows = [
+        [
+            r["condition"],
+            str(r["participants_n"]),
+            _msd(r["tracking_error_mean_cm"]),
+            _msd(r["tracking_error_rms_cm"]),
+            _msd(r["within_1cm_fraction"], 100, 0),
+            _msd(r["true_tracking_error_mean_cm"]),
+        ]
+        for r in study["tracking"]
+    ]
+    header = ["condition", "participants", "mean abs error (cm)", "RMS (cm)",
+              "within ±1 cm (%)", "true mean abs error (cm)"]  # fmt: skip
+    return _table(header, rows)
+
+
+def _contacts_md(doc: dict[str, Any]) -> list[str]:
+    rows = []
+    for p in doc["participants"]:
+        c = p["contacts"]
+        rows.append(
+            [
+                p["participant"],
+                str(c["attempts_n"]),
+                str(c["contact_count"]),
+                "–"
+                if c["contact_max_duration_s"] is None
+                else f"{c['contact_max_duration_s']:.2f}",
+                "–" if c["contact_max_force_n"] is None else f"{c['contact_max_force_n']:.1f}",
+                "–" if c["peak_force_max_n"] is None else f"{c['peak_force_max_n']:.1f}",
+                str(c["force_stops_n"]),
+            ]
+        )
+    header = ["participant", "attempts", "contacts", "longest contact (s)",
+              "max contact force (N)", "peak force (N)", "force stops"]  # fmt: skip
+    return _table(header, rows)
+
+
+def _calibration_md(data: ReportData) -> list[str]:
+    if data.fit is None or data.generalization is None:
+        return ["No calibration sweep could be fitted.", ""]
+    f, g = data.fit, data.generalization
+    limit = f.selection.max_distance_m
+    within = "" if limit is None else f" and within {limit / CM:g} cm"
+    lines = [
+        f"Fit of d(ΔC) = α/(ΔC + β) to {len(data.sweeps)} sweep(s), samples at or below the "
+        f"contact threshold{within}:",
+        "",
+        f"- α = {f.alpha_cm:.2f} cm·count, β = {f.beta_counts:.3f} counts",
+        f"- R² = {f.r2:.4f}, RMSE = {f.rmse_m / CM:.3f} cm, n = {f.n}",
+        f"- ΔC {f.delta_c_range_counts[0]:.1f} … {f.delta_c_range_counts[1]:.1f} counts, "
+        f"distance {f.distance_range_m[0] / CM:.2f} … {f.distance_range_m[1] / CM:.2f} cm",
+        "- the one model on each group: R² "
+        + ", ".join(f"{s.group} {s.r2:.3f}" for s in g.groups)
+        + f"; SD of distance across groups at equal ΔC {g.distance_sd_m / CM:.3f} cm",
+        "",
+    ]
+    return lines
+
+
+def write_report(paths: list[Path], outdir: Path, calibration_csv: Sequence[Path] = ()) -> Path:
+    """Write ``report.md`` and its PNGs into ``outdir``; returns the report's path."""
+    data = collect(paths, calibration_csv)
+    if not data.doc["sessions"] and not data.sweeps:
+        raise InputError("no sessions or calibration sweeps to report on")
+    outdir.mkdir(parents=True, exist_ok=True)
+    figs: list[tuple[str, Path | None]] = [
+        ("End-effector height along the arm, by start height (mean ± SD)",
+         figures.ee_height_along_arm(data.trials, outdir / "ee_height_along_arm.png")),
+        ("Estimated distance during capacitive trials, by start height (mean ± SD)",
+         figures.estimated_distance(data.trials, outdir / "estimated_distance.png")),
+        ("One arm-motion (tilt) trial: arm and end-effector heights",
+         figures.tilt_trial(data.tilt, outdir / "tilt_trial.png") if data.tilt else None),
+        ("Calibration sweeps with the fitted sensor model",
+         figures.calibration(data.sweeps, data.fit, outdir / "calibration.png")
+         if data.fit else None),
+    ]  # fmt: skip
+    doc = data.doc
+    partial = [s for s in doc["sessions"] if s["status"] != "complete" or s["torn_files"]]
+    md = [
+        "# Study report",
+        "",
+        f"{len(doc['sessions'])} session(s), {len(doc['participants'])} participant(s), "
+        f"{len(doc['trials'])} attempt(s). Computed from the recordings only "
+        "(`trialrunner summarize --json` gives every number per attempt).",
+        "",
+    ]
+    if partial:
+        md += [f"**{len(partial)} session(s) are partial or have torn files**: "
+               + ", ".join(s["path"] for s in partial), ""]  # fmt: skip
+    md += ["## Success by start height × method", "", *_design_md(doc["study"])]
+    md += ["## Tracking error after settling (capacitive)", "", *_tracking_md(doc["study"])]
+    md += ["## Contacts and forces", "", *_contacts_md(doc)]
+    md += ["## Calibration", "", *_calibration_md(data)]
+    md += ["## Figures", ""]
+    for title, path in figs:
+        md += [
+            f"### {title}",
+            "",
+            f"![{title}]({path.name})" if path else "_no data for this figure_",
+            "",
+        ]
+    report = outdir / "report.md"
+    tmp = outdir / ".report.md.tmp"
+    tmp.write_text("\n".join(md), encoding="utf-8")
+    tmp.replace(report)
+    return report

@@ -1,0 +1,37 @@
+"""``trialrunner export DIR... --format csv|parquet [--out OUTDIR]``: per-sample tables."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from trialrunner.analysis.export import FORMATS, export_streams
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = subparsers.add_parser(
+        "export",
+        help="write per-sample tidy tables of every recorded stream",
+        description="Write one table per topic (a row per message, with participant, session, "
+        "index, attempt and time columns) over every attempt at or below DIR. Parquet needs "
+        "pyarrow (pip install 'trialrunner[parquet]').",
+    )
+    p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    p.add_argument("--format", choices=FORMATS, default="csv", help="table format (default csv)")
+    p.add_argument("--out", type=Path, metavar="OUTDIR", help="output folder (default DIR/export)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    out = args.out if args.out is not None else args.dirs[0] / "export"
+    rows = export_streams(list(args.dirs), out, args.format)
+    table = Table(title=f"Exported to {out}")
+    table.add_column("table")
+    table.add_column("rows", justify="right")
+    for name, n in rows.items():
+        table.add_row(name, str(n))
+    Console().print(table)
+    return 0

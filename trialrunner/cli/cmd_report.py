@@ -1,0 +1,37 @@
+"""``trialrunner report DIR... --out OUTDIR``: figures and a Markdown report from recordings."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from trialrunner.analysis.report import write_report
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = subparsers.add_parser(
+        "report",
+        help="write figures and a Markdown report from recorded sessions",
+        description="Draw the study's figures (PNG) from the recordings at or below DIR and "
+        "write report.md embedding them with the summary tables. Needs matplotlib "
+        "(pip install 'trialrunner[figures]').",
+    )
+    p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    p.add_argument("--out", type=Path, required=True, metavar="OUTDIR", help="output folder")
+    p.add_argument(
+        "--calibration",
+        type=Path,
+        nargs="+",
+        default=[],
+        metavar="CSV",
+        help="extra calibration sweeps in the lab's CSV format to fit and plot",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    report = write_report(list(args.dirs), args.out, args.calibration)
+    Console().print(f"wrote {report} and its figures")
+    return 0
