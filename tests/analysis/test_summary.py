@@ -203,3 +203,24 @@ def test_tracking_excludes_the_settling_window() -> None:
     assert out["tracking_error_mean_cm"] == pytest.approx(1.0)
     assert out["tracking_error_rms_cm"] == pytest.approx(1.0)
     assert out["within_1cm_fraction"] == pytest.approx(1.0)
+
+
+def test_contact_threshold_is_the_one_the_session_ran_with(tmp_path: Path) -> None:
+    # The rig's fit overrides the protocol's model; the file's calibration record says
+    # which threshold applied. The fixture's dips reach 0.3 cm: contacts at 0.5, not at 0.2.
+    from tests.analysis.mcapfix import write_mcap
+    from tests.analysis.sessionfix import T0, attempt_messages
+    from trialrunner.analysis.read import load_recording
+    from trialrunner.analysis.streams import streams_from_recording
+
+    a = Attempt(spec(1), contacts=[(3.0, 0.2, 2.0)])
+    counts = []
+    for threshold in ("0.5", "0.2"):
+        path = tmp_path / f"t{threshold}.mcap"
+        write_mcap(
+            path, attempt_messages(a, T0), {"calibration": {"contact_distance_cm": threshold}}
+        )
+        counts.append(
+            summarize_attempt(streams_from_recording(load_recording(path)))["contact_count"]
+        )
+    assert counts == [1, 0]

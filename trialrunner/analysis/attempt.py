@@ -17,7 +17,8 @@ Definitions (all recomputable from the MCAP topics of issue 4):
 - force stop time: the first tared sample over ``spec.safety.force_limit_n`` when the
   attempt stopped for ``force_limit`` (the monitor halts on that very sample).
 - contact events: runs of consecutive ``/capacitance`` frames whose estimated
-  distance is below ``spec.sensor_model.contact_distance_cm``; an event lasts from
+  distance is below the contact threshold (``contact_distance_cm`` of the file's
+  ``calibration`` metadata, which the session ran with, else of the trial spec); an event lasts from
   its first frame to the first frame at or above the threshold (or the last frame);
   its peak force is the largest |F| of ``/ft`` samples within it.
 - tracking error: mean and RMS of |d_measured − d_desired| over ``/controller`` steps
@@ -70,6 +71,7 @@ class AttemptStreams:
     truth_t: FloatArray = field(default_factory=_empty)
     truth_distance_m: FloatArray = field(default_factory=_empty)
     truth_arm_z_m: FloatArray = field(default_factory=_empty)  # NaN when not recorded
+    contact_distance_cm: float | None = None  # from the file's calibration; else the spec's
 
     def nested(self, *keys: str) -> Any:
         """``spec[k1][k2]…`` or None."""
@@ -136,7 +138,9 @@ def distance_along_arm_cm(s: AttemptStreams) -> float | None:
 
 
 def contact_events(s: AttemptStreams) -> list[ContactEvent]:
-    threshold_cm = s.nested("sensor_model", "contact_distance_cm")
+    threshold_cm = s.contact_distance_cm
+    if threshold_cm is None:
+        threshold_cm = s.nested("sensor_model", "contact_distance_cm")
     if threshold_cm is None or s.cap_t.size == 0:
         return []
     d = s.cap_distance_m

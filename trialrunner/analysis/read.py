@@ -18,10 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message
+from mcap.records import Channel, Footer, Message, Metadata
 from mcap.stream_reader import StreamReader
-
-from trialrunner.recording.reader import file_info
 
 Msg = tuple[int, dict[str, Any]]  # (log_time_ns, decoded message)
 
@@ -32,6 +30,7 @@ class Recording:
 
     path: Path
     topics: dict[str, list[Msg]] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     torn: bool = False
     error: str | None = None  # why reading stopped early, when it did
 
@@ -58,6 +57,8 @@ def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording
                         wanted is None or record.topic in wanted
                     )
                     names[record.id] = record.topic if keep else None
+                elif isinstance(record, Metadata):
+                    rec.metadata[record.name] = dict(record.metadata)
                 elif isinstance(record, Footer):
                     rec.torn = False
         except (McapError, struct.error, ValueError, EOFError) as exc:
@@ -65,9 +66,3 @@ def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording
             rec.error = f"{type(exc).__name__}: {exc}"
             rec.torn = True
     return rec
-
-
-def load_metadata(path: Path) -> dict[str, dict[str, str]]:
-    """The file's metadata records (one linear pass; torn files too)."""
-    meta: dict[str, dict[str, str]] = file_info(path)["metadata"]
-    return meta

@@ -7,6 +7,7 @@ taken, ``d_measured_m`` without a reading) become NaN, never 0.
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,16 @@ def _arm_z(msgs: list[Msg]) -> FloatArray:
     return _col(msgs, key) if key else np.full(len(msgs), np.nan)
 
 
+def _calibrated_contact_cm(rec: Recording) -> float | None:
+    """The contact threshold the session ran with (the rig's fit may override the
+    protocol's): the file's ``calibration`` metadata record, JSON-encoded values."""
+    try:
+        value = json.loads(rec.metadata.get("calibration", {})["contact_distance_cm"])
+    except (KeyError, ValueError):
+        return None
+    return float(value) if isinstance(value, int | float) else None
+
+
 def streams_from_recording(rec: Recording) -> AttemptStreams:
     start, end = _markers(rec)
     t0 = start[0] if start else _first_time(rec)
@@ -70,6 +81,7 @@ def streams_from_recording(rec: Recording) -> AttemptStreams:
         s.answered_by = end[1].get("answered_by")
         s.end_s = (end[0] - t0) * 1e-9
     s.last_s = (_last_time(rec) - t0) * 1e-9
+    s.contact_distance_cm = _calibrated_contact_cm(rec)
     ft = _sorted(rec, "/ft")
     s.ft_t = _times(ft, t0)
     s.ft_f = np.stack([_col(ft, k) for k in ("fx", "fy", "fz")], axis=1) if ft else np.zeros((0, 3))

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from trialrunner.analysis.calibration import FloatArray, Sweep
-from trialrunner.analysis.read import Recording, load_metadata, load_recording
+from trialrunner.analysis.read import Recording, load_recording
 from trialrunner.errors import InputError, Problem
 
 CSV_COLUMNS = ("delta_c_counts", "dz_m")
@@ -88,9 +88,8 @@ def load_csv_sweeps(paths: Sequence[Path], contact_delta_c_counts: float = 300.0
 
 
 def _participant(rec: Recording) -> str:
-    meta = load_metadata(rec.path)
-    if "id" in meta.get("participant", {}):
-        return meta["participant"]["id"]
+    if "id" in rec.metadata.get("participant", {}):
+        return rec.metadata["participant"]["id"]
     # Session layout <out>/<study>/<participant>/<session>/<file>.
     return rec.path.parent.parent.name
 
