@@ -51,6 +51,20 @@ def register(subparsers: Any) -> None:
     cn.add_argument("--base-id", type=lambda s: int(s, 0), default=0x20, help="7-bit base ID")
     _common(cn)
 
+    se = sub.add_parser(
+        "session", help="rehearse a protocol in real time: emulated sensors, sim robot"
+    )
+    se.add_argument("--protocol", type=Path, required=True, help="protocol file")
+    se.add_argument("--rig", type=Path, default=Path("rigs/emulated.yaml"), help="rehearsal rig")
+    se.add_argument("--out", type=Path, required=True, help="data folder")
+    se.add_argument("--number", type=int, default=1, help="simulated participant number")
+    se.add_argument("--seed", type=int, default=0, help="simulation seed")
+    se.add_argument("--trials", type=int, help="only the first N planned trials")
+    se.add_argument("--attempts", type=int, help="stop after N attempts")
+    se.add_argument("--fault", action="append", default=[], metavar='"T DEVICE COMMAND"',
+                    help="e.g. '8 touchboard disconnect 1' (session s; repeatable)")  # fmt: skip
+    se.set_defaults(func=run_session)
+
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, help="stop after this long")
@@ -163,3 +177,30 @@ def _read_commands(inject: Any, help_text: Any) -> None:
                 sys.stderr.write(help_text() + "\n")
             elif command:
                 inject(command)
+
+
+def run_session(args: argparse.Namespace) -> int:
+    from trialrunner.emulators.rehearsal import RehearsalJob, run_rehearsal
+
+    for name in ("number", "trials", "attempts"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise InputError(f"--{name} must be at least 1")
+    faults = []
+    for item in args.fault:
+        words = item.split(maxsplit=2)
+        try:
+            t = float(words[0])
+        except (ValueError, IndexError):
+            raise InputError(f"--fault {item!r}: expected 'SECONDS DEVICE COMMAND'") from None
+        if len(words) < 3 or t < 0:
+            raise InputError(f"--fault {item!r}: expected 'SECONDS DEVICE COMMAND'")
+        faults.append((t, words[1], words[2]))
+    job = RehearsalJob(
+        protocol=args.protocol, rig=args.rig, out=args.out, number=args.number, seed=args.seed,
+        trials=args.trials, attempts=args.attempts, faults=tuple(faults),
+    )  # fmt: skip
+    sys.stderr.write("rehearsal: real time, emulated Touch Board and ATI RDT, simulated robot\n")
+    folder = run_rehearsal(job)
+    print(folder)
+    return EXIT_OK

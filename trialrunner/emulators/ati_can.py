@@ -91,6 +91,7 @@ class AtiCanEmulator:
         serial: bytes = b"FT-EMU01",
         history: int = 100_000,
         seed: int = 0,
+        clock: Callable[[], float] | None = None,
         bus_kwargs: dict[str, Any] | None = None,
     ) -> None:
         self.source = source or SyntheticWrench(seed=seed)
@@ -113,6 +114,7 @@ class AtiCanEmulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
+        self._clock = clock  # the time the source is asked at: session time if given
 
     # ---- lifecycle ----------------------------------------------------------------------
     def start(self) -> Self:
@@ -168,6 +170,9 @@ class AtiCanEmulator:
     def _elapsed(self) -> float:
         return time.monotonic() - self._t0
 
+    def _source_t(self) -> float:
+        return self._clock() if self._clock is not None else self._elapsed()
+
     def _id(self, opcode: int) -> int:
         return can_id(self.base_id, opcode)
 
@@ -222,7 +227,7 @@ class AtiCanEmulator:
             garbage, f.garbage = f.garbage, 0
             half = f.half_answers > 0
             f.half_answers = max(0, f.half_answers - 1)
-        sg = self._last_sg if frozen else self._gauges(t, spike)
+        sg = self._last_sg if frozen else self._gauges(spike)
         self._last_sg = sg
         for _ in range(garbage):
             op = self._rng.choice((OP_SG_DATA, OP_SG_DATA_B))
@@ -234,8 +239,8 @@ class AtiCanEmulator:
         self._send(OP_SG_DATA_B, b)
         self.sent_sg.append((status, sg))
 
-    def _gauges(self, t: float, spike: Wrench | None) -> SG:
-        w = np.array(self.source(t), dtype=float)
+    def _gauges(self, spike: Wrench | None) -> SG:
+        w = np.array(self.source(self._source_t()), dtype=float)
         if spike is not None:
             w = w + np.array(spike, dtype=float)
         counts = np.array([self.counts_per_force] * 3 + [self.counts_per_torque] * 3, dtype=float)

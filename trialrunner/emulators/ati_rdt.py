@@ -61,6 +61,7 @@ class AtiRdtEmulator:
         counts_per_torque: float = 1_000_000,
         history: int = 100_000,
         seed: int = 0,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self.source: Source = source or SyntheticWrench(seed=seed)
         self.rate_hz = rate_hz
@@ -86,6 +87,7 @@ class AtiRdtEmulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
+        self._clock = clock  # the time the source is asked at: session time if given
 
     @property
     def address(self) -> str:
@@ -156,6 +158,9 @@ class AtiRdtEmulator:
     def _elapsed(self) -> float:
         return time.monotonic() - self._t0
 
+    def _source_t(self) -> float:
+        return self._clock() if self._clock is not None else self._elapsed()
+
     def _run(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
@@ -213,7 +218,7 @@ class AtiRdtEmulator:
         if silent:
             self._client = None  # a rebooted box forgets the request
             return
-        counts = self._last_counts if frozen else self._counts(t, spike)
+        counts = self._last_counts if frozen else self._counts(spike)
         self._last_counts = counts
         client = self._client
         if client is None:
@@ -238,8 +243,8 @@ class AtiRdtEmulator:
             if self._remaining <= 0:
                 self._client = None
 
-    def _counts(self, t: float, spike: Wrench | None) -> tuple[int, int, int, int, int, int]:
-        w = self.source(t)
+    def _counts(self, spike: Wrench | None) -> tuple[int, int, int, int, int, int]:
+        w = self.source(self._source_t())
         if spike is not None:
             w = tuple(a + b for a, b in zip(w, spike, strict=True))  # type: ignore[assignment]
         cf, ct = self.counts_per_force, self.counts_per_torque

@@ -68,6 +68,7 @@ class TouchBoardEmulator:
         tcp_port: int = 0,
         tag_frames: bool = False,
         seed: int = 0,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         if not 0 <= electrode < ELECTRODES:
             raise ValueError(f"electrode must be 0–12, got {electrode}")
@@ -93,6 +94,7 @@ class TouchBoardEmulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
+        self._clock = clock  # the time the source is asked at: session time if given
         self._seq = 0
         self._bval = [float(700)] * ELECTRODES
         self._touch = [0] * ELECTRODES
@@ -187,6 +189,9 @@ class TouchBoardEmulator:
     def _elapsed(self) -> float:
         return time.monotonic() - self._t0
 
+    def _source_t(self) -> float:
+        return self._clock() if self._clock is not None else self._elapsed()
+
     def _run(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
@@ -225,7 +230,7 @@ class TouchBoardEmulator:
             frozen = t < f.frozen_until
             spike = f.spike_counts if f.spike_frames > 0 else 0
             f.spike_frames = max(0, f.spike_frames - 1)
-        wired = int(self.source(t))
+        wired = int(self.source(self._source_t()))
         if frozen and self._last_fdat is not None:
             wired = self._last_fdat[self.electrode]
         fdat = [690 + 3 * i for i in range(ELECTRODES)]  # unwired electrodes sit still

@@ -1,0 +1,106 @@
+"""rigs/emulated.yaml: the paper protocol in real time through the real drivers and emulators.
+
+The session, engine, safety monitor and recorder run on the wall clock; the Touch
+Board and ATI RDT drivers read a pty and UDP on 127.0.0.1 from emulators fed by the
+simulated world; the sim robot moves. Faults staged on the emulators must end the
+attempt the way a real unplug or collision would.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+
+import pytest
+import yaml
+
+from trialrunner.emulators.rehearsal import RehearsalJob, run_rehearsal
+from trialrunner.errors import InputError
+from trialrunner.protocol.loader import load_rig
+from trialrunner.recording.reader import read_messages
+
+REPO = Path(__file__).resolve().parents[2]
+PROTOCOL = REPO / "protocols/erickson2018-dressing.yaml"
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+        return port
+
+
+@pytest.fixture
+def rig(tmp_path: Path) -> Path:
+    """rigs/emulated.yaml with its pty link and UDP port moved out of the way."""
+    data = yaml.safe_load((REPO / "rigs/emulated.yaml").read_text())
+    data["capacitive"]["params"]["port"] = str(tmp_path / "touchboard")
+    data["force_torque"]["params"]["port"] = free_udp_port()
+    path = tmp_path / "rig.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def journal(folder: Path) -> list[dict[str, object]]:
+    return [json.loads(line) for line in (folder / "journal.jsonl").read_text().splitlines()]
+
+
+def ends(folder: Path) -> list[dict[str, object]]:
+    return [e for e in journal(folder) if e["event"] == "trial_end"]
+
+
+def test_the_shipped_rig_loads_and_its_params_are_valid() -> None:
+    loaded = load_rig(REPO / "rigs/emulated.yaml")
+    from trialrunner.emulators.rehearsal import endpoints
+
+    e = endpoints(loaded)
+    assert e.link == Path("/tmp/trialrunner-touchboard") and e.rdt_port == 49152
+    assert e.rdt_rate_hz == 1000 and loaded.rig.simulated
+
+
+def test_force_spike_at_the_emulator_force_stops_the_live_trial(rig: Path, tmp_path: Path) -> None:
+    job = RehearsalJob(PROTOCOL, rig, tmp_path / "out", attempts=1,
+                       faults=((3.0, "ati-rdt", "spike 30 3"),))  # fmt: skip
+    folder = run_rehearsal(job)
+    (end,) = ends(folder)
+    assert end["stop_reason"] == "force_limit"
+    mcap = folder / str(end["file"])
+    raw = [m for topic, _, m in read_messages(mcap, ["/ft/raw"])]
+    assert len(raw) > 1000  # ~1 kHz from the RDT emulator for ≥ 3 s
+    assert all(m["sequence"] is not None for m in raw)
+    events = [m for _, _, m in read_messages(mcap, ["/events"])]
+    assert any(m["name"] == "rehearsal.fault" for m in events)
+
+
+def test_unplugging_the_touchboard_faults_the_trial(rig: Path, tmp_path: Path) -> None:
+    job = RehearsalJob(PROTOCOL, rig, tmp_path / "out", attempts=1,
+                       faults=((3.0, "touchboard", "disconnect 0.5"),))  # fmt: skip
+    folder = run_rehearsal(job)
+    (end,) = ends(folder)
+    assert end["stop_reason"] == "stale_capacitance"
+    assert end["outcome"] == "fault"
+
+
+def test_a_rig_that_cannot_be_emulated_is_refused(tmp_path: Path) -> None:
+    data = yaml.safe_load((REPO / "rigs/emulated.yaml").read_text())
+    data["force_torque"]["params"]["host"] = "192.168.1.1"
+    data["capacitive"]["params"]["port"] = "socket://127.0.0.1:5000"
+    path = tmp_path / "rig.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(InputError) as info:
+        run_rehearsal(RehearsalJob(PROTOCOL, path, tmp_path / "out"))
+    text = str(info.value)
+    assert "capacitive.params.port" in text and "force_torque.params.host" in text
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+@pytest.mark.slow
+def test_a_practice_trial_completes_in_real_time(rig: Path, tmp_path: Path) -> None:
+    folder = run_rehearsal(RehearsalJob(PROTOCOL, rig, tmp_path / "out", trials=1))
+    (end,) = ends(folder)
+    assert end["stop_reason"] == "completed"
+    assert end["outcome"] == "success"  # open loop from 5 cm succeeds (the paper)
+    mcap = folder / str(end["file"])
+    cap = [m for _, _, m in read_messages(mcap, ["/capacitance"])]
+    assert len(cap) > 1000 and any(m["delta_c"] for m in cap)

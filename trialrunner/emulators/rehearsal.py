@@ -1,0 +1,215 @@
+"""A rehearsal: the protocol in real time against the sensor emulators and the sim robot.
+
+What a lab runs before connecting hardware (``rigs/emulated.yaml``): the session,
+engine, safety monitor and MCAP recorder run exactly as live, on the ``WallClock``,
+with the real Touch Board and ATI RDT drivers reading a pty and UDP on 127.0.0.1.
+The emulators behind them are fed by the simulated world (``world.py``) in this
+process, so the capacitance and force follow the simulated robot and participant;
+the sim robot executes the commands. Outcomes are the simulator's ground truth and
+the session is marked a dry run (no real participant).
+
+The rig must name ``touchboard`` with a filesystem ``port`` (the emulator's pty
+link goes there) and ``ati-rdt`` on 127.0.0.1 (the emulator serves that port).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from trialrunner.clock import WallClock
+from trialrunner.dryrun import SimScene, derive_seed, sim_participant
+from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+from trialrunner.emulators.faults import BY_DEVICE, Emulator, apply_fault
+from trialrunner.emulators.touchboard import TouchBoardEmulator
+from trialrunner.emulators.world import capacitance_source, wrench_source
+from trialrunner.engine.scene import GroundTruthOutcomes
+from trialrunner.engine.streams import Streams
+from trialrunner.errors import InputError, Problem
+from trialrunner.protocol.loader import LoadedRig, load_protocol, load_rig
+from trialrunner.protocol.plan import PlannedTrial, plan_session
+from trialrunner.runtime import build_runtime, create_store, file_metadata
+from trialrunner.session import Session
+from trialrunner.sim.devices import SimContext
+from trialrunner.sim.world import SimWorld
+
+LOCAL_HOSTS = frozenset({"127.0.0.1", "localhost"})
+
+
+@dataclass(frozen=True, slots=True)
+class RehearsalJob:
+    protocol: Path
+    rig: Path
+    out: Path
+    number: int = 1
+    seed: int = 0
+    trials: int | None = None  # only the first N planned trials (a quick check)
+    attempts: int | None = None  # stop (resumably) after this many attempts
+    faults: tuple[tuple[float, str, str], ...] = ()  # (session s, "touchboard"|"ati-rdt", command)
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoints:
+    """Where the rig's drivers will look, so the emulators are put there."""
+
+    link: Path
+    electrode: int
+    touchboard_rate_hz: float
+    rdt_port: int
+    rdt_rate_hz: float
+    counts_per_force: float
+    counts_per_torque: float
+
+
+def endpoints(rig: LoadedRig) -> Endpoints:
+    """Read the emulator endpoints from the rig; InputError (file:line:col) if it cannot be."""
+    from trialrunner.drivers.ati_rdt import AtiRdtParams
+    from trialrunner.drivers.touchboard import TouchBoardParams
+
+    r, doc, file = rig.rig, rig.document, str(rig.path)
+    problems: list[Problem] = []
+
+    def problem(at: tuple[str, ...], msg: str) -> None:
+        problems.append(Problem(file, *doc.locate(at), ".".join(at), msg))
+
+    if r.robot.driver != "sim":
+        problem(("robot", "driver"), "a rehearsal drives the simulated robot: use 'sim'")
+    if r.capacitive.driver != "touchboard":
+        problem(("capacitive", "driver"), "a rehearsal emulates the Touch Board: use 'touchboard'")
+    if r.force_torque.driver != "ati-rdt":
+        problem(("force_torque", "driver"), "a rehearsal emulates an ATI RDT box: use 'ati-rdt'")
+    if problems:
+        raise InputError(problems)
+    tb = TouchBoardParams.model_validate(r.capacitive.params)
+    rdt = AtiRdtParams.model_validate(r.force_torque.params)
+    if "://" in tb.port:
+        problem(("capacitive", "params", "port"), "the emulator's pty link needs a file path")
+    if rdt.host not in LOCAL_HOSTS:
+        problem(("force_torque", "params", "host"), "the RDT emulator serves 127.0.0.1 only")
+    if problems:
+        raise InputError(problems)
+    return Endpoints(
+        link=Path(tb.port),
+        electrode=tb.electrode,
+        touchboard_rate_hz=tb.nominal_rate_hz,
+        rdt_port=rdt.port,
+        rdt_rate_hz=rdt.rate_hz,
+        counts_per_force=rdt.counts_per_force,
+        counts_per_torque=rdt.counts_per_torque,
+    )
+
+
+def run_rehearsal(job: RehearsalJob) -> Path:
+    """One simulated participant's session in real time; returns the session folder."""
+    loaded = load_protocol(job.protocol)
+    rig = load_rig(job.rig)
+    ends = endpoints(rig)
+    sim = sim_participant(job.seed, job.number)
+    participant = sim.entry
+    plan = plan_session(
+        loaded.protocol,
+        participant.id,
+        participant.number,
+        derive_seed(job.seed, "plan", job.number),
+    )
+    if job.trials is not None:
+        plan = replace(plan, trials=plan.trials[: job.trials])
+    clock = WallClock()
+    p = loaded.protocol  # the world of dryrun.sim_world, on the wall clock
+    world = SimWorld(
+        clock, sim, rig.rig.workcell, derive_seed(job.seed, "world", participant.number),
+        garments=dict(p.garments), clothing=dict(p.clothing),
+    )  # fmt: skip
+    ctx = SimContext(clock, world)
+    board = TouchBoardEmulator(
+        capacitance_source(ctx, ends.touchboard_rate_hz),
+        electrode=ends.electrode,
+        rate_hz=ends.touchboard_rate_hz,
+        link=ends.link,
+        clock=clock.now,
+        seed=job.seed,
+    )
+    box = AtiRdtEmulator(
+        wrench_source(ctx, ends.rdt_rate_hz),
+        port=ends.rdt_port,
+        rate_hz=ends.rdt_rate_hz,
+        counts_per_force=ends.counts_per_force,
+        counts_per_torque=ends.counts_per_torque,
+        clock=clock.now,
+        seed=job.seed,
+    )
+    extra = {
+        "sim_seed": job.seed,
+        "rehearsal": "emulated Touch Board and ATI RDT, simulated robot, wall clock",
+        "rehearsal_trials": len(plan.trials),
+    }
+    store = create_store(job.out, loaded, rig, participant, plan, dry_run=True, extra=extra)
+    scene = SimScene(world, job.seed)
+    outcomes = GroundTruthOutcomes()
+    # the emulators start first: the drivers connect to them when the runtime opens
+    with store, board, box, build_runtime(loaded, rig, clock, scene, outcomes, ctx) as rt:
+        meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
+        session = Session(store, rt.engine, plan, participant, meta)
+        if job.attempts is not None:
+            session.before_attempt = _limit(job.attempts)
+        session.journal("session_start", participant=participant.id, seed=plan.seed, dry_run=True)
+        with FaultSchedule(
+            clock, {"touchboard": board, "ati-rdt": box}, job.faults, rt.engine.streams
+        ):
+            session.run()
+    return store.dir
+
+
+def _limit(n: int) -> Callable[[PlannedTrial, int], bool]:
+    started = [0]
+
+    def before_attempt(trial: PlannedTrial, attempt: int) -> bool:
+        started[0] += 1
+        return started[0] <= n
+
+    return before_attempt
+
+
+class FaultSchedule:
+    """Injects each scheduled fault at its session time and logs it in the open attempt's
+    recording (``/events``, warning), so the record says which faults were staged."""
+
+    def __init__(
+        self,
+        clock: WallClock,
+        emulators: dict[str, Emulator],
+        faults: tuple[tuple[float, str, str], ...],
+        streams: Streams,
+    ) -> None:
+        for _, device, command in faults:
+            if device not in emulators:
+                raise InputError(f"fault {command!r}: no emulator {device!r} (touchboard, ati-rdt)")
+            name = command.split()[0] if command.split() else ""
+            if name not in BY_DEVICE[device]:
+                raise InputError(f"fault {command!r}: {device} has no fault {name!r}")
+        self._clock = clock
+        self._emulators = emulators
+        self._faults = sorted(faults)
+        self._streams = streams
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="rehearsal-faults", daemon=True)
+
+    def __enter__(self) -> FaultSchedule:
+        if self._faults:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(2.0)
+
+    def _run(self) -> None:
+        for t, device, command in self._faults:
+            if self._stop.wait(max(0.0, t - self._clock.now())):
+                return
+            apply_fault(self._emulators[device], command)
+            msg = f"rehearsal: {device} fault injected: {command}"
+            self._streams.event(self._clock.now(), 4, "rehearsal.fault", msg)
