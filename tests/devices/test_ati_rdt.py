@@ -66,7 +66,7 @@ def assert_exact(samples: list[ForceSample], emu: AtiRdtEmulator) -> None:
         assert s.force == (c[0] / CPF, c[1] / CPF, c[2] / CPF)
         assert s.torque == (c[3] / CPT, c[4] / CPT, c[5] / CPT)
         assert s.status == r.status == 0
-    seqs = [s.sequence for s in samples]
+    seqs = [s.sequence or 0 for s in samples]
     assert seqs == sorted(set(seqs))
 
 
@@ -192,9 +192,10 @@ def test_device_bias_and_units() -> None:
         sensor, sink = connect(emu, force_units="lbf")
         try:
             assert wait_for(lambda: len(sink.samples) >= 20)
-            last = emu.sent[-1].counts
-            s = next(x for x in reversed(sink.samples) if x.sequence == emu.sent[-1].rdt_sequence)
-            assert s.force[0] == pytest.approx(last[0] / CPF * LBF)
+            s = sink.samples[-1]
+            assert s.sequence is not None
+            sent = {r.rdt_sequence: r.counts for r in emu.sent}
+            assert s.force[0] == pytest.approx(sent[s.sequence][0] / CPF * LBF)
             sensor.device_bias()
             n = len(sink.samples)
             assert wait_for(lambda: len(sink.samples) >= n + 50)

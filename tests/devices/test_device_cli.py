@@ -134,9 +134,9 @@ def test_emulate_touchboard_with_link_and_scheduled_fault(tmp_path: Path) -> Non
                 "--rate-hz",
                 "100",
                 "--seconds",
-                "1.5",
+                "4",
                 "--fault",
-                "0.6 disconnect 0.3",
+                "1.5 disconnect 0.3",
             )
         )
     )

@@ -61,13 +61,13 @@ def test_the_shipped_rig_loads_and_its_params_are_valid() -> None:
 
 def test_force_spike_at_the_emulator_force_stops_the_live_trial(rig: Path, tmp_path: Path) -> None:
     job = RehearsalJob(PROTOCOL, rig, tmp_path / "out", attempts=1,
-                       faults=((3.0, "ati-rdt", "spike 30 3"),))  # fmt: skip
+                       faults=((1.5, "ati-rdt", "spike 30 3"),))  # fmt: skip
     folder = run_rehearsal(job)
     (end,) = ends(folder)
     assert end["stop_reason"] == "force_limit"
     mcap = folder / str(end["file"])
     raw = [m for topic, _, m in read_messages(mcap, ["/ft/raw"])]
-    assert len(raw) > 1000  # ~1 kHz from the RDT emulator for ≥ 3 s
+    assert len(raw) > 1000  # ~1 kHz from the RDT emulator for ≥ 1.5 s
     assert all(m["sequence"] is not None for m in raw)
     events = [m for _, _, m in read_messages(mcap, ["/events"])]
     assert any(m["name"] == "rehearsal.fault" for m in events)
@@ -75,7 +75,7 @@ def test_force_spike_at_the_emulator_force_stops_the_live_trial(rig: Path, tmp_p
 
 def test_unplugging_the_touchboard_faults_the_trial(rig: Path, tmp_path: Path) -> None:
     job = RehearsalJob(PROTOCOL, rig, tmp_path / "out", attempts=1,
-                       faults=((3.0, "touchboard", "disconnect 0.5"),))  # fmt: skip
+                       faults=((1.5, "touchboard", "disconnect 0.5"),))  # fmt: skip
     folder = run_rehearsal(job)
     (end,) = ends(folder)
     assert end["stop_reason"] == "stale_capacitance"
@@ -97,9 +97,9 @@ def test_a_rig_that_cannot_be_emulated_is_refused(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_a_practice_trial_completes_in_real_time(rig: Path, tmp_path: Path) -> None:
-    folder = run_rehearsal(RehearsalJob(PROTOCOL, rig, tmp_path / "out", trials=1))
+    folder = run_rehearsal(RehearsalJob(PROTOCOL, rig, tmp_path / "out", trials=1, attempts=1))
     (end,) = ends(folder)
-    assert end["stop_reason"] == "completed"
+    assert end["stop_reason"] == "completed", end
     assert end["outcome"] == "success"  # open loop from 5 cm succeeds (the paper)
     mcap = folder / str(end["file"])
     cap = [m for _, _, m in read_messages(mcap, ["/capacitance"])]

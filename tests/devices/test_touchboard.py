@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -73,15 +74,16 @@ def test_parsing_stays_exact_through_each_fault(fault: str) -> None:
         with TouchBoardSensor("cap", {"port": emu.port}) as sensor:
             sink = attach(sensor)
             assert wait_for(lambda: len(sink.frames) >= 10)
+            injectors: dict[str, Callable[[], None]] = {
+                "garbage": lambda: emu.inject_garbage(40),
+                "text": lambda: emu.inject_text("error setting up MPR121"),
+                "overlong": lambda: emu.inject_overlong(500),
+                "drop_lines": lambda: emu.drop_lines(2),
+                "spike": lambda: emu.spike(300, frames=2),
+                "freeze": lambda: emu.freeze(0.05),
+            }
             for _ in range(5):
-                inject = {
-                    "garbage": lambda: emu.inject_garbage(40),
-                    "text": lambda: emu.inject_text("error setting up MPR121"),
-                    "overlong": lambda: emu.inject_overlong(500),
-                    "drop_lines": lambda: emu.drop_lines(2),
-                    "spike": lambda: emu.spike(300, frames=2),
-                    "freeze": lambda: emu.freeze(0.05),
-                }[fault]
+                inject = injectors[fault]
                 inject()
                 time.sleep(0.06)
             n = len(sink.frames)
