@@ -142,7 +142,7 @@ def test_status_error_is_reported_with_its_bits_and_samples_withheld(
 def test_unplugged_sensor_faults_within_a_control_period_then_resumes(
     channel: str, emu: AtiCanEmulator
 ) -> None:
-    sensor, sink = sensor_on(channel)
+    sensor, sink = sensor_on(channel, silence_error_s=0.05)
     with sensor:
         assert wait_for(lambda: len(sink.samples) >= 10)
         t_cut = time.monotonic()

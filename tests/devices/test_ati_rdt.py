@@ -150,7 +150,7 @@ def test_status_error_is_reported_at_once_and_its_samples_withheld() -> None:
 
 def test_silence_is_a_fault_within_a_control_period_and_streaming_restarts() -> None:
     with AtiRdtEmulator(counts_per_force=CPF, counts_per_torque=CPT) as emu:
-        sensor, sink = connect(emu)
+        sensor, sink = connect(emu, silence_error_s=0.05)
         try:
             assert wait_for(lambda: len(sink.samples) >= 20)
             t_cut = time.monotonic()

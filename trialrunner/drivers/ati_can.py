@@ -75,7 +75,9 @@ class AtiCanParams(DriverParams):
     calibration_index: int | None = Field(None, ge=0, le=15, description="Select, or keep active.")
     response_timeout_s: float = Field(0.01, gt=0, le=1, description="Wait for one answer (s).")
     connect_timeout_s: float = Field(0.25, gt=0, le=10, description="Wait per setup request.")
-    silence_error_s: float = Field(0.05, gt=0, le=10, description="No answers this long: fault.")
+    silence_error_s: float = Field(
+        0.08, gt=0, le=10, description="No answers this long: fault (< a 0.1 s control period)."
+    )
 
 
 @dataclass(frozen=True, slots=True)

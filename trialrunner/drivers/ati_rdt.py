@@ -60,7 +60,9 @@ class AtiRdtParams(DriverParams):
     force_units: Literal["N", "lbf", "kN", "klbf", "kgf", "gf"] = "N"
     torque_units: Literal["N-m", "N-mm", "lbf-in", "lbf-ft", "kN-m", "kgf-cm"] = "N-m"
     rate_hz: float = Field(1000.0, gt=0, le=10000, description="RDT output rate set on the box.")
-    silence_error_s: float = Field(0.05, gt=0, le=10, description="No records this long: fault.")
+    silence_error_s: float = Field(
+        0.08, gt=0, le=10, description="No records this long: fault (< a 0.1 s control period)."
+    )
     restart_interval_s: float = Field(0.25, gt=0, le=10, description="Re-request streaming (s).")
     first_record_timeout_s: float = Field(
         1.0, ge=0, le=60, description="open() waits this long for a record (0: do not wait)."
