@@ -89,16 +89,19 @@ def run_participant(job: DryRunJob) -> Path:
     )
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS, pace=job.pace)
     world = sim_world(clock, loaded, rig.rig.workcell, sim, job.seed)
-    extra = {"sim_seed": job.seed}
-    store = create_store(job.out, loaded, rig, participant, plan, dry_run=True, extra=extra)
     scene = SimScene(world, job.seed)
-    with build_runtime(
-        loaded, rig, clock, scene, GroundTruthOutcomes(), SimContext(clock, world)
-    ) as rt:
-        meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
-        session = Session(store, rt.engine, plan, participant, meta)
-        session.journal("session_start", participant=participant.id, seed=plan.seed, dry_run=True)
-        session.run()
+    ctx = SimContext(clock, world)
+    # Devices first: a rig that cannot open leaves no session folder behind.
+    with build_runtime(loaded, rig, clock, scene, GroundTruthOutcomes(), ctx) as rt:
+        extra = {"sim_seed": job.seed}
+        with create_store(
+            job.out, loaded, rig, participant, plan, dry_run=True, extra=extra
+        ) as store:
+            meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
+            session = Session(store, rt.engine, plan, participant, meta)
+            session.journal("session_start", participant=participant.id, seed=plan.seed,
+                            dry_run=True)  # fmt: skip
+            session.run()
     return store.dir
 
 

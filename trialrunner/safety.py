@@ -99,6 +99,9 @@ class SafetyMonitor:
         self._watch_ft, self._watch_cap = ft, capacitance
 
     # ---- state ------------------------------------------------------------
+    def now(self) -> float:
+        return self._clock.now()
+
     @property
     def stopped(self) -> SafetyStop | None:
         return self._stop

@@ -27,7 +27,9 @@ def _run_participant(number: int, seed: int) -> list[dict[str, object]]:
     plan = plan_session(PROTOCOL, f"SIM{number:02d}", number, seed)
     # 2 of the 5 repetitions per height and method, and the three demos: the
     # bands need every cell, not every repetition (keeps the test short).
-    trials = [t for t in plan.trials if (t.kind == "trial" and t.repetition <= 2) or t.kind == "demo"]
+    trials = [
+        t for t in plan.trials if (t.kind == "trial" and t.repetition <= 2) or t.kind == "demo"
+    ]
     rows = []
     with sim_bench(PROTOCOL, number=number, seed=seed) as bench:
         for trial in trials:

@@ -31,7 +31,9 @@ def running_start(bench: SimBench) -> float:
     """Sim time at which the control phase will be running (probe run on a twin)."""
     with sim_bench(PROTOCOL, number=2) as probe:
         times: list[float] = []
-        probe.engine.on_phase = lambda ph: times.append(probe.clock.now()) if ph == "running" else None
+        probe.engine.on_phase = lambda ph: (
+            times.append(probe.clock.now()) if ph == "running" else None
+        )
         run(probe)
     return times[0]
 
@@ -43,7 +45,9 @@ def t_run() -> float:
 
 
 def assert_no_command_after(bench: SimBench, t_stop: float) -> None:
-    late = [c for c in bench.robot.commands if c[0] > t_stop + 1e-9]
+    """The robot was halted at the stop, and no motion command reached it afterwards."""
+    assert any(abs(h - t_stop) < 1e-9 for h in bench.robot.halts), "no halt at the stop time"
+    late = [c for c in bench.robot.commands if c.t > t_stop + 1e-9]
     assert late == [], f"{len(late)} commands reached the robot after the halt at {t_stop}"
 
 
@@ -63,7 +67,11 @@ def test_force_spike_halts_on_the_crossing_sample(t_run: float) -> None:
     assert result.stop_reason is StopReason.FORCE_LIMIT
     stop = result.stop
     assert stop is not None
-    over = [(t, m) for t, m in rec.topic("/ft") if (m["fx"] ** 2 + m["fy"] ** 2 + m["fz"] ** 2) ** 0.5 > 10]
+    over = [
+        (t, m)
+        for t, m in rec.topic("/ft")
+        if (m["fx"] ** 2 + m["fy"] ** 2 + m["fz"] ** 2) ** 0.5 > 10
+    ]
     assert over, "the spike must be recorded"
     assert stop.t == over[0][0]  # the stop is the first over-limit sample, not a later tick
     assert_no_command_after(b, stop.t)

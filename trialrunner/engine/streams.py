@@ -159,11 +159,11 @@ class Streams:
         )
 
     def on_ft_error(self, error: BaseException) -> None:
-        t = self.live.t
+        t = self.monitor.now()
         self.monitor.trip(StopReason.STALE_FT, t, f"force/torque sensor failed: {error}")
 
     def on_capacitance_error(self, error: BaseException) -> None:
-        t = self.live.t
+        t = self.monitor.now()
         detail = f"capacitive sensor failed: {error}"
         self.monitor.trip(StopReason.STALE_CAPACITANCE, t, detail)
 
