@@ -24,14 +24,13 @@ from trialrunner.errors import InputError, Problem
 from trialrunner.participant import (
     DEFAULT_ID_PATTERN,
     PARTICIPANT_FORMAT,
-    PARTICIPANT_PATTERN_HELP,
     SIM_ID_PATTERN,
     Participant,
     simulated_participant,
 )
 from trialrunner.protocol.model import FORMAT, ControllerSpec, Protocol, TrialBlock, merge
 from trialrunner.protocol.plan import canonical_sha256
-from trialrunner.protocol.validate import pattern_help, validate_document
+from trialrunner.protocol.validate import PATTERNS, validate_document
 from trialrunner.rig import RIG_FORMAT, Rig
 from trialrunner.yamlio import FieldPath, YamlDocument, format_path, load_yaml
 
@@ -42,7 +41,6 @@ NO_IDENTIFYING_DATA = (
     "the registry holds no identifying data (names, e-mails, birth dates, notes are not "
     "accepted; the key linking pseudonyms to people is kept outside this tool)"
 )
-pattern_help.update(PARTICIPANT_PATTERN_HELP)
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,7 +141,7 @@ def _participant(path: Path, id_pattern: str) -> tuple[Participant, YamlDocument
         problem(
             ("id",),
             f"{participant.id!r} does not follow the registry's pattern: "
-            f"{pattern_help.get(id_pattern, id_pattern)}",
+            f"{PATTERNS.get(id_pattern, id_pattern)}",
         )
     if path.suffix == ".yaml" and path.stem != participant.id:
         problem(("id",), f"the file is named {path.name}; name it {participant.id}.yaml")

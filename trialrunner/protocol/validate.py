@@ -20,13 +20,14 @@ from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from trialrunner.errors import InputError, Problem
+from trialrunner.participant import PARTICIPANT_PATTERN_HELP
 from trialrunner.protocol.model import PATTERN_HELP, FieldErrors
 from trialrunner.yamlio import FieldPath, YamlDocument, format_path
 
 M = TypeVar("M", bound=BaseModel)
 
-# Patterns of other models (participant, rig) register their help text here too.
-pattern_help: dict[str, str] = dict(PATTERN_HELP)
+# What each pattern means, in words: a regular expression is no help to an author.
+PATTERNS: dict[str, str] = {**PATTERN_HELP, **PARTICIPANT_PATTERN_HELP}
 
 
 def validate_document(
@@ -95,14 +96,19 @@ def _literal_fields(member: Any) -> dict[str, set[str]]:
     }
 
 
-def _tags(members: list[Any]) -> dict[str, Any]:
-    """tag → member of a discriminated union (the Literal field all members share)."""
+def _discriminator(members: list[Any]) -> tuple[str, dict[str, Any]]:
+    """A discriminated union's tag field (the Literal field all members share) and
+    tag → member; ("", {}) for a union that is not discriminated."""
     fields = [_literal_fields(m) for m in members]
     common = set.intersection(*(set(f) for f in fields)) if fields else set()
     if len(common) != 1:
-        return {}
+        return "", {}
     (disc,) = common
-    return {tag: m for m, f in zip(members, fields, strict=True) for tag in f[disc]}
+    return disc, {tag: m for m, f in zip(members, fields, strict=True) for tag in f[disc]}
+
+
+def _tags(members: list[Any]) -> dict[str, Any]:
+    return _discriminator(members)[1]
 
 
 def _walk(root: type[BaseModel], loc: tuple[int | str, ...]) -> _Where:
@@ -150,7 +156,7 @@ def _problems_for(
             _at(file, doc, (*where.path, *sub), message, prefer_key=False)
             for sub, message in located.items
         ]
-    path, message, prefer_key = _describe(err, where, doc, reason)
+    path, message, prefer_key = _describe(err, where, reason)
     return [_at(file, doc, path, message, prefer_key=prefer_key)]
 
 
@@ -170,9 +176,7 @@ def _shown(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _describe(
-    err: ErrorDetails, where: _Where, doc: YamlDocument, reason: str
-) -> tuple[FieldPath, str, bool]:
+def _describe(err: ErrorDetails, where: _Where, reason: str) -> tuple[FieldPath, str, bool]:
     """(path to point at, message, whether to point at the key rather than the value)."""
     kind, msg, ctx = err["type"], err["msg"], err.get("ctx") or {}
     value = err.get("input")
@@ -224,12 +228,9 @@ def _describe(
 
 def _tag_hint(where: _Where, value: Any) -> str:
     """``order: alternate`` is a tag written as the whole value: show the mapping form."""
-    members = _union_members(_strip(where.final_type)) or []
-    tags = _tags(members)
+    disc, tags = _discriminator(_union_members(_strip(where.final_type)) or [])
     if not isinstance(value, str) or value not in tags:
         return ""
-    fields = [set(_literal_fields(m)) for m in members]
-    (disc,) = set.intersection(*fields)
     return f"; write {{{disc}: {value}}}"
 
 
@@ -255,7 +256,7 @@ def _unknown_field(where: _Where, reason: str) -> str:
 
 def _pattern_or(msg: str, ctx: dict[str, Any], value: Any) -> str:
     pattern = str(ctx.get("pattern", ""))
-    helptext = pattern_help.get(pattern)
+    helptext = PATTERNS.get(pattern)
     if helptext:
         return f"{_shown(value)} is not allowed: use {helptext}"
     return msg[0].lower() + msg[1:] + f" (got {_shown(value)})"
