@@ -1,0 +1,77 @@
+"""Reading an input file: UTF-8 text, strict YAML, the ``format`` line, the model.
+
+Shared by the protocol, rig and participant loaders. The ``format`` line is checked
+before anything else, so a rig given where a protocol is expected gets one clear
+message instead of twenty unknown fields.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TypeVar, get_args
+
+from pydantic import BaseModel
+
+from trialrunner.errors import InputError, Problem
+from trialrunner.participant import PARTICIPANT_FORMAT
+from trialrunner.protocol.model import FORMAT
+from trialrunner.protocol.validate import validate_document
+from trialrunner.rig import RIG_FORMAT
+from trialrunner.yamlio import YamlDocument, load_yaml
+
+M = TypeVar("M", bound=BaseModel)
+
+KNOWN_FORMATS = {FORMAT: "protocol", PARTICIPANT_FORMAT: "participant", RIG_FORMAT: "rig"}
+
+
+def read_text(path: Path) -> str:
+    """The file's text, or an InputError that says why it cannot be read."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError([Problem(str(path), 0, 0, "", "no such file")]) from None
+    except IsADirectoryError:
+        raise InputError([Problem(str(path), 0, 0, "", "is a directory, not a file")]) from None
+    except UnicodeDecodeError as exc:
+        raise InputError(
+            [Problem(str(path), 0, 0, "", f"not UTF-8 text (byte {exc.start})")]
+        ) from None
+    except OSError as exc:
+        raise InputError([Problem(str(path), 0, 0, "", f"cannot read: {exc.strerror}")]) from None
+
+
+def parse_file(model: type[M], text: str, file: str, reason: str = "") -> tuple[M, YamlDocument]:
+    """The validated model and the document it came from (for later located checks).
+
+    ``reason`` is added to every unknown-field message (why the format is closed).
+    """
+    doc = load_yaml(text, file)
+    _check_format(doc, file, _format_of(model))
+    return validate_document(model, doc, file, unknown_field_reason=reason), doc
+
+
+def _format_of(model: type[BaseModel]) -> str:
+    return str(get_args(model.model_fields["format"].annotation)[0])
+
+
+def _check_format(doc: YamlDocument, file: str, expected: str) -> None:
+    what = KNOWN_FORMATS[expected]
+    if not isinstance(doc.data, dict):
+        raise InputError(
+            [Problem(file, 1, 1, "", f"a {what} file is a mapping of fields (key: value lines)")]
+        )
+    found = doc.data.get("format")
+    if found == expected:
+        return
+    if found is None:
+        line, col = 1, 1
+        message = f"required field is missing: the first line of a {what} is 'format: {expected}'"
+    else:
+        line, col = doc.locate(("format",))
+        other = KNOWN_FORMATS.get(str(found))
+        message = (
+            f"this is a {other} file ({found}), not a {what} ({expected})"
+            if other
+            else f"unknown format {found!r}; this trialrunner reads {expected}"
+        )
+    raise InputError([Problem(file, line, col, "format", message)])
