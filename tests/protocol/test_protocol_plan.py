@@ -331,3 +331,15 @@ def test_every_order_runs_each_cell_exactly_once(
 def test_alternating_a_single_method_is_refused() -> None:
     with pytest.raises(ValueError, match="alternating needs at least two methods"):
         _with_order({"mode": "alternate", "even_leads": "capacitive"}, methods=["capacitive"])
+
+
+def test_editing_one_block_does_not_reshuffle_another() -> None:
+    p = _data("smock-randomized.yaml")
+    data = p.model_dump(mode="json", exclude_unset=True)
+    data["blocks"][1]["start_heights_cm"] = [4, 8]
+    edited = Protocol.model_validate(data)
+    before = _block(plan_session(p, "X", 1, 42).trials, "shuffled")
+    after = _block(plan_session(edited, "X", 1, 42).trials, "shuffled")
+    assert [(t.start_height_cm, t.method, t.repetition) for t in before] == [
+        (t.start_height_cm, t.method, t.repetition) for t in after
+    ]

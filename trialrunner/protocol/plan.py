@@ -221,6 +221,9 @@ def plan_session(protocol: Protocol, participant: str, number: int, seed: int) -
                     )
                 )
             continue
+        # One stream per block, so editing one block never reshuffles another. A str
+        # seed is hashed with SHA-512 (random.seed version 2): stable across processes
+        # and platforms, unlike hash().
         rng = random.Random(f"{seed}:{block.id}")
         for height, method, rep in order_cells(block, number, rng):
             spec = protocol.methods[method]
