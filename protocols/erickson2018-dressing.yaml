@@ -77,6 +77,8 @@ repeat:
   max_attempts: 3
 
 blocks:
+  # Start heights are above the top of the fist: 5, 10, 15, 20 cm are 0, 5, 10 and
+  # 15 cm of pose error for a plate that should stay 5 cm above the arm.
   - id: practice
     kind: practice
     title: Practice (open loop, each height)
@@ -97,6 +99,8 @@ blocks:
     start_heights_cm: [5, 10, 15, 20]
     repetitions: 5
     garment: gown
+    # Heights in ascending blocks; methods alternate within each height, and an
+    # even participant number starts each height with the capacitive method.
     order: {mode: alternate, even_leads: capacitive}
 
   - id: tilt-gown
