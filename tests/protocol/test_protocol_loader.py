@@ -180,3 +180,13 @@ def test_rig_with_real_drivers_loads() -> None:
     rig = load_rig(DATA / "lab-rig-5n.yaml").rig
     assert rig.capacitive.driver == "touchboard"
     assert rig.force_torque.params == {"channel": "can0", "bitrate": 250000, "base_id": 0x20}
+
+
+def test_require_fits_rig_refuses_with_every_problem() -> None:
+    from trialrunner.protocol.loader import require_fits_rig
+
+    smock = load_protocol(DATA / "smock-randomized.yaml")
+    require_fits_rig(smock, load_rig(REPO / "rigs" / "sim.yaml"))  # fits: no exception
+    with pytest.raises(InputError) as info:
+        require_fits_rig(smock, load_rig(DATA / "lab-rig-5n.yaml"))
+    assert [p.path for p in info.value.problems] == ["safety.force_limit_n"]

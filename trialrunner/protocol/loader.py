@@ -31,6 +31,7 @@ __all__ = [
     "load_rig",
     "protocol_from_text",
     "read_text",
+    "require_fits_rig",
     "resolve_participant",
 ]
 
@@ -156,6 +157,17 @@ def check_against_rig(loaded: LoadedProtocol, rig: LoadedRig) -> list[Problem]:
             speed((*here, "speed_cm_s"), block.speed_cm_s, "the sweep speed")
     unique = {str(x): x for x in problems}
     return list(unique.values())
+
+
+def require_fits_rig(loaded: LoadedProtocol, rig: LoadedRig) -> None:
+    """Refuse (InputError, exit 2) a protocol that asks more than the rig allows.
+
+    A session or dry run calls this before it plans: no trial may run with a force
+    limit or a speed above the rig's hard maxima.
+    """
+    problems = check_against_rig(loaded, rig)
+    if problems:
+        raise InputError(problems)
 
 
 def _arm_speed(controller: ControllerSpec) -> float:
