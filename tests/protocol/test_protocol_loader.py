@@ -16,6 +16,7 @@ from trialrunner.protocol.loader import (
     load_registry,
     load_rig,
     protocol_from_text,
+    require_fits_rig,
     resolve_participant,
 )
 from trialrunner.protocol.plan import canonical_sha256
@@ -183,8 +184,6 @@ def test_rig_with_real_drivers_loads() -> None:
 
 
 def test_require_fits_rig_refuses_with_every_problem() -> None:
-    from trialrunner.protocol.loader import require_fits_rig
-
     smock = load_protocol(DATA / "smock-randomized.yaml")
     require_fits_rig(smock, load_rig(REPO / "rigs" / "sim.yaml"))  # fits: no exception
     with pytest.raises(InputError) as info:
