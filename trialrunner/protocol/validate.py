@@ -221,7 +221,7 @@ def _describe(err: ErrorDetails, where: _Where, reason: str) -> tuple[FieldPath,
     if kind == "value_error":
         return path, msg.removeprefix("Value error, "), False
     text = msg[0].lower() + msg[1:] if msg else kind
-    text = text.replace("input should be", "should be")
+    text = text.replace("input should be", "should be").replace(" after validation", "")
     scalar = not isinstance(value, (dict, list))
     return path, text + (got if scalar else ""), False
 
@@ -231,7 +231,7 @@ def _tag_hint(where: _Where, value: Any) -> str:
     disc, tags = _discriminator(_union_members(_strip(where.final_type)) or [])
     if not isinstance(value, str) or value not in tags:
         return ""
-    return f"; write {{{disc}: {value}}}"
+    return f"; write a mapping: {{{disc}: {value}, …}}"
 
 
 def _field_description(model: type[BaseModel] | None, name: str | int) -> str:

@@ -1,4 +1,4 @@
-# expect: 6:1 blocks at least 1 item
+# expect: 6:1 blocks should have at least 1 item, not 0
 format: trialrunner.protocol/1
 study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
 garments:

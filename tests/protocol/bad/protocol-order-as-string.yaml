@@ -1,4 +1,4 @@
-# expect: 12:12 blocks[0].order write {mode: alternate}
+# expect: 12:12 blocks[0].order write a mapping: {mode: alternate, …}
 format: trialrunner.protocol/1
 study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
 garments:
