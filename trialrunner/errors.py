@@ -19,9 +19,11 @@ class Problem:
     message: str
 
     def __str__(self) -> str:
-        # A problem with the file as a whole (missing, unreadable) has no position.
+        # A problem with the file as a whole (missing, unreadable) has no position, and
+        # one with an argument rather than a file has no file.
         where = f"{self.file}:{self.line}:{self.col}" if self.line else self.file
-        return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+        parts = [p for p in (where, self.path, self.message) if p]
+        return ": ".join(parts)
 
 
 class InputError(Exception):
@@ -29,7 +31,7 @@ class InputError(Exception):
 
     def __init__(self, problems: list[Problem] | str) -> None:
         if isinstance(problems, str):
-            problems = [Problem("<input>", 0, 0, "", problems)]
+            problems = [Problem("", 0, 0, "", problems)]
         self.problems = problems
         super().__init__("\n".join(str(p) for p in problems))
 

@@ -28,6 +28,7 @@ PARTICIPANT_PATTERN_HELP = {
 # Simulated participants span the paper's arm lengths (0.65–0.76 m), deterministically.
 SIM_ARM_LENGTHS_CM = tuple(float(cm) for cm in range(65, 77))
 SIM_FIST_HEIGHT_CM = 80.0
+MAX_NUMBER = 100_000
 
 
 class Consent(Strict):
@@ -43,7 +44,9 @@ class Participant(Strict):
         pattern=ID_PATTERN,
         description="Pseudonymous ID (default pattern P + digits, e.g. P07).",
     )
-    number: int = Field(ge=1, le=100000, description="Enrollment number (parity, Latin square).")
+    number: int = Field(
+        ge=1, le=MAX_NUMBER, description="Enrollment number (parity, Latin square)."
+    )
     arm_length_cm: float = Field(
         gt=30, le=120, description="Fist to shoulder along the arm (cm): the trial length."
     )
@@ -63,8 +66,8 @@ def simulated_participant(pid: str, consent_form_version: str = "1") -> Particip
     if not re.fullmatch(SIM_ID_PATTERN, pid):
         raise InputError(f"{pid!r} is not a simulated participant id (SIM01, SIM02, …)")
     number = int(pid[3:])
-    if number < 1:
-        raise InputError(f"{pid}: simulated participant numbers start at 1 (SIM01)")
+    if not 1 <= number <= MAX_NUMBER:
+        raise InputError(f"{pid}: simulated participant numbers run from 1 to {MAX_NUMBER}")
     return Participant(
         format=PARTICIPANT_FORMAT,
         id=pid,

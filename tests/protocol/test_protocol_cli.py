@@ -147,6 +147,7 @@ def test_plan_bad_participant_arguments(capsys: Capture, argv: list[str], messag
     "argv",
     [
         ["--participant-number", "0"],
+        ["--participant-number", "100001"],
         ["--participant-number", "x"],
         ["--participant", "SIM01", "--seed", "-1"],
         ["--participant", "SIM01", "--participant-number", "1"],

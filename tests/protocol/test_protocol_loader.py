@@ -156,8 +156,9 @@ def test_simulated_participants() -> None:
     assert 65 <= p.arm_length_cm <= 76
     assert p.consents_to("1")
     assert resolve_participant("SIM12", "/nonexistent").number == 12
-    with pytest.raises(InputError, match="start at 1"):
-        simulated_participant("SIM00")
+    for bad in ("SIM00", "SIM999999"):
+        with pytest.raises(InputError, match="run from 1 to 100000"):
+            simulated_participant(bad)
 
 
 def test_resolve_participant_from_the_registry() -> None:

@@ -21,7 +21,7 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from trialrunner.errors import InputError, Problem, report_input_error
-from trialrunner.participant import Participant, simulated_participant
+from trialrunner.participant import MAX_NUMBER, Participant, simulated_participant
 from trialrunner.protocol.loader import (
     LoadedProtocol,
     LoadedRig,
@@ -84,8 +84,8 @@ def _positive_int(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be 1 or more, not {value}")
+    if not 1 <= value <= MAX_NUMBER:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_NUMBER}, not {value}")
     return value
 
 
