@@ -58,19 +58,26 @@ def register(subparsers: Any) -> None:
     sub.required = True
 
     check = sub.add_parser("check", help="validate protocol files")
-    check.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    check.add_argument("files", nargs="+", type=Path, metavar="FILE", help="protocol files")
     check.add_argument("--rig", type=Path, help="also check against this rig's hard maxima")
     check.set_defaults(func=run_check)
 
     plan = sub.add_parser("plan", help="the trials of one participant's session, in order")
-    plan.add_argument("file", type=Path, metavar="FILE")
+    plan.add_argument("file", type=Path, metavar="FILE", help="the protocol")
     who = plan.add_mutually_exclusive_group(required=True)
     who.add_argument("--participant", metavar="ID", help="registry ID, or SIM01… (simulated)")
-    who.add_argument("--participant-number", type=_positive_int, metavar="N")
+    who.add_argument(
+        "--participant-number",
+        type=_positive_int,
+        metavar="N",
+        help="plan for enrollment number N (a simulated participant, SIM0N)",
+    )
     plan.add_argument(
         "--participants", type=Path, metavar="DIR", help="registry folder (default participants/)"
     )
-    plan.add_argument("--seed", type=_seed, help="seed for randomized orders (default: random)")
+    plan.add_argument(
+        "--seed", type=_seed, metavar="S", help="seed for randomized orders (default: chosen)"
+    )
     plan.add_argument("--json", action="store_true", help="machine-readable output")
     plan.set_defaults(func=run_plan)
 
