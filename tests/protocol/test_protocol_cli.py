@@ -205,3 +205,10 @@ def test_python_dash_m_entry_point() -> None:
         check=False,
     )
     assert done.returncode == 0 and done.stdout.startswith("OK ")
+
+
+def test_check_with_a_bad_rig_passes_no_protocol(capsys: Capture) -> None:
+    bad_rig = str(HERE / "bad" / "rig-unknown-driver.yaml")
+    code, out, err = _run(capsys, "protocol", "check", SMOKE, "--rig", bad_rig)
+    assert code == 2 and out == ""  # not checked against the rig, so not OK
+    assert err.startswith(f"{bad_rig}:10:11: force_torque.driver: ")
