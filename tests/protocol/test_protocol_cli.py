@@ -212,3 +212,11 @@ def test_check_with_a_bad_rig_passes_no_protocol(capsys: Capture) -> None:
     code, out, err = _run(capsys, "protocol", "check", SMOKE, "--rig", bad_rig)
     assert code == 2 and out == ""  # not checked against the rig, so not OK
     assert err.startswith(f"{bad_rig}:10:11: force_torque.driver: ")
+
+
+def test_check_a_folder_checks_its_yaml_files(capsys: Capture) -> None:
+    code, out, _ = _run(capsys, "protocol", "check", str(REPO / "protocols"))
+    assert code == 0
+    assert [x.split(":")[0] for x in out.splitlines()] == [
+        f"OK {REPO / 'protocols' / name}" for name in ("erickson2018-dressing.yaml", "smoke.yaml")
+    ]

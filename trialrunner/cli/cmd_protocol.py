@@ -58,7 +58,9 @@ def register(subparsers: Any) -> None:
     sub.required = True
 
     check = sub.add_parser("check", help="validate protocol files")
-    check.add_argument("files", nargs="+", type=Path, metavar="FILE", help="protocol files")
+    check.add_argument(
+        "files", nargs="+", type=Path, metavar="FILE", help="protocol files (a folder: its *.yaml)"
+    )
     check.add_argument("--rig", type=Path, help="also check against this rig's hard maxima")
     check.set_defaults(func=run_check)
 
@@ -115,7 +117,7 @@ def run_check(args: argparse.Namespace) -> int:
         except InputError as exc:
             problems += exc.problems
     rig_failed = bool(problems)  # then no protocol is OK: none was checked against it
-    for path in args.files:
+    for path in _expand(args.files):
         try:
             loaded = load_protocol(path)
         except InputError as exc:
@@ -132,6 +134,14 @@ def run_check(args: argparse.Namespace) -> int:
         report_input_error(InputError(problems))
         return EXIT_BAD_INPUT
     return EXIT_OK
+
+
+def _expand(paths: list[Path]) -> list[Path]:
+    """Files as given; a directory stands for the ``*.yaml`` files in it."""
+    out: list[Path] = []
+    for p in paths:
+        out += sorted(p.glob("*.yaml")) if p.is_dir() else [p]
+    return out
 
 
 def _describe(loaded: LoadedProtocol) -> str:
