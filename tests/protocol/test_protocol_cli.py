@@ -220,3 +220,8 @@ def test_check_a_folder_checks_its_yaml_files(capsys: Capture) -> None:
     assert [x.split(":")[0] for x in out.splitlines()] == [
         f"OK {REPO / 'protocols' / name}" for name in ("erickson2018-dressing.yaml", "smoke.yaml")
     ]
+
+
+def test_check_an_empty_folder_is_an_error(capsys: Capture, tmp_path: Path) -> None:
+    code, out, err = _run(capsys, "protocol", "check", str(tmp_path))
+    assert (code, out) == (2, "") and "no protocol files" in err

@@ -140,7 +140,10 @@ def _expand(paths: list[Path]) -> list[Path]:
     """Files as given; a directory stands for the ``*.yaml`` files in it."""
     out: list[Path] = []
     for p in paths:
-        out += sorted(p.glob("*.yaml")) if p.is_dir() else [p]
+        found = sorted(p.glob("*.yaml")) if p.is_dir() else [p]
+        if not found:
+            raise InputError([Problem(str(p), 0, 0, "", "no protocol files (*.yaml) here")])
+        out += found
     return out
 
 
