@@ -33,7 +33,8 @@ from trialrunner.errors import InputError, Problem
 FieldPath = tuple[str | int, ...]
 Mark = tuple[int, int]  # 1-based (line, column)
 
-# Far above any real protocol (the paper's is ~400 nodes), far below what hurts.
+# Far above any real file (the paper's protocol has about 300 values and keys), far
+# below what hurts.
 MAX_NODES = 100_000
 MAX_DEPTH = 64
 MAX_TEXT_CHARS = 2_000_000
@@ -58,7 +59,10 @@ _CORE_RESOLVERS: list[tuple[str, str, str]] = [
 
 
 class _CoreLoader(yaml.SafeLoader):
-    """SafeLoader that composes nodes with YAML 1.2 core-schema tag resolution."""
+    """SafeLoader used only to compose nodes, with YAML 1.2 core-schema tag resolution.
+
+    Its constructor is never called: ``_Builder`` turns the checked nodes into data.
+    """
 
 
 def _core_resolvers() -> dict[Any, list[tuple[str, re.Pattern[str]]]]:
