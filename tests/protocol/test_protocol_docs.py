@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from trialrunner.participant import Participant
+from trialrunner.protocol.files import parse_file
 from trialrunner.protocol.reference import generated_section, reference_markdown
 from trialrunner.protocol.schema import MODELS, json_schema, schema_text
 
@@ -50,3 +52,11 @@ def test_schema_rejects_what_the_models_reject() -> None:
     defs = schema["$defs"]
     assert all(d.get("additionalProperties") is False for d in defs.values() if "properties" in d)
     assert defs["SafetySpec"]["properties"]["force_limit_n"]["exclusiveMinimum"] == 0
+
+
+def test_registry_readme_example_is_a_valid_entry() -> None:
+    text = (REPO / "participants" / "README.md").read_text()
+    example = re.search(r"```yaml\n(.*?)```", text, re.DOTALL)
+    assert example is not None
+    participant, _ = parse_file(Participant, example.group(1), "README example")
+    assert participant.id == "P07" and participant.consents_to("1")
