@@ -190,3 +190,14 @@ def test_require_fits_rig_refuses_with_every_problem() -> None:
     with pytest.raises(InputError) as info:
         require_fits_rig(smock, load_rig(DATA / "lab-rig-5n.yaml"))
     assert [p.path for p in info.value.problems] == ["safety.force_limit_n"]
+
+
+def test_registry_refuses_subfolders(tmp_path: Path) -> None:
+    shutil.copy(REPO / "participants" / "P01.yaml", tmp_path)
+    (tmp_path / "old").mkdir()
+    with pytest.raises(InputError) as info:
+        load_registry(tmp_path)
+    assert _messages(info) == [
+        f"{tmp_path / 'old'}: not a registry file: this folder holds only <ID>.yaml entries "
+        "and README.md; keep anything else, above all the pseudonym key, outside it"
+    ]

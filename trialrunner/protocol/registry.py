@@ -61,7 +61,7 @@ REGISTRY_DOCS = frozenset({"README.md"})
 
 def _registry_files(directory: Path) -> Iterator[Path]:
     for p in sorted(directory.iterdir()):
-        if p.is_file() and not p.name.startswith(".") and p.name not in REGISTRY_DOCS:
+        if not p.name.startswith(".") and p.name not in REGISTRY_DOCS:
             yield p
 
 
@@ -79,7 +79,7 @@ def load_registry(
         if path.suffix == ".yml":
             problems.append(Problem(str(path), 0, 0, "", "name registry files <ID>.yaml"))
             continue
-        if path.suffix != ".yaml":
+        if path.suffix != ".yaml" or not path.is_file():
             # A stray spreadsheet here may well be the pseudonym key: say so loudly.
             problems.append(
                 Problem(
