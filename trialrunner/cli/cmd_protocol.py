@@ -219,7 +219,7 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         ("kind", "left"),
         ("method", "left"),
         ("start cm", "right"),
-        ("condition", "left"),
+        ("condition", "left"),  # for a calibration sweep: where along the arm
         ("rep", "right"),
         ("recorded", "left"),
     ]
@@ -230,7 +230,7 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
             t.kind,
             t.method or "—",
             f"{t.start_height_cm:g}",
-            t.condition,
+            t.condition if t.location_cm is None else f"at {t.location_cm:g} cm",
             str(t.repetition),
             "yes" if t.recorded else "no",
         ]
@@ -240,8 +240,10 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         # Never abbreviate a block or method name: the operator reads them.
         widest = max([len(name), *(len(r[i]) for r in rows)])
         table.add_column(name, justify=justify, min_width=widest, no_wrap=True)
-    for row in rows:
-        table.add_row(*row)
+    blocks = [t.block for t in plan.trials]
+    for i, row in enumerate(rows):
+        last_of_block = i + 1 < len(rows) and blocks[i + 1] != blocks[i]
+        table.add_row(*row, end_section=last_of_block)
     console.print(table)
     recorded = sum(t.recorded for t in plan.trials)
     console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {recorded} recorded")
