@@ -107,10 +107,10 @@ class YamlDocument:
         A list or mapping is located at its key (the line that names it), a scalar at
         its value; ``prefer_key`` points at the key of a scalar too.
         """
-        prefer_key = prefer_key or self.is_collection(path)
         for n in range(len(path), -1, -1):
             p = path[:n]
-            if prefer_key and p in self.key_positions:
+            key_first = self.is_collection(p) or (prefer_key and n == len(path))
+            if key_first and p in self.key_positions:
                 return self.key_positions[p]
             if p in self.positions:
                 return self.positions[p]

@@ -201,3 +201,34 @@ def test_registry_refuses_subfolders(tmp_path: Path) -> None:
         f"{tmp_path / 'old'}: not a registry file: this folder holds only <ID>.yaml entries "
         "and README.md; keep anything else, above all the pseudonym key, outside it"
     ]
+
+
+def _smoke_with(tmp_path: Path, extra: str, block_extra: str = "") -> Path:
+    text = (REPO / "protocols" / "smoke.yaml").read_text()
+    text = text.replace("    locations_cm: [20]\n", "    locations_cm: [20]\n" + block_extra)
+    path = tmp_path / "p.yaml"
+    path.write_text(text + extra)
+    return path
+
+
+def test_partial_sensor_overrides_are_checked_once_merged(tmp_path: Path) -> None:
+    # Study floor -2 with a block beta of 3: valid once merged, though the block's
+    # override alone (with the default floor -3.5) would not be.
+    ok = _smoke_with(tmp_path, "sensor_model: {delta_c_floor_counts: -2}\n",
+                     "    sensor_model: {beta_counts: 3}\n")  # fmt: skip
+    merged = load_protocol(ok).protocol
+    assert merged.blocks[3].sensor_model is not None
+    with pytest.raises(InputError) as info:
+        load_protocol(_smoke_with(tmp_path, "sensor_model: {beta_counts: 3}\n"))
+    assert [p.path for p in info.value.problems] == ["sensor_model.delta_c_floor_counts"]
+
+
+def test_rig_calibration_is_checked_against_the_protocols_sensor_model(tmp_path: Path) -> None:
+    rig_text = (REPO / "rigs" / "sim.yaml").read_text() + "calibration: {beta_counts: 3}\n"
+    rig_path = tmp_path / "rig.yaml"
+    rig_path.write_text(rig_text)
+    problems = check_against_rig(
+        load_protocol(REPO / "protocols" / "smoke.yaml"), load_rig(rig_path)
+    )
+    assert [p.path for p in problems] == ["sensor_model"]
+    assert "with the calibration of rig 'sim'" in problems[0].message

@@ -15,7 +15,7 @@ from pathlib import Path
 from trialrunner.devices.registry import Role, available
 from trialrunner.errors import InputError, Problem
 from trialrunner.protocol.files import parse_file, read_text
-from trialrunner.protocol.model import ControllerSpec, Protocol, TrialBlock, merge
+from trialrunner.protocol.model import ControllerSpec, Protocol, SensorModelSpec, TrialBlock, merge
 from trialrunner.protocol.plan import canonical_sha256
 from trialrunner.protocol.registry import load_participant, load_registry, resolve_participant
 from trialrunner.rig import Rig
@@ -135,12 +135,22 @@ def check_against_rig(loaded: LoadedProtocol, rig: LoadedRig) -> list[Problem]:
                 f"({limits.max_speed_cm_s:g} cm/s, {rig.path})",
             )
 
+    def sensor(at: FieldPath, base: SensorModelSpec) -> None:
+        merged = merge(base, rig.rig.calibration)
+        for _, message in merged.pole_problems():
+            problem(
+                at, f"with the calibration of rig {rig.rig.id!r}: delta_c_floor_counts {message}"
+            )
+
     force(("safety", "force_limit_n"), p.safety.force_limit_n)
+    sensor(("sensor_model",), p.sensor_model)
     speed(("controller",), _arm_speed(p.controller), "the speed along the arm")
     for i, block in enumerate(p.blocks):
         here: FieldPath = ("blocks", i)
         if block.safety is not None and "force_limit_n" in block.safety.model_fields_set:
             force((*here, "safety", "force_limit_n"), block.safety.force_limit_n)
+        if block.sensor_model is not None:
+            sensor((*here, "sensor_model"), merge(p.sensor_model, block.sensor_model))
         controller = merge(p.controller, block.controller)
         if block.controller is not None:
             speed((*here, "controller"), _arm_speed(controller), "the speed along the arm")

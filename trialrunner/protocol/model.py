@@ -108,17 +108,24 @@ class SensorModelSpec(Strict):
 
     @model_validator(mode="after")
     def _floor_above_pole(self) -> SensorModelSpec:
-        if self.delta_c_floor_counts <= -self.beta_counts:
-            raise FieldErrors(
-                [
-                    (
-                        ("delta_c_floor_counts",),
-                        f"must be greater than -beta_counts ({-self.beta_counts}), "
-                        "or the distance would be infinite",
-                    )
-                ]
-            )
+        # An override that writes only one of the two is checked once merged (see
+        # Protocol._references and loader.check_against_rig): against the built-in
+        # default of the other it could be refused, or passed, wrongly.
+        if len({"delta_c_floor_counts", "beta_counts"} & self.model_fields_set) != 1:
+            _raise_if(self.pole_problems())
         return self
+
+    def pole_problems(self) -> list[tuple[FieldPath, str]]:
+        """The clip must stay above the model's pole at ΔC = -beta."""
+        if self.delta_c_floor_counts > -self.beta_counts:
+            return []
+        return [
+            (
+                ("delta_c_floor_counts",),
+                f"must be greater than -beta_counts ({-self.beta_counts:g}), "
+                "or the distance would be infinite",
+            )
+        ]
 
 
 class ControllerSpec(Strict):
@@ -476,7 +483,14 @@ class Protocol(Strict):
                 for j, o in enumerate(policy.when)
                 if o not in outcomes
             ]
+        items += [(("sensor_model", *p), m) for p, m in self.sensor_model.pole_problems()]
         for i, b in enumerate(self.blocks):
+            if b.sensor_model is not None:
+                merged = merge(self.sensor_model, b.sensor_model)
+                items += [
+                    (("blocks", i, "sensor_model", *p), f"{m} (with the study's sensor_model)")
+                    for p, m in merged.pole_problems()
+                ]
             if isinstance(b, TrialBlock):
                 items += [(("blocks", i, *p), m) for p, m in _trial_block_problems(self, b)]
             else:

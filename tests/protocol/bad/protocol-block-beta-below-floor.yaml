@@ -1,0 +1,12 @@
+# expect: 12:5 blocks[0].sensor_model.delta_c_floor_counts must be greater than -beta_counts (-3)
+format: trialrunner.protocol/1
+study: {id: bad-case, title: Bad case, version: "1", approval: none, consent_form_version: "1"}
+garments:
+  gown: {sleeve_length_cm: 25, opening_width_cm: 20}
+blocks:
+  - id: trials
+    kind: trial
+    methods: [open_loop, capacitive]
+    start_heights_cm: [5, 10]
+    garment: gown
+    sensor_model: {beta_counts: 3}
