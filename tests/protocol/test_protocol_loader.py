@@ -19,7 +19,7 @@ from trialrunner.protocol.loader import (
     require_fits_rig,
     resolve_participant,
 )
-from trialrunner.protocol.plan import canonical_sha256
+from trialrunner.protocol.plan import canonical_sha256, plan_session
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -51,6 +51,15 @@ def test_other_studies_need_no_code_change() -> None:
     three = load_protocol(DATA / "three-methods-latin.yaml").protocol
     soft = three.methods["capacitive_soft"]
     assert soft.law == "capacitive_pd" and soft.controller is not None
+    gains = {
+        (t.method, t.controller.kp, t.controller.kd, t.controller.d_desired_cm)
+        for t in plan_session(three, "SIM01", 1, 0).trials
+    }
+    assert gains == {
+        ("open_loop", 0.3, 0.2, 5),
+        ("capacitive", 0.3, 0.2, 5),
+        ("capacitive_soft", 0.15, 0.05, 6),
+    }
     smock = load_protocol(DATA / "smock-randomized.yaml").protocol
     assert set(smock.garments) == {"smock"} and set(smock.clothing) == {"fleece"}
     assert "partial" in smock.repeat.when
