@@ -19,7 +19,7 @@ from trialrunner.devices.registry import Role, backend_class
 from trialrunner.engine import Engine, EngineConfig, OutcomeSource, Scene
 from trialrunner.params import CM, SafetyLimits
 from trialrunner.participant import Participant
-from trialrunner.protocol.loader import LoadedProtocol, LoadedRig
+from trialrunner.protocol.loader import LoadedProtocol, LoadedRig, require_fits_rig
 from trialrunner.protocol.plan import Plan
 from trialrunner.recording.store import SessionStore
 from trialrunner.safety import SafetyMonitor
@@ -61,7 +61,10 @@ def build_runtime(
     outcomes: OutcomeSource,
     context: object | None = None,
 ) -> Runtime:
-    """Open the rig's devices and wire the monitor and engine to them."""
+    """Open the rig's devices and wire the monitor and engine to them.
+
+    Refuses (``InputError``) a protocol that asks more than the rig's hard maxima."""
+    require_fits_rig(loaded, rig)
     stack = ExitStack()
     try:
         robot = stack.enter_context(open_device("robot", rig, context))

@@ -66,15 +66,15 @@ def _new_run_dir() -> Path:
 def run(args: argparse.Namespace) -> int:
     from trialrunner.analysis.summary import render_summary, summarize_sessions
     from trialrunner.dryrun import DryRunJob
-    from trialrunner.protocol.loader import load_protocol, load_rig
+    from trialrunner.protocol.loader import load_protocol, load_rig, require_fits_rig
 
     if args.workers < 1:
         raise InputError("--workers must be at least 1")
     if args.pace is not None and args.pace <= 0:
         raise InputError("--pace must be positive")
     numbers = _numbers(args)
-    load_protocol(args.protocol)  # bad input fails here, before anything is written
-    load_rig(args.rig)
+    # bad input fails here, before anything is written
+    require_fits_rig(load_protocol(args.protocol), load_rig(args.rig))
     out = args.out or _new_run_dir()
     jobs = [DryRunJob(args.protocol, args.rig, out, n, args.seed, args.pace) for n in numbers]
     err = Console(stderr=True)
