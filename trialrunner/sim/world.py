@@ -349,7 +349,7 @@ class SimWorld:
             fx, fy, fz = self._interaction()
             return {
                 "t": self._t,
-                "true_distance_m": self._gap,
+                "distance_m": self._gap,
                 "plate_x_m": x,
                 "plate_y_m": y,
                 "plate_z_m": z,
