@@ -32,6 +32,7 @@ means the plate is pressed into the surface by that much.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 
 from trialrunner.sim.participants import Body
 
@@ -89,22 +90,24 @@ class ArmSurface:
 
     def radius_at(self, s: float) -> float:
         """The section's radius at ``s`` (0 outside the arm)."""
-        ks, kr = self.s, self.radius
         if s < 0.0 or s > self.end:
             return 0.0
-        for i in range(1, self._n):
-            if s <= ks[i]:
-                f = (s - ks[i - 1]) / (ks[i] - ks[i - 1])
-                return kr[i - 1] + f * (kr[i] - kr[i - 1])
-        return kr[-1]
+        ks, kr = self.s, self.radius
+        i = bisect_left(ks, s)
+        if i == 0:
+            return kr[0]
+        f = (s - ks[i - 1]) / (ks[i] - ks[i - 1])
+        return kr[i - 1] + f * (kr[i] - kr[i - 1])
 
     def _level(self, s: float) -> float:
         ks, kz = self.s, self.z
-        for i in range(1, self._n):
-            if s <= ks[i]:
-                f = (s - ks[i - 1]) / (ks[i] - ks[i - 1])
-                return kz[i - 1] + f * (kz[i] - kz[i - 1])
-        return kz[-1]
+        i = bisect_left(ks, s)
+        if i == 0:
+            return kz[0]
+        if i >= self._n:
+            return kz[-1]
+        f = (s - ks[i - 1]) / (ks[i] - ks[i - 1])
+        return kz[i - 1] + f * (kz[i] - kz[i - 1])
 
     def _tilt(self, s: float, hand: float) -> float:
         f = self.lift
@@ -123,26 +126,32 @@ class ArmSurface:
         length = self.length
         lift = hand * self.lift
         rot = (hand - lift) / length  # surface offset = lift + rot·(L − s) for s < L
+        end = self.end
         # straight down: the footprint's ends and every knot under it
-        for s in (lo, hi):
-            if 0.0 <= s <= self.end:
-                g = z_plate - self._level(s) - lift - (rot * (length - s) if s < length else 0.0)
-                if g < best:
-                    best = g
+        if 0.0 <= lo <= end:
+            best = z_plate - self._level(lo) - lift - (rot * (length - lo) if lo < length else 0.0)
+        if 0.0 <= hi <= end:
+            g = z_plate - self._level(hi) - lift - (rot * (length - hi) if hi < length else 0.0)
+            if g < best:
+                best = g
         ks, kz = self.s, self.z
-        for i in range(self._n):
+        n = self._n
+        i = bisect_left(ks, lo - FRINGE_M)
+        while i < n:
             s = ks[i]
-            if s < lo - FRINGE_M:
-                continue
             if s > hi + FRINGE_M:
                 break
             g = z_plate - kz[i] - lift - (rot * (length - s) if s < length else 0.0)
+            i += 1
             if lo <= s <= hi:
                 if g < best:
                     best = g
-            else:  # outside the footprint: the diagonal to that edge of the body
-                off = lo - s if s < lo else s - hi
-                d = math.sqrt(g * g + off * off) if g > 0.0 else off
-                if d < best:
-                    best = d
+                continue
+            # outside the footprint: the diagonal to that edge of the body
+            off = lo - s if s < lo else s - hi
+            if off >= best:  # the diagonal is at least the horizontal offset
+                continue
+            d = math.sqrt(g * g + off * off) if g > 0.0 else off
+            if d < best:
+                best = d
         return best

@@ -251,6 +251,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             rng.uniform(-0.05 * b, 0.05 * b) for _ in range(3)
         )
         self._gauss = GaussianStream(rng)
+        self._noise_n, self._noise_nm = self.params.noise_n, self.params.noise_nm
         self._seq = 0
         self._faults = _Faults()
         self._sampler = _Sampler(self.clock, self.params.rate_hz, self._sample)
@@ -285,18 +286,16 @@ class SimForceTorqueSensor(ForceTorqueSensor):
                     return False
                 spike += value
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
-        b, g = self.bias, self._gauss
-        nf, nt = self.params.noise_n, self.params.noise_nm
+        b = self.bias
+        nf, nt = self._noise_n, self._noise_nm
+        gx, gy, gz = self._gauss.next3()
+        hx, hy, hz = self._gauss.next3()
         self._seq += 1
         self._publish(
             ForceSample(
                 t,
-                (
-                    fx + b[0] + nf * g.next(),
-                    fy + b[1] + nf * g.next(),
-                    fz + b[2] + nf * g.next() + spike,
-                ),
-                (tx + b[3] + nt * g.next(), ty + b[4] + nt * g.next(), tz + b[5] + nt * g.next()),
+                (fx + b[0] + nf * gx, fy + b[1] + nf * gy, fz + b[2] + nf * gz + spike),
+                (tx + b[3] + nt * hx, ty + b[4] + nt * hy, tz + b[5] + nt * hz),
                 0,
                 self._seq,
             )

@@ -35,6 +35,7 @@ TAU_S = 0.12
 SAG_TAU_S = 0.8
 KAPPA0_S = 0.27
 REACH0_M = 0.75
+_INV_REACH0_SQ = 1.0 / (REACH0_M * REACH0_M)
 
 
 class Manipulator:
@@ -49,6 +50,8 @@ class Manipulator:
         self.sag = 0.0
         self.kappa_trial = 1.0
         self.t = 0.0
+        self._dt = -1.0
+        self._a = self._k = self._b = 0.0
 
     def set_target(self, x: float, y: float, z: float) -> None:
         self.target[0], self.target[1], self.target[2] = x, y, z
@@ -65,17 +68,28 @@ class Manipulator:
     def advance(self, dt: float) -> None:
         if dt <= 0.0:
             return
-        a = math.exp(-dt / TAU_S)
-        k = dt / TAU_S
+        if dt != self._dt:  # sensors at a fixed rate: the same dt almost every time
+            self._dt = dt
+            self._a = math.exp(-dt / TAU_S)
+            self._k = dt / TAU_S
+            self._b = 1.0 - math.exp(-dt / SAG_TAU_S)
+        a, k = self._a, self._k
         tgt, s1, s2 = self.target, self._s1, self._s2
-        for i in (0, 1, 2):
-            e1 = s1[i] - tgt[i]
-            e2 = s2[i] - tgt[i]
-            s1[i] = tgt[i] + e1 * a
-            s2[i] = tgt[i] + (e2 + e1 * k) * a
+        u = tgt[0]
+        e1 = s1[0] - u
+        s2[0] = u + (s2[0] - u + e1 * k) * a
+        s1[0] = u + e1 * a
+        u = tgt[1]
+        e1 = s1[1] - u
+        s2[1] = u + (s2[1] - u + e1 * k) * a
+        s1[1] = u + e1 * a
+        u = tgt[2]
+        e1 = s1[2] - u
+        s2[2] = u + (s2[2] - u + e1 * k) * a
+        s1[2] = u + e1 * a
         vx = (s1[0] - s2[0]) / TAU_S
-        self._vbar += (vx - self._vbar) * (1.0 - math.exp(-dt / SAG_TAU_S))
-        reach2 = (s2[0] * s2[0] + s2[1] * s2[1]) / (REACH0_M * REACH0_M)
+        self._vbar += (vx - self._vbar) * self._b
+        reach2 = (s2[0] * s2[0] + s2[1] * s2[1]) * _INV_REACH0_SQ
         self.sag = KAPPA0_S * reach2 * self.kappa_trial * (vx - self._vbar)
         self.t += dt
 
@@ -90,7 +104,9 @@ class Manipulator:
 
     def acceleration(self) -> tuple[float, float, float]:
         tgt, s1, s2 = self.target, self._s1, self._s2
-        t2 = TAU_S * TAU_S
-        return tuple(  # type: ignore[return-value]
-            ((tgt[i] - s1[i]) - (s1[i] - s2[i])) / t2 for i in (0, 1, 2)
+        c = 1.0 / (TAU_S * TAU_S)
+        return (
+            (tgt[0] - 2.0 * s1[0] + s2[0]) * c,
+            (tgt[1] - 2.0 * s1[1] + s2[1]) * c,
+            (tgt[2] - 2.0 * s1[2] + s2[2]) * c,
         )

@@ -1,10 +1,13 @@
 """Cheap, deterministic gaussian noise for per-sample use (a few tens of ns a draw).
 
-``random.gauss`` costs ~0.3 µs; a sensor sample needs up to six draws. A table
-of 4096 standard normals drawn once from the device's seeded generator is read
-with a random odd stride from a random offset; every pass through the table
-picks a new offset and stride, so the sequence does not repeat with a short
-period and stays exactly reproducible for a seed.
+``random.gauss`` costs ~0.3 µs; a force sample needs six draws. A table of 4096
+standard normals drawn once from the device's seeded generator is read with a
+random odd stride from a random offset; every pass through the table picks a new
+offset and stride, so the sequence does not repeat with a short period and stays
+exactly reproducible for a seed.
+
+``Ar1Noise`` shapes white draws into slow, correlated noise (the Touch Board's
+filtered readings, ``sensing.py``).
 """
 
 from __future__ import annotations
@@ -17,10 +20,11 @@ TABLE_SIZE = 4096
 
 class GaussianStream:
     def __init__(self, rng: random.Random, size: int = TABLE_SIZE) -> None:
+        if size & (size - 1):
+            raise ValueError("size must be a power of two")
         self._rng = rng
         self._table = [rng.gauss(0.0, 1.0) for _ in range(size)]
         self._mask = size - 1
-        assert size & self._mask == 0, "size must be a power of two"
         self._left = 0
         self._i = 0
         self._stride = 1
@@ -37,6 +41,18 @@ class GaussianStream:
         self._left -= 1
         self._i = (self._i + self._stride) & self._mask
         return self._table[self._i]
+
+    def next3(self) -> tuple[float, float, float]:
+        """Three draws at once (one call per force or torque vector)."""
+        if self._left < 3:
+            self._new_pass()
+        self._left -= 3
+        i, st, m, tab = self._i, self._stride, self._mask, self._table
+        a = tab[(i + st) & m]
+        b = tab[(i + 2 * st) & m]
+        i = (i + 3 * st) & m
+        self._i = i
+        return a, b, tab[i]
 
 
 class Ar1Noise:

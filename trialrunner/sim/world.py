@@ -113,6 +113,7 @@ class SimWorld:
         self._hand = 0.0
         self._thickness = 0.0
         self._gap = math.inf  # plate to the outer surface (clothing if worn)
+        self._x, self._z = home[0], home[2]  # measured plate position at the last step
         self._trial: PlannedTrial | None = None
         self._garment: gm.GarmentGeometry | None = None
         self._state = gm.HELD
@@ -231,32 +232,40 @@ class SimWorld:
 
     def _update_geometry(self) -> None:
         m = self._motion
-        if m is not None and m.t0 is None and self.robot.velocity()[0] > START_VX_M_S:
+        r = self.robot
+        if m is not None and m.t0 is None and r.velocity()[0] > START_VX_M_S:
             m.start(self._t)
         self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
-        x, _, z = self.robot.position()
+        x, _, z = r.position()
+        self._x, self._z = x, z
         gap = self.arm.plate_distance(x - self.fist_x, z - self.fist_top, self._hand)
         self._gap = gap - self._thickness
 
     def _update_garment(self) -> None:
         g = self._garment
         assert g is not None
-        x, _, z = self.robot.position()
+        x, z = self._x, self._z
         s_open = x - self.fist_x
-        if self._state == gm.HELD:
-            if s_open < 0.0:
-                self._armed = True  # the opening is in front of the fist
-                return
-            if not self._armed:  # still coming back from behind the fist
-                return
-            fist_top = self.fist_top + self._hand
-            u = (z - g.hem_below_plate_m) - fist_top
-            self._entry_t, self._entry_u = self._t, u
-            self._state = gm.classify_entry(u, self.body.fist_extent_m)
-            if self._state == gm.CAUGHT:
-                hem_z = z - g.hem_below_plate_m
-                self._catch = (self.fist_x, hem_z, self._hand, g.hang_m)
-        if self._state == gm.ENTERED and s_open > self._progress:
+        state = self._state
+        if state == gm.ENTERED:
+            if s_open > self._progress:
+                self._progress = s_open
+            return
+        if state != gm.HELD:
+            return
+        if s_open < 0.0:
+            self._armed = True  # the opening is in front of the fist
+            return
+        if not self._armed:  # still coming back from behind the fist
+            return
+        fist_top = self.fist_top + self._hand
+        hem_z = z - g.hem_below_plate_m
+        u = hem_z - fist_top
+        self._entry_t, self._entry_u = self._t, u
+        self._state = gm.classify_entry(u, self.body.fist_extent_m)
+        if self._state == gm.CAUGHT:
+            self._catch = (self.fist_x, hem_z, self._hand, g.hang_m)
+        elif self._state == gm.ENTERED:
             self._progress = s_open
 
     # ---- forces -------------------------------------------------------------------
@@ -265,7 +274,7 @@ class SimWorld:
         """Garment + contact force on the tool (N), without the held garment's weight."""
         fx = fy = fz = 0.0
         g = self._garment
-        x, _, z = self.robot.position()
+        x, z = self._x, self._z
         if g is not None:
             if self._state == gm.ENTERED:
                 engaged = min(self._progress, g.sleeve_length_m)
@@ -309,10 +318,8 @@ class SimWorld:
             ty = -GRIPPER_BELOW_SENSOR_M * fx
             ax, ay, az = self.robot.acceleration()
             held = gm.HELD_WEIGHT_N if self._garment is not None else 0.0
-            fx -= TOOL_MASS_KG * ax
-            fy -= TOOL_MASS_KG * ay
-            fz -= TOOL_MASS_KG * (G + az) + held
-            return fx, fy, fz, tx, ty, 0.0
+            m = TOOL_MASS_KG
+            return fx - m * ax, fy - m * ay, fz - m * (G + az) - held, tx, ty, 0.0
 
     # ---- device-facing queries ------------------------------------------------------
 
