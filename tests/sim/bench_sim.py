@@ -14,7 +14,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from harness import Rig, load_protocol
+from sim_harness import Rig, load_protocol
 
 from trialrunner.protocol.plan import plan_session
 from trialrunner.sim.participants import sample_participant

@@ -18,8 +18,8 @@ moving along x and fades within about a second of steady motion:
 
     sag = κ·(v_x − v̄_x),   dv̄_x/dt = (v_x − v̄_x)/τ_s,   κ = κ0·(reach/0.75 m)²·k_trial
 
-κ0 = 0.27 s makes the dip 1.2 cm when the arm starts at 5 cm/s (the paper's
-stepping speed); k_trial ~ N(1, 0.4) per trial gives the ± 0.5 cm; the square of the
+κ0 = 0.35 s makes the dip 1.2 cm when the arm starts at 5 cm/s (the paper's
+stepping speed); k_trial ~ N(1, 0.45) per trial gives the ± 0.5 cm; the square of the
 horizontal reach from the robot's shoulder (the origin) is the outstretched-arm
 lever. The measured pose (forward kinematics) includes the sag, as on the PR2.
 
@@ -33,7 +33,7 @@ import math
 
 TAU_S = 0.12
 SAG_TAU_S = 0.8
-KAPPA0_S = 0.27
+KAPPA0_S = 0.35
 REACH0_M = 0.75
 _INV_REACH0_SQ = 1.0 / (REACH0_M * REACH0_M)
 

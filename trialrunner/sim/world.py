@@ -52,7 +52,7 @@ SKIN_STIFFNESS_N_M = 1500.0
 SKIN_FRICTION = 0.4
 GRIPPER_BELOW_SENSOR_M = 0.06  # lever arm of garment forces about the sensor
 PLATE_BELOW_SENSOR_M = 0.04  # lever arm of contact forces
-SAG_TRIAL_SD = 0.4
+SAG_TRIAL_SD = 0.45
 START_VX_M_S = 0.01  # the robot pulling along the arm: the participant's cue
 
 
