@@ -191,7 +191,11 @@ def run_trial(rig: Rig, trial: PlannedTrial, seed: int) -> TrialResult:
     return TrialResult(trial, truth, stopped, peak, result_d, contacts, dip)
 
 
-def run_session(number: int, seed: int, blocks: set[str] | None = None) -> list[TrialResult]:
+def run_session(
+    number: int, seed: int, blocks: set[str] | None = None, max_repetition: int = 100
+) -> list[TrialResult]:
+    """The planned session's trials (calibration aside), optionally only some blocks
+    and the first ``max_repetition`` repetitions of each cell."""
     protocol = load_protocol()
     participant = sample_participant(number, seed)
     plan = plan_session(protocol, participant.entry.id, number, seed)
@@ -201,7 +205,20 @@ def run_session(number: int, seed: int, blocks: set[str] | None = None) -> list[
         for trial in plan.trials:
             if trial.kind == "calibration" or (blocks is not None and trial.block not in blocks):
                 continue
+            if trial.repetition > max_repetition:
+                continue
             out.append(run_trial(rig, trial, seed * 1000 + trial.index))
         return out
     finally:
         rig.close()
+
+
+def tracking_error_m(result: TrialResult, d_desired_m: float = 0.05) -> float:
+    """Mean |estimated distance − desired| over the trial after settling."""
+    d = result.d_est_m
+    return sum(abs(v - d_desired_m) for v in d) / len(d)
+
+
+def in_band_fraction(result: TrialResult, lo: float = 0.04, hi: float = 0.06) -> float:
+    d = result.d_est_m
+    return sum(1 for v in d if lo <= v <= hi) / len(d)

@@ -138,9 +138,11 @@ def test_sim_sweep_fits_the_same_law_as_the_real_sweeps(
     dc = np.concatenate([d[0] for d in sim_data])
     dz = np.concatenate([d[1] for d in sim_data])
     a, b, r2 = fit(dc, dz)
-    assert a == pytest.approx(sensing.ALPHA_M * body.alpha_factor, rel=0.10)
-    assert b == pytest.approx(sensing.BETA_COUNTS * body.beta_factor, rel=0.30)
     assert r2 > 0.9
+    # the law fitted to the sim's sweeps reads distance like this person's true law
+    truth = CapacitanceModel(alpha_factor=body.alpha_factor, beta_factor=body.beta_factor)
+    for d in (0.02, 0.05, 0.08):
+        assert a / (truth.delta_c(d) + b) == pytest.approx(d, abs=0.006)
 
 
 def _mean_at(dc: np.ndarray, dz: np.ndarray, d: float) -> float:

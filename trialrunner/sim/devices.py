@@ -180,7 +180,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
         self.model = sensing.CapacitanceModel(
             self.params.alpha_m, self.params.beta_counts, body.alpha_factor, body.beta_factor
         )
-        rng = random.Random(f"trialrunner.sim.capacitive:{self.world.seed}:{name}")
+        rng = random.Random(f"trialrunner.sim.capacitive:{self.world.rng_key}:{name}")
         self._gauss = GaussianStream(rng)
         self._noise = Ar1Noise(self.params.noise_counts, sensing.NOISE_TAU_S, self.params.rate_hz)
         self._lpf = 1.0 - math.exp(-1.0 / (sensing.FILTER_TAU_S * self.params.rate_hz))
@@ -245,7 +245,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self.params: ForceTorqueParams = _params(ForceTorqueParams, name, params)
         ctx = _context(context)
         self.clock, self.world = ctx.clock, ctx.world
-        rng = random.Random(f"trialrunner.sim.force_torque:{self.world.seed}:{name}")
+        rng = random.Random(f"trialrunner.sim.force_torque:{self.world.rng_key}:{name}")
         b = self.params.bias_n
         self.bias = tuple(rng.uniform(-b, b) for _ in range(3)) + tuple(
             rng.uniform(-0.05 * b, 0.05 * b) for _ in range(3)

@@ -6,10 +6,10 @@ Profiles (``MotionSpec.profile``), all relative to the trial's start time:
   of a few millimetres (``Body.sway_m``, period 3–8 s) around where the fist was
   placed this trial.
 - ``random_tilt``: the participant starts level and still, and starts tilting
-  1.5–3 s after the robot starts pulling (so the fist enters the sleeve with the
+  1.3–2.5 s after the robot starts pulling (so the fist enters the sleeve with the
   arm level), then moves the hand to random targets within ±amplitude, at least
-  4 cm each, with pauses of 0–0.3 s. A move cruises at ``fraction · max_speed``
-  (fraction 0.85–1 of the participant's ``tilt_speed_fraction``) with half-cosine
+  4 cm each, with pauses of 0–0.2 s. A move cruises at ``fraction · max_speed``
+  (0.85–1 of the participant's ``tilt_speed_fraction``) with half-cosine
   speed ramps of 0.3 s at both ends, so position and speed are continuous and
   |dh/dt| ≤ max_speed and |h| ≤ amplitude always hold.
 - ``scripted``: smooth moves between the (time, offset) waypoints (speed ramps up
@@ -29,8 +29,8 @@ import random
 from trialrunner.protocol.model import MotionSpec
 
 CM = 0.01
-HOLD_S = (1.5, 3.0)
-PAUSE_S = (0.0, 0.3)
+HOLD_S = (1.3, 2.5)
+PAUSE_S = (0.0, 0.2)
 RAMP_S = 0.3  # speeding up / slowing down at the ends of a move
 MIN_MOVE_M = 0.04
 HORIZON_S = 600.0  # segments are generated this far ahead (trials last ~20 s)

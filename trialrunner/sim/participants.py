@@ -27,9 +27,9 @@ Where the numbers come from (all lengths in metres):
 - Fist height: robot-frame z of the fist top, 0.80 ± 0.04 within 0.70–0.90.
 - Motion: how far from the mark a participant holds the fist each trial
   (s.d. 0.5–1.0 cm), how slowly the arm sways when "still" (a few mm), and what
-  fraction of the allowed speed they use when asked to tilt (0.75–1.0), and how
+  fraction of the allowed speed they use when asked to tilt (0.9–1.0), and how
   much of a hand movement comes from lifting the whole arm (shoulder girdle and
-  trunk) rather than rotating it at the shoulder (0.3–0.6; people raise a
+  trunk) rather than rotating it at the shoulder (0.5–0.9; people raise a
   straight arm with the scapula and trunk as well as the shoulder joint).
 """
 
@@ -158,8 +158,8 @@ def sample_participant(number: int, seed: int) -> SimParticipant:
         hold_sd_m=rng.uniform(0.005, 0.010),
         sway_m=rng.uniform(0.001, 0.004),
         sway_period_s=rng.uniform(3.0, 8.0),
-        tilt_speed_fraction=rng.uniform(0.85, 1.0),
-        lift_fraction=rng.uniform(0.4, 0.8),
+        tilt_speed_fraction=rng.uniform(0.9, 1.0),
+        lift_fraction=rng.uniform(0.5, 0.9),
     )
     fist_height = _clipped(rng, 0.80, 0.04, *FIST_HEIGHT_RANGE_M)
     entry = Participant(

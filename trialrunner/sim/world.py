@@ -94,6 +94,8 @@ class SimWorld:
         self.body = participant.body
         self.workcell = workcell
         self.seed = seed
+        # every random stream in the rig derives from this: seed and participant
+        self.rng_key = f"{seed}:{participant.entry.id}"
         self.garments = dict(garments or {})
         self.clothing = dict(clothing or {})
         self.fist_x = workcell.fist_x_cm * CM
@@ -126,7 +128,7 @@ class SimWorld:
         """Set the garment, clothing and motion for ``trial``; the sleeve is on the tool."""
         with self._lock:
             self._advance(self.clock.now())
-            rng = random.Random(f"trialrunner.sim.trial:{self.seed}:{seed}:{trial.index}")
+            rng = random.Random(f"trialrunner.sim.trial:{self.rng_key}:{seed}:{trial.index}")
             self._trial = trial
             self._garment = None
             if trial.garment is not None:
