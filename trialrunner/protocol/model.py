@@ -14,16 +14,23 @@ study-level value to the built-in default by accident.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterable, Sequence
 from typing import Annotated, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 FORMAT = "trialrunner.protocol/1"
+SLUG_PATTERN = r"^[a-z0-9][a-z0-9_-]*$"
+# What a pattern means, for error messages (a regex is no help to a protocol author).
+PATTERN_HELP = {
+    SLUG_PATTERN: "lower-case letters, digits, '-' and '_', starting with a letter or digit "
+    "(at most 64)",
+}
 
 Slug = Annotated[
     str,
     Field(
-        pattern=r"^[a-z0-9][a-z0-9_-]*$",
+        pattern=SLUG_PATTERN,
         max_length=64,
         description="lower-case letters, digits, '-' and '_'",
     ),
@@ -32,6 +39,34 @@ PositiveCm = Annotated[float, Field(gt=0, le=500)]
 # Outcomes the engine itself assigns; answers to the outcome question may not use them.
 RESERVED_OUTCOMES = frozenset({"aborted", "fault", "interrupted", "completed"})
 TRIAL_KINDS = ("practice", "trial", "demo")
+
+FieldPath = tuple[str | int, ...]
+
+
+class FieldErrors(ValueError):
+    """Validation problems found by a model validator, each at a path inside the model.
+
+    pydantic reports a model validator's error at the model itself; the file loader
+    reads ``items`` (kept in the error's context) to point at the exact field instead.
+    """
+
+    def __init__(self, items: Sequence[tuple[FieldPath, str]]) -> None:
+        self.items = list(items)
+        super().__init__("; ".join(f"{_dotted(p)}: {m}" if p else m for p, m in self.items))
+
+
+def _dotted(path: FieldPath) -> str:
+    return "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path).lstrip(".")
+
+
+def _raise_if(items: list[tuple[FieldPath, str]]) -> None:
+    if items:
+        raise FieldErrors(items)
+
+
+def _repeated(values: Sequence[object]) -> list[int]:
+    """Indices of values that already appeared earlier in the sequence."""
+    return [i for i, v in enumerate(values) if v in values[:i]]
 
 
 class Strict(BaseModel):
@@ -74,9 +109,14 @@ class SensorModelSpec(Strict):
     @model_validator(mode="after")
     def _floor_above_pole(self) -> SensorModelSpec:
         if self.delta_c_floor_counts <= -self.beta_counts:
-            raise ValueError(
-                f"delta_c_floor_counts ({self.delta_c_floor_counts}) must be greater than "
-                f"-beta_counts ({-self.beta_counts}), or the distance would be infinite"
+            raise FieldErrors(
+                [
+                    (
+                        ("delta_c_floor_counts",),
+                        f"must be greater than -beta_counts ({-self.beta_counts}), "
+                        "or the distance would be infinite",
+                    )
+                ]
             )
         return self
 
@@ -122,21 +162,24 @@ class SafetySpec(Strict):
     max_z_step_cm: float = Field(
         2.0, gt=0, le=10, description="Largest vertical move one command may make (cm)."
     )
-    workspace: WorkspaceSpec = Field(default_factory=WorkspaceSpec)
+    workspace: WorkspaceSpec = Field(
+        default_factory=WorkspaceSpec,
+        description="Bounds on the end effector relative to the trial's start pose.",
+    )
 
 
 class MethodSpec(Strict):
     law: Literal["fixed_height", "capacitive_pd"] = Field(
         description="Control law: keep z fixed (open loop) or track the arm with the PD law."
     )
-    description: str = ""
+    description: str = Field("", description="What the method is, for researchers.")
     controller: ControllerSpec | None = Field(
         None, description="Overrides of the controller settings for this method."
     )
 
 
 class GarmentSpec(Strict):
-    description: str = ""
+    description: str = Field("", description="What the garment is (e.g. 'hospital gown').")
     sleeve_length_cm: PositiveCm = Field(description="Length of the sleeve (cm).")
     opening_width_cm: PositiveCm = Field(
         description="Height of the sleeve opening as held by the robot (cm)."
@@ -144,14 +187,18 @@ class GarmentSpec(Strict):
 
 
 class ClothingSpec(Strict):
-    description: str = ""
+    description: str = Field("", description="What is worn under the garment.")
     thickness_cm: float = Field(0.2, ge=0, le=5, description="Fabric thickness over the arm (cm).")
 
 
 class MotionSpec(Strict):
     """How the participant moves the arm during a trial."""
 
-    profile: Literal["static", "random_tilt", "scripted"] = "static"
+    profile: Literal["static", "random_tilt", "scripted"] = Field(
+        "static",
+        description="static: the arm is held still; random_tilt: the participant tilts it "
+        "freely within amplitude_cm; scripted: the hand follows waypoints (simulation).",
+    )
     amplitude_cm: float = Field(
         0.0, ge=0, le=50, description="Largest vertical excursion of the hand (cm)."
     )
@@ -166,16 +213,26 @@ class MotionSpec(Strict):
     @model_validator(mode="after")
     def _check_profile(self) -> MotionSpec:
         if self.profile == "random_tilt" and self.amplitude_cm <= 0:
-            raise ValueError("random_tilt needs amplitude_cm > 0")
+            raise FieldErrors([(("amplitude_cm",), "profile random_tilt needs amplitude_cm > 0")])
         if self.profile == "scripted":
             if len(self.waypoints) < 2:
-                raise ValueError("scripted motion needs at least two waypoints")
+                raise FieldErrors([(("waypoints",), "scripted motion needs at least two")])
             times = [t for t, _ in self.waypoints]
-            if any(b <= a for a, b in itertools.pairwise(times)):
-                raise ValueError("waypoint times must be strictly ascending")
+            _raise_if(
+                [
+                    (("waypoints", i + 1, 0), f"time {b} s is not after the previous ({a} s)")
+                    for i, (a, b) in enumerate(itertools.pairwise(times))
+                    if b <= a
+                ]
+            )
         elif self.waypoints:
-            raise ValueError(
-                f"waypoints are only used with profile 'scripted', not {self.profile!r}"
+            raise FieldErrors(
+                [
+                    (
+                        ("waypoints",),
+                        f"only used with profile 'scripted', not {self.profile!r}",
+                    )
+                ]
             )
         return self
 
@@ -183,8 +240,8 @@ class MotionSpec(Strict):
 class FixedOrder(Strict):
     """Heights in the order listed; within each height, repetitions of each method in turn."""
 
-    mode: Literal["fixed"] = "fixed"
-    methods_first: bool = Field(
+    mode: Literal["fixed"] = Field("fixed", description="Selects this ordering.")
+    methods_first: StrictBool = Field(
         False,
         description="True: all repetitions of one method before the next (m1 m1 m2 m2); "
         "False: one of each method per repetition (m1 m2 m1 m2).",
@@ -194,7 +251,7 @@ class FixedOrder(Strict):
 class AlternateOrder(Strict):
     """Methods alternate within each height; which leads may flip with participant parity."""
 
-    mode: Literal["alternate"] = "alternate"
+    mode: Literal["alternate"] = Field("alternate", description="Selects this ordering.")
     even_leads: str | None = Field(
         None,
         description="Method that comes first for even-numbered participants; odd-numbered "
@@ -205,7 +262,7 @@ class AlternateOrder(Strict):
 class RandomizedOrder(Strict):
     """Trials shuffled with the plan's seed (recorded in the plan)."""
 
-    mode: Literal["randomized"] = "randomized"
+    mode: Literal["randomized"] = Field("randomized", description="Selects this ordering.")
     within: Literal["block", "height"] = Field(
         "height", description="Shuffle within each height ('height') or across the block."
     )
@@ -214,7 +271,9 @@ class RandomizedOrder(Strict):
 class CounterbalancedOrder(Strict):
     """Levels of one factor ordered by a balanced Latin square row chosen by participant number."""
 
-    mode: Literal["counterbalanced"] = "counterbalanced"
+    mode: Literal["counterbalanced"] = Field(
+        "counterbalanced", description="Selects this ordering."
+    )
     factor: Literal["method", "height"] = Field(
         "method", description="Which factor's order the Latin square sets."
     )
@@ -238,7 +297,7 @@ class Answer(Strict):
     key: str = Field(min_length=1, max_length=1, description="The one key the operator presses.")
     outcome: Slug = Field(description="Outcome recorded for this answer.")
     label: str = Field(min_length=1, description="What the operator reads.")
-    success: bool = Field(False, description="Whether this answer counts as a success.")
+    success: StrictBool = Field(False, description="Whether this answer counts as a success.")
 
     @field_validator("outcome")
     @classmethod
@@ -250,15 +309,22 @@ class Answer(Strict):
 
 class OutcomeQuestion(Strict):
     prompt: str = Field(min_length=1, description="Question asked after each trial.")
-    answers: list[Answer] = Field(min_length=2)
+    answers: list[Answer] = Field(
+        min_length=2, description="The answers the operator chooses from (one key each)."
+    )
 
     @model_validator(mode="after")
     def _unique(self) -> OutcomeQuestion:
+        items: list[tuple[FieldPath, str]] = []
         for attr in ("key", "outcome"):
             seen = [getattr(a, attr) for a in self.answers]
-            dup = sorted({v for v in seen if seen.count(v) > 1})
-            if dup:
-                raise ValueError(f"duplicate answer {attr}: {', '.join(dup)}")
+            items += [
+                (("answers", i, attr), f"{seen[i]!r} is already used by an earlier answer")
+                for i in _repeated(seen)
+            ]
+        if not any(a.success for a in self.answers):
+            items.append((("answers",), "no answer has success: true; mark the successful one"))
+        _raise_if(items)
         return self
 
 
@@ -275,7 +341,7 @@ def _default_question() -> OutcomeQuestion:
 
 class BlockBase(Strict):
     id: Slug = Field(description="Unique block identifier.")
-    title: str = ""
+    title: str = Field("", description="Shown to the operator as the block starts.")
     instructions: str = Field("", description="Shown to the operator before each trial.")
     controller: ControllerSpec | None = Field(None, description="Overrides for this block.")
     safety: SafetySpec | None = Field(None, description="Overrides for this block.")
@@ -286,7 +352,10 @@ class BlockBase(Strict):
 class TrialBlock(BlockBase):
     """Trials that pull the sleeve along the arm: practice, recorded trials or demos."""
 
-    kind: Literal["practice", "trial", "demo"]
+    kind: Literal["practice", "trial", "demo"] = Field(
+        description="practice: not analysed; trial: the study's recorded trials; "
+        "demo: demonstrations (recorded, analysed separately)."
+    )
     methods: list[str] = Field(min_length=1, description="Method names (keys of `methods`).")
     start_heights_cm: list[PositiveCm] = Field(
         min_length=1, description="Start heights of the plate above the top of the fist (cm)."
@@ -294,19 +363,31 @@ class TrialBlock(BlockBase):
     repetitions: int = Field(1, ge=1, le=100, description="Repetitions of each height × method.")
     garment: str = Field(description="Garment name (a key of `garments`).")
     clothing: str | None = Field(None, description="Clothing worn under it (key of `clothing`).")
-    motion: MotionSpec = Field(default_factory=MotionSpec)
+    motion: MotionSpec = Field(
+        default_factory=MotionSpec, description="How the participant moves the arm."
+    )
     condition: Slug = Field("static", description="Condition label used by the analysis.")
-    order: Order = Field(default_factory=FixedOrder)
-    recorded: bool | None = Field(
+    order: Order = Field(
+        default_factory=FixedOrder,
+        description="Order of the block's trials (mode: fixed, alternate, randomized, "
+        "counterbalanced).",
+    )
+    recorded: StrictBool | None = Field(
         None, description="Counts toward the study's analysis (default: all but practice)."
     )
 
     @model_validator(mode="after")
     def _unique_levels(self) -> TrialBlock:
-        if len(set(self.methods)) != len(self.methods):
-            raise ValueError("methods are listed more than once")
-        if len(set(self.start_heights_cm)) != len(self.start_heights_cm):
-            raise ValueError("start_heights_cm are listed more than once")
+        _raise_if(
+            [
+                ((name, i), f"{values[i]!r} is listed more than once")
+                for name, values in (
+                    ("methods", self.methods),
+                    ("start_heights_cm", self.start_heights_cm),
+                )
+                for i in _repeated(values)
+            ]
+        )
         return self
 
     @property
@@ -317,7 +398,7 @@ class TrialBlock(BlockBase):
 class CalibrationBlock(BlockBase):
     """Per-participant sweep: descend to contact, rise, descend again, at each location."""
 
-    kind: Literal["calibration"]
+    kind: Literal["calibration"] = Field(description="A calibration sweep block.")
     locations_cm: list[Annotated[float, Field(ge=0, le=200)]] = Field(
         min_length=1, description="Locations along the arm from the fist (cm)."
     )
@@ -327,7 +408,7 @@ class CalibrationBlock(BlockBase):
     contact_delta_c_counts: float = Field(
         300.0, gt=0, description="ΔC above which the plate counts as touching (counts)."
     )
-    recorded: bool = Field(True, description="Counts toward the study's data.")
+    recorded: StrictBool = Field(True, description="Counts toward the study's data.")
 
 
 Block = Annotated[TrialBlock | CalibrationBlock, Field(discriminator="kind")]
@@ -342,60 +423,135 @@ def _default_methods() -> dict[str, MethodSpec]:
 
 class Protocol(Strict):
     format: Literal["trialrunner.protocol/1"] = Field(description="Format and version.")
-    study: StudyInfo
-    sensor_model: SensorModelSpec = Field(default_factory=SensorModelSpec)
-    controller: ControllerSpec = Field(default_factory=ControllerSpec)
-    safety: SafetySpec = Field(default_factory=SafetySpec)
-    methods: dict[Slug, MethodSpec] = Field(default_factory=_default_methods)
-    garments: dict[Slug, GarmentSpec] = Field(min_length=1)
-    clothing: dict[Slug, ClothingSpec] = Field(default_factory=dict)
-    outcome_question: OutcomeQuestion = Field(default_factory=_default_question)
-    repeat: RepeatPolicy = Field(default_factory=RepeatPolicy)
-    blocks: list[Block] = Field(min_length=1)
+    study: StudyInfo = Field(description="What the study is and under which approval.")
+    sensor_model: SensorModelSpec = Field(
+        default_factory=SensorModelSpec,
+        description="Capacitance-to-distance model (a rig's calibration overrides it).",
+    )
+    controller: ControllerSpec = Field(
+        default_factory=ControllerSpec, description="Controller defaults for every block."
+    )
+    safety: SafetySpec = Field(
+        default_factory=SafetySpec, description="Safety defaults for every block."
+    )
+    methods: dict[Slug, MethodSpec] = Field(
+        default_factory=_default_methods,
+        description="Methods by name (default: open_loop = fixed_height, "
+        "capacitive = capacitive_pd).",
+    )
+    garments: dict[Slug, GarmentSpec] = Field(
+        min_length=1, description="Garments by name (at least one)."
+    )
+    clothing: dict[Slug, ClothingSpec] = Field(
+        default_factory=dict, description="Clothing worn under a garment, by name."
+    )
+    outcome_question: OutcomeQuestion = Field(
+        default_factory=_default_question,
+        description="Asked after each trial (default: the paper's question, answers "
+        "success / caught / missed).",
+    )
+    repeat: RepeatPolicy = Field(
+        default_factory=RepeatPolicy, description="Default repeat policy for every block."
+    )
+    blocks: list[Block] = Field(
+        min_length=1, description="The session's blocks, run in the order listed."
+    )
 
     @model_validator(mode="after")
     def _references(self) -> Protocol:
+        items: list[tuple[FieldPath, str]] = []
         ids = [b.id for b in self.blocks]
-        dup = sorted({i for i in ids if ids.count(i) > 1})
-        if dup:
-            raise ValueError(f"duplicate block id: {', '.join(dup)}")
+        items += [(("blocks", i, "id"), f"duplicate block id {ids[i]!r}") for i in _repeated(ids)]
         outcomes = {a.outcome for a in self.outcome_question.answers} | RESERVED_OUTCOMES
-        for policy in [self.repeat] + [b.repeat for b in self.blocks if b.repeat]:
-            unknown = [o for o in policy.when if o not in outcomes]
-            if unknown:
-                raise ValueError(
-                    f"repeat.when names unknown outcome {unknown[0]!r}; "
-                    f"known: {', '.join(sorted(outcomes))}"
+        policies: list[tuple[FieldPath, RepeatPolicy]] = [(("repeat",), self.repeat)]
+        policies += [
+            (("blocks", i, "repeat"), b.repeat) for i, b in enumerate(self.blocks) if b.repeat
+        ]
+        for where, policy in policies:
+            items += [
+                (
+                    (*where, "when", j),
+                    f"unknown outcome {o!r}; known: {', '.join(sorted(outcomes))}",
                 )
-        for b in self.blocks:
+                for j, o in enumerate(policy.when)
+                if o not in outcomes
+            ]
+        for i, b in enumerate(self.blocks):
             if isinstance(b, TrialBlock):
-                _check_trial_block(self, b)
+                items += [(("blocks", i, *p), m) for p, m in _trial_block_problems(self, b)]
+            else:
+                items += [(("blocks", i, *p), m) for p, m in _calibration_problems(self, b)]
+        _raise_if(items)
         return self
 
 
-def _check_trial_block(p: Protocol, b: TrialBlock) -> None:
-    for m in b.methods:
-        if m not in p.methods:
-            raise ValueError(
-                f"block {b.id!r}: unknown method {m!r}; defined: {', '.join(sorted(p.methods))}"
-            )
+def _defined(names: Iterable[str]) -> str:
+    listed = ", ".join(sorted(names))
+    return f"defined: {listed}" if listed else "none are defined"
+
+
+def _trial_block_problems(p: Protocol, b: TrialBlock) -> list[tuple[FieldPath, str]]:
+    items: list[tuple[FieldPath, str]] = [
+        (("methods", j), f"unknown method {m!r}; {_defined(p.methods)}")
+        for j, m in enumerate(b.methods)
+        if m not in p.methods
+    ]
     if b.garment not in p.garments:
-        raise ValueError(
-            f"block {b.id!r}: unknown garment {b.garment!r}; "
-            f"defined: {', '.join(sorted(p.garments))}"
-        )
+        items.append((("garment",), f"unknown garment {b.garment!r}; {_defined(p.garments)}"))
     if b.clothing is not None and b.clothing not in p.clothing:
-        known = ", ".join(sorted(p.clothing)) or "none"
-        raise ValueError(f"block {b.id!r}: unknown clothing {b.clothing!r}; defined: {known}")
+        items.append((("clothing",), f"unknown clothing {b.clothing!r}; {_defined(p.clothing)}"))
     order = b.order
     if isinstance(order, AlternateOrder) and order.even_leads is not None:
         if order.even_leads not in b.methods:
-            raise ValueError(
-                f"block {b.id!r}: order.even_leads {order.even_leads!r} is not one of the "
-                f"block's methods ({', '.join(b.methods)})"
+            items.append(
+                (
+                    ("order", "even_leads"),
+                    f"{order.even_leads!r} is not one of the block's methods "
+                    f"({', '.join(b.methods)})",
+                )
             )
-        if len(b.methods) < 2:
-            raise ValueError(f"block {b.id!r}: alternating order needs at least two methods")
+        elif len(b.methods) < 2:
+            items.append((("order", "even_leads"), "alternating needs at least two methods"))
+    # The PD law descends toward d_desired: from the highest start that is a drop the
+    # workspace must allow, or the workspace stop would end every such trial.
+    safety = merge(p.safety, b.safety)
+    controller = merge(p.controller, b.controller)
+    for m in b.methods:
+        spec = p.methods.get(m)
+        if spec is None or spec.law != "capacitive_pd":
+            continue
+        drop = max(b.start_heights_cm) - merge(controller, spec.controller).d_desired_cm
+        if drop > -safety.workspace.z_min_cm:
+            items.append(
+                (
+                    ("start_heights_cm",),
+                    f"method {m!r} would descend {drop:g} cm from the highest start, below "
+                    f"the workspace's z_min_cm ({safety.workspace.z_min_cm:g})",
+                )
+            )
+    return items
+
+
+def _calibration_problems(p: Protocol, b: CalibrationBlock) -> list[tuple[FieldPath, str]]:
+    ws = merge(p.safety, b.safety).workspace
+    items: list[tuple[FieldPath, str]] = []
+    if b.start_height_cm >= -ws.z_min_cm:
+        items.append(
+            (
+                ("start_height_cm",),
+                f"the sweep descends to contact {b.start_height_cm:g} cm below its start, "
+                f"beyond the workspace's z_min_cm ({ws.z_min_cm:g})",
+            )
+        )
+    if b.rise_cm - b.start_height_cm > ws.z_max_cm:
+        items.append(
+            (
+                ("rise_cm",),
+                f"rising {b.rise_cm:g} cm from contact ends above the workspace's z_max_cm "
+                f"({ws.z_max_cm:g})",
+            )
+        )
+    return items
 
 
 S = TypeVar("S", bound=Strict)
