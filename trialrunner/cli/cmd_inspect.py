@@ -120,7 +120,7 @@ def _file_text(info: dict[str, Any]) -> str:
     lines.append("  streams")
     width = max((len(t) for t in info["streams"]), default=0)
     for topic, stream in info["streams"].items():
-        rate = "-" if stream["rate_hz"] is None else f"{stream['rate_hz']:.1f} Hz"
+        rate = _rate(stream["rate_hz"])
         lines.append(f"    {topic:<{width}}  {stream['count']:>8}  {rate:>10}  {stream['schema']}")
     lines.append("  metadata")
     for name, record in info["metadata"].items():
@@ -134,6 +134,12 @@ def _file_text(info: dict[str, Any]) -> str:
             f"    {attachment['name']} ({attachment['media_type']}, {attachment['bytes']} bytes)"
         )
     return "\n".join(lines) + "\n"
+
+
+def _rate(rate_hz: float | None) -> str:
+    if rate_hz is None:
+        return "-"
+    return f"{rate_hz:.1f} Hz" if rate_hz >= 10 else f"{rate_hz:.3g} Hz"
 
 
 def _session_text(report: dict[str, Any]) -> str:
