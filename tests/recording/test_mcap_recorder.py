@@ -276,3 +276,40 @@ def test_a_cyclic_message_is_refused(tmp_path: Path) -> None:
         pytest.raises(RecorderError, match="not JSON"),
     ):
         rec.write("/sim/x", 0.0, cyclic)
+
+
+def test_a_stalled_session_clock_is_still_flushed_on_wall_time(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    sample = {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0}
+    with McapRecorder(path, to_ns=to_ns, metadata={}, flush_interval_s=0.1) as rec:
+        for _ in range(10):  # session time stands still: only the wall clock flushes
+            rec.write(topics.FT, 0.0, sample)
+        wait_until(lambda: file_info(path)["messages"] == 10)
+        assert file_info(path)["torn"]
+
+
+def test_producers_on_several_threads_lose_nothing(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    per_thread, threads = 5000, 4
+
+    def produce(rec: McapRecorder, k: int) -> None:
+        for i in range(per_thread):
+            rec.write("/sim/producer", i * 1e-3, {"thread": k, "i": i})
+
+    with McapRecorder(path, to_ns=to_ns, metadata={}, max_wait_s=10) as rec:
+        workers = [threading.Thread(target=produce, args=(rec, k)) for k in range(threads)]
+        for w in workers:
+            w.start()
+        for w in workers:
+            w.join()
+    assert rec.stats.to_dict() == {
+        "enqueued": per_thread * threads,
+        "written": per_thread * threads,
+        "dropped": 0,
+    }
+    with open(path, "rb") as f:
+        records = [(json.loads(m.data), m.sequence) for _, _, m in make_reader(f).iter_messages(
+            topics=["/sim/producer"], log_time_order=False)]  # fmt: skip
+    seen = {(m["thread"], m["i"]) for m, _ in records}
+    assert len(seen) == per_thread * threads
+    assert sorted(seq for _, seq in records) == list(range(per_thread * threads))
