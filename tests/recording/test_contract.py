@@ -1,0 +1,74 @@
+"""The topic contract holds for what the real engine records.
+
+One dry-run attempt per kind of trial (practice, trial, demo, calibration) runs on
+the real engine and simulated devices into a real ``McapRecorder``; every message
+in the file (the first 500 per topic, then every 10th) must conform to the JSON
+Schema stored with its channel, every topic
+must be one of the contract's, and the file must pass the stock reader's CRC checks.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+
+from trialrunner.clock import SimClock
+from trialrunner.dryrun import WALL_ANCHOR_NS, SimScene, sim_participant, sim_world
+from trialrunner.engine.scene import GroundTruthOutcomes
+from trialrunner.protocol.loader import load_protocol, load_rig
+from trialrunner.protocol.plan import plan_session
+from trialrunner.recording import topics
+from trialrunner.recording.mcap_recorder import McapRecorder
+from trialrunner.runtime import build_runtime
+from trialrunner.sim.devices import SimContext
+
+from .schema_check import errors
+
+REPO = Path(__file__).resolve().parents[2]
+PROTOCOL = load_protocol(REPO / "protocols" / "smoke.yaml")
+RIG = load_rig(REPO / "rigs" / "sim.yaml")
+SIM = sim_participant(0, 2)
+PLAN = plan_session(PROTOCOL.protocol, SIM.entry.id, SIM.entry.number, seed=11)
+KINDS = sorted({t.kind for t in PLAN.trials})
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_recorded_message_conforms_to_its_channel_schema(tmp_path: Path, kind: str) -> None:
+    trial = next(t for t in PLAN.trials if t.kind == kind)
+    clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS)
+    world = sim_world(clock, PROTOCOL, RIG.rig.workcell, SIM, 0)
+    path = tmp_path / f"trial-{trial.index:03d}-a1.mcap"
+    context = SimContext(clock, world)
+    with (
+        build_runtime(
+            PROTOCOL, RIG, clock, SimScene(world, 0), GroundTruthOutcomes(), context
+        ) as rt,
+        McapRecorder(path, to_ns=clock.to_ns, metadata={}, max_wait_s=10) as rec,
+    ):
+        rt.engine.run_attempt(trial, 1, SIM.entry, rec)
+    assert rec.stats.dropped == 0
+
+    seen: dict[str, int] = {}
+    schemas: dict[int, dict[str, Any]] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert schema is not None and schema.encoding == "jsonschema"
+            spec = topics.topic_spec(channel.topic)
+            assert spec is not None, channel.topic
+            assert schema.name == spec.schema_name
+            n = seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            # Every message of the first 500 per topic, then every 10th (time budget).
+            if n <= 500 or n % 10 == 0:
+                if schema.id not in schemas:
+                    schemas[schema.id] = json.loads(schema.data)
+                problems = errors(json.loads(message.data), schemas[schema.id])
+                assert problems == [], (channel.topic, problems[:3])
+    # The streams every attempt records, whatever its kind.
+    for topic in (topics.CAPACITANCE, topics.FT, topics.FT_RAW, topics.EE_POSE, topics.TRIAL):
+        assert seen.get(topic, 0) > 0, topic
+    assert seen[topics.TRIAL] == 2  # start and end markers
