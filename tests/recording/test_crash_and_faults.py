@@ -78,7 +78,7 @@ def test_sigkill_mid_recording_loses_at_most_the_last_flush_interval(
     result = recover(path, clean)
     assert result["torn"] and result["messages"] == len(messages)
     with open(clean, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         again = [
             (c.topic, m.log_time, json.loads(m.data))
             for _, c, m in reader.iter_messages(log_time_order=False)

@@ -100,7 +100,7 @@ def record(
 
 def stock_read(path: Path) -> list[tuple[str, str, int, bytes]]:
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         return [
             (channel.topic, schema.name if schema else "", message.log_time, message.data)
             for schema, channel, message in reader.iter_messages(log_time_order=False)
