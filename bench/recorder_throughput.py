@@ -1,15 +1,18 @@
 """Recorder throughput against the bare mcap Writer, and its CPU cost at study rates.
 
-usage: python bench/recorder_throughput.py [--json] [--messages N] [--seconds S]
+usage: python bench/recorder_throughput.py [--json] [--messages N] [--repeats R] [--seconds S]
 
-1. Throughput: the same pre-built trial messages (the paper's topic mix) go once
+1. Throughput: the same pre-built trial messages (the paper's topic mix) go
    through a bare ``mcap.Writer`` (JSON-encode + ``add_message``, zstd, in the calling
-   thread) and once through ``McapRecorder`` (encode + queue, writer thread, periodic
-   flush and fsync, counters). ``ratio`` = recorder / raw; goal ≥ 0.5 with zero drops.
+   thread) and through ``McapRecorder`` (encode + queue, writer thread, periodic
+   flush and fsync, counters), alternately, best of ``--repeats`` runs each.
+   ``ratio`` = recorder / raw; goal ≥ 0.5 with zero drops.
 2. CPU share: the recorder fed in real time at the paper's rates (every stream at
    100 Hz, control at 10 Hz) and again with F/T at 1 kHz; the share is the process
    CPU time per wall second above the same paced loop without a recorder
    (1.0 = one core).
+3. Latency: how late a thread that wakes every millisecond (a stand-in for a 1 kHz
+   sensor callback) runs while the recorder works, against the same load without.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -160,22 +164,55 @@ def paced_cpu(path: Path | None, seconds: float, ft_hz: int) -> tuple[float, int
     return cpu / (time.monotonic() - start_wall), count
 
 
+def paced_lateness(path: Path | None, seconds: float) -> tuple[float, float]:
+    """p99 and max lateness (ms) of a thread that wakes every millisecond (like a
+    1 kHz sensor callback) while the paced F/T-at-1-kHz load runs, with a recorder
+    or (``path=None``) without: what the writer thread costs other threads' latency."""
+    late: list[float] = []
+    stop = threading.Event()
+
+    def probe() -> None:
+        while not stop.is_set():
+            t = time.perf_counter()
+            time.sleep(0.001)
+            late.append(time.perf_counter() - t - 0.001)
+
+    thread = threading.Thread(target=probe)
+    thread.start()
+    try:
+        paced_cpu(path, seconds, 1000)
+    finally:
+        stop.set()
+        thread.join()
+    late.sort()
+    return late[int(len(late) * 0.99)] * 1e3, late[-1] * 1e3
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--messages", type=int, default=200_000)
+    parser.add_argument("--messages", type=int, default=100_000)
+    parser.add_argument("--repeats", type=int, default=3, help="throughput runs; best kept")
     parser.add_argument("--seconds", type=float, default=3.0, help="per paced CPU run")
     args = parser.parse_args()
 
     messages = paper_messages(args.messages)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        raw_s = raw_mcap(folder / "raw.mcap", messages)
-        rec_s, dropped = recorder(folder / "rec.mcap", messages)
+        # Alternate the two and keep each one's best run: the machine is shared.
+        raw_runs, rec_runs, dropped = [], [], 0
+        for k in range(args.repeats):
+            raw_runs.append(raw_mcap(folder / f"raw-{k}.mcap", messages))
+            rec_s, drops = recorder(folder / f"rec-{k}.mcap", messages)
+            rec_runs.append(rec_s)
+            dropped += drops
+        raw_s, rec_s = min(raw_runs), min(rec_runs)
         base_100, _ = paced_cpu(None, args.seconds, 100)
         cpu_100, n_100 = paced_cpu(folder / "paced-100.mcap", args.seconds, 100)
         base_1k, _ = paced_cpu(None, args.seconds, 1000)
         cpu_1k, n_1k = paced_cpu(folder / "paced-1k.mcap", args.seconds, 1000)
+        base_p99, base_max = paced_lateness(None, args.seconds)
+        rec_p99, rec_max = paced_lateness(folder / "late.mcap", args.seconds)
 
     figures = {
         "messages": len(messages),
@@ -187,6 +224,10 @@ def main() -> None:
         "cpu_share_ft_1khz": round(max(0.0, cpu_1k - base_1k), 4),
         "paper_rates_msgs_per_s": round(n_100 / args.seconds),
         "ft_1khz_msgs_per_s": round(n_1k / args.seconds),
+        "probe_late_ms_p99_baseline": round(base_p99, 3),
+        "probe_late_ms_p99_recorder": round(rec_p99, 3),
+        "probe_late_ms_max_baseline": round(base_max, 3),
+        "probe_late_ms_max_recorder": round(rec_max, 3),
     }
     if args.json:
         print(json.dumps(figures))

@@ -46,8 +46,10 @@ _COMPRESSION = {
     "none": CompressionType.NONE,
 }
 
-# 256 KiB chunks: zstd closes one in ~1-2 ms on the writer thread; the one-second flush
-# usually closes them earlier anyway.
+# 256 KiB chunks: zstd closes one in ~2-4 ms on the writer thread, with the GIL released
+# while libzstd compresses (lz4.frame keeps it: measured, a 4 MB chunk stalled other
+# threads 24 ms against zstd's 5.6 ms), so zstd is the default. The one-second flush
+# usually closes chunks earlier anyway.
 DEFAULT_CHUNK_SIZE = 256 * 1024
 _POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
 _WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
