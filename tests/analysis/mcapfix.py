@@ -34,10 +34,12 @@ def write_mcap(
     messages: Iterable[Message],
     metadata: dict[str, dict[str, str]] | None = None,
     chunk_size: int = 16 * 1024,  # small chunks, as a recorder flushing each second makes
+    compression: CompressionType = CompressionType.ZSTD,
+    use_chunking: bool = True,
 ) -> None:
     """Write ``messages`` (topic, log_time_ns, payload) in the given order."""
     with path.open("wb") as f:
-        w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        w = Writer(f, chunk_size=chunk_size, compression=compression, use_chunking=use_chunking)
         w.start(profile="", library="trialrunner-tests")
         channels: dict[str, int] = {}
         for topic, t, payload in messages:

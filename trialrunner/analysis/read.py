@@ -1,15 +1,25 @@
 """One attempt's MCAP file as per-topic message lists, torn files included.
 
-Every file, finished or torn, is read front to back with the stock ``mcap``
-``StreamReader`` (DESIGN.md §4): a torn file (killed writer: no summary, no footer)
-yields every message up to its last complete chunk. File order is enough because
-each topic is sorted by log time afterwards; skipping the seeking reader's
-log-time merge halves the time a study summary takes (``bench/summary_speed.py``).
-Only wanted topics are decoded. A file is ``torn`` when its footer was not reached.
+Every file, finished or torn, is read front to back (DESIGN.md §4), so a torn file
+(killed writer: no summary, no footer) yields everything up to its last complete
+record, and the file is ``torn`` when its footer is not reached. File order is
+enough because each topic is sorted by log time afterwards, which spares the
+seeking reader's log-time merge.
+
+The records are walked here with ``struct.unpack_from`` following the MCAP
+specification (record = opcode u8, length u64, body; Chunk body = start u64, end
+u64, uncompressed size u64, crc u32, compression string, records u64-prefixed;
+Message body = channel_id u16, sequence u32, log_time u64, publish_time u64, data):
+a chunk is decompressed once (zstd, lz4 or none), message indexes and the summary
+are skipped, Channel and Metadata records are parsed by ``mcap`` itself, and only
+the wanted topics' payloads are JSON-decoded. That makes reading ~3× faster than
+the stock seeking reader (``bench/summary_speed.py``); the tests check it message
+for message against ``mcap.reader.make_reader``.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import struct
 from collections.abc import Iterable
@@ -17,11 +27,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import lz4.frame  # type: ignore[import-untyped]
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata
-from mcap.stream_reader import StreamReader
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Metadata
+from mcap.stream_reader import breakup_chunk
 
 Msg = tuple[int, dict[str, Any]]  # (log_time_ns, decoded message)
+_RECORD = struct.Struct("<BQ")
+_MESSAGE = struct.Struct("<HIQQ")
+_CHUNK = struct.Struct("<QQQI")
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+MAGIC = b"\x89MCAP0\r\n"
+_DECODE = json.JSONDecoder().decode
 
 
 @dataclass(slots=True)
@@ -38,31 +59,84 @@ class Recording:
         return self.topics.get(topic, [])
 
 
+def _body(data: bytes, body: int, length: int) -> ReadDataStream:
+    return ReadDataStream(io.BytesIO(data[body : body + length]))
+
+
+class _Reader:
+    def __init__(self, rec: Recording, wanted: frozenset[str] | None) -> None:
+        self.rec, self.wanted = rec, wanted
+        self.lists: dict[int, list[Msg]] = {}  # channel id → its topic's list, if wanted
+
+    def channel(self, ch: Channel) -> None:
+        if ch.message_encoding == "json" and (self.wanted is None or ch.topic in self.wanted):
+            self.lists[ch.id] = self.rec.topics.setdefault(ch.topic, [])
+
+    def message(self, data: bytes | memoryview, body: int, length: int) -> None:
+        channel_id, _, log_time, _ = _MESSAGE.unpack_from(data, body)
+        out = self.lists.get(channel_id)
+        if out is not None:
+            payload = bytes(data[body + _MESSAGE.size : body + length])
+            out.append((log_time, _DECODE(payload.decode("utf-8"))))
+
+    def records(self, data: bytes, top: bool) -> None:
+        """Walk the records in ``data``; at the top level stop at a cut-off record."""
+        view, offset, end = memoryview(data), 0, len(data)
+        while offset + _RECORD.size <= end:
+            opcode, length = _RECORD.unpack_from(data, offset)
+            body = offset + _RECORD.size
+            if body + length > end:
+                break  # the record the kill cut off
+            if opcode == Opcode.MESSAGE:
+                self.message(view, body, length)
+            elif opcode == Opcode.CHUNK:
+                self.chunk(data, body, length)
+            elif opcode == Opcode.CHANNEL:
+                self.channel(Channel.read(_body(data, body, length)))
+            elif opcode == Opcode.METADATA and top:
+                m = Metadata.read(_body(data, body, length))
+                self.rec.metadata[m.name] = dict(m.metadata)
+            elif opcode in (Opcode.DATA_END, Opcode.FOOTER) and top:
+                if opcode == Opcode.FOOTER:
+                    self.rec.torn = False
+                if opcode == Opcode.DATA_END:
+                    self.rec.torn = not data.endswith(MAGIC)  # the footer closes the file
+                return  # the summary only repeats and indexes what came before
+            offset = body + length
+
+    def chunk(self, data: bytes, body: int, length: int) -> None:
+        _, _, size, _ = _CHUNK.unpack_from(data, body)
+        at = body + _CHUNK.size
+        (n,) = _U32.unpack_from(data, at)
+        compression = data[at + 4 : at + 4 + n].decode()
+        at += 4 + n
+        (n,) = _U64.unpack_from(data, at)
+        raw = data[at + 8 : at + 8 + n]
+        if compression == "zstd":
+            self.records(zstandard.ZstdDecompressor().decompress(raw, max_output_size=size), False)
+        elif compression == "lz4":
+            self.records(lz4.frame.decompress(raw), False)
+        elif compression == "":
+            self.records(raw, False)
+        else:  # anything else: mcap's own parser and its error
+            for r in breakup_chunk(Chunk.read(_body(data, body, length))):
+                if isinstance(r, Channel):
+                    self.channel(r)
+
+
 def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording:
     """Read ``path``; ``topics`` limits which topics are decoded (all when None)."""
-    wanted = None if topics is None else frozenset(topics)
     rec = Recording(path=path, torn=True)
-    names: dict[int, str | None] = {}  # channel id → topic, None when not wanted
-    with path.open("rb") as f:
-        try:
-            for record in StreamReader(f, record_size_limit=1 << 30).records:
-                if isinstance(record, Message):
-                    topic = names.get(record.channel_id)
-                    if topic is not None:
-                        rec.topics.setdefault(topic, []).append(
-                            (record.log_time, json.loads(record.data))
-                        )
-                elif isinstance(record, Channel):
-                    keep = record.message_encoding == "json" and (
-                        wanted is None or record.topic in wanted
-                    )
-                    names[record.id] = record.topic if keep else None
-                elif isinstance(record, Metadata):
-                    rec.metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Footer):
-                    rec.torn = False
-        except (McapError, struct.error, ValueError, EOFError) as exc:
-            # The torn tail (or a message cut by it): keep what was read before.
-            rec.error = f"{type(exc).__name__}: {exc}"
-            rec.torn = True
+    reader = _Reader(rec, None if topics is None else frozenset(topics))
+    data = path.read_bytes()
+    if not data.startswith(MAGIC):
+        rec.error = "not an MCAP file (bad magic)" if len(data) >= len(MAGIC) else "empty file"
+        return rec
+    try:
+        reader.records(data[len(MAGIC) :], True)
+    except (McapError, struct.error, ValueError, EOFError, zstandard.ZstdError) as exc:
+        # A record damaged by the tear: keep what was read before it.
+        rec.error = f"{type(exc).__name__}: {exc}"
+        rec.torn = True
+    rec.topics = {t: m for t, m in rec.topics.items() if m}
     return rec

@@ -1,0 +1,67 @@
+"""The analysis reader against the stock mcap reader, on clean and torn files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import CompressionType
+
+from tests.analysis.mcapfix import tear, write_mcap
+from tests.analysis.sessionfix import T0, Attempt, attempt_messages, spec
+from trialrunner.analysis.read import load_recording
+
+
+def _stock(path: Path) -> dict[str, list[tuple[int, dict]]]:
+    out: dict[str, list[tuple[int, dict]]] = {}
+    with path.open("rb") as f:
+        for _, ch, m in make_reader(f).iter_messages(log_time_order=False):
+            out.setdefault(ch.topic, []).append((m.log_time, json.loads(m.data)))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("compression", "chunked"),
+    [
+        (CompressionType.ZSTD, True),
+        (CompressionType.LZ4, True),
+        (CompressionType.NONE, True),
+        (CompressionType.NONE, False),
+    ],
+)
+def test_reads_every_message_as_the_stock_reader_does(
+    tmp_path: Path, compression: CompressionType, chunked: bool
+) -> None:
+    path = tmp_path / "a.mcap"
+    msgs = attempt_messages(Attempt(spec(1), steps=10), T0)
+    meta = {"participant": {"id": "P1"}}
+    write_mcap(path, msgs, meta, compression=compression, use_chunking=chunked)
+    rec = load_recording(path)
+    assert not rec.torn and rec.error is None
+    assert rec.topics == _stock(path)
+    assert rec.metadata == {"participant": {"id": "P1"}}
+    only = load_recording(path, ["/ft"])
+    assert list(only.topics) == ["/ft"] and only.topics["/ft"] == rec.topics["/ft"]
+
+
+@pytest.mark.parametrize("keep", [0.05, 0.3, 0.7, 0.97])
+def test_a_torn_file_yields_a_prefix_of_its_messages(tmp_path: Path, keep: float) -> None:
+    path = tmp_path / "a.mcap"
+    write_mcap(path, attempt_messages(Attempt(spec(1), steps=20), T0))
+    full = _stock(path)
+    tear(path, keep)
+    rec = load_recording(path)
+    assert rec.torn
+    for topic, msgs in rec.topics.items():
+        assert msgs == full[topic][: len(msgs)]
+    if keep >= 0.3:
+        assert sum(map(len, rec.topics.values())) > 0
+
+
+def test_not_an_mcap_file(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    path.write_bytes(b"hello world, not mcap")
+    rec = load_recording(path)
+    assert rec.torn and rec.topics == {} and "not an MCAP" in (rec.error or "")
