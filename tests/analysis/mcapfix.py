@@ -57,3 +57,25 @@ def tear(path: Path, keep_fraction: float) -> None:
     """Cut the file as a kill would: keep only its first part (no summary, no footer)."""
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * keep_fraction)])
+
+
+def write_with_recorder(
+    path: Path,
+    messages: Iterable[Message],
+    metadata: dict[str, dict[str, str]] | None = None,
+    attachments: tuple[tuple[str, str, bytes], ...] = (),
+) -> None:
+    """Write ``messages`` through the project's own ``McapRecorder`` (the real format)."""
+    from trialrunner.recording.mcap_recorder import McapRecorder
+
+    msgs = list(messages)
+    t0 = min(t for _, t, _ in msgs)
+    with McapRecorder(
+        path,
+        to_ns=lambda t: t0 + round(t * 1e9),
+        metadata=metadata or {},
+        attachments=attachments,
+        max_wait_s=10.0,
+    ) as rec:
+        for topic, t, payload in msgs:
+            rec.write(topic, (t - t0) * 1e-9, payload)

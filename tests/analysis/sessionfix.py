@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from tests.analysis.mcapfix import Message, pose_msg, write_mcap
+from tests.analysis.mcapfix import Message, pose_msg, write_mcap, write_with_recorder
 
 NS = 1_000_000_000
 T0 = 1_700_000_000 * NS  # session clock anchor
@@ -102,8 +102,14 @@ def attempt_messages(a: Attempt, t_start_ns: int) -> list[Message]:
 
 
 def write_session(
-    folder: Path, participant: str, attempts: list[Attempt], complete: bool = True
+    folder: Path,
+    participant: str,
+    attempts: list[Attempt],
+    complete: bool = True,
+    recorder: bool = True,
 ) -> Path:
+    """A session folder; files go through the project's McapRecorder unless ``recorder``
+    is False (then the stock Writer with small chunks, so a tear loses only the tail)."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "session.json").write_text(
         json.dumps(
@@ -121,11 +127,8 @@ def write_session(
         journal.append(
             {"event": "trial_start", "time_ns": t, "index": a.spec["index"], "attempt": a.attempt}
         )
-        write_mcap(
-            folder / name,
-            attempt_messages(a, t),
-            {"participant": {"id": participant, "number": "1"}},
-        )
+        write = write_with_recorder if recorder else write_mcap
+        write(folder / name, attempt_messages(a, t), {"participant": {"id": participant}})
         if a.outcome is not None:
             journal.append({"event": "trial_end", "time_ns": t, "index": a.spec["index"],
                             "attempt": a.attempt, "outcome": a.outcome,

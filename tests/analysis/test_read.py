@@ -65,3 +65,21 @@ def test_not_an_mcap_file(tmp_path: Path) -> None:
     path.write_bytes(b"hello world, not mcap")
     rec = load_recording(path)
     assert rec.torn and rec.topics == {} and "not an MCAP" in (rec.error or "")
+
+
+def test_reads_what_the_project_recorder_writes(tmp_path: Path) -> None:
+    from tests.analysis.mcapfix import write_with_recorder
+
+    path = tmp_path / "trial-001-a1.mcap"
+    msgs = attempt_messages(Attempt(spec(1), steps=10), T0)
+    write_with_recorder(
+        path, msgs, {"participant": {"id": "P1"}}, (("protocol.yaml", "text/yaml", b"x: 1"),)
+    )
+    rec = load_recording(path)
+    assert not rec.torn and rec.error is None
+    stock = _stock(path)
+    assert rec.topics == stock
+    assert rec.metadata["participant"] == {"id": "P1"}
+    assert {t: len(m) for t, m in rec.topics.items() if t != "/recorder"} == {
+        t: sum(1 for topic, _, _ in msgs if topic == t) for t in {t for t, _, _ in msgs}
+    }

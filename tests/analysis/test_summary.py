@@ -140,7 +140,7 @@ def test_partial_and_torn_session_summarizes_and_is_marked(
         Attempt(spec(1, "trial", "capacitive", 5.0), seed=1),
         Attempt(spec(2, "trial", "open_loop", 5.0), seed=2, outcome=None),  # killed mid-trial
     ]
-    write_session(folder, "P03", attempts, complete=False)
+    write_session(folder, "P03", attempts, complete=False, recorder=False)
     tear(folder / "trial-002-a1.mcap", 0.6)
     with (folder / "journal.jsonl").open("a") as f:
         f.write('{"event": "not')  # the line being written at the kill
