@@ -12,9 +12,9 @@ u64, uncompressed size u64, crc u32, compression string, records u64-prefixed;
 Message body = channel_id u16, sequence u32, log_time u64, publish_time u64, data):
 a chunk is decompressed once (zstd, lz4 or none), message indexes and the summary
 are skipped, Channel and Metadata records are parsed by ``mcap`` itself, and only
-the wanted topics' payloads are JSON-decoded. That makes reading ~3× faster than
-the stock seeking reader (``bench/summary_speed.py``); the tests check it message
-for message against ``mcap.reader.make_reader``.
+the wanted topics' payloads are JSON-decoded, in one parse per topic. Reading is
+2–4× faster than with the stock seeking reader (``bench/summary_speed.py``); the
+tests check it message for message against ``mcap.reader.make_reader``.
 """
 
 from __future__ import annotations
@@ -64,20 +64,38 @@ def _body(data: bytes, body: int, length: int) -> ReadDataStream:
 
 
 class _Reader:
+    """Collects the wanted channels' payloads; decodes each topic in one JSON call."""
+
     def __init__(self, rec: Recording, wanted: frozenset[str] | None) -> None:
         self.rec, self.wanted = rec, wanted
-        self.lists: dict[int, list[Msg]] = {}  # channel id → its topic's list, if wanted
+        self.topic: dict[int, str] = {}  # channel id → topic, for wanted channels
+        self.times: dict[int, list[int]] = {}
+        self.payloads: dict[int, list[bytes]] = {}
 
     def channel(self, ch: Channel) -> None:
         if ch.message_encoding == "json" and (self.wanted is None or ch.topic in self.wanted):
-            self.lists[ch.id] = self.rec.topics.setdefault(ch.topic, [])
+            self.topic[ch.id] = ch.topic
+            self.times.setdefault(ch.id, [])
+            self.payloads.setdefault(ch.id, [])
 
     def message(self, data: bytes | memoryview, body: int, length: int) -> None:
         channel_id, _, log_time, _ = _MESSAGE.unpack_from(data, body)
-        out = self.lists.get(channel_id)
-        if out is not None:
-            payload = bytes(data[body + _MESSAGE.size : body + length])
-            out.append((log_time, _DECODE(payload.decode("utf-8"))))
+        times = self.times.get(channel_id)
+        if times is not None:
+            times.append(log_time)
+            self.payloads[channel_id].append(bytes(data[body + _MESSAGE.size : body + length]))
+
+    def decode(self) -> None:
+        for cid, topic in self.topic.items():
+            payloads = self.payloads[cid]
+            try:  # one parse per topic: per-message calls cost more than the parsing
+                values = _DECODE("[" + b",".join(payloads).decode("utf-8") + "]")
+            except ValueError:
+                values = [_decode_or_none(p) for p in payloads]
+            msgs = self.rec.topics.setdefault(topic, [])
+            msgs.extend(zip(self.times[cid], values, strict=True))
+            if not all(type(v) is dict for v in values):  # only a damaged file has others
+                msgs[:] = [m for m in msgs if isinstance(m[1], dict)]
 
     def records(self, data: bytes, top: bool) -> None:
         """Walk the records in ``data``; at the top level stop at a cut-off record."""
@@ -124,6 +142,13 @@ class _Reader:
                     self.channel(r)
 
 
+def _decode_or_none(payload: bytes) -> Any:
+    try:
+        return _DECODE(payload.decode("utf-8"))
+    except ValueError:
+        return None  # one damaged payload; the others stand
+
+
 def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording:
     """Read ``path``; ``topics`` limits which topics are decoded (all when None)."""
     rec = Recording(path=path, torn=True)
@@ -138,5 +163,6 @@ def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording
         # A record damaged by the tear: keep what was read before it.
         rec.error = f"{type(exc).__name__}: {exc}"
         rec.torn = True
+    reader.decode()
     rec.topics = {t: m for t, m in rec.topics.items() if m}
     return rec

@@ -15,8 +15,10 @@ import numpy as np
 from trialrunner.analysis.attempt import AttemptStreams, FloatArray
 from trialrunner.analysis.read import Msg, Recording
 
-# Keys the simulator may use for the arm surface height under the plate (m).
-ARM_Z_KEYS = ("arm_z_m", "arm_surface_z_m", "arm_height_m")
+# Keys of the simulator's true plate–arm distance (the contract's name first) and of
+# the arm surface height under the plate (m).
+TRUTH_DISTANCE_KEYS = ("true_distance_m", "distance_m")
+ARM_Z_KEYS = ("arm_height_m", "arm_z_m", "arm_surface_z_m")
 
 
 def _num(x: Any) -> float:
@@ -28,7 +30,12 @@ def _times(msgs: list[Msg], t0: int) -> FloatArray:
 
 
 def _col(msgs: list[Msg], key: str) -> FloatArray:
-    return np.array([_num(m.get(key)) for _, m in msgs], dtype=np.float64)
+    nan = float("nan")
+    values = (m.get(key) for _, m in msgs)
+    try:
+        return np.fromiter((nan if v is None else v for v in values), np.float64, len(msgs))
+    except (TypeError, ValueError):  # a non-number where a number belongs: NaN there
+        return np.array([_num(m.get(key)) for _, m in msgs], dtype=np.float64)
 
 
 def _sorted(rec: Recording, topic: str) -> list[Msg]:
@@ -100,6 +107,10 @@ def streams_from_recording(rec: Recording) -> AttemptStreams:
     s.ee_x_m = np.array([_num(p.get("x")) for p in position], dtype=np.float64)
     s.ee_z_m = np.array([_num(p.get("z")) for p in position], dtype=np.float64)
     truth = _sorted(rec, "/sim/truth")
-    s.truth_t, s.truth_distance_m = _times(truth, t0), _col(truth, "true_distance_m")
+    s.truth_t = _times(truth, t0)
+    key = next(
+        (k for k in TRUTH_DISTANCE_KEYS if truth and k in truth[0][1]), TRUTH_DISTANCE_KEYS[0]
+    )
+    s.truth_distance_m = _col(truth, key)
     s.truth_arm_z_m = _arm_z(truth)
     return s

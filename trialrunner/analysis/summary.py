@@ -20,7 +20,9 @@ Study figures are mean ± SD (ddof=1) over participants of each participant's fi
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -82,11 +84,11 @@ def _mark_final(entries: list[Entry]) -> None:
         e["final"] = e["attempt"] == last[(e["participant"], e["session"], e["index"])]
 
 
-def _session_entry(s: SessionFolder, trials: list[Entry], root: Path | None) -> Entry:
+def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
     return {
         "participant": s.participant(),
         "session": s.path.name,
-        "path": str(s.path if root is None else _relative(s.path, root)),
+        "path": str(_relative(s.path, root)),
         "status": "complete" if s.complete else "partial",
         "planned_n": s.planned_n,
         "finished_n": len({t["index"] for t in trials if t["ended"] and t["final"]}),
@@ -275,18 +277,39 @@ def _study(participants: list[Entry]) -> Entry:
     }
 
 
-def summarize_sessions(paths: list[Path]) -> dict[str, Any]:
-    """The summary document of every session at or below ``paths`` (see module doc)."""
-    root = paths[0].resolve() if len(paths) == 1 else None
-    trials: list[Entry] = []
-    sessions: list[Entry] = []
-    for folder in find_sessions(paths):
-        session = read_session(folder)
-        success = session.success_outcomes()
-        mine = [_trial_entry(session, i, a, f, success) for i, a, f in session.attempts]
-        _mark_final(mine)
-        trials.extend(mine)
-        sessions.append(_session_entry(session, mine, root))
+def _summarize_session(folder: Path, root: Path) -> tuple[list[Entry], Entry]:
+    session = read_session(folder)
+    success = session.success_outcomes()
+    mine = [_trial_entry(session, i, a, f, success) for i, a, f in session.attempts]
+    _mark_final(mine)
+    return mine, _session_entry(session, mine, root)
+
+
+def _workers(sessions: int) -> int:
+    """Processes for reading: one per core (at most 8), only when sessions outnumber them."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(cores or 1, 8, sessions // 2))
+
+
+def summarize_sessions(paths: list[Path], workers: int | None = None) -> dict[str, Any]:
+    """The summary document of every session at or below ``paths`` (see module doc).
+
+    Sessions are read in ``workers`` processes (default: one per core when there are
+    at least two sessions per core); the document does not depend on it.
+    """
+    folders = find_sessions(paths)
+    resolved = [p.resolve() for p in paths]
+    root = Path(os.path.commonpath(resolved)) if resolved else Path.cwd()
+    if root in folders:
+        root = root.parent  # a single session: show its own folder name
+    n = _workers(len(folders)) if workers is None else max(1, workers)
+    if n > 1:
+        with ProcessPoolExecutor(max_workers=n) as pool:
+            results = list(pool.map(_summarize_session, folders, [root] * len(folders)))
+    else:
+        results = [_summarize_session(f, root) for f in folders]
+    trials = [t for mine, _ in results for t in mine]
+    sessions = [s for _, s in results]
     participants = _participants(trials, sessions)
     return {
         "format": FORMAT,
