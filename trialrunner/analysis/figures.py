@@ -163,22 +163,18 @@ def tilt_trial(trial: Labelled, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7.0, 4.2))
     t0 = control_start_s(s) or 0.0
     z0 = float(np.interp(t0, s.ee_t, s.ee_z_m)) if s.ee_t.size else 0.0
-    ax.plot(s.ee_t - t0, (s.ee_z_m - z0) / CM, color="tab:blue", label="end effector")
+    ee = s.ee_t >= t0  # the control phase only: the approach is not the trial
+    ax.plot(s.ee_t[ee] - t0, (s.ee_z_m[ee] - z0) / CM, color="tab:blue", label="end effector")
     if s.cap_t.size and s.ee_t.size:
-        ee_at_cap = np.interp(s.cap_t, s.ee_t, s.ee_z_m)
-        arm = (ee_at_cap - s.cap_distance_m - z0) / CM
-        ax.plot(
-            s.cap_t - t0, arm, color="tab:orange", lw=1.0, label="arm (ee − estimated distance)"
-        )
-    if s.truth_t.size and np.isfinite(s.truth_arm_z_m).any():
-        ax.plot(
-            s.truth_t - t0,
-            (s.truth_arm_z_m - z0) / CM,
-            color="k",
-            lw=0.8,
-            ls="--",
-            label="arm (simulator truth)",
-        )
+        cap = s.cap_t >= t0
+        ee_at_cap = np.interp(s.cap_t[cap], s.ee_t, s.ee_z_m)
+        arm = (ee_at_cap - s.cap_distance_m[cap] - z0) / CM
+        label = "arm (ee − estimated distance)"
+        ax.plot(s.cap_t[cap] - t0, arm, color="tab:orange", lw=1.0, label=label)
+    truth = s.truth_t >= t0
+    if truth.any() and np.isfinite(s.truth_arm_z_m[truth]).any():
+        y = (s.truth_arm_z_m[truth] - z0) / CM
+        ax.plot(s.truth_t[truth] - t0, y, color="k", lw=0.8, ls="--", label="arm (simulator truth)")
     ax.set_xlim(left=0.0)
     ax.set_xlabel("time since the first control step (s)")
     ax.set_ylabel("height relative to the first step (cm)")

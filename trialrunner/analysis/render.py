@@ -22,7 +22,7 @@ def _msd(cell: dict[str, Any], digits: int = 2, scale: float = 1.0) -> str:
         return "–"
     if sd is None:
         return f"{mean * scale:.{digits}f}"
-    return f"{mean * scale:.{digits}f} ± {sd * scale:.{digits}f}"
+    return f"{mean * scale:.{digits}f}±{sd * scale:.{digits}f}"
 
 
 def _sessions(doc: dict[str, Any]) -> Table:
@@ -31,7 +31,7 @@ def _sessions(doc: dict[str, Any]) -> Table:
         "participant",
         "session",
         "status",
-        "trials finished / planned",
+        "done/planned",
         "attempts",
         "torn files",
     ):
@@ -56,7 +56,7 @@ def _design(doc: dict[str, Any]) -> Table:
     heights = sorted({r["start_height_cm"] for r in rows})
     methods = sorted({r["method"] for r in rows})
     t = Table(
-        title="Success by start height × method (final attempts; % mean ± SD over participants)"
+        title="Success by start height × method (final attempts; % mean±SD over participants)"
     )
     t.add_column("method")
     for h in heights:
@@ -79,17 +79,11 @@ def _design(doc: dict[str, Any]) -> Table:
 
 
 def _tracking(doc: dict[str, Any]) -> Table:
-    t = Table(title="Capacitive tracking after settling (mean ± SD over participants)")
-    for c in (
-        "condition",
-        "participants",
-        "|error| mean (cm)",
-        "RMS (cm)",
-        "within ±1 cm (%)",
-        "true |error| (cm)",
-        "contacts / participant",
-    ):
-        t.add_column(c, justify="left" if c == "condition" else "right")
+    t = Table(
+        title="Capacitive tracking |d − d_desired| after settling (mean±SD over participants)"
+    )
+    for c in ("condition", "n", "mean (cm)", "RMS (cm)", "±1 cm (%)", "true (cm)", "contacts"):
+        t.add_column(c, justify="left" if c == "condition" else "right", no_wrap=True)
     for r in doc["study"]["tracking"]:
         t.add_row(
             r["condition"],
@@ -109,9 +103,8 @@ def _contacts(doc: dict[str, Any]) -> Table:
         "participant",
         "attempts",
         "contacts",
-        "with contact",
         "longest (s)",
-        "max contact |F| (N)",
+        "contact |F| (N)",
         "peak |F| (N)",
         "force stops",
     ):
@@ -122,7 +115,6 @@ def _contacts(doc: dict[str, Any]) -> Table:
             p["participant"],
             str(c["attempts_n"]),
             str(c["contact_count"]),
-            str(c["attempts_with_contact_n"]),
             _f(c["contact_max_duration_s"]),
             _f(c["contact_max_force_n"], 1),
             _f(c["peak_force_max_n"], 1),

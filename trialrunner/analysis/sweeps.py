@@ -127,10 +127,13 @@ def load_recorded_sweep(path: Path) -> Sweep:
             [Problem(str(path), 0, 0, "", "too few /capacitance or /ee_pose messages")]
         )
     t_cap = np.array([t for t, _ in cap], dtype=np.float64)
-    dc = np.array([float(m["delta_c"]) for _, m in cap], dtype=np.float64)
+    # ΔC is null until the baseline is taken: those frames carry no distance information.
+    dc = np.array(
+        [np.nan if m.get("delta_c") is None else m["delta_c"] for _, m in cap], dtype=np.float64
+    )
     t_pose = np.array([t for t, _ in pose], dtype=np.float64)
     z_pose = np.array([float(m["pose"]["position"]["z"]) for _, m in pose], dtype=np.float64)
-    inside = (t_cap >= t_pose[0]) & (t_cap <= t_pose[-1])
+    inside = (t_cap >= t_pose[0]) & (t_cap <= t_pose[-1]) & np.isfinite(dc)
     t_cap, dc = t_cap[inside], dc[inside]
     z = np.interp(t_cap, t_pose, z_pose)
     touching = np.flatnonzero(dc > threshold)
