@@ -16,9 +16,10 @@ from trialrunner.protocol.loader import (
     load_registry,
     load_rig,
     protocol_from_text,
+    require_fits_rig,
     resolve_participant,
 )
-from trialrunner.protocol.plan import canonical_sha256
+from trialrunner.protocol.plan import canonical_sha256, plan_session
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent
@@ -50,6 +51,15 @@ def test_other_studies_need_no_code_change() -> None:
     three = load_protocol(DATA / "three-methods-latin.yaml").protocol
     soft = three.methods["capacitive_soft"]
     assert soft.law == "capacitive_pd" and soft.controller is not None
+    gains = {
+        (t.method, t.controller.kp, t.controller.kd, t.controller.d_desired_cm)
+        for t in plan_session(three, "SIM01", 1, 0).trials
+    }
+    assert gains == {
+        ("open_loop", 0.3, 0.2, 5),
+        ("capacitive", 0.3, 0.2, 5),
+        ("capacitive_soft", 0.15, 0.05, 6),
+    }
     smock = load_protocol(DATA / "smock-randomized.yaml").protocol
     assert set(smock.garments) == {"smock"} and set(smock.clothing) == {"fleece"}
     assert "partial" in smock.repeat.when
@@ -155,8 +165,9 @@ def test_simulated_participants() -> None:
     assert 65 <= p.arm_length_cm <= 76
     assert p.consents_to("1")
     assert resolve_participant("SIM12", "/nonexistent").number == 12
-    with pytest.raises(InputError, match="start at 1"):
-        simulated_participant("SIM00")
+    for bad in ("SIM00", "SIM999999"):
+        with pytest.raises(InputError, match="run from 1 to 100000"):
+            simulated_participant(bad)
 
 
 def test_resolve_participant_from_the_registry() -> None:
@@ -180,3 +191,53 @@ def test_rig_with_real_drivers_loads() -> None:
     rig = load_rig(DATA / "lab-rig-5n.yaml").rig
     assert rig.capacitive.driver == "touchboard"
     assert rig.force_torque.params == {"channel": "can0", "bitrate": 250000, "base_id": 0x20}
+
+
+def test_require_fits_rig_refuses_with_every_problem() -> None:
+    smock = load_protocol(DATA / "smock-randomized.yaml")
+    require_fits_rig(smock, load_rig(REPO / "rigs" / "sim.yaml"))  # fits: no exception
+    with pytest.raises(InputError) as info:
+        require_fits_rig(smock, load_rig(DATA / "lab-rig-5n.yaml"))
+    assert [p.path for p in info.value.problems] == ["safety.force_limit_n"]
+
+
+def test_registry_refuses_subfolders(tmp_path: Path) -> None:
+    shutil.copy(REPO / "participants" / "P01.yaml", tmp_path)
+    (tmp_path / "old").mkdir()
+    with pytest.raises(InputError) as info:
+        load_registry(tmp_path)
+    assert _messages(info) == [
+        f"{tmp_path / 'old'}: not a registry file: this folder holds only <ID>.yaml entries "
+        "and README.md; keep anything else, above all the pseudonym key, outside it"
+    ]
+
+
+def _smoke_with(tmp_path: Path, extra: str, block_extra: str = "") -> Path:
+    text = (REPO / "protocols" / "smoke.yaml").read_text()
+    text = text.replace("    locations_cm: [20]\n", "    locations_cm: [20]\n" + block_extra)
+    path = tmp_path / "p.yaml"
+    path.write_text(text + extra)
+    return path
+
+
+def test_partial_sensor_overrides_are_checked_once_merged(tmp_path: Path) -> None:
+    # Study floor -2 with a block beta of 3: valid once merged, though the block's
+    # override alone (with the default floor -3.5) would not be.
+    ok = _smoke_with(tmp_path, "sensor_model: {delta_c_floor_counts: -2}\n",
+                     "    sensor_model: {beta_counts: 3}\n")  # fmt: skip
+    merged = load_protocol(ok).protocol
+    assert merged.blocks[3].sensor_model is not None
+    with pytest.raises(InputError) as info:
+        load_protocol(_smoke_with(tmp_path, "sensor_model: {beta_counts: 3}\n"))
+    assert [p.path for p in info.value.problems] == ["sensor_model.delta_c_floor_counts"]
+
+
+def test_rig_calibration_is_checked_against_the_protocols_sensor_model(tmp_path: Path) -> None:
+    rig_text = (REPO / "rigs" / "sim.yaml").read_text() + "calibration: {beta_counts: 3}\n"
+    rig_path = tmp_path / "rig.yaml"
+    rig_path.write_text(rig_text)
+    problems = check_against_rig(
+        load_protocol(REPO / "protocols" / "smoke.yaml"), load_rig(rig_path)
+    )
+    assert [p.path for p in problems] == ["sensor_model"]
+    assert "with the calibration of rig 'sim'" in problems[0].message
