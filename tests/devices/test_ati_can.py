@@ -126,14 +126,13 @@ def test_status_error_is_reported_with_its_bits_and_samples_withheld(
     sensor, sink = sensor_on(channel)
     with sensor:
         assert wait_for(lambda: len(sink.samples) >= 10)
-        t_inject = time.monotonic()
         emu.status_error(0x8040, polls=20)
         assert wait_for(lambda: bool(sink.errors))
         n = len(sink.samples)
         assert wait_for(lambda: len(sink.samples) >= n + 20)
     t_err, err = sink.errors[0]
     assert "0x8040" in str(err) and "bad active calibration" in str(err)
-    assert t_err - t_inject < 0.1
+    assert t_err - emu.status_sent_at[0] < 0.1
     assert len(sink.errors) == 1
     assert_contiguous_exact(sink.samples[:n], emu)
     assert_contiguous_exact(sink.samples[n:], emu)

@@ -131,7 +131,6 @@ def test_status_error_is_reported_at_once_and_its_samples_withheld() -> None:
         sensor, sink = connect(emu)
         try:
             assert wait_for(lambda: len(sink.samples) >= 20)
-            t_inject = time.monotonic()
             emu.status_error(0x80000004, records=30)
             assert wait_for(lambda: bool(sink.errors))
             n = len(sink.samples)
@@ -140,7 +139,7 @@ def test_status_error_is_reported_at_once_and_its_samples_withheld() -> None:
             sensor.close()
     t_err, err = sink.errors[0]
     assert isinstance(err, DeviceError) and "0x80000004" in str(err)
-    assert t_err - t_inject < 0.1
+    assert t_err - emu.status_sent_at[0] < 0.1
     assert len(sink.errors) == 1
     bad = {r.rdt_sequence for r in emu.sent if r.status}
     assert len(bad) == 30

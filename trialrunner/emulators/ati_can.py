@@ -111,6 +111,7 @@ class AtiCanEmulator:
         self._last_sg: SG = (0,) * 6
         self.sent_sg: deque[tuple[int, SG]] = deque(maxlen=history)
         self.requests: list[int] = []
+        self.status_sent_at: list[float] = []  # monotonic time of each faulty status answer
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._t0 = 0.0
@@ -233,6 +234,8 @@ class AtiCanEmulator:
             op = self._rng.choice((OP_SG_DATA, OP_SG_DATA_B))
             self._send(op, self._rng.randbytes(self._rng.choice((0, 3, 5, 7))))
         a, b = encode_sg(status, sg)
+        if status:
+            self.status_sent_at.append(time.monotonic())
         self._send(OP_SG_DATA, a)
         if half:
             return

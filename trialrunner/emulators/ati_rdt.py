@@ -82,6 +82,7 @@ class AtiRdtEmulator:
         self._last_counts: tuple[int, int, int, int, int, int] = (0,) * 6
         self.sent: deque[RdtRecord] = deque(maxlen=history)
         self.spike_sent_ns: list[int] = []
+        self.status_sent_at: list[float] = []  # monotonic time of each faulty status record
         self.requests: list[tuple[int, int]] = []
         self.bad_requests = 0
         self._stop = threading.Event()
@@ -232,6 +233,8 @@ class AtiRdtEmulator:
                 self._sock.sendto(self._rng.randbytes(self._rng.choice((7, 35, 37, 50))), client)
             if spike is not None:
                 self.spike_sent_ns.append(time.perf_counter_ns())
+            if status:
+                self.status_sent_at.append(time.monotonic())
             self._sock.sendto(packet, client)
             for _ in range(duplicate):
                 self._sock.sendto(packet, client)
