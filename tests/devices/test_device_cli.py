@@ -177,3 +177,19 @@ def test_fault_commands_reach_each_emulator() -> None:
 def test_emulate_rejects_a_bad_schedule_before_starting() -> None:
     with pytest.raises(InputError, match="unknown fault 'explode'"):
         cli("emulate", "ati-rdt", "--port", "0", "--fault", "0.1 explode")
+
+
+def test_human_output_shows_status_lines_and_the_rate(capsys: pytest.CaptureFixture[str]) -> None:
+    with TouchBoardEmulator(rate_hz=100) as emu:
+        assert cli("sensor", "stream", "--touchboard", emu.port, "--seconds", "0.8") == 0
+    out = capsys.readouterr()
+    lines = [line for line in out.out.splitlines() if line.startswith("capacitive")]
+    assert 3 <= len(lines) <= 12  # about ten a second, not one per frame
+    assert "Hz)" in lines[-1] and ("ΔC=" in lines[-1] or "baseline" in lines[-1])
+    assert "samples" in out.err and "malformed_lines" in out.err
+
+
+def test_devices_human_output(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli("devices", "--can-interface", "virtual") == 0
+    out = capsys.readouterr().out
+    assert "Serial ports" in out and "CAN interfaces" in out

@@ -7,8 +7,9 @@ stdin, or schedule them with ``--fault "SECONDS COMMAND"`` (repeatable), e.g.
 ``--fault "5 disconnect 2"``. Runs until Ctrl-C or ``--seconds``.
 
 The ``virtual`` python-can interface is in-process only: to reach an ``ati-can``
-emulator from another process use a shared bus, e.g. ``--interface udp_multicast
---channel 239.74.163.2`` or ``--interface socketcan --channel vcan0``.
+emulator from another process use a shared bus, e.g. ``--interface socketcan
+--channel vcan0`` (``ip link add vcan0 type vcan``) or ``--interface udp_multicast
+--channel 239.74.163.2`` (needs the ``msgpack`` package).
 """
 
 from __future__ import annotations
@@ -149,6 +150,11 @@ def run(args: argparse.Namespace) -> int:
     emulator.start()
     t0 = time.monotonic()
     print(_where(emulator, args), flush=True)
+    if getattr(args, "interface", None) == "virtual":
+        sys.stderr.write(
+            "note: a 'virtual' bus is only visible inside this process; for another process "
+            "use socketcan (vcan0) or udp_multicast\n"
+        )
     sys.stderr.write("type a fault command ('help' lists them), Ctrl-C to stop\n")
     reader = threading.Thread(
         target=_read_commands, args=(inject, lambda: usage(emulator)), daemon=True
