@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Iterable
 
 import pytest
 from devwait import wait_for
@@ -23,7 +24,7 @@ from trialrunner.drivers.ati_rdt_wire import (
     decode_request,
     encode_record,
     encode_request,
-    sequence_gap,
+    sequence_delta,
 )
 from trialrunner.drivers.units import LBF
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
@@ -55,9 +56,9 @@ def connect(emu: AtiRdtEmulator, **extra: object) -> tuple[AtiRdtSensor, Sink]:
     return sensor, sink
 
 
-def assert_exact(samples: list[ForceSample], emu: AtiRdtEmulator) -> None:
+def assert_exact(samples: list[ForceSample], records: Iterable[RdtRecord]) -> None:
     """Every published sample is exactly a record the box sent, in N and N·m."""
-    sent = {r.rdt_sequence: r for r in emu.sent}
+    sent = {r.rdt_sequence: r for r in records}
     assert samples
     for s in samples:
         assert s.sequence is not None
@@ -81,7 +82,7 @@ def test_streams_exact_samples_at_the_configured_rate() -> None:
             sensor.close()
         assert wait_for(lambda: not emu.streaming)  # close() sent the stop request
         assert emu.requests[-1] == (CMD_STOP, 0)
-    assert_exact(sink.samples, emu)
+    assert_exact(sink.samples, emu.sent)
     assert 1.0 < sink.samples[-1].force[2] < 4.5  # untared: the synthetic 1.2 N offset shows
     assert 500 < rate < 1500
     assert not sink.errors
@@ -101,7 +102,30 @@ def test_sequence_gaps_are_counted_not_faulted() -> None:
         finally:
             sensor.close()
     assert stats.lost_records == 15
-    assert_exact(sink.samples, emu)
+    assert_exact(sink.samples, emu.sent)
+    assert not sink.errors
+
+
+def test_a_counter_reset_is_followed_and_counted() -> None:
+    with AtiRdtEmulator(counts_per_force=CPF, counts_per_torque=CPT) as emu:
+        sensor, sink = connect(emu)
+        try:
+            assert wait_for(lambda: len(sink.samples) >= 20)
+            emu.reset_sequence()
+            assert wait_for(lambda: bool(emu.reboots))
+            n = len(sink.samples)
+            assert wait_for(lambda: len(sink.samples) >= n + 20)
+            stats = sensor.stats()
+        finally:
+            sensor.close()
+    assert stats.sequence_restarts == 1 and stats.lost_records == 0
+    sent = list(emu.sent)
+    reboot = emu.reboots[0]
+    seqs = [s.sequence or 0 for s in sink.samples]
+    cut = next(i for i in range(1, len(seqs)) if seqs[i] < seqs[i - 1])
+    assert_exact(sink.samples[:cut], sent[:reboot])
+    assert_exact(sink.samples[cut:], sent[reboot:])
+    assert seqs[cut] <= 3  # at most the two records that proved the restart were held back
     assert not sink.errors
 
 
@@ -122,7 +146,7 @@ def test_garbage_and_duplicate_packets_are_dropped_and_counted() -> None:
     assert stats.malformed_packets == 8
     assert stats.stale_packets == 4
     assert stats.lost_records == 0
-    assert_exact(sink.samples, emu)
+    assert_exact(sink.samples, emu.sent)
     assert not sink.errors
 
 
@@ -144,7 +168,7 @@ def test_status_error_is_reported_at_once_and_its_samples_withheld() -> None:
     bad = {r.rdt_sequence for r in emu.sent if r.status}
     assert len(bad) == 30
     assert not bad & {s.sequence for s in sink.samples}
-    assert_exact(sink.samples, emu)
+    assert_exact(sink.samples, emu.sent)
 
 
 def test_silence_is_a_fault_within_a_control_period_and_streaming_restarts() -> None:
@@ -165,7 +189,11 @@ def test_silence_is_a_fault_within_a_control_period_and_streaming_restarts() -> 
     assert t_err - t_cut < 0.1
     assert stats.silences == 1
     assert [c for c, _ in emu.requests].count(CMD_START_STREAMING) >= 2  # re-requested
-    assert_exact(sink.samples, emu)
+    reboot = emu.reboots[0]  # the box came back counting from 1: followed, not dropped
+    sent = list(emu.sent)
+    assert_exact(sink.samples[:n], sent[:reboot])
+    assert_exact(sink.samples[n:], sent[reboot:])
+    assert sink.samples[n].sequence is not None and sink.samples[n].sequence < 100
 
 
 def test_spike_and_freeze_come_through_exactly() -> None:
@@ -180,7 +208,7 @@ def test_spike_and_freeze_come_through_exactly() -> None:
             assert wait_for(lambda: len(sink.samples) >= n + 60)
         finally:
             sensor.close()
-    assert_exact(sink.samples, emu)
+    assert_exact(sink.samples, emu.sent)
     assert sum(1 for s in sink.samples if s.force[2] > 20) == 3
     forces = [s.force for s in sink.samples]
     assert any(a == b == c for a, b, c in zip(forces, forces[1:], forces[2:], strict=False))
@@ -222,9 +250,9 @@ def test_wire_round_trip_and_rejections() -> None:
         decode_request(b"\x12\x35" + bytes(6))
     with pytest.raises(RdtFormatError):
         decode_request(encode_request(0x0077))
-    assert sequence_gap(10, 11) == 0 and sequence_gap(10, 14) == 3
-    assert sequence_gap(2**32 - 1, 0) == 0  # wraps
-    assert sequence_gap(10, 10) == -1 and sequence_gap(10, 9) == -1
+    assert sequence_delta(10, 11) == 1 and sequence_delta(10, 14) == 4
+    assert sequence_delta(2**32 - 1, 0) == 1  # wraps
+    assert sequence_delta(10, 10) == 0 and sequence_delta(10, 9) == -1
 
 
 records = st.builds(
@@ -263,3 +291,9 @@ def test_no_box_fails_open_clearly() -> None:
         with pytest.raises(DeviceError, match="no RDT records"):
             sensor.open()
         assert not sensor.is_open
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(-(2**31) + 1, 2**31 - 1))
+def test_fuzz_sequence_delta_is_the_signed_distance(last: int, k: int) -> None:
+    assert sequence_delta(last, (last + k) % 2**32) == k

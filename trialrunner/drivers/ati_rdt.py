@@ -6,7 +6,8 @@ stamps each record with the session clock on arrival and publishes an untared
 ``ForceSample`` in N and N·m (counts ÷ counts-per-unit from the rig, then the rig's
 ``force_units``/``torque_units`` converted to SI). ``ForceSample.sequence`` is the
 RDT sequence; gaps are counted (``stats().lost_records``), repeats and reordered
-packets dropped.
+packets dropped, and a counter that starts again (a rebooted box) is followed.
+Records that arrive in one packet share its arrival time.
 
 Faults — this driver's choice, documented for the engine: a non-zero status word
 publishes one ``DeviceError`` and *withholds* samples until the status is healthy
@@ -46,10 +47,15 @@ from trialrunner.drivers.ati_rdt_wire import (
     RdtRecord,
     decode_packet,
     encode_request,
-    sequence_gap,
+    sequence_delta,
 )
 from trialrunner.drivers.units import FORCE_TO_N, TORQUE_TO_NM
 from trialrunner.types import ForceSample
+
+# A record at most this far behind the last one is a UDP repeat or reorder (dropped);
+# further behind, the box has restarted its counter (a reboot): accepted, counted.
+REORDER_WINDOW = 64
+RESTART_RUN = 3  # …unless this many consecutive numbers arrive: then it restarted early
 
 
 class AtiRdtParams(DriverParams):
@@ -77,6 +83,7 @@ class RdtStats:
     malformed_packets: int
     status_errors: int
     silences: int
+    sequence_restarts: int
     measured_rate_hz: float
 
 
@@ -93,8 +100,9 @@ class AtiRdtSensor(ForceTorqueSensor):
         self._thread: GuardedThread | None = None
         self._rate = RateMeter()
         self._last_seq: int | None = None
+        self._stale_run: list[int] = []
         self._records = self._lost = self._stale = self._malformed = 0
-        self._status_errors = self._silences = 0
+        self._status_errors = self._silences = self._restarts = 0
         self._status_bad = False
         self._silent = False
         self._first_record = threading.Event()
@@ -115,6 +123,7 @@ class AtiRdtSensor(ForceTorqueSensor):
             malformed_packets=self._malformed,
             status_errors=self._status_errors,
             silences=self._silences,
+            sequence_restarts=self._restarts,
             measured_rate_hz=self._rate.rate_hz,
         )
 
@@ -137,7 +146,12 @@ class AtiRdtSensor(ForceTorqueSensor):
                 f"ati-rdt {self.name!r}: cannot reach {p.host}:{p.port}: {exc}"
             ) from exc
         self._sock = sock
-        self._send(encode_request(CMD_START_STREAMING, 0))
+        try:
+            self._send(encode_request(CMD_START_STREAMING, 0))
+        except DeviceError:
+            self._sock = None
+            sock.close()
+            raise
         self._first_record.clear()
         self._thread = GuardedThread(f"ati-rdt:{self.name}", self._run, self._publish_error)
         self._thread.start()
@@ -181,14 +195,14 @@ class AtiRdtSensor(ForceTorqueSensor):
             except OSError:
                 data = b""  # ICMP unreachable while the box is down: same as silence
             now = time.monotonic()
-            if data:
+            if data and self._packet(data):
                 last_rx = now
-                self._packet(data)
                 continue
             if now - last_rx > self.params.silence_error_s and not self._silent:
                 self._silent = True
                 self._silences += 1
                 self._rate.reset()
+                self._last_seq = None  # a box that comes back may count from 1 again
                 msg = f"ati-rdt {self.name!r}: no records for {now - last_rx:.3f} s"
                 self._publish_error(DeviceError(msg))
             if self._silent and now - last_request > self.params.restart_interval_s:
@@ -196,25 +210,40 @@ class AtiRdtSensor(ForceTorqueSensor):
                 with contextlib.suppress(OSError):
                     sock.send(encode_request(CMD_START_STREAMING, 0))
 
-    def _packet(self, data: bytes) -> None:
+    def _restarted(self, seq: int) -> bool:
+        """True once three consecutive numbers arrive behind the last: a counter that
+        started again soon after its last start, not a repeat or a reorder."""
+        run = self._stale_run
+        if run and seq != (run[-1] + 1) % (1 << 32):
+            run.clear()
+        run.append(seq)
+        return len(run) >= RESTART_RUN
+
+    def _packet(self, data: bytes) -> bool:
+        """Publish a packet's records; False if it held none (malformed)."""
         t = self._now()
         try:
             records = decode_packet(data)
         except RdtFormatError:
             self._malformed += 1
-            return
+            return False
         self._silent = False
         self._first_record.set()
         for record in records:
             self._record(t, record)
+        return True
 
     def _record(self, t: float, r: RdtRecord) -> None:
         if self._last_seq is not None:
-            gap = sequence_gap(self._last_seq, r.rdt_sequence)
-            if gap < 0:
+            delta = sequence_delta(self._last_seq, r.rdt_sequence)
+            if -REORDER_WINDOW <= delta <= 0 and not self._restarted(r.rdt_sequence):
                 self._stale += 1
                 return
-            self._lost += gap
+            self._stale_run = []
+            if delta > 0:
+                self._lost += delta - 1
+            else:
+                self._restarts += 1
         self._last_seq = r.rdt_sequence
         self._records += 1
         self._rate.tick(t)

@@ -76,9 +76,7 @@ def decode_packet(data: bytes) -> list[RdtRecord]:
     return out
 
 
-def sequence_gap(last: int, current: int) -> int:
-    """Records missing between two rdt_sequence values (mod 2**32); < 0 if not newer."""
+def sequence_delta(last: int, current: int) -> int:
+    """Signed distance from ``last`` to ``current`` rdt_sequence, mod 2**32 (wraps)."""
     delta = (current - last) % (1 << 32)
-    if delta == 0 or delta >= (1 << 31):
-        return -1  # a repeat or an older packet (UDP may reorder)
-    return delta - 1
+    return delta - (1 << 32) if delta >= (1 << 31) else delta

@@ -48,6 +48,7 @@ class _Faults:
     spike_records: int = 0
     garbage: int = 0
     duplicate: int = 0
+    reset: bool = False
 
 
 class AtiRdtEmulator:
@@ -82,6 +83,7 @@ class AtiRdtEmulator:
         self._last_counts: tuple[int, int, int, int, int, int] = (0,) * 6
         self.sent: deque[RdtRecord] = deque(maxlen=history)
         self.spike_sent_ns: list[int] = []
+        self.reboots: list[int] = []  # indices into ``sent`` where the sequence restarted
         self.status_sent_at: list[float] = []  # monotonic time of each faulty status record
         self.requests: list[tuple[int, int]] = []
         self.bad_requests = 0
@@ -122,8 +124,8 @@ class AtiRdtEmulator:
 
     # ---- faults ---------------------------------------------------------------------
     def disconnect(self, seconds: float) -> None:
-        """Send nothing for ``seconds`` (cable pulled / box rebooting) and forget the
-        streaming request, as a rebooted box does."""
+        """Send nothing for ``seconds`` (cable pulled / box rebooting), then forget the
+        streaming request and restart the RDT sequence, as a rebooted box does."""
         with self._lock:
             self._faults.silent_until = self._elapsed() + seconds
 
@@ -131,6 +133,11 @@ class AtiRdtEmulator:
         """Skip ``n`` RDT sequence numbers (records lost on the network)."""
         with self._lock:
             self._faults.gap += n
+
+    def reset_sequence(self) -> None:
+        """Start the RDT sequence again from 1 without a pause (a counter reset)."""
+        with self._lock:
+            self._faults.reset = True
 
     def status_error(self, status: int = 0x80000000, records: int = 1) -> None:
         with self._lock:
@@ -215,10 +222,17 @@ class AtiRdtEmulator:
             f.spike_records = max(0, f.spike_records - 1)
             garbage, f.garbage = f.garbage, 0
             duplicate, f.duplicate = f.duplicate, 0
+            reset, f.reset = f.reset, False
         self._ft_seq += 1  # the box samples whether or not anyone listens
         if silent:
+            if self._client is not None or self._rdt_seq:
+                self.reboots.append(len(self.sent))  # where in ``sent`` the counter restarts
             self._client = None  # a rebooted box forgets the request
+            self._rdt_seq = 0  # and counts its packets from 1 again
             return
+        if reset:
+            self.reboots.append(len(self.sent))
+            self._rdt_seq = 0
         counts = self._last_counts if frozen else self._counts(spike)
         self._last_counts = counts
         client = self._client
