@@ -193,7 +193,8 @@ def test_silence_is_a_fault_within_a_control_period_and_streaming_restarts() -> 
     sent = list(emu.sent)
     assert_exact(sink.samples[:n], sent[:reboot])
     assert_exact(sink.samples[n:], sent[reboot:])
-    assert sink.samples[n].sequence is not None and sink.samples[n].sequence < 100
+    first_after = sink.samples[n].sequence
+    assert first_after is not None and first_after < 100
 
 
 def test_spike_and_freeze_come_through_exactly() -> None:

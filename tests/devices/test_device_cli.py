@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
 from devwait import wait_for
@@ -31,7 +32,7 @@ def cli(*argv: str) -> int:
     return code
 
 
-def json_lines(text: str) -> list[dict[str, float | None]]:
+def json_lines(text: str) -> list[dict[str, Any]]:
     return [json.loads(line) for line in text.splitlines() if line.strip()]
 
 
@@ -51,11 +52,11 @@ def test_stream_touchboard_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(set(r) == {"t", "raw", "delta_c", "distance_cm"} for r in rows)
     model = SensorModel.from_spec(SensorModelSpec())
     assert all(r["delta_c"] is None for r in rows[:49])
-    baseline = sum(r["raw"] for r in rows[:50]) / 50  # type: ignore[misc]
+    baseline = sum(r["raw"] for r in rows[:50]) / 50
     for r in rows[50:]:
-        assert r["delta_c"] == pytest.approx(baseline - r["raw"])  # type: ignore[operator]
-        assert r["distance_cm"] == pytest.approx(model.distance_m(r["delta_c"]) * 100)  # type: ignore[arg-type]
-    assert 0 <= rows[0]["t"] < 1.0  # type: ignore[operator]
+        assert r["delta_c"] == pytest.approx(baseline - r["raw"])
+        assert r["distance_cm"] == pytest.approx(model.distance_m(r["delta_c"]) * 100)
+    assert 0 <= rows[0]["t"] < 1.0
 
 
 def test_stream_ati_rdt_tared(capsys: pytest.CaptureFixture[str]) -> None:
@@ -68,7 +69,7 @@ def test_stream_ati_rdt_tared(capsys: pytest.CaptureFixture[str]) -> None:
     rows = json_lines(captured.out)
     assert len(rows) > 100
     assert all(set(r) == {"t", "fx", "fy", "fz", "tx", "ty", "tz"} for r in rows)
-    assert all(abs(r["fz"]) < 1e-9 for r in rows)  # type: ignore[arg-type]
+    assert all(abs(r["fz"]) < 1e-9 for r in rows)
     assert "Hz measured" in captured.err
 
 

@@ -239,8 +239,10 @@ class AtiRdtEmulator:
         if client is None:
             return
         self._rdt_seq = (self._rdt_seq + 1 + gap) % (1 << 32)
-        biased = tuple(c - b for c, b in zip(counts, self._bias, strict=True))
-        record = RdtRecord(self._rdt_seq, self._ft_seq, status, biased)  # type: ignore[arg-type]
+        b = self._bias
+        biased = (counts[0] - b[0], counts[1] - b[1], counts[2] - b[2],
+                  counts[3] - b[3], counts[4] - b[4], counts[5] - b[5])  # fmt: skip
+        record = RdtRecord(self._rdt_seq, self._ft_seq, status, biased)
         packet = encode_record(record)
         try:
             for _ in range(garbage):
@@ -263,7 +265,8 @@ class AtiRdtEmulator:
     def _counts(self, spike: Wrench | None) -> tuple[int, int, int, int, int, int]:
         w = self.source(self._source_t())
         if spike is not None:
-            w = tuple(a + b for a, b in zip(w, spike, strict=True))  # type: ignore[assignment]
+            w = (w[0] + spike[0], w[1] + spike[1], w[2] + spike[2],
+                 w[3] + spike[3], w[4] + spike[4], w[5] + spike[5])  # fmt: skip
         cf, ct = self.counts_per_force, self.counts_per_torque
         return (
             round(w[0] * cf),
