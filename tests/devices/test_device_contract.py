@@ -3,7 +3,8 @@
 By default every check runs on the emulator. In the lab, point a variable at the
 real device and the same checks run on it (nothing is skipped either way):
 ``TRIALRUNNER_TOUCHBOARD=/dev/ttyACM0``, ``TRIALRUNNER_ATI_RDT=192.168.1.1`` with
-``TRIALRUNNER_ATI_RDT_COUNTS=1000000,1000000``, ``TRIALRUNNER_ATI_CAN=socketcan:can0``.
+``TRIALRUNNER_ATI_RDT_COUNTS=1000000,1000000``, ``TRIALRUNNER_ATI_CAN=socketcan:can0``,
+``TRIALRUNNER_NETFT_CAN=socketcan:can0:0x1b0``.
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ from devwait import wait_for
 from trialrunner.devices.base import StreamingSensor
 from trialrunner.drivers.ati_can import AtiNetCanSensor
 from trialrunner.drivers.ati_rdt import AtiRdtSensor
+from trialrunner.drivers.netft_can import NetFtCanSensor
 from trialrunner.drivers.touchboard import TouchBoardSensor
 from trialrunner.emulators.ati_can import AtiCanEmulator
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+from trialrunner.emulators.netft_can import NetFtCanEmulator
 from trialrunner.emulators.touchboard import TouchBoardEmulator
 from trialrunner.types import CapacitanceFrame, ForceSample
 
@@ -66,7 +69,21 @@ def ati_can() -> Iterator[Factory]:
         yield lambda: AtiNetCanSensor("force_torque", params, None)
 
 
-TARGETS = {"touchboard": touchboard, "ati-rdt": ati_rdt, "ati-can": ati_can}
+@contextmanager
+def netft_can() -> Iterator[Factory]:
+    target = os.environ.get("TRIALRUNNER_NETFT_CAN")  # INTERFACE:CHANNEL:BASE_ID
+    with ExitStack() as stack:
+        if target is None:
+            stack.enter_context(NetFtCanEmulator(channel="contract-netft", base_id=0x1B0))
+            target = "virtual:contract-netft:0x1b0"
+        interface, channel, base = target.split(":")
+        params = {"interface": interface, "channel": channel, "base_id": int(base, 0),
+                  "counts_per_force": 1e6, "counts_per_torque": 1e6}  # fmt: skip
+        yield lambda: NetFtCanSensor("force_torque", params, None)
+
+
+TARGETS = {"touchboard": touchboard, "ati-rdt": ati_rdt, "ati-can": ati_can,
+           "netft-can": netft_can}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", sorted(TARGETS))

@@ -1,4 +1,4 @@
-"""``trialrunner emulate touchboard|ati-can|ati-rdt``: run a sensor emulator in the foreground.
+"""``trialrunner emulate DEVICE``: run a sensor emulator (or a rehearsal) in the foreground.
 
 For demos, rehearsals (``rigs/emulated.yaml``) and bring-up without hardware. Each
 emulator speaks the device's real bytes on the real transport and prints where to
@@ -52,6 +52,14 @@ def register(subparsers: Any) -> None:
     cn.add_argument("--base-id", type=lambda s: int(s, 0), default=0x20, help="7-bit base ID")
     _common(cn)
 
+    nf = sub.add_parser("netft-can", help="Net F/T box CAN protocol (assumed layout)")
+    nf.add_argument("--interface", default="virtual", help="python-can interface")
+    nf.add_argument("--channel", required=True, help="bus channel (e.g. vcan0)")
+    nf.add_argument("--base-id", type=lambda s: int(s, 0), default=0x1B0, help="11-bit base ID")
+    nf.add_argument("--counts-per-force", type=float, default=1_000_000)
+    nf.add_argument("--counts-per-torque", type=float, default=1_000_000)
+    _common(nf)
+
     se = sub.add_parser(
         "session", help="rehearse a protocol in real time: emulated sensors, sim robot"
     )
@@ -92,6 +100,7 @@ def _schedule(items: list[str]) -> list[tuple[float, str]]:
 def _build(args: argparse.Namespace) -> Any:
     from trialrunner.emulators.ati_can import AtiCanEmulator
     from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+    from trialrunner.emulators.netft_can import NetFtCanEmulator
     from trialrunner.emulators.touchboard import TouchBoardEmulator
 
     try:
@@ -107,6 +116,12 @@ def _build(args: argparse.Namespace) -> Any:
                 port=args.port, rate_hz=args.rate_hz, seed=args.seed,
                 counts_per_force=args.counts_per_force, counts_per_torque=args.counts_per_torque,
             )  # fmt: skip
+        if args.emulator == "netft-can":
+            return NetFtCanEmulator(
+                interface=args.interface, channel=args.channel, base_id=args.base_id,
+                counts_per_force=args.counts_per_force, counts_per_torque=args.counts_per_torque,
+                seed=args.seed,
+            )  # fmt: skip
         return AtiCanEmulator(
             interface=args.interface, channel=args.channel, base_id=args.base_id, seed=args.seed
         )
@@ -119,7 +134,7 @@ def _where(emulator: Any, args: argparse.Namespace) -> str:
         return f"touchboard DataStream on {emulator.port}"
     if args.emulator == "ati-rdt":
         return f"ati-rdt on udp://{emulator.address} (counts/force {args.counts_per_force:g})"
-    return f"ati-can base 0x{args.base_id:02x} on {args.interface}:{args.channel}"
+    return f"{args.emulator} base 0x{args.base_id:02x} on {args.interface}:{args.channel}"
 
 
 def run(args: argparse.Namespace) -> int:

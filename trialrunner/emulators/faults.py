@@ -13,9 +13,10 @@ from typing import Any
 
 from trialrunner.emulators.ati_can import AtiCanEmulator
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+from trialrunner.emulators.netft_can import NetFtCanEmulator
 from trialrunner.emulators.touchboard import TouchBoardEmulator
 
-Emulator = TouchBoardEmulator | AtiRdtEmulator | AtiCanEmulator
+Emulator = TouchBoardEmulator | AtiRdtEmulator | AtiCanEmulator | NetFtCanEmulator
 Fault = tuple[str, Callable[[Any, list[str]], None]]
 
 
@@ -75,10 +76,19 @@ ATI_CAN: dict[str, Fault] = {
 }  # fmt: skip
 
 
+NETFT_CAN: dict[str, Fault] = {
+    "disconnect": ("SECONDS  answer nothing", lambda e, a: e.disconnect(_f(a, 0))),
+    "freeze": ("SECONDS  repeat the last values", lambda e, a: e.freeze(_f(a, 0))),
+    "spike": ("FZ_N [POLLS=1]  add FZ_N newtons along z",
+              lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1))),
+    "garbage": ("[FRAMES=1]  wrong-length frames", lambda e, a: e.garbage(_i(a, 0, 1))),
+    "missing": ("[POLLS=1]  leave one axis out", lambda e, a: e.missing_axis(_i(a, 0, 1))),
+}  # fmt: skip
 BY_DEVICE: dict[str, dict[str, Fault]] = {
     "touchboard": TOUCHBOARD,
     "ati-rdt": ATI_RDT,
     "ati-can": ATI_CAN,
+    "netft-can": NETFT_CAN,
 }
 
 
@@ -87,6 +97,8 @@ def faults_for(emulator: Emulator) -> dict[str, Fault]:
         return TOUCHBOARD
     if isinstance(emulator, AtiRdtEmulator):
         return ATI_RDT
+    if isinstance(emulator, NetFtCanEmulator):
+        return NETFT_CAN
     return ATI_CAN
 
 
