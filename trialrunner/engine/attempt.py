@@ -41,6 +41,7 @@ from trialrunner.safety import SafetyMonitor
 from trialrunner.types import ContactEvent, Pose, SafetyStop, StopReason
 
 SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
+TARE_S = 0.25  # F/T samples averaged for the tare before the transit
 ARRIVE_TOL_M = 0.003
 ARRIVE_TIMEOUT_S = 3.0
 BASELINE_TIMEOUT_FACTOR = 4.0  # × the nominal time to collect the baseline frames
@@ -107,10 +108,11 @@ class Engine:
         self._cmd = None
         self._tracking = _Tracking(0.0, self._t)
         x0 = self._safe_x()
-        if trial.kind == "calibration":
-            self._run_sweep(trial, participant, model)
-        else:
-            self._run_dressing(trial, participant)
+        if self._tare_here():
+            if trial.kind == "calibration":
+                self._run_sweep(trial, participant, model)
+            else:
+                self._run_dressing(trial, participant)
         self.monitor.halt()
         self._set_phase("ended")
         truth = self.scene.end_trial()
@@ -210,6 +212,9 @@ class Engine:
                 self._write_truth()
                 if not self._send(cmd, "controller"):
                     return
+                # Continue from what the gate sent, not from what was asked: a clamped
+                # step must not wind up into the next one.
+                cmd = self._cmd or cmd
             tick += 1
             if not self._tick(dt):
                 return
@@ -300,6 +305,20 @@ class Engine:
             if not self._tick(self._dt):
                 return False
         return self.monitor.stopped is None
+
+    def _tare_here(self) -> bool:
+        """Tare the F/T where the robot stands before it moves: the sensor's offset
+        (several N on a real sensor) must not count as force during the transit."""
+        self._set_phase("tare")
+        self.streams.start_tare()
+        if not self._hold(TARE_S):
+            return False
+        if self.streams.tare_samples() == 0:
+            self.monitor.trip(StopReason.STALE_FT, self._t, "no F/T samples to tare with")
+            return False
+        self.streams.finish_tare()
+        self.streams.peak_force_n = 0.0  # the peak counts from the first tared sample
+        return True
 
     def _take_baseline(self) -> bool:
         samples = self.streams.model.baseline_samples

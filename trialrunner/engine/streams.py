@@ -91,6 +91,12 @@ class Streams:
         self.baseline = Baseline(samples)
         self._tare = _Mean()
 
+    def start_tare(self) -> None:
+        self._tare = _Mean()
+
+    def tare_samples(self) -> int:
+        return 0 if self._tare is None else self._tare.n
+
     def baseline_done(self) -> bool:
         return self.baseline is not None and self.baseline.value is not None
 
