@@ -213,3 +213,22 @@ def test_a_port_without_datastream_output_fails_open() -> None:
     finally:
         os.close(master)
         os.close(slave)
+
+
+def test_an_error_subscriber_that_raises_does_not_escape_the_reader(tmp_path: Path) -> None:
+    link = tmp_path / "tb"
+
+    def bad(_: BaseException) -> None:
+        raise RuntimeError("error subscriber bug")
+
+    with TouchBoardEmulator(rate_hz=RATE, link=link) as emu:
+        sensor = TouchBoardSensor("cap", {"port": str(link), "reconnect_interval_s": 0.05})
+        frames: list[CapacitanceFrame] = []
+        sensor.subscribe(frames.append)
+        sensor.subscribe_errors(bad)
+        with sensor:
+            assert wait_for(lambda: len(frames) >= 5)
+            emu.disconnect(0.2)
+            assert wait_for(lambda: sensor.stats().disconnects == 1)
+            n = len(frames)
+            assert wait_for(lambda: len(frames) >= n + 5, timeout=3.0)  # the reader lived on

@@ -7,6 +7,7 @@ typo in a rig is a clear error naming the field rather than a silent default.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections import deque
@@ -109,7 +110,10 @@ class GuardedThread:
         try:
             self._body(self.stop)
         except Exception as exc:  # the thread's last resort: report, never escape
-            self._on_error(exc if isinstance(exc, DeviceError) else DeviceError(repr(exc)))
+            error = exc if isinstance(exc, DeviceError) else DeviceError(repr(exc))
+            # an error subscriber that itself raises has nobody left to tell
+            with contextlib.suppress(Exception):
+                self._on_error(error)
 
     def join(self, timeout: float = 2.0) -> None:
         self.stop.set()
@@ -126,4 +130,11 @@ def publish_guarded(
     try:
         publish(sample)
     except Exception as exc:
-        publish_error(DeviceError(f"a subscriber failed on a sample: {exc!r}"))
+        report_guarded(publish_error, DeviceError(f"a subscriber failed on a sample: {exc!r}"))
+
+
+def report_guarded(publish_error: Callable[[BaseException], None], error: BaseException) -> None:
+    """Tell the error subscribers; one that raises must not stop the reader (it has nobody
+    left to tell, and the reader must go on to reconnect)."""
+    with contextlib.suppress(Exception):
+        publish_error(error)

@@ -36,6 +36,7 @@ from trialrunner.drivers._common import (
     RateMeter,
     host_clock,
     publish_guarded,
+    report_guarded,
     validate_params,
 )
 from trialrunner.drivers.ati_can_wire import (
@@ -261,7 +262,7 @@ class AtiNetCanSensor(ForceTorqueSensor):
                     self._silences += 1
                     self._rate.reset()
                     msg = f"ati-can {self.name!r}: no answer for {now - last_ok:.3f} s"
-                    self._publish_error(DeviceError(msg))
+                    report_guarded(self._publish_error, DeviceError(msg))
             next_t += period
             delay = next_t - time.monotonic()
             if delay < -period:
@@ -283,7 +284,7 @@ class AtiNetCanSensor(ForceTorqueSensor):
                 self._status_errors += 1
                 why = describe_status(status)
                 msg = f"ati-can {self.name!r}: status word 0x{status:04x} ({why})"
-                self._publish_error(DeviceError(msg))
+                report_guarded(self._publish_error, DeviceError(msg))
             return
         self._status_bad = False
         w = self.wrench(sg)

@@ -36,6 +36,7 @@ from trialrunner.drivers._common import (
     RateMeter,
     host_clock,
     publish_guarded,
+    report_guarded,
     validate_params,
 )
 from trialrunner.drivers.ati_rdt_wire import (
@@ -204,7 +205,7 @@ class AtiRdtSensor(ForceTorqueSensor):
                 self._rate.reset()
                 self._last_seq = None  # a box that comes back may count from 1 again
                 msg = f"ati-rdt {self.name!r}: no records for {now - last_rx:.3f} s"
-                self._publish_error(DeviceError(msg))
+                report_guarded(self._publish_error, DeviceError(msg))
             if self._silent and now - last_request > self.params.restart_interval_s:
                 last_request = now
                 with contextlib.suppress(OSError):
@@ -252,7 +253,7 @@ class AtiRdtSensor(ForceTorqueSensor):
                 self._status_bad = True
                 self._status_errors += 1
                 msg = f"ati-rdt {self.name!r}: status word 0x{r.status:08x} (sensor fault)"
-                self._publish_error(DeviceError(msg))
+                report_guarded(self._publish_error, DeviceError(msg))
             return
         self._status_bad = False
         cf, ct = self.params.counts_per_force, self.params.counts_per_torque

@@ -27,6 +27,7 @@ from trialrunner.drivers._common import (
     RateMeter,
     host_clock,
     publish_guarded,
+    report_guarded,
     validate_params,
 )
 from trialrunner.drivers.netft_can_wire import (
@@ -179,7 +180,7 @@ class NetFtCanSensor(ForceTorqueSensor):
                     self._silences += 1
                     self._rate.reset()
                     msg = f"netft-can {self.name!r}: no answer for {now - last_ok:.3f} s"
-                    self._publish_error(DeviceError(msg))
+                    report_guarded(self._publish_error, DeviceError(msg))
             next_t += period
             delay = next_t - time.monotonic()
             if delay < -period:

@@ -30,6 +30,7 @@ from trialrunner.drivers._common import (
     RateMeter,
     host_clock,
     publish_guarded,
+    report_guarded,
     validate_params,
 )
 from trialrunner.drivers.touchboard_wire import ELECTRODES, DataStreamParser
@@ -187,7 +188,7 @@ class TouchBoardSensor(CapacitiveSensor):
         self._parser.reset()
         self._rate.reset()
         msg = f"touchboard {self.name!r} on {self.params.port!r} disconnected: {exc}"
-        self._publish_error(DeviceError(msg))
+        report_guarded(self._publish_error, DeviceError(msg))
 
     def _try_reconnect(self, stop: threading.Event) -> None:
         if stop.wait(self.params.reconnect_interval_s):
