@@ -41,6 +41,7 @@ from trialrunner.safety import SafetyMonitor
 from trialrunner.types import ContactEvent, Pose, SafetyStop, StopReason
 
 SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
+TRANSIT_SPEED_M_S = 0.15  # moves between trials, near a seated person
 TARE_S = 0.25  # F/T samples averaged for the tare before the transit
 ARRIVE_TOL_M = 0.003
 ARRIVE_TIMEOUT_S = 3.0
@@ -103,19 +104,25 @@ class Engine:
         self._t = self.clock.now()
         started = self._t
         self._write_marker("start", trial, attempt)
-        self.scene.begin_trial(trial, attempt)
         self.monitor.watch(ft=True, capacitance=True)
         self._cmd = None
         self._tracking = _Tracking(0.0, self._t)
+        clear_z = (participant.fist_height_cm + self.config.workcell.clearance_cm) * CM
+        # A robot left low by a stopped attempt rises clear before the scene changes.
+        ready = self._retreat(clear_z)
+        self.scene.begin_trial(trial, attempt)
         x0 = self._safe_x()
-        if self._tare_here():
+        if ready and self._tare_here():
             if trial.kind == "calibration":
                 self._run_sweep(trial, participant, model)
             else:
                 self._run_dressing(trial, participant)
         self.monitor.halt()
-        self._set_phase("ended")
         truth = self.scene.end_trial()
+        x1 = self._safe_x()
+        if self.monitor.stopped is None:  # a latched stop holds still until it is cleared
+            self._retreat(clear_z)
+        self._set_phase("ended")
         ended = self.clock.now()
         contacts = self.streams.end(ended)
         stop = self.monitor.stopped
@@ -128,7 +135,7 @@ class Engine:
             answered_by=answer.answered_by,
             started_t=started,
             ended_t=ended,
-            x_covered_m=max(0.0, self._safe_x() - x0),
+            x_covered_m=max(0.0, x1 - x0),
             peak_force_n=self.streams.peak_force_n,
             contacts=contacts,
             tracking_error_mean_m=self._tracking.mean() if trial.law == "capacitive_pd" else None,
@@ -266,7 +273,7 @@ class Engine:
     def _travel(self, target: Pose, speed: float | None = None) -> bool:
         """Straight line to ``target`` at ``speed`` (rig maximum by default), rising first
         when the target is higher, so transit never drags anything across the arm."""
-        v = speed or self.config.max_speed_m_s
+        v = speed or min(self.config.max_speed_m_s, TRANSIT_SPEED_M_S)
         pos = self._cmd or self._safe_pose()
         if target.z > pos.z + 1e-6 and (
             abs(target.x - pos.x) > 1e-3 or abs(target.y - pos.y) > 1e-3
@@ -288,6 +295,14 @@ class Engine:
             if not self._send(p, "transit") or not self._tick(self._dt):
                 return False
         return True
+
+    def _retreat(self, clear_z: float) -> bool:
+        """Rise straight up to the clearance height (no-op when already there)."""
+        pose = self._safe_pose()
+        if self.monitor.stopped is not None or pose.z >= clear_z - ARRIVE_TOL_M:
+            return self.monitor.stopped is None
+        self._set_phase("retreat")
+        return self._travel(Pose((pose.x, pose.y, clear_z), pose.orientation))
 
     def _arrive(self, target: Pose) -> bool:
         deadline = self._t + ARRIVE_TIMEOUT_S

@@ -191,6 +191,7 @@ class SimWorld:
             self._trial = None
             self._garment = None
             self._state = gm.HELD
+            self._hold = self._hand  # the participant stays where the arm is, no jump
             self._motion = None
             self._thickness = 0.0
             return truth
