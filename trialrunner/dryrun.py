@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trialrunner.clock import SimClock
+from trialrunner.clock import Clock, SimClock
 from trialrunner.engine import Scene
 from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.protocol.loader import LoadedProtocol, load_protocol, load_rig
@@ -66,7 +66,7 @@ def sim_participant(seed: int, number: int) -> SimParticipant:
     return sample_participant(number, derive_seed(seed, "participant", number))
 
 
-def sim_world(clock: SimClock, loaded: LoadedProtocol, workcell: Any, sim: SimParticipant,
+def sim_world(clock: Clock, loaded: LoadedProtocol, workcell: Any, sim: SimParticipant,
               seed: int) -> SimWorld:  # fmt: skip
     p = loaded.protocol
     return SimWorld(

@@ -65,6 +65,7 @@ def build_runtime(
 
     Refuses (``InputError``) a protocol that asks more than the rig's hard maxima."""
     require_fits_rig(loaded, rig)
+    context = clock if context is None else context  # real drivers stamp on the session clock
     stack = ExitStack()
     try:
         robot = stack.enter_context(open_device("robot", rig, context))

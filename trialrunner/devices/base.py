@@ -95,11 +95,17 @@ class StreamingSensor(Device, Generic[T]):
 
     def _publish(self, sample: T) -> None:
         for callback in self._subscribers:
-            callback(sample)
+            try:
+                callback(sample)
+            except Exception as exc:  # one failing subscriber must not starve the others
+                self._publish_error(exc)
 
     def _publish_error(self, error: BaseException) -> None:
         for callback in self._error_subscribers:
-            callback(error)
+            try:
+                callback(error)
+            except Exception:  # an error handler that fails has nobody left to tell
+                continue
 
     @property
     @abstractmethod

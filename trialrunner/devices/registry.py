@@ -30,6 +30,7 @@ BACKENDS: dict[Role, dict[str, str]] = {
         "sim": "trialrunner.sim.devices:SimForceTorqueSensor",
         "ati-can": "trialrunner.drivers.ati_can:AtiNetCanSensor",
         "ati-rdt": "trialrunner.drivers.ati_rdt:AtiRdtSensor",
+        "netft-can": "trialrunner.drivers.netft_can:NetFtCanSensor",
     },
 }
 
