@@ -11,8 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from trialrunner.devices.registry import Role, available
+from pydantic import BaseModel, ValidationError
+
+from trialrunner.devices.registry import Role, UnknownBackend, available, backend_class
 from trialrunner.errors import InputError, Problem
 from trialrunner.protocol.files import parse_file, read_text
 from trialrunner.protocol.model import ControllerSpec, Protocol, SensorModelSpec, TrialBlock, merge
@@ -92,6 +95,8 @@ def load_rig(path: str | Path) -> LoadedRig:
                     f"no {role} driver named {driver!r}; known: {', '.join(sorted(known))}",
                 )
             )
+        else:
+            problems += _driver_params(path, doc, role, driver, getattr(rig, role).params)
     sim = [role for role in ROLES if getattr(rig, role).driver == "sim"]
     if sim and not rig.simulated:
         problems.append(
@@ -106,6 +111,31 @@ def load_rig(path: str | Path) -> LoadedRig:
     if problems:
         raise InputError(problems)
     return LoadedRig(rig, text, path, doc)
+
+
+def _driver_params(
+    path: Path, doc: YamlDocument, role: str, driver: str, params: dict[str, Any]
+) -> list[Problem]:
+    """Validate a device's parameters with its backend's own model (``Cls.Params``)
+    now, so a bad port or bitrate points at the rig's line before anything opens."""
+    try:
+        cls = backend_class(role, driver)  # type: ignore[arg-type]
+    except UnknownBackend as exc:
+        return [Problem(str(path), *doc.locate((role, "driver")), f"{role}.driver", str(exc))]
+    model = getattr(cls, "Params", None)
+    if not (isinstance(model, type) and issubclass(model, BaseModel)):
+        return []
+    try:
+        model.model_validate(params)
+    except ValidationError as exc:
+        out = []
+        for err in exc.errors():
+            loc = tuple(err["loc"])
+            where = (role, "params", *loc)
+            field = ".".join(str(p) for p in ("params", *loc))
+            out.append(Problem(str(path), *doc.locate(where), f"{role}.{field}", err["msg"]))
+        return out
+    return []
 
 
 def check_against_rig(loaded: LoadedProtocol, rig: LoadedRig) -> list[Problem]:

@@ -170,6 +170,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
     """A Touch Board's FDAT for the plate over the simulated arm."""
 
     FAULTS = ("stop", "error", "freeze")
+    Params = CapacitiveParams  # for loaders that check a rig before opening anything
 
     def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
         super().__init__(name)
@@ -239,6 +240,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
     """An ATI-like six-axis sensor in the tool, reading the simulated forces."""
 
     FAULTS = ("stop", "spike", "error")
+    Params = ForceTorqueParams
 
     def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
         super().__init__(name)
@@ -305,6 +307,8 @@ class SimForceTorqueSensor(ForceTorqueSensor):
 
 class SimRobot(RobotAdapter):
     """The simulated compliant arm; targets go to the world's manipulator."""
+
+    Params = RobotParams
 
     def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
         super().__init__(name)
