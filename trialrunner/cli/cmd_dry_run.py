@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -30,7 +31,10 @@ def register(sub: Any) -> None:
     who.add_argument("--participants", type=int, metavar="N", help="simulate SIM01…SIMnn")
     who.add_argument("--participant", nargs="+", metavar="ID", help="simulated IDs (SIM03 …)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole dry run (default 0)")
-    p.add_argument("--workers", type=int, default=1, metavar="K", help="parallel processes")
+    p.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, metavar="K",
+        help="parallel processes, one session each (default: one per core)",
+    )  # fmt: skip
     p.add_argument("--pace", type=float, metavar="X", help="run the clock at X × real time")
     p.add_argument("--rig", type=Path, default=DEFAULT_RIG, help="simulated rig (rigs/sim.yaml)")
     p.add_argument("--out", type=Path, help="output folder (default: a new folder in runs/)")
@@ -77,9 +81,10 @@ def run(args: argparse.Namespace) -> int:
     require_fits_rig(load_protocol(args.protocol), load_rig(args.rig))
     out = args.out or _new_run_dir()
     jobs = [DryRunJob(args.protocol, args.rig, out, n, args.seed, args.pace) for n in numbers]
+    workers = min(args.workers, len(jobs))
     err = Console(stderr=True)
     started = time.perf_counter()
-    sessions = _run_jobs(jobs, args.workers, err, quiet=args.json)
+    sessions = _run_jobs(jobs, workers, err, quiet=args.json)
     wall = time.perf_counter() - started
     doc = summarize_sessions(sessions)
     if args.json:
