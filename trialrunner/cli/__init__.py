@@ -28,7 +28,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="trialrunner", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="trialrunner",
+        description="Run, record and summarize human-subject trials with an assistive robot.",
+        epilog="Exit codes: 0 success, 1 a run that failed or was refused, 2 bad input.",
+    )
     parser.add_argument("--version", action="version", version=f"trialrunner {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
