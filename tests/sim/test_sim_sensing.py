@@ -25,15 +25,13 @@ from trialrunner.sim.participants import sample_participant
 from trialrunner.sim.sensing import CapacitanceModel, effective_gap
 from trialrunner.types import CapacitanceFrame, Pose
 
-DATA = Path("/work/shared/data/hrl-calibration")
-REPO_DATA = Path(__file__).resolve().parents[2] / "data" / "hrl-calibration"
+DATA = Path(__file__).resolve().parents[1] / "data" / "hrl-calibration"
 
 
 def _data_dir() -> Path:
-    for d in (REPO_DATA, DATA):
-        if d.is_dir():
-            return d
-    pytest.fail("the real calibration sweeps (data/hrl-calibration) are missing")
+    if not DATA.is_dir():
+        pytest.fail(f"the real calibration sweeps are missing: {DATA}")
+    return DATA
 
 
 def fit(dc: np.ndarray, d: np.ndarray) -> tuple[float, float, float]:

@@ -36,8 +36,9 @@ def _pull(rig: Rig, hem_u: float, trial: PlannedTrial, travel: float = 0.8) -> N
     """
     w = rig.world
     assert w._garment is not None
-    z = w.fist_top + w._hold + hem_u + w._garment.hem_below_plate_m
     x = w.fist_x - 0.05
+    rig.move_gated(x, w.fist_y, w.fist_top + 0.25)  # clear of the arm: the fist is placed
+    z = w.fist_top + float(w.truth()["hand_offset_m"]) + hem_u + w._garment.hem_below_plate_m
     rig.move_gated(x, w.fist_y, z)
     for _ in range(round(travel / 0.005)):
         if rig.stopped:
@@ -190,3 +191,27 @@ def test_open_loop_start_dip_matches_the_paper(rig: Rig, still: PlannedTrial) ->
     assert 0.008 < statistics.mean(dips) < 0.016
     assert 0.002 < statistics.pstdev(dips) < 0.008
     assert not math.isnan(dips[0])
+
+
+def test_arm_stays_put_after_a_trial_until_the_robot_is_clear(rig: Rig, protocol: Protocol) -> None:
+    """A tilted arm does not jump back to the mark into the plate between trials."""
+    w = rig.world
+    tilt = _trial(protocol, "tilt-gown")
+    w.begin_trial(tilt, 3)
+    rig.move_gated(w.fist_x - 0.05, w.fist_y, w.fist_top + 0.25)
+    x = w.fist_x - 0.05
+    for _ in range(80):  # pull along the arm, following the hand 6 cm above it
+        x += 0.005
+        hand = float(w.truth()["hand_offset_m"])
+        z = w.fist_top + 0.06 + hand * (1 - (x - w.fist_x) / w.body.arm_length_m)
+        rig.robot.move_to(Pose((x, w.fist_y, z)))
+        rig.sleep(0.1)
+    w.end_trial()
+    moved = float(w.truth()["hand_offset_m"])
+    assert abs(moved) > 0.02  # the trial ended with the arm away from the mark
+    w.begin_trial(_trial(protocol, "tilt-shirt"), 4)
+    rig.sleep(1.0)
+    assert float(w.truth()["hand_offset_m"]) == moved  # still where it was
+    assert float(w.truth()["distance_m"]) > 0.0
+    rig.move_gated(x, w.fist_y, w.fist_top + 0.25)
+    assert abs(float(w.truth()["hand_offset_m"])) < 0.04  # back at the mark (± hold error)

@@ -34,7 +34,7 @@ import random
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -49,7 +49,7 @@ from trialrunner.errors import InputError
 from trialrunner.sim import sensing
 from trialrunner.sim.noise import Ar1Noise, GaussianStream
 from trialrunner.sim.world import SimWorld
-from trialrunner.types import CapacitanceFrame, ForceSample, MotionCommand, Pose
+from trialrunner.types import CapacitanceFrame, ForceSample, Pose
 
 
 @dataclass(frozen=True, slots=True)
@@ -303,6 +303,13 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         return True
 
 
+class ReceivedCommand(NamedTuple):
+    """A target the robot received, and when (``c.t`` / ``c[0]``, ``c.target`` / ``c[1]``)."""
+
+    t: float
+    target: Pose
+
+
 class SimRobot(RobotAdapter):
     """The simulated compliant arm; targets go to the world's manipulator."""
 
@@ -311,7 +318,7 @@ class SimRobot(RobotAdapter):
         self.params: RobotParams = _params(RobotParams, name, params)
         ctx = _context(context)
         self.clock, self.world = ctx.clock, ctx.world
-        self.commands: list[MotionCommand] = []
+        self.commands: list[ReceivedCommand] = []
         self.halts: list[float] = []
         self._error_at = math.inf
 
@@ -328,7 +335,7 @@ class SimRobot(RobotAdapter):
 
     def _move_to(self, target: Pose) -> None:
         t = self.clock.now()
-        self.commands.append(MotionCommand(t, target))
+        self.commands.append(ReceivedCommand(t, target))
         if t >= self._error_at:
             raise DeviceError(f"{self.name}: controller rejected the command (injected)")
         x, y, z = target.position

@@ -4,8 +4,10 @@ Robot frame (REP 103, metres): the fist top is at (fist_x, fist_y, fist_height)
 = (workcell.fist_x_cm, workcell.fist_y_cm, participant.fist_height_cm) / 100,
 and the arm runs along +x from the fist to the shoulder at fist_x + arm length.
 Each trial the participant places the fist at the mark with an error of
-``Body.hold_sd_m`` (s.d. 0.5–1 cm), then moves as the trial's motion profile says
-(``motion.py``).
+``Body.hold_sd_m`` (s.d. 0.5–1 cm) once the robot is 20 cm or more above the mark
+(until then the arm stays where the last trial left it: nobody moves an arm into
+a robot), holds it there, and moves as the trial's motion profile says
+(``motion.py``) once the robot, having been clear, starts pulling along the arm.
 
 ``advance_to(t)`` is lazy and idempotent: every query first advances the physics
 to its time, in internal steps of at most 10 ms (the manipulator's lags are
@@ -54,6 +56,7 @@ GRIPPER_BELOW_SENSOR_M = 0.06  # lever arm of garment forces about the sensor
 PLATE_BELOW_SENSOR_M = 0.04  # lever arm of contact forces
 SAG_TRIAL_SD = 0.45
 START_VX_M_S = 0.01  # the robot pulling along the arm: the participant's cue
+PLACE_CLEARANCE_M = 0.20  # robot this far above the mark: the fist can be re-placed
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,7 +113,8 @@ class SimWorld:
             self.fist_top + workcell.clearance_cm * CM,
         )
         self.robot = Manipulator(home)
-        self._hold = 0.0
+        self._hold = 0.0  # where the hand rests (offset from the mark) when not moving
+        self._placement: float | None = None  # where it will be put for the next trial
         self._motion: HandMotion | None = None
         self._hand = 0.0
         self._thickness = 0.0
@@ -149,7 +153,9 @@ class SimWorld:
                     )
                 self._thickness = cspec.thickness_cm * CM
             self._state = gm.HELD
-            self._hold = rng.gauss(0.0, self.body.hold_sd_m)
+            # the participant puts the fist back at the mark (with their error) once the
+            # robot is clear of the arm; until then the arm stays where the last trial left it
+            self._placement = rng.gauss(0.0, self.body.hold_sd_m)
             self._motion = HandMotion(
                 trial.motion,
                 None,  # starts when the robot starts pulling along the arm
@@ -191,6 +197,7 @@ class SimWorld:
             self._trial = None
             self._garment = None
             self._state = gm.HELD
+            self._hold = self._hand  # the participant stops moving where the arm is
             self._motion = None
             self._thickness = 0.0
             return truth
@@ -235,10 +242,17 @@ class SimWorld:
     def _update_geometry(self) -> None:
         m = self._motion
         r = self.robot
-        if m is not None and m.t0 is None and r.velocity()[0] > START_VX_M_S:
+        x, _, z = r.position()
+        if self._placement is not None and z - self.fist_top > PLACE_CLEARANCE_M:
+            self._hold, self._placement = self._placement, None
+        if (
+            m is not None
+            and m.t0 is None
+            and self._placement is None  # placed at the mark this trial
+            and r.velocity()[0] > START_VX_M_S
+        ):
             m.start(self._t)
         self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
-        x, _, z = r.position()
         self._x, self._z = x, z
         gap = self.arm.plate_distance(x - self.fist_x, z - self.fist_top, self._hand)
         self._gap = gap - self._thickness
