@@ -132,13 +132,30 @@ def test_pressing_the_plate_into_the_arm_pushes_back(rig: Rig) -> None:
     w = rig.world
     rig.move_gated(w.fist_x + 0.04, w.fist_y, w.fist_top + 0.01)
     rig.baseline_and_tare(20)
-    rig.move_gated(w.fist_x + 0.04, w.fist_y, w.fist_top - 0.003, speed=0.01)
+    rig.move_gated(w.fist_x + 0.04, w.fist_y, w.fist_top - 0.0015, speed=0.01)
     rig.sleep(3.0)  # let the compliant arm settle onto its target
     truth = w.truth()
-    assert truth["distance_m"] == pytest.approx(-0.003, abs=3e-4)
-    assert truth["fz"] == pytest.approx(1500 * 0.003, rel=0.1)
+    assert truth["distance_m"] == pytest.approx(-0.0015, abs=2e-4)
+    assert truth["fz"] == pytest.approx(1500 * 0.0015, rel=0.15)
     assert rig.force is not None
-    assert rig.force.force[2] - rig.tare[2] == pytest.approx(4.5, abs=0.5)
+    assert rig.force.force[2] - rig.tare[2] == pytest.approx(2.25, abs=0.4)
+
+
+def test_a_participant_pressed_on_pulls_the_arm_away(rig: Rig) -> None:
+    w = rig.world
+    rig.move_gated(w.fist_x + 0.04, w.fist_y, w.fist_top + 0.01)
+    rig.sleep(2.0)
+    rig.robot.move_to(Pose((w.fist_x + 0.04, w.fist_y, w.fist_top - 0.006)))
+    peak = 0.0
+    for _ in range(10):
+        rig.sleep(0.05)
+        peak = max(peak, float(w.truth()["fz"]))
+    assert peak > 5.0  # pressed hard
+    rig.robot.halt()  # as after a force stop: the robot holds where it is
+    rig.sleep(1.0)
+    truth = w.truth()
+    assert truth["distance_m"] > 0.009 and truth["fz"] == 0.0  # the arm moved away
+    assert truth["fist_top_m"] < w.fist_top - 0.01
 
 
 def test_random_tilt_stays_within_amplitude_and_speed() -> None:

@@ -8,6 +8,8 @@ Each trial the participant places the fist at the mark with an error of
 (until then the arm stays where the last trial left it: nobody moves an arm into
 a robot), holds it there, and moves as the trial's motion profile says
 (``motion.py``) once the robot, having been clear, starts pulling along the arm.
+Pressed on by the plate for more than a reaction time (0.3 s, ≥ 2 mm ≈ 3 N), the
+participant pulls the whole arm down and away until it is 1 cm clear.
 
 ``advance_to(t)`` is lazy and idempotent: every query first advances the physics
 to its time, in internal steps of at most 10 ms (the manipulator's lags are
@@ -57,6 +59,14 @@ PLATE_BELOW_SENSOR_M = 0.04  # lever arm of contact forces
 SAG_TRIAL_SD = 0.45
 START_VX_M_S = 0.01  # the robot pulling along the arm: the participant's cue
 PLACE_CLEARANCE_M = 0.20  # robot this far above the mark: the fist can be re-placed
+# Pressed on by the plate (≥ 2 mm, ~3 N) for longer than a reaction time, a participant
+# lowers the arm at 10 cm/s until it is 1 cm clear (at most 15 cm); the arm returns to
+# the mark when the fist is next placed.
+WITHDRAW_PRESS_M = 0.002
+WITHDRAW_CLEAR_M = 0.01
+WITHDRAW_REACTION_S = 0.3
+WITHDRAW_SPEED_M_S = 0.10
+WITHDRAW_MAX_M = 0.15
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,6 +125,8 @@ class SimWorld:
         self.robot = Manipulator(home)
         self._hold = 0.0  # where the hand rests (offset from the mark) when not moving
         self._placement: float | None = None  # where it will be put for the next trial
+        self._drop = 0.0  # how far the participant has pulled the whole arm down, away
+        self._pressed_s = 0.0  # how long the plate has been pressing on the arm
         self._motion: HandMotion | None = None
         self._hand = 0.0
         self._thickness = 0.0
@@ -236,8 +248,18 @@ class SimWorld:
                 self._contact_s += dt
                 if -self._gap > self._max_pen:
                     self._max_pen = -self._gap
+            self._withdraw(dt)
             if self._gap < self._min_gap:
                 self._min_gap = self._gap
+
+    def _withdraw(self, dt: float) -> None:
+        """A participant pressed on by the plate pulls the arm down and away."""
+        if self._gap < -WITHDRAW_PRESS_M:
+            self._pressed_s += dt
+        elif self._gap > WITHDRAW_CLEAR_M:
+            self._pressed_s = 0.0
+        if self._pressed_s > WITHDRAW_REACTION_S and self._drop < WITHDRAW_MAX_M:
+            self._drop += WITHDRAW_SPEED_M_S * dt
 
     def _update_geometry(self) -> None:
         m = self._motion
@@ -245,6 +267,7 @@ class SimWorld:
         x, _, z = r.position()
         if self._placement is not None and z - self.fist_top > PLACE_CLEARANCE_M:
             self._hold, self._placement = self._placement, None
+            self._drop = 0.0
         if (
             m is not None
             and m.t0 is None
@@ -254,7 +277,8 @@ class SimWorld:
             m.start(self._t)
         self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
         self._x, self._z = x, z
-        gap = self.arm.plate_distance(x - self.fist_x, z - self.fist_top, self._hand)
+        z_rel = z - self.fist_top + self._drop
+        gap = self.arm.plate_distance(x - self.fist_x, z_rel, self._hand)
         self._gap = gap - self._thickness
 
     def _update_garment(self) -> None:
@@ -274,7 +298,7 @@ class SimWorld:
             return
         if not self._armed:  # still coming back from behind the fist
             return
-        fist_top = self.fist_top + self._hand
+        fist_top = self.fist_top + self._hand - self._drop
         hem_z = z - g.hem_below_plate_m
         u = hem_z - fist_top
         self._entry_t, self._entry_u = self._t, u
@@ -368,7 +392,7 @@ class SimWorld:
             self._advance(self.clock.now())
             x, y, z = self.robot.position()
             s = x - self.fist_x
-            height = self.arm.height(s, self._hand)
+            height = self.arm.height(s, self._hand) - self._drop
             fx, fy, fz = self._interaction()
             return {
                 "t": self._t,
@@ -378,7 +402,7 @@ class SimWorld:
                 "plate_z_m": z,
                 "arm_height_m": self.fist_top + height if math.isfinite(height) else math.nan,
                 "hand_offset_m": self._hand,
-                "fist_top_m": self.fist_top + self._hand,
+                "fist_top_m": self.fist_top + self._hand - self._drop,
                 "garment_state": "none" if self._garment is None else self._state,
                 "sleeve_progress_m": self._progress,
                 "fx": fx,
