@@ -112,7 +112,7 @@ class _Sampler:
         self._gen += 1
         k = math.floor(self.clock.now() / self.period) + 1
         if isinstance(self.clock, SimClock):
-            self._schedule(k, self._gen)
+            self._schedule_from(k, self._gen, self.clock)
         else:
             self._stop.clear()
             self._thread = threading.Thread(target=self._run, args=(k,), daemon=True)
@@ -125,15 +125,18 @@ class _Sampler:
             self._thread.join(timeout=1.0)
         self._thread = None
 
-    def _schedule(self, k: int, gen: int) -> None:
-        clock = self.clock
-        assert isinstance(clock, SimClock)
+    def _schedule_from(self, k0: int, gen: int, clock: SimClock) -> None:
+        """One event per sample; the event reschedules itself until stopped."""
+        period, fire, schedule = self.period, self.fire, clock.schedule
+        k = k0
 
         def event(t: float) -> None:
-            if gen == self._gen and self.fire(t):
-                self._schedule(k + 1, gen)
+            nonlocal k
+            if gen == self._gen and fire(t):
+                k += 1
+                schedule(k * period, event)
 
-        clock.schedule(k * self.period, event)
+        schedule(k * period, event)
 
     def _run(self, k: int) -> None:
         while not self._stop.is_set():

@@ -12,7 +12,9 @@ Pressed on by the plate for more than a reaction time (0.3 s, ≥ 2 mm ≈ 3 N),
 participant pulls the whole arm down and away until it is 1 cm clear.
 
 ``advance_to(t)`` is lazy and idempotent: every query first advances the physics
-to its time, in internal steps of at most 10 ms (the manipulator's lags are
+to its time (times within 1 µs of the last step count as the same instant: the
+engine's tick times and the sensors' sample times differ by float rounding), in
+internal steps of at most 10 ms (the manipulator's lags are
 solved exactly within a step; the garment's state machine and the contact
 statistics are updated once per step). A query for a time already reached
 changes nothing, so the same world runs on a ``SimClock`` (queries come from
@@ -51,6 +53,7 @@ from trialrunner.sim.sensing import effective_gap
 CM = 0.01
 G = 9.81
 MAX_STEP_S = 0.01
+MIN_STEP_S = 1e-6
 TOOL_MASS_KG = 0.45
 SKIN_STIFFNESS_N_M = 1500.0
 SKIN_FRICTION = 0.4
@@ -115,7 +118,7 @@ class SimWorld:
         self.fist_y = workcell.fist_y_cm * CM
         self.fist_top = participant.entry.fist_height_cm * CM
         self.arm = ArmSurface(self.body)
-        self._lock = threading.RLock()
+        self._lock = threading.Lock()  # devices on threads (wall clock) query concurrently
         self._t = clock.now()
         home = (
             self.fist_x - workcell.lead_in_cm * CM,
@@ -233,6 +236,8 @@ class SimWorld:
             self._advance(t)
 
     def _advance(self, t: float) -> None:
+        if t - self._t < MIN_STEP_S:  # the same instant (clocks' float drift): nothing to do
+            return
         while self._t < t:
             dt = t - self._t
             if dt > MAX_STEP_S:
@@ -347,7 +352,8 @@ class SimWorld:
     def sensor_wrench(self, t: float) -> tuple[float, float, float, float, float, float]:
         """Force (N) and torque (N·m) at the F/T sensor, robot frame, before bias and noise."""
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:
+                self._advance(t)
             fx, fy, fz = self._interaction()
             mag = math.sqrt(fx * fx + fy * fy + fz * fz)
             if mag > self._max_force:
@@ -366,7 +372,8 @@ class SimWorld:
     def sensing_gap(self, t: float) -> float:
         """The capacitive plate's dielectric-weighted gap to the skin (m)."""
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:
+                self._advance(t)
             return effective_gap(self._gap, self._thickness)
 
     def command(self, t: float, x: float, y: float, z: float) -> None:
@@ -381,7 +388,8 @@ class SimWorld:
 
     def ee_position(self, t: float) -> tuple[float, float, float]:
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:
+                self._advance(t)
             return self.robot.position()
 
     # ---- ground truth -------------------------------------------------------------
