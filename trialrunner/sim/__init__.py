@@ -2,7 +2,18 @@
 
 A dry run runs the real engine against these: ``SimWorld`` is the physics (one
 participant at the rig, on the session clock) and ``devices`` are the ``sim``
-backends of the robot, capacitive and force/torque roles.
+backends of the robot, capacitive and force/torque roles. Nothing here knows the
+paper's results: outcomes follow from where the robot really is relative to the
+arm, what the sensor reads there and what the engine does with it.
+
+Modules (each docstring gives its equations and where the numbers come from):
+``participants`` (who: anthropometrics, coupling, how they move), ``arm`` (the
+tapered arm's top surface and the plate's distance to it), ``motion`` (the hand's
+vertical offset over a trial), ``manipulator`` (the compliant low-gain end
+effector: lag and start-of-motion sag), ``garment`` (the sleeve opening, what the
+fist does to it, drag and catch forces), ``sensing`` (FDAT counts from distance),
+``noise`` (cheap deterministic noise), ``world`` (all of it on one clock) and
+``devices`` (the robot, Touch Board and F/T backends, with fault injection).
 """
 
 from trialrunner.sim.participants import (

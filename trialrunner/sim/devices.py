@@ -14,8 +14,9 @@ advances once for both).
 - ``SimCapacitiveSensor``: ``CapacitanceFrame(t, raw_counts=FDAT)`` per frame
   (``sensing.py`` for the counts).
 - ``SimForceTorqueSensor``: untared ``ForceSample`` (N, N·m, robot frame) = the
-  world's wrench + this sensor's bias (a few N, as an un-biased ATI Mini45 reads;
-  the host tares) + white noise (0.05 N, 0.002 N·m s.d.; the Mini45's resolution
+  world's wrench + this sensor's bias (up to ±2 N per axis and ±0.1 N·m, drawn
+  per sensor: the offset an ATI Mini45 shows some time after its last bias; the
+  host tares) + white noise (0.05 N, 0.002 N·m s.d.; the Mini45's resolution
   is 1/16 N) and a ``sequence`` counter.
 - ``SimRobot``: forwards targets to the world's manipulator; ``pose()`` is the
   measured pose; ``halt()`` holds the measured position at once. Every target is
@@ -74,7 +75,7 @@ class ForceTorqueParams(_Params):
     rate_hz: float = Field(100.0, gt=0, le=10000)
     noise_n: float = Field(0.05, ge=0, le=5)
     noise_nm: float = Field(0.002, ge=0, le=1)
-    bias_n: float = Field(3.0, ge=0, le=50, description="Scale of the untared offset (N).")
+    bias_n: float = Field(2.0, ge=0, le=50, description="Scale of the untared offset (N).")
 
 
 class RobotParams(_Params):

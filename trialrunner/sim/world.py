@@ -74,7 +74,15 @@ WITHDRAW_MAX_M = 0.15
 
 @dataclass(frozen=True, slots=True)
 class TrialTruth:
-    """What physically happened in one trial (the simulator's ground truth)."""
+    """What physically happened in one trial (the simulator's ground truth).
+
+    ``outcome`` answers the protocol's question "are the arm and shoulder both in
+    the sleeve?" as the lab classified it: ``success`` when the fist went into the
+    opening and the armhole reached within 6 cm of the shoulder; ``caught`` when the
+    hem caught on the fist, or the fist went in but the pull stopped short (the
+    sleeve is stuck part-way on the arm); ``missed`` when the opening passed above
+    the fist or never reached it.
+    """
 
     outcome: str  # success | caught | missed
     garment: str | None
