@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 
 import pytest
 
@@ -47,3 +48,31 @@ def test_tilt_moves_the_hand_fully_and_the_shoulder_by_the_lift(arm: ArmSurface)
     lifted = arm.height(body.arm_length_m, hand=0.1) - arm.height(body.arm_length_m)
     assert lifted == pytest.approx(0.1 * body.lift_fraction)
     assert arm.plate_distance(0.04, 0.05, 0.02) == pytest.approx(0.03)
+
+
+def _brute_distance(arm: ArmSurface, s_plate: float, z_plate: float, hand: float) -> float:
+    """Nearest surface point by dense sampling (0.5 mm) of the whole arm."""
+    best = math.inf
+    lo, hi = s_plate - HALF_PLATE, s_plate + HALF_PLATE
+    grid = [k * 0.0005 for k in range(int(arm.end / 0.0005) + 1)]
+    for s in [*grid, lo, hi, *arm.s]:
+        if not 0.0 <= s <= arm.end:
+            continue
+        g = z_plate - arm.height(s, hand)
+        off = lo - s if s < lo else (s - hi if s > hi else 0.0)
+        d = g if off == 0.0 else (math.hypot(g, off) if g > 0.0 else off)
+        best = min(best, d)
+    return best
+
+
+def test_plate_distance_agrees_with_brute_force(arm: ArmSurface) -> None:
+    rng = random.Random(4)
+    for _ in range(60):
+        s_plate = rng.uniform(-0.2, arm.end + 0.05)
+        z_plate = rng.uniform(-0.01, 0.25)
+        hand = rng.uniform(-0.2, 0.2)
+        ours = arm.plate_distance(s_plate, z_plate, hand)
+        ref = _brute_distance(arm, s_plate, z_plate, hand)
+        # ours looks at the footprint's ends and the knots: never nearer than the truth,
+        # and within a few mm of it (a sloped segment's inside can be a little nearer)
+        assert ref - 1e-9 <= ours <= ref + 0.003, (s_plate, z_plate, hand)

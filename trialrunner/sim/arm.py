@@ -81,6 +81,11 @@ class ArmSurface:
             b.r_shoulder_m,
         )
         self._n = len(knots)
+        # slope of the segment ending at each knot (index 0 unused)
+        slopes = [
+            (self.z[i] - self.z[i - 1]) / (self.s[i] - self.s[i - 1]) for i in range(1, self._n)
+        ]
+        self._slope = (0.0, *slopes)
 
     def height(self, s: float, hand: float = 0.0) -> float:
         """Top surface at ``s`` (−inf where there is no body) with hand offset ``hand``."""
@@ -122,36 +127,47 @@ class ArmSurface:
         """
         lo = s_plate - HALF_PLATE
         hi = s_plate + HALF_PLATE
-        best = math.inf
-        length = self.length
+        length, end = self.length, self.end
+        ks, kz, slope = self.s, self.z, self._slope
         lift = hand * self.lift
         rot = (hand - lift) / length  # surface offset = lift + rot·(L − s) for s < L
-        end = self.end
-        # straight down: the footprint's ends and every knot under it
+        zp = z_plate - lift  # plate height over the lifted (not yet rotated) arm
+        best = math.inf
+        # straight down to the footprint's ends (inside the body)
         if 0.0 <= lo <= end:
-            best = z_plate - self._level(lo) - lift - (rot * (length - lo) if lo < length else 0.0)
+            j = bisect_left(ks, lo)
+            level = kz[j - 1] + slope[j] * (lo - ks[j - 1]) if j else kz[0]
+            best = zp - level - (rot * (length - lo) if lo < length else 0.0)
         if 0.0 <= hi <= end:
-            g = z_plate - self._level(hi) - lift - (rot * (length - hi) if hi < length else 0.0)
+            j = bisect_left(ks, hi)
+            level = kz[j - 1] + slope[j] * (hi - ks[j - 1]) if j else kz[0]
+            g = zp - level - (rot * (length - hi) if hi < length else 0.0)
             if g < best:
                 best = g
-        ks, kz = self.s, self.z
+        # knots under the footprint (straight down) or near it (diagonally)
         n = self._n
         i = bisect_left(ks, lo - FRINGE_M)
         while i < n:
             s = ks[i]
             if s > hi + FRINGE_M:
                 break
-            g = z_plate - kz[i] - lift - (rot * (length - s) if s < length else 0.0)
+            off = lo - s if s < lo else (s - hi if s > hi else 0.0)
+            if off > 0.0 and off >= best:  # a diagonal is at least the horizontal offset
+                i += 1
+                continue
+            g = zp - kz[i] - (rot * (length - s) if s < length else 0.0)
             i += 1
-            if lo <= s <= hi:
+            if off == 0.0:  # under the footprint: straight down
                 if g < best:
                     best = g
-                continue
-            # outside the footprint: the diagonal to that edge of the body
-            off = lo - s if s < lo else s - hi
-            if off >= best:  # the diagonal is at least the horizontal offset
                 continue
             d = math.sqrt(g * g + off * off) if g > 0.0 else off
             if d < best:
                 best = d
+        if best == math.inf:  # far beyond either end: the diagonal to that end
+            j = 0 if hi < 0.0 else n - 1
+            s = ks[j]
+            off = lo - s if s < lo else s - hi
+            g = zp - kz[j] - (rot * (length - s) if s < length else 0.0)
+            best = math.sqrt(g * g + off * off) if g > 0.0 else off
         return best
