@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trialrunner.clock import SimClock
+from trialrunner.clock import Clock, SimClock
 from trialrunner.engine import Scene
 from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.protocol.loader import LoadedProtocol, load_protocol, load_rig
@@ -66,7 +66,7 @@ def sim_participant(seed: int, number: int) -> SimParticipant:
     return sample_participant(number, derive_seed(seed, "participant", number))
 
 
-def sim_world(clock: SimClock, loaded: LoadedProtocol, workcell: Any, sim: SimParticipant,
+def sim_world(clock: Clock, loaded: LoadedProtocol, workcell: Any, sim: SimParticipant,
               seed: int) -> SimWorld:  # fmt: skip
     p = loaded.protocol
     return SimWorld(
@@ -89,16 +89,19 @@ def run_participant(job: DryRunJob) -> Path:
     )
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS, pace=job.pace)
     world = sim_world(clock, loaded, rig.rig.workcell, sim, job.seed)
-    extra = {"sim_seed": job.seed}
-    store = create_store(job.out, loaded, rig, participant, plan, dry_run=True, extra=extra)
     scene = SimScene(world, job.seed)
-    with build_runtime(
-        loaded, rig, clock, scene, GroundTruthOutcomes(), SimContext(clock, world)
-    ) as rt:
-        meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
-        session = Session(store, rt.engine, plan, participant, meta)
-        session.journal("session_start", participant=participant.id, seed=plan.seed, dry_run=True)
-        session.run()
+    ctx = SimContext(clock, world)
+    # Devices first: a rig that cannot open leaves no session folder behind.
+    with build_runtime(loaded, rig, clock, scene, GroundTruthOutcomes(), ctx) as rt:
+        extra = {"sim_seed": job.seed}
+        with create_store(
+            job.out, loaded, rig, participant, plan, dry_run=True, extra=extra
+        ) as store:
+            meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
+            session = Session(store, rt.engine, plan, participant, meta)
+            session.journal("session_start", participant=participant.id, seed=plan.seed,
+                            dry_run=True)  # fmt: skip
+            session.run()
     return store.dir
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
 from devwait import wait_for
@@ -31,7 +32,7 @@ def cli(*argv: str) -> int:
     return code
 
 
-def json_lines(text: str) -> list[dict[str, float | None]]:
+def json_lines(text: str) -> list[dict[str, Any]]:
     return [json.loads(line) for line in text.splitlines() if line.strip()]
 
 
@@ -51,11 +52,11 @@ def test_stream_touchboard_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(set(r) == {"t", "raw", "delta_c", "distance_cm"} for r in rows)
     model = SensorModel.from_spec(SensorModelSpec())
     assert all(r["delta_c"] is None for r in rows[:49])
-    baseline = sum(r["raw"] for r in rows[:50]) / 50  # type: ignore[misc]
+    baseline = sum(r["raw"] for r in rows[:50]) / 50
     for r in rows[50:]:
-        assert r["delta_c"] == pytest.approx(baseline - r["raw"])  # type: ignore[operator]
-        assert r["distance_cm"] == pytest.approx(model.distance_m(r["delta_c"]) * 100)  # type: ignore[arg-type]
-    assert 0 <= rows[0]["t"] < 1.0  # type: ignore[operator]
+        assert r["delta_c"] == pytest.approx(baseline - r["raw"])
+        assert r["distance_cm"] == pytest.approx(model.distance_m(r["delta_c"]) * 100)
+    assert 0 <= rows[0]["t"] < 1.0
 
 
 def test_stream_ati_rdt_tared(capsys: pytest.CaptureFixture[str]) -> None:
@@ -68,7 +69,7 @@ def test_stream_ati_rdt_tared(capsys: pytest.CaptureFixture[str]) -> None:
     rows = json_lines(captured.out)
     assert len(rows) > 100
     assert all(set(r) == {"t", "fx", "fy", "fz", "tx", "ty", "tz"} for r in rows)
-    assert all(abs(r["fz"]) < 1e-9 for r in rows)  # type: ignore[arg-type]
+    assert all(abs(r["fz"]) < 1e-9 for r in rows)
     assert "Hz measured" in captured.err
 
 
@@ -134,9 +135,9 @@ def test_emulate_touchboard_with_link_and_scheduled_fault(tmp_path: Path) -> Non
                 "--rate-hz",
                 "100",
                 "--seconds",
-                "1.5",
+                "4",
                 "--fault",
-                "0.6 disconnect 0.3",
+                "1.5 disconnect 0.3",
             )
         )
     )
@@ -177,3 +178,19 @@ def test_fault_commands_reach_each_emulator() -> None:
 def test_emulate_rejects_a_bad_schedule_before_starting() -> None:
     with pytest.raises(InputError, match="unknown fault 'explode'"):
         cli("emulate", "ati-rdt", "--port", "0", "--fault", "0.1 explode")
+
+
+def test_human_output_shows_status_lines_and_the_rate(capsys: pytest.CaptureFixture[str]) -> None:
+    with TouchBoardEmulator(rate_hz=100) as emu:
+        assert cli("sensor", "stream", "--touchboard", emu.port, "--seconds", "0.8") == 0
+    out = capsys.readouterr()
+    lines = [line for line in out.out.splitlines() if line.startswith("capacitive")]
+    assert 3 <= len(lines) <= 12  # about ten a second, not one per frame
+    assert "Hz)" in lines[-1] and ("ΔC=" in lines[-1] or "baseline" in lines[-1])
+    assert "samples" in out.err and "malformed_lines" in out.err
+
+
+def test_devices_human_output(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli("devices", "--can-interface", "virtual") == 0
+    out = capsys.readouterr().out
+    assert "Serial ports" in out and "CAN interfaces" in out

@@ -21,7 +21,7 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from trialrunner.errors import InputError, Problem, report_input_error
-from trialrunner.participant import Participant, simulated_participant
+from trialrunner.participant import MAX_NUMBER, Participant, simulated_participant
 from trialrunner.protocol.loader import (
     LoadedProtocol,
     LoadedRig,
@@ -58,19 +58,28 @@ def register(subparsers: Any) -> None:
     sub.required = True
 
     check = sub.add_parser("check", help="validate protocol files")
-    check.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    check.add_argument(
+        "files", nargs="+", type=Path, metavar="FILE", help="protocol files (a folder: its *.yaml)"
+    )
     check.add_argument("--rig", type=Path, help="also check against this rig's hard maxima")
     check.set_defaults(func=run_check)
 
     plan = sub.add_parser("plan", help="the trials of one participant's session, in order")
-    plan.add_argument("file", type=Path, metavar="FILE")
+    plan.add_argument("file", type=Path, metavar="FILE", help="the protocol")
     who = plan.add_mutually_exclusive_group(required=True)
     who.add_argument("--participant", metavar="ID", help="registry ID, or SIM01… (simulated)")
-    who.add_argument("--participant-number", type=_positive_int, metavar="N")
+    who.add_argument(
+        "--participant-number",
+        type=_positive_int,
+        metavar="N",
+        help="plan for enrollment number N (a simulated participant, SIM0N)",
+    )
     plan.add_argument(
         "--participants", type=Path, metavar="DIR", help="registry folder (default participants/)"
     )
-    plan.add_argument("--seed", type=_seed, help="seed for randomized orders (default: random)")
+    plan.add_argument(
+        "--seed", type=_seed, metavar="S", help="seed for randomized orders (default: chosen)"
+    )
     plan.add_argument("--json", action="store_true", help="machine-readable output")
     plan.set_defaults(func=run_plan)
 
@@ -84,8 +93,8 @@ def _positive_int(text: str) -> int:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be 1 or more, not {value}")
+    if not 1 <= value <= MAX_NUMBER:
+        raise argparse.ArgumentTypeError(f"must be from 1 to {MAX_NUMBER}, not {value}")
     return value
 
 
@@ -108,7 +117,7 @@ def run_check(args: argparse.Namespace) -> int:
         except InputError as exc:
             problems += exc.problems
     rig_failed = bool(problems)  # then no protocol is OK: none was checked against it
-    for path in args.files:
+    for path in _expand(args.files):
         try:
             loaded = load_protocol(path)
         except InputError as exc:
@@ -125,6 +134,17 @@ def run_check(args: argparse.Namespace) -> int:
         report_input_error(InputError(problems))
         return EXIT_BAD_INPUT
     return EXIT_OK
+
+
+def _expand(paths: list[Path]) -> list[Path]:
+    """Files as given; a directory stands for the ``*.yaml`` files in it."""
+    out: list[Path] = []
+    for p in paths:
+        found = sorted(p.glob("*.yaml")) if p.is_dir() else [p]
+        if not found:
+            raise InputError([Problem(str(p), 0, 0, "", "no protocol files (*.yaml) here")])
+        out += found
+    return out
 
 
 def _describe(loaded: LoadedProtocol) -> str:
@@ -199,7 +219,7 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         ("kind", "left"),
         ("method", "left"),
         ("start cm", "right"),
-        ("condition", "left"),
+        ("condition", "left"),  # for a calibration sweep: where along the arm
         ("rep", "right"),
         ("recorded", "left"),
     ]
@@ -210,7 +230,7 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
             t.kind,
             t.method or "—",
             f"{t.start_height_cm:g}",
-            t.condition,
+            t.condition if t.location_cm is None else f"at {t.location_cm:g} cm",
             str(t.repetition),
             "yes" if t.recorded else "no",
         ]
@@ -220,8 +240,10 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         # Never abbreviate a block or method name: the operator reads them.
         widest = max([len(name), *(len(r[i]) for r in rows)])
         table.add_column(name, justify=justify, min_width=widest, no_wrap=True)
-    for row in rows:
-        table.add_row(*row)
+    blocks = [t.block for t in plan.trials]
+    for i, row in enumerate(rows):
+        last_of_block = i + 1 < len(rows) and blocks[i + 1] != blocks[i]
+        table.add_row(*row, end_section=last_of_block)
     console.print(table)
     recorded = sum(t.recorded for t in plan.trials)
     console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {recorded} recorded")

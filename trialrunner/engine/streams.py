@@ -91,6 +91,12 @@ class Streams:
         self.baseline = Baseline(samples)
         self._tare = _Mean()
 
+    def start_tare(self) -> None:
+        self._tare = _Mean()
+
+    def tare_samples(self) -> int:
+        return 0 if self._tare is None else self._tare.n
+
     def baseline_done(self) -> bool:
         return self.baseline is not None and self.baseline.value is not None
 
@@ -159,11 +165,11 @@ class Streams:
         )
 
     def on_ft_error(self, error: BaseException) -> None:
-        t = self.live.t
+        t = self.monitor.now()
         self.monitor.trip(StopReason.STALE_FT, t, f"force/torque sensor failed: {error}")
 
     def on_capacitance_error(self, error: BaseException) -> None:
-        t = self.live.t
+        t = self.monitor.now()
         detail = f"capacitive sensor failed: {error}"
         self.monitor.trip(StopReason.STALE_CAPACITANCE, t, detail)
 

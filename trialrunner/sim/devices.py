@@ -174,6 +174,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
     """A Touch Board's FDAT for the plate over the simulated arm."""
 
     FAULTS = ("stop", "error", "freeze")
+    Params = CapacitiveParams  # for loaders that check a rig before opening anything
 
     def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
         super().__init__(name)
@@ -243,6 +244,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
     """An ATI-like six-axis sensor in the tool, reading the simulated forces."""
 
     FAULTS = ("stop", "spike", "error")
+    Params = ForceTorqueParams
 
     def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
         super().__init__(name)
@@ -316,6 +318,8 @@ class ReceivedCommand(NamedTuple):
 
 class SimRobot(RobotAdapter):
     """The simulated compliant arm; targets go to the world's manipulator."""
+
+    Params = RobotParams
 
     def __init__(self, name: str, params: dict[str, Any], context: object) -> None:
         super().__init__(name)
