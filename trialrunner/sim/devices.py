@@ -14,8 +14,9 @@ advances once for both).
 - ``SimCapacitiveSensor``: ``CapacitanceFrame(t, raw_counts=FDAT)`` per frame
   (``sensing.py`` for the counts).
 - ``SimForceTorqueSensor``: untared ``ForceSample`` (N, N·m, robot frame) = the
-  world's wrench + this sensor's bias (a few N, as an un-biased ATI Mini45 reads;
-  the host tares) + white noise (0.05 N, 0.002 N·m s.d.; the Mini45's resolution
+  world's wrench + this sensor's bias (up to ±2 N per axis and ±0.1 N·m, drawn
+  per sensor: the offset an ATI Mini45 shows some time after its last bias; the
+  host tares) + white noise (0.05 N, 0.002 N·m s.d.; the Mini45's resolution
   is 1/16 N) and a ``sequence`` counter.
 - ``SimRobot``: forwards targets to the world's manipulator; ``pose()`` is the
   measured pose; ``halt()`` holds the measured position at once. Every target is
@@ -34,7 +35,7 @@ import random
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -49,7 +50,7 @@ from trialrunner.errors import InputError
 from trialrunner.sim import sensing
 from trialrunner.sim.noise import Ar1Noise, GaussianStream
 from trialrunner.sim.world import SimWorld
-from trialrunner.types import CapacitanceFrame, ForceSample, MotionCommand, Pose
+from trialrunner.types import CapacitanceFrame, ForceSample, Pose
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,7 +75,7 @@ class ForceTorqueParams(_Params):
     rate_hz: float = Field(100.0, gt=0, le=10000)
     noise_n: float = Field(0.05, ge=0, le=5)
     noise_nm: float = Field(0.002, ge=0, le=1)
-    bias_n: float = Field(3.0, ge=0, le=50, description="Scale of the untared offset (N).")
+    bias_n: float = Field(2.0, ge=0, le=50, description="Scale of the untared offset (N).")
 
 
 class RobotParams(_Params):
@@ -112,7 +113,7 @@ class _Sampler:
         self._gen += 1
         k = math.floor(self.clock.now() / self.period) + 1
         if isinstance(self.clock, SimClock):
-            self._schedule(k, self._gen)
+            self._schedule_from(k, self._gen, self.clock)
         else:
             self._stop.clear()
             self._thread = threading.Thread(target=self._run, args=(k,), daemon=True)
@@ -125,15 +126,18 @@ class _Sampler:
             self._thread.join(timeout=1.0)
         self._thread = None
 
-    def _schedule(self, k: int, gen: int) -> None:
-        clock = self.clock
-        assert isinstance(clock, SimClock)
+    def _schedule_from(self, k0: int, gen: int, clock: SimClock) -> None:
+        """One event per sample; the event reschedules itself until stopped."""
+        period, fire, schedule = self.period, self.fire, clock.schedule
+        k = k0
 
         def event(t: float) -> None:
-            if gen == self._gen and self.fire(t):
-                self._schedule(k + 1, gen)
+            nonlocal k
+            if gen == self._gen and fire(t):
+                k += 1
+                schedule(k * period, event)
 
-        clock.schedule(k * self.period, event)
+        schedule(k * period, event)
 
     def _run(self, k: int) -> None:
         while not self._stop.is_set():
@@ -305,6 +309,13 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         return True
 
 
+class ReceivedCommand(NamedTuple):
+    """A target the robot received, and when (``c.t`` / ``c[0]``, ``c.target`` / ``c[1]``)."""
+
+    t: float
+    target: Pose
+
+
 class SimRobot(RobotAdapter):
     """The simulated compliant arm; targets go to the world's manipulator."""
 
@@ -315,7 +326,7 @@ class SimRobot(RobotAdapter):
         self.params: RobotParams = _params(RobotParams, name, params)
         ctx = _context(context)
         self.clock, self.world = ctx.clock, ctx.world
-        self.commands: list[MotionCommand] = []
+        self.commands: list[ReceivedCommand] = []
         self.halts: list[float] = []
         self._error_at = math.inf
 
@@ -332,7 +343,7 @@ class SimRobot(RobotAdapter):
 
     def _move_to(self, target: Pose) -> None:
         t = self.clock.now()
-        self.commands.append(MotionCommand(t, target))
+        self.commands.append(ReceivedCommand(t, target))
         if t >= self._error_at:
             raise DeviceError(f"{self.name}: controller rejected the command (injected)")
         x, y, z = target.position
