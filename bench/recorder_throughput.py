@@ -28,7 +28,8 @@ from typing import Any
 from mcap.writer import CompressionType, Writer
 
 from trialrunner.recording import topics
-from trialrunner.recording.mcap_recorder import DEFAULT_CHUNK_SIZE, McapRecorder, encode_message
+from trialrunner.recording.jsonenc import encode_message
+from trialrunner.recording.mcap_recorder import DEFAULT_CHUNK_SIZE, McapRecorder
 from trialrunner.recording.topics import pose_in_frame
 
 Message = tuple[str, float, dict[str, Any]]

@@ -135,3 +135,12 @@ def test_replay_folds_attempts_the_interrupted_one_and_the_end() -> None:
     assert [a.outcome for a in state.attempts[2]] == ["fault", "interrupted", "success"]
     assert state.finished_indices() == {1, 2}
     assert state.deviations[0]["text"].startswith("trial 3 skipped")
+
+
+def test_non_finite_numbers_are_journaled_as_null(tmp_path: Path) -> None:
+    path = tmp_path / "journal.jsonl"
+    with Journal(path) as journal:
+        journal.append("note", time_ns=1, text="x", peak_force_n=float("nan"))
+    assert read_journal(path) == [
+        {"event": "note", "time_ns": 1, "text": "x", "peak_force_n": None}
+    ]

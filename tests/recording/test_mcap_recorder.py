@@ -15,7 +15,8 @@ from mcap.reader import make_reader
 from trialrunner import __version__
 from trialrunner.recording import topics
 from trialrunner.recording.base import RecorderError
-from trialrunner.recording.mcap_recorder import McapRecorder, encode_message
+from trialrunner.recording.jsonenc import encode_message
+from trialrunner.recording.mcap_recorder import McapRecorder
 from trialrunner.recording.reader import file_info, read_messages
 from trialrunner.recording.topics import LogLevel, log_message, pose_in_frame
 

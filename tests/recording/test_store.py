@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 from pathlib import Path
@@ -12,7 +13,7 @@ from mcap.reader import make_reader
 from trialrunner.clock import SimClock, WallClock
 from trialrunner.recording import store as store_module
 from trialrunner.recording import topics
-from trialrunner.recording.store import SessionStore, attempt_files
+from trialrunner.recording.store import SessionStore, SessionStoreError, attempt_files
 
 PROTOCOL = "study:\n  id: erickson2018-dressing\n"
 RIG = "robot:\n  driver: sim\n"
@@ -138,3 +139,19 @@ def test_attempt_files_are_ordered_numerically_and_ignore_other_files(tmp_path: 
         "trial-002-a10.mcap",
         "trial-010-a1.mcap",
     ]
+
+
+def test_a_session_that_cannot_be_created_leaves_nothing_behind(tiny_fs: Path) -> None:
+    with open(tiny_fs / "filler", "wb", buffering=0) as f, contextlib.suppress(OSError):
+        while True:
+            f.write(b"\0" * 4096)
+    with pytest.raises(SessionStoreError, match="No space left"):
+        SessionStore.create(
+            tiny_fs,
+            study_id="demo",
+            participant_id="P01",
+            manifest={},
+            protocol_text="x" * 10_000,
+            rig_text="",
+        )
+    assert list((tiny_fs / "demo" / "P01").iterdir()) == []

@@ -23,6 +23,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Final
 
+from trialrunner.recording.jsonenc import encode_message
+
 EVENTS: Final = frozenset(
     {
         "session_start",
@@ -64,9 +66,9 @@ class Journal:
             raise JournalError(f"journal {self.path} is closed")
         entry = {"event": event, "time_ns": time.time_ns() if time_ns is None else time_ns}
         entry.update(fields)
-        line = json.dumps(entry, separators=(",", ":"), sort_keys=True, allow_nan=False)
+        line = encode_message(entry)
         try:
-            self._file.write(line.encode() + b"\n")
+            self._file.write(line + b"\n")
             self._file.flush()
             os.fsync(self._file.fileno())
         except OSError as exc:

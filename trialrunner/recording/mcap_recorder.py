@@ -21,8 +21,6 @@ the same bytes (NaN and infinity, which JSON lacks, become null);
 from __future__ import annotations
 
 import contextlib
-import json
-import math
 import os
 import threading
 import time
@@ -37,6 +35,7 @@ from mcap.writer import CompressionType, Writer
 
 from trialrunner import __version__
 from trialrunner.recording.base import Recorder, RecorderError
+from trialrunner.recording.jsonenc import encode_message
 from trialrunner.recording.provenance import recorder_metadata
 from trialrunner.recording.topics import RECORDER, topic_spec
 
@@ -54,56 +53,7 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 _POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
 _WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
 _JOIN_TIMEOUT_S = 30.0
-
-
-def _not_json(value: object) -> Any:
-    raise TypeError(f"{type(value).__name__} is not JSON-serializable")
-
-
-def _make_encoder() -> Callable[[Any], str]:
-    """Sorted keys, no spaces, no NaN. The C encoder built once is ~25 % faster than
-    ``JSONEncoder.encode``, which rebuilds it per call; the output is identical."""
-    c_make_encoder = getattr(json.encoder, "c_make_encoder", None)
-    if c_make_encoder is None:  # an interpreter without the C accelerator
-        return json.JSONEncoder(separators=(",", ":"), sort_keys=True, allow_nan=False).encode
-    iterencode = c_make_encoder(
-        None,  # no cycle check: messages are trees (a cycle raises RecursionError)
-        _not_json,
-        json.encoder.encode_basestring_ascii,
-        None,  # no indent
-        ":",
-        ",",
-        True,  # sort_keys
-        False,  # skipkeys
-        False,  # allow_nan
-    )
-    join = "".join
-    return lambda message: join(iterencode(message, 0))
-
-
-_encode = _make_encoder()
-
-
-def _finite(value: Any) -> Any:
-    """``value`` with every NaN or infinity replaced by None (JSON has neither)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
-
-
-def encode_message(message: Mapping[str, Any]) -> bytes:
-    """Deterministic JSON bytes of a message: sorted keys, no spaces, and NaN or
-    infinity (an unknown value, e.g. a pose a failed adapter cannot report) as null.
-
-    Raises TypeError for a value JSON cannot hold and RecursionError for a cycle."""
-    try:
-        return _encode(message).encode()
-    except ValueError:  # a non-finite float: the rare path re-encodes a cleaned copy
-        return _encode(_finite(message)).encode()
+_START_TIMEOUT_S = 10.0  # header, metadata, attachments and the first fsync
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,7 +128,9 @@ class McapRecorder(Recorder):
             target=self._run, name=f"mcap-writer:{self.path.name}", daemon=True
         )
         self._thread.start()
-        self._started.wait()
+        if not self._started.wait(_START_TIMEOUT_S):
+            self._unavailable = self._closed = self._stop = True
+            raise RecorderError(f"cannot start recording {self.path}: the disk did not respond")
         if self._error is not None:
             self._thread.join()
             self._closed = True

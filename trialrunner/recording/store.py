@@ -15,6 +15,7 @@ one. No dates or names appear in any path.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -24,7 +25,13 @@ from types import TracebackType
 from typing import Any
 
 from trialrunner.clock import Clock, SimClock
-from trialrunner.recording.journal import Journal, SessionState, read_journal, replay
+from trialrunner.recording.journal import (
+    Journal,
+    JournalError,
+    SessionState,
+    read_journal,
+    replay,
+)
 from trialrunner.recording.mcap_recorder import McapRecorder
 
 MANIFEST = "session.json"
@@ -91,6 +98,15 @@ def _claim_session_dir(parent: Path) -> Path:
         return candidate
 
 
+def _remove_unstarted(session_dir: Path) -> None:
+    """Undo a session folder whose creation failed (nothing was recorded in it yet)."""
+    for name in (PROTOCOL_COPY, RIG_COPY, MANIFEST, f".{MANIFEST}.tmp", JOURNAL):
+        with contextlib.suppress(OSError):
+            (session_dir / name).unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        session_dir.rmdir()
+
+
 def attempt_files(session_dir: Path) -> list[Path]:
     """The attempt recordings of a session, by trial index then attempt."""
     found = []
@@ -126,18 +142,22 @@ class SessionStore:
         )
         try:
             session_dir = _claim_session_dir(parent)
-            full = {
-                **manifest,
-                "study_id": study_id,
-                "participant_id": participant_id,
-                "session": session_dir.name,
-            }
+        except OSError as exc:
+            raise SessionStoreError(f"cannot create a session under {parent}: {exc}") from exc
+        full = {
+            **manifest,
+            "study_id": study_id,
+            "participant_id": participant_id,
+            "session": session_dir.name,
+        }
+        try:
             _write_durable(session_dir / PROTOCOL_COPY, protocol_text)
             _write_durable(session_dir / RIG_COPY, rig_text)
             write_json_atomic(session_dir / MANIFEST, full)
             journal = Journal(session_dir / JOURNAL)
-        except OSError as exc:
-            raise SessionStoreError(f"cannot create a session under {parent}: {exc}") from exc
+        except (OSError, JournalError) as exc:
+            _remove_unstarted(session_dir)
+            raise SessionStoreError(f"cannot create a session in {session_dir}: {exc}") from exc
         return cls(session_dir, full, journal)
 
     @classmethod
