@@ -34,10 +34,12 @@ def write_mcap(
     messages: Iterable[Message],
     metadata: dict[str, dict[str, str]] | None = None,
     chunk_size: int = 16 * 1024,  # small chunks, as a recorder flushing each second makes
+    compression: CompressionType = CompressionType.ZSTD,
+    use_chunking: bool = True,
 ) -> None:
     """Write ``messages`` (topic, log_time_ns, payload) in the given order."""
     with path.open("wb") as f:
-        w = Writer(f, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        w = Writer(f, chunk_size=chunk_size, compression=compression, use_chunking=use_chunking)
         w.start(profile="", library="trialrunner-tests")
         channels: dict[str, int] = {}
         for topic, t, payload in messages:
@@ -55,3 +57,25 @@ def tear(path: Path, keep_fraction: float) -> None:
     """Cut the file as a kill would: keep only its first part (no summary, no footer)."""
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * keep_fraction)])
+
+
+def write_with_recorder(
+    path: Path,
+    messages: Iterable[Message],
+    metadata: dict[str, dict[str, str]] | None = None,
+    attachments: tuple[tuple[str, str, bytes], ...] = (),
+) -> None:
+    """Write ``messages`` through the project's own ``McapRecorder`` (the real format)."""
+    from trialrunner.recording.mcap_recorder import McapRecorder
+
+    msgs = list(messages)
+    t0 = min(t for _, t, _ in msgs)
+    with McapRecorder(
+        path,
+        to_ns=lambda t: t0 + round(t * 1e9),
+        metadata=metadata or {},
+        attachments=attachments,
+        max_wait_s=10.0,
+    ) as rec:
+        for topic, t, payload in msgs:
+            rec.write(topic, (t - t0) * 1e-9, payload)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -72,15 +74,16 @@ def test_parsing_stays_exact_through_each_fault(fault: str) -> None:
         with TouchBoardSensor("cap", {"port": emu.port}) as sensor:
             sink = attach(sensor)
             assert wait_for(lambda: len(sink.frames) >= 10)
+            injectors: dict[str, Callable[[], None]] = {
+                "garbage": lambda: emu.inject_garbage(40),
+                "text": lambda: emu.inject_text("error setting up MPR121"),
+                "overlong": lambda: emu.inject_overlong(500),
+                "drop_lines": lambda: emu.drop_lines(2),
+                "spike": lambda: emu.spike(300, frames=2),
+                "freeze": lambda: emu.freeze(0.05),
+            }
             for _ in range(5):
-                inject = {
-                    "garbage": lambda: emu.inject_garbage(40),
-                    "text": lambda: emu.inject_text("error setting up MPR121"),
-                    "overlong": lambda: emu.inject_overlong(500),
-                    "drop_lines": lambda: emu.drop_lines(2),
-                    "spike": lambda: emu.spike(300, frames=2),
-                    "freeze": lambda: emu.freeze(0.05),
-                }[fault]
+                inject = injectors[fault]
                 inject()
                 time.sleep(0.06)
             n = len(sink.frames)
@@ -142,7 +145,7 @@ def test_loop_url_parses_what_is_written() -> None:
     from trialrunner.drivers.touchboard_wire import encode_frame
 
     frame = DataStreamFrame((0,) * 13, (40,) * 13, (20,) * 13, (650,) * 13, (652,) * 13, (2,) * 13)
-    with TouchBoardSensor("cap", {"port": "loop://"}) as sensor:
+    with TouchBoardSensor("cap", {"port": "loop://", "first_frame_timeout_s": 0}) as sensor:
         sink = attach(sensor)
         port = sensor._port
         assert port is not None
@@ -198,3 +201,15 @@ def test_close_while_unplugged_is_prompt(tmp_path: Path) -> None:
         t0 = time.monotonic()
         sensor.close()
         assert time.monotonic() - t0 < 0.5
+
+
+def test_a_port_without_datastream_output_fails_open() -> None:
+    master, slave = os.openpty()
+    try:
+        sensor = TouchBoardSensor("cap", {"port": os.ttyname(slave), "first_frame_timeout_s": 0.2})
+        with pytest.raises(DeviceError, match="no DataStream frame"):
+            sensor.open()
+        assert not sensor.is_open
+    finally:
+        os.close(master)
+        os.close(slave)
