@@ -95,7 +95,8 @@ def test_inspect_session_folder(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert main(["inspect", str(session_dir)]) == 0
     text = capsys.readouterr().out
     assert "interrupted: trial 3 attempt 1" in text
-    assert "trial-002-a1.mcap" in text
+    line = next(x for x in text.splitlines() if "trial-002-a1.mcap" in x)
+    assert "102 messages" in line and "success (completed)" in line  # + /recorder
 
 
 def test_recover_writes_a_clean_file_and_never_overwrites(

@@ -158,11 +158,18 @@ def _session_text(report: dict[str, Any]) -> str:
     for index, attempts in journal["trials"].items():
         shown = ", ".join(f"a{a['attempt']} {a['outcome']} ({a['stop_reason']})" for a in attempts)
         lines.append(f"  trial {int(index):>3}: {shown}")
+    ended = {
+        a["file"]: f"{a['outcome']} ({a['stop_reason']})"
+        for attempts in journal["trials"].values()
+        for a in attempts
+        if a["file"]
+    }
     lines.append(f"files: {len(report['files'])}")
     for info in report["files"]:
+        name = Path(info["path"]).name
         torn = "  TORN" if info["torn"] else ""
+        how = ended.get(name, "in progress when the journal ends")
         lines.append(
-            f"  {Path(info['path']).name}  {info['messages']:>8} messages"
-            f"  {info['duration_s']:8.2f} s{torn}"
+            f"  {name}  {info['messages']:>8} messages  {info['duration_s']:8.2f} s  {how}{torn}"
         )
     return "\n".join(lines) + "\n"
