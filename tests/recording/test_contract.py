@@ -1,10 +1,11 @@
 """The topic contract holds for what the real engine records.
 
 One dry-run attempt per kind of trial (practice, trial, demo, calibration) runs on
-the real engine and simulated devices into a real ``McapRecorder``; every message
-in the file (the first 500 per topic, then every 10th) must conform to the JSON
-Schema stored with its channel, every topic
-must be one of the contract's, and the file must pass the stock reader's CRC checks.
+the real engine and simulated devices into the session store's real recorder.
+Every message in the file (the first 500 per topic, then every 10th) conforms to
+the JSON Schema stored with its channel, every topic is one of the contract's, and
+the file passes the stock reader's CRC checks. In simulated time the same attempt
+gives the same file, byte for byte.
 """
 
 from __future__ import annotations
@@ -20,9 +21,9 @@ from trialrunner.clock import SimClock
 from trialrunner.dryrun import WALL_ANCHOR_NS, SimScene, sim_participant, sim_world
 from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.plan import plan_session
+from trialrunner.protocol.plan import PlannedTrial, plan_session
 from trialrunner.recording import topics
-from trialrunner.recording.mcap_recorder import McapRecorder
+from trialrunner.recording.store import SessionStore
 from trialrunner.runtime import build_runtime
 from trialrunner.sim.devices import SimContext
 
@@ -36,21 +37,34 @@ PLAN = plan_session(PROTOCOL.protocol, SIM.entry.id, SIM.entry.number, seed=11)
 KINDS = sorted({t.kind for t in PLAN.trials})
 
 
-@pytest.mark.parametrize("kind", KINDS)
-def test_every_recorded_message_conforms_to_its_channel_schema(tmp_path: Path, kind: str) -> None:
-    trial = next(t for t in PLAN.trials if t.kind == kind)
+def _record_attempt(trial: PlannedTrial, folder: Path) -> Path:
+    """One attempt on the real engine and simulated rig, recorded as a session would."""
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS)
     world = sim_world(clock, PROTOCOL, RIG.rig.workcell, SIM, 0)
-    path = tmp_path / f"trial-{trial.index:03d}-a1.mcap"
     context = SimContext(clock, world)
+    store = SessionStore.create(
+        folder,
+        study_id="smoke",
+        participant_id=SIM.entry.id,
+        manifest={},
+        protocol_text=PROTOCOL.text,
+        rig_text=RIG.text,
+    )
+    scene = SimScene(world, 0)
     with (
-        build_runtime(
-            PROTOCOL, RIG, clock, SimScene(world, 0), GroundTruthOutcomes(), context
-        ) as rt,
-        McapRecorder(path, to_ns=clock.to_ns, metadata={}, max_wait_s=10) as rec,
+        store,
+        build_runtime(PROTOCOL, RIG, clock, scene, GroundTruthOutcomes(), context) as rt,
+        store.open_recorder(trial.index, 1, clock, {"trial": {"index": str(trial.index)}}) as rec,
     ):
         rt.engine.run_attempt(trial, 1, SIM.entry, rec)
     assert rec.stats.dropped == 0
+    return rec.path
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_recorded_message_conforms_to_its_channel_schema(tmp_path: Path, kind: str) -> None:
+    trial = next(t for t in PLAN.trials if t.kind == kind)
+    path = _record_attempt(trial, tmp_path)
 
     seen: dict[str, int] = {}
     schemas: dict[int, dict[str, Any]] = {}
@@ -72,3 +86,10 @@ def test_every_recorded_message_conforms_to_its_channel_schema(tmp_path: Path, k
     for topic in (topics.CAPACITANCE, topics.FT, topics.FT_RAW, topics.EE_POSE, topics.TRIAL):
         assert seen.get(topic, 0) > 0, topic
     assert seen[topics.TRIAL] == 2  # start and end markers
+
+
+def test_a_dry_run_attempt_recorded_twice_is_the_same_file_byte_for_byte(tmp_path: Path) -> None:
+    trial = next(t for t in PLAN.trials if t.kind == "practice")
+    first = _record_attempt(trial, tmp_path / "a").read_bytes()
+    second = _record_attempt(trial, tmp_path / "b").read_bytes()
+    assert first == second

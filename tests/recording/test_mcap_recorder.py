@@ -314,3 +314,24 @@ def test_producers_on_several_threads_lose_nothing(tmp_path: Path) -> None:
     seen = {(m["thread"], m["i"]) for m, _ in records}
     assert len(seen) == per_thread * threads
     assert sorted(seq for _, seq in records) == list(range(per_thread * threads))
+
+
+def test_in_simulated_time_the_same_inputs_give_the_same_file(tmp_path: Path) -> None:
+    messages = trial_messages(200)
+
+    def recording(path: Path, pause_s: float) -> bytes:
+        with McapRecorder(
+            path,
+            to_ns=to_ns,
+            metadata=METADATA,
+            attachments=ATTACHMENTS,
+            flush_interval_s=0.05,
+            wall_clock_chunks=False,
+        ) as rec:
+            for k, (topic, t, message) in enumerate(messages):
+                rec.write(topic, t, message)
+                if k == len(messages) // 2:
+                    time.sleep(pause_s)  # wall time passes; session time does not
+        return path.read_bytes()
+
+    assert recording(tmp_path / "a.mcap", 0.0) == recording(tmp_path / "b.mcap", 0.3)

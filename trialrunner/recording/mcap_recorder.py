@@ -6,6 +6,8 @@ only the writer thread ever touches the ``mcap`` Writer or the file. Crash safet
 comes from flushing: the open chunk is closed and written at least every
 ``flush_interval_s`` of session time *and* of wall time (so a kill loses at most
 that much), and fsync'ed every ``flush_interval_s`` of wall time and on ``flush()``.
+In simulated time (``wall_clock_chunks=False``) chunks close on session time only,
+so the same inputs give a byte-identical file.
 
 Failure is loud, never a silent drop: if the queue is full or the writer thread has
 failed (disk full, no permission), ``write``/``flush``/``close`` raise
@@ -82,6 +84,7 @@ class McapRecorder(Recorder):
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         start_t: float = 0.0,
         max_wait_s: float = 0.0,
+        wall_clock_chunks: bool = True,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}")
@@ -96,6 +99,9 @@ class McapRecorder(Recorder):
         # waits (up to max_wait_s) for the queue to drain to a quarter. Live sessions
         # keep 0, so a sensor callback never waits on the disk.
         self._max_wait = max_wait_s
+        # False in simulated time: chunks then close on session time only, so the same
+        # inputs give the same file, byte for byte (the fsync stays on wall time).
+        self._wall_clock_chunks = wall_clock_chunks
         self._high_water = queue_size if max_wait_s <= 0 else max(1, queue_size // 2)
         self._low_water = max(0, queue_size // 4)
         self._interval = flush_interval_s
@@ -309,7 +315,7 @@ class McapRecorder(Recorder):
                     next_log_flush = t + interval
                 n += 1
                 if n % _WALL_CHECK_EVERY == 0 and time.monotonic() >= next_wall_flush:
-                    self._sync(writer)
+                    self._periodic(writer)
                     next_wall_flush = time.monotonic() + interval
             self._last_t = max(self._last_t, last_t)
             if flush_target > self._flush_done:
@@ -321,7 +327,7 @@ class McapRecorder(Recorder):
             if stopping:
                 return
             if time.monotonic() >= next_wall_flush:
-                self._sync(writer)
+                self._periodic(writer)
                 next_wall_flush = time.monotonic() + interval
             if not queue:
                 time.sleep(_POLL_S)
@@ -333,6 +339,15 @@ class McapRecorder(Recorder):
             spec.schema_name, "jsonschema", encode_message(spec.json_schema)
         )
         return int(writer.register_channel(topic, "json", schema_id))
+
+    def _periodic(self, writer: Writer) -> None:
+        """The wall-clock flush: close the chunk and fsync, or (chunking on session time
+        only, for byte-identical files in simulated time) fsync what is written."""
+        if self._wall_clock_chunks:
+            self._sync(writer)
+        else:
+            self._file.flush()
+            os.fsync(self._file.fileno())
 
     def _sync(self, writer: Writer) -> None:
         writer.flush()  # type: ignore[no-untyped-call]

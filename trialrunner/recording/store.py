@@ -41,8 +41,9 @@ RIG_COPY = "rig.yaml"
 _SESSION_DIR = re.compile(r"^session-(\d{2,})$")
 _ATTEMPT_FILE = re.compile(r"^trial-(\d{3,})-a(\d+)\.mcap$")
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
-# In simulated time a producer may wait for the writer (nothing real is moving);
-# on a live rig it never does: a full queue faults the trial instead.
+# In simulated time a producer may wait for the writer (nothing real is moving), and
+# chunks close on session time only (same seed, same bytes); on a live rig a producer
+# never waits (a full queue faults the trial) and chunks close on wall time too.
 SIM_MAX_WAIT_S = 10.0
 
 
@@ -217,7 +218,9 @@ class SessionStore:
                 (PROTOCOL_COPY, "application/yaml", (self.dir / PROTOCOL_COPY).read_bytes()),
                 (RIG_COPY, "application/yaml", (self.dir / RIG_COPY).read_bytes()),
             )
-        options.setdefault("max_wait_s", SIM_MAX_WAIT_S if isinstance(clock, SimClock) else 0.0)
+        simulated = isinstance(clock, SimClock)
+        options.setdefault("max_wait_s", SIM_MAX_WAIT_S if simulated else 0.0)
+        options.setdefault("wall_clock_chunks", not simulated)
         return McapRecorder(
             self.attempt_path(index, attempt),
             to_ns=clock.to_ns,
