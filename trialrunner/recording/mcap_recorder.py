@@ -276,6 +276,9 @@ class McapRecorder(Recorder):
                 "compression": self._compression,
                 "queue_size": str(self._queue_size),
                 "flush_interval_s": repr(self._interval),
+                "chunks_close_on": "session and wall time"
+                if self._wall_clock_chunks
+                else "session time",
             },
         )
         log_time = self._to_ns(self._start_t)
