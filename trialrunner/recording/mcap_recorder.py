@@ -69,7 +69,16 @@ class RecorderStats:
 
 
 class McapRecorder(Recorder):
-    """Record topics to ``path`` (created; an existing file is never overwritten)."""
+    """Record topics to ``path`` (created; an existing file is never overwritten).
+
+    ``to_ns`` maps session time (s) to log time (ns): the session clock's ``to_ns``.
+    ``metadata`` records and ``attachments`` (name, media type, bytes) are written
+    first, with this recorder's own ``recorder`` record. ``queue_size`` bounds what
+    may wait for the writer; ``flush_interval_s`` bounds what a kill loses.
+    ``max_wait_s`` > 0 lets a producer wait for room (simulated time only) and
+    ``wall_clock_chunks=False`` makes chunking depend on session time alone;
+    ``SessionStore.open_recorder`` sets both from the clock.
+    """
 
     def __init__(
         self,
