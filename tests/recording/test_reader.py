@@ -38,7 +38,7 @@ def test_a_file_cut_anywhere_reads_as_a_prefix(tmp_path: Path) -> None:
     counts = []
     for length in lengths:
         cut.write_bytes(data[:length])
-        messages = list(read_messages(cut))
+        messages = list(read_messages(cut, log_time_order=False))
         assert messages == written[: len(messages)], length
         info = file_info(cut)
         assert info["torn"] and info["messages"] == len(messages)
@@ -63,11 +63,12 @@ def test_a_torn_file_keeps_its_metadata_and_recovers_to_the_same_messages(tmp_pa
     assert info["metadata"]["recorder"]["software"] == "trialrunner"
     partial = list(read_messages(torn))
     assert 0 < len(partial) < len(written)
+    assert [t for _, t, _ in partial] == sorted(t for _, t, _ in partial)
 
     clean = tmp_path / "clean.mcap"
     assert recover(torn, clean)["messages"] == len(partial)
     assert not file_info(clean)["torn"]
-    assert list(read_messages(clean)) == sorted(partial, key=lambda m: m[1])
+    assert list(read_messages(clean)) == partial  # the same order, torn or finished
     assert file_info(clean)["metadata"]["recovery"]["source"] == "torn.mcap"
     with pytest.raises(FileExistsError):
         recover(torn, clean)  # never overwrites

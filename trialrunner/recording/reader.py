@@ -89,20 +89,33 @@ def _records(scan: _Scan) -> Iterator[Any]:
 
 
 def read_messages(
-    path: Path, topics: Iterable[str] | None = None
+    path: Path, topics: Iterable[str] | None = None, *, log_time_order: bool = True
 ) -> Iterator[tuple[str, int, dict[str, Any]]]:
     """``(topic, log_time_ns, message)`` for every message, decoded from JSON.
 
-    A finished file is read with the seeking reader (in log-time order); a torn one
-    linearly in file order, up to the last complete chunk."""
+    A finished file is read with the stock seeking reader; a torn one linearly, up
+    to its last complete chunk. Either way messages come in log-time order (ties in
+    file order), or in file order with ``log_time_order=False``."""
     wanted = None if topics is None else set(topics)
     scan = _scan(path)
     if scan.has_footer:
         with open(path, "rb") as f:
             reader = make_reader(f)
-            for _, channel, message in reader.iter_messages(topics=wanted):
+            for _, channel, message in reader.iter_messages(
+                topics=wanted, log_time_order=log_time_order
+            ):
                 yield channel.topic, message.log_time, json.loads(message.data)
         return
+    linear = _linear_messages(scan, wanted)
+    if log_time_order:
+        yield from sorted(linear, key=lambda m: m[1])  # stable: ties keep file order
+    else:
+        yield from linear
+
+
+def _linear_messages(
+    scan: _Scan, wanted: set[str] | None
+) -> Iterator[tuple[str, int, dict[str, Any]]]:
     channels: dict[int, str] = {}
     for record in _records(scan):
         if isinstance(record, Channel):
