@@ -32,11 +32,14 @@ def test_every_append_is_fsynced_and_on_disk_when_it_returns(
     monkeypatch.setattr(journal_module.os, "fsync", counting_fsync)
     path = tmp_path / "journal.jsonl"
     with Journal(path) as journal:
+        assert len(synced) == 1  # the folder, so the new file's name is durable too
+        assert journal._file is not None
+        own = journal._file.fileno()
         journal.append("session_start", time_ns=1, seed=42)
-        assert len(synced) == 1
+        assert synced[1:] == [own]
         assert read_journal(path) == [{"event": "session_start", "time_ns": 1, "seed": 42}]
         entry = journal.append("note", text="participant asked for a break")
-        assert len(synced) == 2
+        assert synced[1:] == [own, own]
         assert isinstance(entry["time_ns"], int) and entry["time_ns"] > 1
     lines = path.read_text().splitlines()
     assert [json.loads(line)["event"] for line in lines] == ["session_start", "note"]

@@ -23,6 +23,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Final
 
+from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.jsonenc import encode_message
 
 EVENTS: Final = frozenset(
@@ -54,7 +55,10 @@ class Journal:
         self.path = Path(path)
         try:
             _cut_torn_tail(self.path)
+            created = not self.path.exists()
             self._file: IO[bytes] | None = open(self.path, "ab")  # noqa: SIM115 - kept open
+            if created:
+                fsync_dir(self.path.parent)
         except OSError as exc:
             raise JournalError(f"cannot open journal {self.path}: {exc}") from exc
 

@@ -37,6 +37,7 @@ from mcap.writer import CompressionType, Writer
 
 from trialrunner import __version__
 from trialrunner.recording.base import Recorder, RecorderError
+from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.jsonenc import encode_message
 from trialrunner.recording.provenance import recorder_metadata
 from trialrunner.recording.topics import RECORDER, topic_spec
@@ -294,6 +295,7 @@ class McapRecorder(Recorder):
         for name, media_type, data in self._attachments:
             writer.add_attachment(0, log_time, name, media_type, data)
         self._sync(writer)
+        fsync_dir(self.path.parent)  # the new file's name survives a power cut too
         return writer
 
     def _loop(self, writer: Writer) -> None:

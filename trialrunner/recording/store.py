@@ -25,6 +25,7 @@ from types import TracebackType
 from typing import Any
 
 from trialrunner.clock import Clock, SimClock
+from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.journal import (
     Journal,
     JournalError,
@@ -66,7 +67,7 @@ def write_json_atomic(path: Path, data: Mapping[str, Any]) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
 
 
 def _write_durable(path: Path, text: str) -> None:
@@ -74,14 +75,6 @@ def _write_durable(path: Path, text: str) -> None:
         f.write(text)
         f.flush()
         os.fsync(f.fileno())
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _claim_session_dir(parent: Path) -> Path:
@@ -95,7 +88,7 @@ def _claim_session_dir(parent: Path) -> Path:
         except FileExistsError:
             number += 1
             continue
-        _fsync_dir(parent)
+        fsync_dir(parent)
         return candidate
 
 
