@@ -159,9 +159,11 @@ def contact_events(s: AttemptStreams) -> list[ContactEvent]:
 
 
 def _settled(s: AttemptStreams, t: FloatArray) -> npt.NDArray[np.bool_]:
+    """After the settling window; a step exactly at its end counts (1 µs tolerance for
+    the float seconds, so whether it counts never depends on rounding)."""
     t0 = control_start_s(s)
     settling = float(s.nested("controller", "settling_s") or 0.0)
-    return np.zeros(t.shape, bool) if t0 is None else t >= t0 + settling
+    return np.zeros(t.shape, bool) if t0 is None else t >= t0 + settling - 1e-6
 
 
 def _error_stats(err_m: FloatArray) -> dict[str, float | None]:
