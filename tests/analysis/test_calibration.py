@@ -221,3 +221,30 @@ def test_cli_bad_input_exits_2_without_traceback(
     assert main(["calibrate", "fit", str(tmp_path / "missing.csv")]) == 2
     err = capsys.readouterr().err
     assert "no such file" in err and "Traceback" not in err
+
+
+def test_an_unfinished_recorded_sweep_is_refused_by_name(tmp_path: Path) -> None:
+    path = tmp_path / "trial-050-a1.mcap"
+    spec = {"kind": "calibration", "sweep": {"contact_delta_c_counts": 300.0}}
+    write_mcap(
+        path,
+        [
+            ("/trial", 0, {"marker": "start", "index": 50, "attempt": 1, "spec": spec}),
+            (
+                "/trial",
+                10,
+                {
+                    "marker": "end",
+                    "index": 50,
+                    "attempt": 1,
+                    "spec": spec,
+                    "outcome": "fault",
+                    "stop_reason": "force_limit",
+                },
+            ),
+        ],  # fmt: skip
+    )
+    with pytest.raises(
+        InputError, match=r"did not complete \(outcome fault, stop reason force_limit\)"
+    ):
+        load_recorded_sweep(path)

@@ -93,10 +93,10 @@ def _end_marker(path: Path) -> dict:
 def test_recorded_sweeps_recover_the_simulated_sensor_model(
     session: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    files = sorted(
-        f for f in session.glob("trial-*.mcap") if _end_marker(f)["spec"]["kind"] == "calibration"
-    )
-    assert len(files) == 2
+    doc = summarize_sessions([session])
+    sweeps = [t for t in doc["trials"] if t["kind"] == "calibration" and t["final"]]
+    assert [t["outcome"] for t in sweeps] == ["completed", "completed"]
+    files = [session / t["file"] for t in sweeps]
     fit = fit_sweeps([load_recorded_sweep(f) for f in files])
     # The simulator draws raw counts through the inverse of the protocol's model
     # (α 84.38 cm·count, β 4.681) with between-person variation and noise.

@@ -118,6 +118,12 @@ def load_recorded_sweep(path: Path) -> Sweep:
                 )
             ]
         )
+    end = next((m for _, m in rec.messages("/trial") if m.get("marker") == "end"), None)
+    if end is not None and end.get("outcome") not in (None, "completed"):
+        why = f"outcome {end.get('outcome')}, stop reason {end.get('stop_reason')}"
+        raise InputError(
+            [Problem(str(path), 0, 0, "/trial", f"the sweep did not complete ({why})")]
+        )
     sweep = spec.get("sweep")
     threshold = float(sweep["contact_delta_c_counts"]) if isinstance(sweep, dict) else 300.0
     cap = sorted(rec.messages("/capacitance"), key=lambda m: m[0])
