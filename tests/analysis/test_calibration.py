@@ -242,7 +242,7 @@ def test_an_unfinished_recorded_sweep_is_refused_by_name(tmp_path: Path) -> None
                     "stop_reason": "force_limit",
                 },
             ),
-        ],  # fmt: skip
+        ],
     )
     with pytest.raises(
         InputError, match=r"did not complete \(outcome fault, stop reason force_limit\)"
