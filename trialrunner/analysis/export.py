@@ -5,8 +5,10 @@ session at or below the given folders: a row per message with ``participant``,
 ``session``, ``index``, ``attempt``, ``log_time_ns`` and ``t_s`` (s since the
 attempt's start marker), then the message's fields, nested objects flattened with
 dots (``pose.position.z``), lists and the trial ``spec`` as JSON text. Columns are the
-fields of the first message of the topic; a field first seen later goes, as JSON,
-into the ``extra`` column, so no value is ever dropped. Tables are written attempt by
+fields of the topic's messages in the first attempt that has it; a field first seen
+later goes, as JSON, into the ``extra`` column, so no value is ever dropped. Numbers
+are float64 in Parquet (exact for every integer the recorder writes, all < 2^53)
+except the int64 keys ``index``, ``attempt`` and ``log_time_ns``. Tables are written attempt by
 attempt (CSV rows, Parquet row groups), so memory stays bounded by one attempt.
 """
 
@@ -58,8 +60,10 @@ class _Table:
         self._schema: Any = None
 
     def _fix(self, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        if self.columns is None:
-            seen: dict[str, None] = dict.fromkeys(rows[0])
+        if self.columns is None:  # the fields of the first attempt's messages, in order
+            seen: dict[str, None] = {}
+            for r in rows:
+                seen.update(dict.fromkeys(r))
             self.columns = [*seen, "extra"]
         known = set(self.columns)
         fixed = []

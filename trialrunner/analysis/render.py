@@ -120,6 +120,18 @@ def _contacts(doc: dict[str, Any]) -> Table:
             _f(c["peak_force_max_n"], 1),
             str(c["force_stops_n"]),
         )
+    study = doc["study"]["contacts"]
+    if len(doc["participants"]) > 1:
+        t.add_row(
+            "all (mean±SD)",
+            str(study["attempts_n"]),
+            f"{study['contact_total_count']} ({_msd(study['contact_count'], 1)})",
+            _f(study["contact_max_duration_s"]),
+            _f(study["contact_max_force_n"], 1),
+            _f(study["peak_force_max_n"], 1),
+            str(study["force_stops_n"]),
+            style="bold",
+        )
     return t
 
 

@@ -260,6 +260,8 @@ def _study(participants: list[Entry]) -> Entry:
         "tracking": tracking,
         "contacts": {
             "contact_count": _mean_sd(c["contact_count"] for c in contacts),
+            "attempts_n": sum(c["attempts_n"] for c in contacts),
+            "contact_total_count": sum(c["contact_count"] for c in contacts),
             "contact_max_duration_s": max(
                 (c["contact_max_duration_s"] for c in contacts if c["contact_max_duration_s"]),
                 default=None,
