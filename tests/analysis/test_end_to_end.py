@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -105,3 +106,33 @@ def test_recorded_sweeps_recover_the_simulated_sensor_model(
     doc = json.loads(capsys.readouterr().out)
     assert doc["alpha_cm"] == pytest.approx(fit.alpha_cm)
     assert [g["group"] for g in doc["generalization"]["groups"]] == ["SIM02"]
+
+
+def test_summarize_a_session_killed_mid_trial(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SIGKILL a paced dry run while an attempt is being recorded, then summarize."""
+    out = tmp_path / "runs"
+    protocol = str(_small_protocol(tmp_path))
+    cmd = [sys.executable, "-m", "trialrunner", "dry-run", protocol, "--participant", "SIM03",
+           "--seed", "3", "--pace", "10", "--out", str(out), "--json"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not list(out.rglob("trial-003-a1.mcap")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.5)  # well into the third attempt, past a flush
+    finally:
+        proc.kill()
+        proc.wait()
+    (session,) = {p.parent for p in out.rglob("journal.jsonl")}
+    assert main(["summarize", str(session), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (s,) = doc["sessions"]
+    assert s["status"] == "partial"
+    last = doc["trials"][-1]
+    assert last["torn"] and not last["ended"] and last["outcome"] == "interrupted"
+    done = doc["trials"][:-1]
+    assert len(done) >= 2 and all(t["ended"] and not t["torn"] for t in done)
+    assert main(["summarize", str(session)]) == 0
+    assert "partial" in capsys.readouterr().out
