@@ -121,7 +121,7 @@ def test_summarize_a_session_killed_mid_trial(
         deadline = time.monotonic() + 60
         while not list(out.rglob("trial-003-a1.mcap")) and time.monotonic() < deadline:
             time.sleep(0.05)
-        time.sleep(1.5)  # well into the third attempt, past a flush
+        time.sleep(0.8)  # into the third attempt (one takes ≥ 2 s of wall time at pace 10)
     finally:
         proc.kill()
         proc.wait()
