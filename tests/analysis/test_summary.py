@@ -47,12 +47,28 @@ def _raw(path: Path) -> dict[str, list[tuple[int, dict]]]:
 def _recompute(path: Path) -> tuple[float, int, float]:
     """Peak |F| in the control phase, contact count, mean tracking error (cm) after settling."""
     raw = _raw(path)
-    spec_ = raw["/trial"][0][1]["spec"]
+    return _peak(raw), _contacts(raw), _tracking(raw)
+
+
+def _distance_along_arm_cm(path: Path) -> float:
+    raw = _raw(path)
+    t_ctrl = raw["/controller"][0][0]
+    poses = [(t, m["pose"]["position"]["x"]) for t, m in raw["/ee_pose"]]
+    x0 = float(np.interp(t_ctrl, [t for t, _ in poses], [x for _, x in poses]))
+    return (poses[-1][1] - x0) * 100
+
+
+def _peak(raw: dict[str, list[tuple[int, dict]]]) -> float:
     t_ctrl = raw["/controller"][0][0]
     peak = 0.0
     for t, m in raw["/ft"]:
         if t >= t_ctrl:
             peak = max(peak, math.sqrt(m["fx"] ** 2 + m["fy"] ** 2 + m["fz"] ** 2))
+    return peak
+
+
+def _contacts(raw: dict[str, list[tuple[int, dict]]]) -> int:
+    spec_ = raw["/trial"][0][1]["spec"]
     contacts, inside = 0, False
     for _, m in raw["/capacitance"]:
         now = (
@@ -61,13 +77,19 @@ def _recompute(path: Path) -> tuple[float, int, float]:
         )
         contacts += now and not inside
         inside = now
+    return contacts
+
+
+def _tracking(raw: dict[str, list[tuple[int, dict]]]) -> float:
+    spec_ = raw["/trial"][0][1]["spec"]
+    t_ctrl = raw["/controller"][0][0]
     settle_ns = t_ctrl + spec_["controller"]["settling_s"] * 1e9
     errs = [
         abs(m["d_measured_m"] - m["d_desired_m"]) * 100
         for t, m in raw["/controller"]
         if t >= settle_ns
     ]
-    return peak, contacts, sum(errs) / len(errs)
+    return sum(errs) / len(errs)
 
 
 def test_summary_numbers_agree_with_an_independent_recompute(tmp_path: Path) -> None:
@@ -79,6 +101,8 @@ def test_summary_numbers_agree_with_an_independent_recompute(tmp_path: Path) -> 
         assert t["peak_force_n"] == pytest.approx(peak, rel=1e-12)
         assert t["contact_count"] == contacts
         assert t["tracking_error_mean_cm"] == pytest.approx(err, rel=1e-12)
+        along = _distance_along_arm_cm(session / t["file"])
+        assert t["distance_along_arm_cm"] == pytest.approx(along, rel=1e-9)
     by_file = {t["file"]: t for t in doc["trials"]}
     assert by_file["trial-005-a1.mcap"]["contact_count"] == 2  # the fixture has two dips
     stopped = by_file["trial-004-a2.mcap"]

@@ -54,9 +54,17 @@ class Recording:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     torn: bool = False
     error: str | None = None  # why reading stopped early, when it did
+    # Lazy topics: log times and undecoded payloads, decoded on demand by ``decode_at``.
+    raw: dict[str, tuple[list[int], list[bytes]]] = field(default_factory=dict)
 
     def messages(self, topic: str) -> list[Msg]:
         return self.topics.get(topic, [])
+
+    def decode_at(self, topic: str, indices: Iterable[int]) -> list[Msg]:
+        """Messages ``indices`` (file order) of a lazy topic, decoded."""
+        times, payloads = self.raw.get(topic, ([], []))
+        out = [(times[i], _decode_or_none(payloads[i])) for i in indices]
+        return [(t, m) for t, m in out if isinstance(m, dict)]
 
 
 def _body(data: bytes, body: int, length: int) -> ReadDataStream:
@@ -66,14 +74,15 @@ def _body(data: bytes, body: int, length: int) -> ReadDataStream:
 class _Reader:
     """Collects the wanted channels' payloads; decodes each topic in one JSON call."""
 
-    def __init__(self, rec: Recording, wanted: frozenset[str] | None) -> None:
-        self.rec, self.wanted = rec, wanted
+    def __init__(self, rec: Recording, wanted: frozenset[str] | None, lazy: frozenset[str]) -> None:
+        self.rec, self.wanted, self.lazy = rec, wanted, lazy
         self.topic: dict[int, str] = {}  # channel id → topic, for wanted channels
         self.times: dict[int, list[int]] = {}
         self.payloads: dict[int, list[bytes]] = {}
 
     def channel(self, ch: Channel) -> None:
-        if ch.message_encoding == "json" and (self.wanted is None or ch.topic in self.wanted):
+        wanted = self.wanted is None or ch.topic in self.wanted or ch.topic in self.lazy
+        if ch.message_encoding == "json" and wanted:
             self.topic[ch.id] = ch.topic
             self.times.setdefault(ch.id, [])
             self.payloads.setdefault(ch.id, [])
@@ -88,6 +97,11 @@ class _Reader:
     def decode(self) -> None:
         for cid, topic in self.topic.items():
             payloads = self.payloads[cid]
+            if topic in self.lazy:
+                times, kept = self.rec.raw.setdefault(topic, ([], []))
+                times.extend(self.times[cid])
+                kept.extend(payloads)
+                continue
             try:  # one parse per topic: per-message calls cost more than the parsing
                 values = _DECODE("[" + b",".join(payloads).decode("utf-8") + "]")
             except ValueError:
@@ -149,10 +163,13 @@ def _decode_or_none(payload: bytes) -> Any:
         return None  # one damaged payload; the others stand
 
 
-def load_recording(path: Path, topics: Iterable[str] | None = None) -> Recording:
-    """Read ``path``; ``topics`` limits which topics are decoded (all when None)."""
+def load_recording(
+    path: Path, topics: Iterable[str] | None = None, lazy: Iterable[str] = ()
+) -> Recording:
+    """Read ``path``; ``topics`` limits which topics are decoded (all when None);
+    ``lazy`` topics are kept undecoded in ``Recording.raw`` (see ``decode_at``)."""
     rec = Recording(path=path, torn=True)
-    reader = _Reader(rec, None if topics is None else frozenset(topics))
+    reader = _Reader(rec, None if topics is None else frozenset(topics), frozenset(lazy))
     data = path.read_bytes()
     if not data.startswith(MAGIC):
         rec.error = "not an MCAP file (bad magic)" if len(data) >= len(MAGIC) else "empty file"

@@ -76,6 +76,21 @@ def _calibrated_contact_cm(rec: Recording) -> float | None:
     return float(value) if isinstance(value, int | float) else None
 
 
+def _pose_ends(rec: Recording, s: AttemptStreams, t0: int) -> list[Msg]:
+    """Of a lazy ``/ee_pose``, only the poses the summary uses: those bracketing the
+    first control step and the last one (a summary then decodes 3, not ~2000)."""
+    times = np.asarray(rec.raw["/ee_pose"][0], dtype=np.int64)
+    if times.size == 0:
+        return []
+    order = np.argsort(times, kind="stable")
+    picks = {int(order[0]), int(order[-1])}
+    if s.ctrl_t.size:
+        at = t0 + round(float(s.ctrl_t[0]) * 1e9)
+        k = int(np.searchsorted(times[order], at))
+        picks |= {int(order[i]) for i in (k - 1, k) if 0 <= i < order.size}
+    return sorted(rec.decode_at("/ee_pose", picks), key=lambda m: m[0])
+
+
 def streams_from_recording(rec: Recording) -> AttemptStreams:
     start, end = _markers(rec)
     t0 = start[0] if start else _first_time(rec)
@@ -101,7 +116,7 @@ def streams_from_recording(rec: Recording) -> AttemptStreams:
     ctrl = _sorted(rec, "/controller")
     s.ctrl_t = _times(ctrl, t0)
     s.ctrl_d_desired_m, s.ctrl_d_measured_m = _col(ctrl, "d_desired_m"), _col(ctrl, "d_measured_m")
-    pose = _sorted(rec, "/ee_pose")
+    pose = _sorted(rec, "/ee_pose") if "/ee_pose" not in rec.raw else _pose_ends(rec, s, t0)
     s.ee_t = _times(pose, t0)
     position = [m.get("pose", {}).get("position", {}) for _, m in pose]
     s.ee_x_m = np.array([_num(p.get("x")) for p in position], dtype=np.float64)

@@ -35,7 +35,8 @@ from trialrunner.analysis.streams import streams_from_recording
 __all__ = ["FORMAT", "render_summary", "summarize_sessions"]
 
 FORMAT = "trialrunner.summary/1"
-TOPICS = ("/trial", "/ft", "/capacitance", "/controller", "/ee_pose", "/sim/truth")
+TOPICS = ("/trial", "/ft", "/capacitance", "/controller", "/sim/truth")
+LAZY = ("/ee_pose",)  # the summary needs 3 poses of each attempt (distance along the arm)
 ANALYSED_KINDS = ("trial", "demo")
 CONDITION_ORDER = ("static", "tilt", "long-sleeve", "cardigan")
 Entry = dict[str, Any]
@@ -44,7 +45,7 @@ Entry = dict[str, Any]
 def _trial_entry(
     session: SessionFolder, index: int, attempt: int, path: Path, success: frozenset[str]
 ) -> Entry:
-    rec = load_recording(path, TOPICS)
+    rec = load_recording(path, TOPICS, lazy=LAZY)
     streams = streams_from_recording(rec)
     summary = summarize_attempt(streams)
     journal = session.journal_ends().get((index, attempt))
