@@ -83,3 +83,10 @@ def test_reads_what_the_project_recorder_writes(tmp_path: Path) -> None:
     assert {t: len(m) for t, m in rec.topics.items() if t != "/recorder"} == {
         t: sum(1 for topic, _, _ in msgs if topic == t) for t in {t for t, _, _ in msgs}
     }
+
+
+def test_an_empty_file_is_torn_and_empty(tmp_path: Path) -> None:
+    path = tmp_path / "trial-001-a1.mcap"
+    path.write_bytes(b"")  # killed before the header was written
+    rec = load_recording(path)
+    assert rec.torn and rec.topics == {}

@@ -177,8 +177,16 @@ def test_partial_and_torn_session_summarizes_and_is_marked(
     assert torn["torn"] and torn["outcome"] == "interrupted" and not torn["ended"]
     assert 0 < torn["duration_s"] < 8.0  # read up to the tear
     assert doc["trials"][0]["outcome"] == "success" and not doc["trials"][0]["torn"]
+    assert s["missing_files"] == []
     assert main(["summarize", str(folder)]) == 0
     assert "partial" in capsys.readouterr().out
+
+
+def test_a_file_the_journal_names_but_the_disk_lacks_is_reported(tmp_path: Path) -> None:
+    folder = _paper_like(tmp_path / "P04", "P04")
+    (folder / "trial-003-a1.mcap").unlink()
+    (s,) = summarize_sessions([folder])["sessions"]
+    assert s["missing_files"] == ["trial-003-a1.mcap"]
 
 
 def test_cli_csv_tables_are_tidy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

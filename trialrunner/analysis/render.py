@@ -39,6 +39,9 @@ def _sessions(doc: dict[str, Any]) -> Table:
     for s in doc["sessions"]:
         status = s["status"] + (" (journal torn)" if s["journal_torn"] else "")
         style = "" if s["status"] == "complete" and not s["torn_files"] else "yellow"
+        if s["missing_files"]:
+            status += f" ({len(s['missing_files'])} file(s) missing)"
+            style = "red"
         t.add_row(
             s["participant"],
             s["path"],
@@ -144,9 +147,13 @@ def render_summary(doc: dict[str, Any], console: Console) -> None:
         console.print(_tracking(doc))
     if doc["participants"]:
         console.print(_contacts(doc))
-    partial = [s for s in doc["sessions"] if s["status"] != "complete" or s["torn_files"]]
+    partial = [
+        s
+        for s in doc["sessions"]
+        if s["status"] != "complete" or s["torn_files"] or s["missing_files"]
+    ]
     if partial:
         console.print(
-            f"[yellow]{len(partial)} session(s) partial or with torn files: "
+            f"[yellow]{len(partial)} session(s) partial, with torn or missing files: "
             "figures cover the attempts that were recorded.[/yellow]"
         )

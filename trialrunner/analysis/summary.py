@@ -96,6 +96,11 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         "journal_torn": s.journal_torn,
         "attempts_n": len(trials),
         "torn_files": [t["file"] for t in trials if t["torn"]],
+        "missing_files": sorted(
+            str(e["file"])
+            for e in s.journal_ends().values()
+            if e.get("file") and not (s.path / str(e["file"])).is_file()
+        ),
         "protocol_sha256": s.manifest.get("protocol_sha256"),
     }
 
