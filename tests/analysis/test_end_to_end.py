@@ -136,3 +136,12 @@ def test_summarize_a_session_killed_mid_trial(
     assert len(done) >= 2 and all(t["ended"] and not t["torn"] for t in done)
     assert main(["summarize", str(session)]) == 0
     assert "partial" in capsys.readouterr().out
+
+
+def test_report_of_a_dry_run_draws_every_figure(session: Path, tmp_path: Path) -> None:
+    assert main(["report", str(session), "--out", str(tmp_path / "r")]) == 0
+    md = (tmp_path / "r" / "report.md").read_text()
+    for name in ("ee_height_along_arm", "estimated_distance", "tilt_trial", "calibration"):
+        assert (tmp_path / "r" / f"{name}.png").stat().st_size > 10_000
+        assert f"]({name}.png)" in md
+    assert "**Recorded sweeps**: fit of d(ΔC)" in md and "SIM02" in md

@@ -59,7 +59,7 @@ def test_report_writes_every_figure_and_embeds_them(tmp_path: Path) -> None:
         == 0
     )
     md = (out / "report.md").read_text()
-    for name in ("ee_height_along_arm", "estimated_distance", "tilt_trial", "calibration"):
+    for name in ("ee_height_along_arm", "estimated_distance", "tilt_trial", "calibration_csv"):
         w, h = _png_size(out / f"{name}.png")
         assert w >= 800 and h >= 500  # readable at a glance
         assert f"]({name}.png)" in md

@@ -34,13 +34,32 @@ FIGURE_TOPICS = ("/trial", "/controller", "/capacitance", "/ee_pose", "/sim/trut
 
 
 @dataclass
+class SweepSet:
+    """Sweeps fitted together: one tool, one mounting (recorded, or the lab's CSVs)."""
+
+    name: str
+    slug: str
+    sweeps: list[Sweep]
+    fit: Fit | None = None
+    generalization: Generalization | None = None
+
+    def fitted(self) -> SweepSet:
+        if self.sweeps:
+            try:
+                self.fit = fit_sweeps(self.sweeps)
+                self.generalization = generalization(self.fit, self.sweeps)
+            except CalibrationError:
+                self.fit = None
+        return self
+
+
+@dataclass
 class ReportData:
     doc: dict[str, Any]
     trials: list[figures.Labelled] = field(default_factory=list)
     tilt: figures.Labelled | None = None
-    sweeps: list[Sweep] = field(default_factory=list)
-    fit: Fit | None = None
-    generalization: Generalization | None = None
+    recorded: list[Sweep] = field(default_factory=list)
+    sets: list[SweepSet] = field(default_factory=list)
 
 
 def collect(paths: list[Path], calibration_csv: Sequence[Path] = ()) -> ReportData:
@@ -55,7 +74,7 @@ def collect(paths: list[Path], calibration_csv: Sequence[Path] = ()) -> ReportDa
                 continue
             if entry["kind"] == "calibration":
                 try:
-                    data.sweeps.append(load_recorded_sweep(path))
+                    data.recorded.append(load_recorded_sweep(path))
                 except InputError:
                     continue  # a sweep cut before contact has no distance reference
             elif entry["kind"] == "trial" or (entry["kind"] == "demo" and data.tilt is None):
@@ -64,13 +83,12 @@ def collect(paths: list[Path], calibration_csv: Sequence[Path] = ()) -> ReportDa
                     data.trials.append((entry, streams))
                 elif entry["condition"] == "tilt":
                     data.tilt = (entry, streams)
-    data.sweeps += load_csv_sweeps(list(calibration_csv))
-    if data.sweeps:
-        try:
-            data.fit = fit_sweeps(data.sweeps)
-            data.generalization = generalization(data.fit, data.sweeps)
-        except CalibrationError:
-            data.fit = None
+    # Different tools need their own fits: recorded and CSV sweeps are never pooled.
+    if data.recorded:
+        data.sets.append(SweepSet("recorded sweeps", "calibration", data.recorded).fitted())
+    if calibration_csv:
+        lab = load_csv_sweeps(list(calibration_csv))
+        data.sets.append(SweepSet("CSV sweeps", "calibration_csv", lab).fitted())
     return data
 
 
@@ -148,14 +166,20 @@ def _contacts_md(doc: dict[str, Any]) -> list[str]:
 
 
 def _calibration_md(data: ReportData) -> list[str]:
-    if data.fit is None or data.generalization is None:
-        return ["No calibration sweep could be fitted.", ""]
-    f, g = data.fit, data.generalization
+    if not data.sets:
+        return ["No calibration sweeps were recorded or given.", ""]
+    return [line for one in data.sets for line in _sweep_set_md(one)]
+
+
+def _sweep_set_md(one: SweepSet) -> list[str]:
+    if one.fit is None or one.generalization is None:
+        return [f"The {one.name} could not be fitted.", ""]
+    f, g = one.fit, one.generalization
     limit = f.selection.max_distance_m
     within = "" if limit is None else f" and within {limit / CM:g} cm"
     lines = [
-        f"Fit of d(ΔC) = α/(ΔC + β) to {len(data.sweeps)} sweep(s), samples at or below the "
-        f"contact threshold{within}:",
+        f"**{one.name.capitalize()}**: fit of d(ΔC) = α/(ΔC + β) to {len(one.sweeps)} "
+        f"sweep(s), samples at or below the contact threshold{within}:",
         "",
         f"- α = {f.alpha_cm:.2f} cm·count, β = {f.beta_counts:.3f} counts",
         f"- R² = {f.r2:.4f}, RMSE = {f.rmse_m / CM:.3f} cm, n = {f.n}",
@@ -172,7 +196,7 @@ def _calibration_md(data: ReportData) -> list[str]:
 def write_report(paths: list[Path], outdir: Path, calibration_csv: Sequence[Path] = ()) -> Path:
     """Write ``report.md`` and its PNGs into ``outdir``; returns the report's path."""
     data = collect(paths, calibration_csv)
-    if not data.doc["sessions"] and not data.sweeps:
+    if not data.doc["sessions"] and not data.sets:
         raise InputError("no sessions or calibration sweeps to report on")
     outdir.mkdir(parents=True, exist_ok=True)
     figs: list[tuple[str, Path | None]] = [
@@ -182,12 +206,19 @@ def write_report(paths: list[Path], outdir: Path, calibration_csv: Sequence[Path
          figures.estimated_distance(data.trials, outdir / "estimated_distance.png")),
         ("One arm-motion (tilt) trial: arm and end-effector heights",
          figures.tilt_trial(data.tilt, outdir / "tilt_trial.png") if data.tilt else None),
-        ("Calibration sweeps with the fitted sensor model",
-         figures.calibration(data.sweeps, data.fit, outdir / "calibration.png")
-         if data.fit else None),
     ]  # fmt: skip
+    for one in data.sets:
+        png = outdir / f"{one.slug}.png"
+        drawn = figures.calibration(one.sweeps, one.fit, png) if one.fit else None
+        figs.append((f"Calibration: {one.name} with the fitted sensor model", drawn))
+    if not data.sets:
+        figs.append(("Calibration sweeps with the fitted sensor model", None))
     doc = data.doc
-    partial = [s for s in doc["sessions"] if s["status"] != "complete" or s["torn_files"]]
+    partial = [
+        s
+        for s in doc["sessions"]
+        if s["status"] != "complete" or s["torn_files"] or s["missing_files"]
+    ]
     md = [
         "# Study report",
         "",
@@ -197,7 +228,7 @@ def write_report(paths: list[Path], outdir: Path, calibration_csv: Sequence[Path
         "",
     ]
     if partial:
-        md += [f"**{len(partial)} session(s) are partial or have torn files**: "
+        md += [f"**{len(partial)} session(s) are partial or have torn or missing files**: "
                + ", ".join(s["path"] for s in partial), ""]  # fmt: skip
     md += ["## Success by start height × method", "", *_design_md(doc["study"])]
     md += ["## Tracking error after settling (capacitive)", "", *_tracking_md(doc["study"])]
