@@ -182,6 +182,19 @@ def test_partial_and_torn_session_summarizes_and_is_marked(
     assert "partial" in capsys.readouterr().out
 
 
+def test_a_file_torn_before_its_start_marker_takes_its_spec_from_the_plan(tmp_path: Path) -> None:
+    folder = _paper_like(tmp_path / "P05", "P05")
+    manifest = json.loads((folder / "session.json").read_text())
+    manifest["plan"] = [{"index": 8, "kind": "demo", "method": "capacitive",
+                         "start_height_cm": 5.0, "condition": "cardigan"}]  # fmt: skip
+    (folder / "session.json").write_text(json.dumps(manifest))
+    (folder / "trial-008-a1.mcap").write_bytes(b"\x89MCAP0\r\n")  # killed after the magic
+    doc = summarize_sessions([folder])
+    torn = next(t for t in doc["trials"] if t["index"] == 8)
+    assert (torn["kind"], torn["condition"], torn["outcome"]) == ("demo", "cardigan", "interrupted")
+    assert torn["torn"] and doc["sessions"][0]["torn_files"] == ["trial-008-a1.mcap"]
+
+
 def test_a_file_the_journal_names_but_the_disk_lacks_is_reported(tmp_path: Path) -> None:
     folder = _paper_like(tmp_path / "P04", "P04")
     (folder / "trial-003-a1.mcap").unlink()

@@ -50,6 +50,14 @@ class SessionFolder:
         plan = self.manifest.get("plan")
         return len(plan) if isinstance(plan, list) else None
 
+    def planned(self, index: int) -> dict[str, Any]:
+        """The manifest's plan entry of trial ``index`` (kind, method, height, …), or {}."""
+        plan = self.manifest.get("plan")
+        for entry in plan if isinstance(plan, list) else []:
+            if isinstance(entry, dict) and entry.get("index") == index:
+                return entry
+        return {}
+
     def success_outcomes(self) -> frozenset[str]:
         """Outcomes the session's protocol counts as success (its copy in the folder)."""
         try:

@@ -53,7 +53,7 @@ def _trial_entry(
         # The file was cut before its end marker; the journal knows how it ended.
         summary["outcome"] = journal.get("outcome") or summary["outcome"]
         summary["stop_reason"] = journal.get("stop_reason") or summary["stop_reason"]
-    spec = streams.spec
+    spec = streams.spec or session.planned(index)  # a file torn before its start marker
     dressing = summary["outcome"] not in DRESSING_FAILURES
     return {
         "participant": session.participant(),
