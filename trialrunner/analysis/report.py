@@ -59,6 +59,7 @@ class ReportData:
     trials: list[figures.Labelled] = field(default_factory=list)
     tilt: figures.Labelled | None = None
     recorded: list[Sweep] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)  # recorded sweeps left out, and why
     sets: list[SweepSet] = field(default_factory=list)
 
 
@@ -75,8 +76,10 @@ def collect(paths: list[Path], calibration_csv: Sequence[Path] = ()) -> ReportDa
             if entry["kind"] == "calibration":
                 try:
                     data.recorded.append(load_recorded_sweep(path))
-                except InputError:
-                    continue  # a sweep cut before contact has no distance reference
+                except InputError as exc:  # unfinished, or no contact: no distance reference
+                    data.skipped.append(
+                        f"{session.participant()}/{path.name}: {exc.problems[0].message}"
+                    )
             elif entry["kind"] == "trial" or (entry["kind"] == "demo" and data.tilt is None):
                 streams = streams_from_recording(load_recording(path, FIGURE_TOPICS))
                 if entry["kind"] == "trial":
@@ -166,9 +169,10 @@ def _contacts_md(doc: dict[str, Any]) -> list[str]:
 
 
 def _calibration_md(data: ReportData) -> list[str]:
-    if not data.sets:
-        return ["No calibration sweeps were recorded or given.", ""]
-    return [line for one in data.sets for line in _sweep_set_md(one)]
+    lines = [line for one in data.sets for line in _sweep_set_md(one)]
+    if data.skipped:
+        lines += ["Recorded sweeps left out of the fit:", "", *[f"- {s}" for s in data.skipped], ""]
+    return lines or ["No calibration sweeps were recorded or given.", ""]
 
 
 def _sweep_set_md(one: SweepSet) -> list[str]:
@@ -178,7 +182,7 @@ def _sweep_set_md(one: SweepSet) -> list[str]:
     limit = f.selection.max_distance_m
     within = "" if limit is None else f" and within {limit / CM:g} cm"
     lines = [
-        f"**{one.name.capitalize()}**: fit of d(ΔC) = α/(ΔC + β) to {len(one.sweeps)} "
+        f"**{one.name[0].upper()}{one.name[1:]}**: fit of d(ΔC) = α/(ΔC + β) to {len(one.sweeps)} "
         f"sweep(s), samples at or below the contact threshold{within}:",
         "",
         f"- α = {f.alpha_cm:.2f} cm·count, β = {f.beta_counts:.3f} counts",
