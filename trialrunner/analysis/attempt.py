@@ -22,7 +22,8 @@ Definitions (all recomputable from the MCAP topics of issue 4):
   its first frame to the first frame at or above the threshold (or the last frame);
   its peak force is the largest |F| of ``/ft`` samples within it.
 - tracking error: mean and RMS of |d_measured − d_desired| over ``/controller`` steps
-  after settling, and the fraction of those steps within ±1 cm; in dry runs also
+  after settling, and the fraction of those steps within ±1 cm (the steps are evenly
+  spaced at the controller rate, so it is the fraction of time); in dry runs also
   against the simulator's ``/sim/truth`` ``true_distance_m`` over the same window.
 """
 
