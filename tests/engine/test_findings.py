@@ -69,8 +69,10 @@ def rows(request: pytest.FixtureRequest) -> list[dict[str, object]]:
 
 
 def _outcomes(rows, method, height) -> Counter[str]:
-    return Counter(str(r["outcome"]) for r in rows
-                   if r["kind"] == "trial" and r["method"] == method and r["height"] == height)  # fmt: skip
+    cell = [
+        r for r in rows if r["kind"] == "trial" and (r["method"], r["height"]) == (method, height)
+    ]
+    return Counter(str(r["outcome"]) for r in cell)
 
 
 def test_open_loop_succeeds_from_5_and_10_cm(rows) -> None:

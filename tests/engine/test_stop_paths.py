@@ -53,7 +53,7 @@ def assert_no_command_after(bench: SimBench, t_stop: float) -> None:
 
 def test_completed_trial_has_no_stop(t_run: float) -> None:
     with sim_bench(PROTOCOL, number=2) as b:
-        result, rec = run(b)
+        result, _ = run(b)
     assert result.stop_reason is StopReason.COMPLETED
     assert result.outcome in {"success", "caught", "missed"}
     assert result.answered_by == "simulator"
