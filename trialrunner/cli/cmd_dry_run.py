@@ -48,10 +48,11 @@ def _numbers(args: argparse.Namespace) -> list[int]:
     if args.participant:
         numbers = []
         for pid in args.participant:
-            n = parse_sim_id(pid)
-            if n is None:
-                raise InputError(f"--participant {pid}: dry runs use simulated IDs SIM01, SIM02, …")
-            numbers.append(n)
+            try:
+                numbers.append(parse_sim_id(pid))
+            except ValueError:
+                msg = f"--participant {pid}: dry runs use simulated IDs SIM01, SIM02, …"
+                raise InputError(msg) from None
         return numbers
     count = args.participants if args.participants is not None else 1
     if count < 1:
@@ -78,7 +79,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--pace must be positive")
     numbers = _numbers(args)
     # bad input fails here, before anything is written
-    require_fits_rig(load_protocol(args.protocol), load_rig(args.rig))
+    rig = load_rig(args.rig)
+    real = [role for role in ("robot", "capacitive", "force_torque")
+            if getattr(rig.rig, role).driver != "sim"]  # fmt: skip
+    if real:
+        raise InputError(
+            f"{args.rig}: dry runs need every device simulated ({', '.join(real)} not 'sim'); "
+            "rehearse a rig with real drivers with `trialrunner emulate session` or `run`"
+        )
+    require_fits_rig(load_protocol(args.protocol), rig)
     out = args.out or _new_run_dir()
     jobs = [DryRunJob(args.protocol, args.rig, out, n, args.seed, args.pace) for n in numbers]
     workers = min(args.workers, len(jobs))
