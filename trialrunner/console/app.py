@@ -1,0 +1,231 @@
+"""The console's UI thread: the live view, key routing, and the session's worker thread.
+
+The engine and session run in a worker thread. This thread owns the terminal: it
+redraws at most 10 times a second, routes keys (to the prompt on screen, else to
+the running-trial commands) and shows the prompts the worker posts. The halt keys
+never pass through here: the key thread calls ``Engine.abort`` directly. Ctrl-C,
+SIGTERM and SIGHUP (an SSH session dropping) halt the robot first, then end the
+session cleanly: the attempt in progress ends as aborted, every open prompt is
+cancelled, and the journal is left resumable.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from types import FrameType
+from typing import Any
+
+from rich.console import Console, RenderableType
+from rich.live import Live
+from rich.text import Text
+
+from trialrunner.console.flow import SessionStatus
+from trialrunner.console.keys import Key, KeyReader, Kind, is_halt
+from trialrunner.console.prompts import Bridge, Prompt
+from trialrunner.console.session import LiveTap
+from trialrunner.console.view import Glyphs, Snapshot, live_screen, prompt_screen
+from trialrunner.engine import Engine
+
+FRAME_S = 0.1  # ≤ 10 Hz redraw
+WORKER_GRACE_S = 10.0  # after an interrupt, how long the worker may take to wind down
+INTERRUPT_DETAIL = "Ctrl-C: the operator interrupted the session"
+
+
+@dataclass(frozen=True, slots=True)
+class Labels:
+    study: str
+    participant: str
+    session: str
+    simulated: bool
+
+
+class LiveUI:
+    def __init__(
+        self,
+        console: Console,
+        keys: KeyReader,
+        bridge: Bridge,
+        status: SessionStatus,
+        engine: Engine,
+        tap: LiveTap,
+        labels: Labels,
+    ) -> None:
+        self.console = console
+        self.keys = keys
+        self.bridge = bridge
+        self.status = status
+        self.engine = engine
+        self.tap = tap
+        self.labels = labels
+        self.glyphs = Glyphs.for_encoding(console.encoding)
+        self.prompt: Prompt[Any] | None = None
+        self.error: BaseException | None = None
+        self._interrupted_at: float | None = None
+
+    # ---- stopping ------------------------------------------------------------------
+    def interrupt(self, detail: str = INTERRUPT_DETAIL) -> None:
+        """Halt first, then wind the session down (safe to call repeatedly)."""
+        self.engine.abort(detail)
+        self.status.interrupted = True
+        if self._interrupted_at is None:
+            self._interrupted_at = time.monotonic()
+        self.bridge.close()
+
+    @contextmanager
+    def signals(self) -> Iterator[None]:
+        """Ctrl-C, SIGTERM and SIGHUP interrupt the session instead of killing it."""
+
+        def handler(signum: int, frame: FrameType | None) -> None:
+            self.interrupt(f"{signal.Signals(signum).name}: the session was interrupted")
+
+        wanted = [signal.SIGINT, signal.SIGTERM] + (
+            [signal.SIGHUP] if hasattr(signal, "SIGHUP") else []
+        )
+        saved = {s: signal.signal(s, handler) for s in wanted}
+        try:
+            yield
+        finally:
+            for s, h in saved.items():
+                signal.signal(s, h)
+
+    # ---- the loop ------------------------------------------------------------------------
+    def run(self, work: Callable[[], object]) -> BaseException | None:
+        """Run ``work`` in the worker thread while this thread drives the terminal;
+        returns the worker's exception, if it raised one."""
+
+        def worker() -> None:
+            try:
+                work()
+            except BaseException as exc:  # shown to the operator, after the halt
+                self.engine.abort(f"internal error: {exc!r}")
+                self.error = exc
+
+        thread = threading.Thread(target=worker, name="session", daemon=True)
+        with (
+            self.signals(),
+            Live(self.render(), console=self.console, auto_refresh=False, transient=False) as live,
+        ):
+            thread.start()
+            next_frame = time.monotonic()
+            while thread.is_alive():
+                self._pump_keys(max(0.0, next_frame - time.monotonic()))
+                if time.monotonic() >= next_frame:
+                    self._next_prompt()
+                    live.update(self.render(), refresh=True)
+                    next_frame = time.monotonic() + FRAME_S
+                if self._stuck():
+                    break
+            self._next_prompt()
+            live.update(self.render(), refresh=True)
+        return self.error
+
+    def _stuck(self) -> bool:
+        t = self._interrupted_at
+        return t is not None and time.monotonic() - t > WORKER_GRACE_S
+
+    def _pump_keys(self, timeout: float) -> None:
+        try:
+            key = self.keys.keys.get(timeout=timeout)
+        except Exception:  # queue.Empty: nothing typed this frame
+            return
+        self.on_key(key)
+
+    def _next_prompt(self) -> None:
+        if self.prompt is None or self.prompt.done:
+            self.prompt = self.bridge.next(timeout=0)
+        text = self.prompt is not None and self.prompt.text_mode and not self.prompt.done
+        if text:
+            self.keys.text_mode.set()
+        else:
+            self.keys.text_mode.clear()
+
+    # ---- keys -------------------------------------------------------------------------------
+    def on_key(self, key: Key) -> None:
+        """Route one key (the halt itself already happened in the key thread)."""
+        if key.kind is Kind.EOF:
+            self.interrupt("the terminal closed: the session was interrupted")
+            return
+        prompt = self.prompt
+        if prompt is not None and not prompt.done:
+            if key.kind is Kind.HALT:
+                self.status.message = "HALT pressed"
+                return
+            prompt.handle(key)
+            if prompt.done:
+                self._next_prompt()
+            return
+        if is_halt(key):
+            self.status.message = "HALT pressed"
+        elif key.is_char("n"):
+            if self.status.running:
+                n = self.status.mark_note(self.engine.clock.now())
+                self.status.message = f"note {n} marked at this moment"
+            else:
+                self.status.message = "n: notes are taken at the prompts between trials"
+        elif key.is_char("p"):
+            self.status.pause_requested = not self.status.pause_requested
+            if not self.status.pause_requested:
+                self.status.message = "pause cancelled"
+        elif key.is_char("q"):
+            self.status.quit_requested = not self.status.quit_requested
+            if not self.status.quit_requested:
+                self.status.message = "end of session cancelled"
+        elif key.is_char("r"):
+            self.status.message = "r: redo is offered at the ready prompt, after this trial"
+
+    # ---- rendering -------------------------------------------------------------------------
+    def snapshot(self) -> Snapshot:
+        st, e = self.status, self.engine
+        live, trial = e.streams.live, st.trial
+        running = st.running
+        return Snapshot(
+            study=self.labels.study,
+            participant=self.labels.participant,
+            session=self.labels.session,
+            trial_no=trial.index if trial is not None else 0,
+            total=st.total,
+            done=st.done,
+            attempt=st.attempt,
+            block=trial.block if trial else "",
+            kind=trial.kind if trial else "",
+            method=trial.method if trial else None,
+            law=trial.law if trial else None,
+            start_height_cm=trial.start_height_cm if trial else 0.0,
+            phase=e.phase,
+            elapsed_s=e.clock.now() - st.started_t if running else 0.0,
+            distance_m=live.distance_m,
+            range_m=e.streams.model.range_m,
+            delta_c=live.delta_c,
+            force_n=live.force_n,
+            force_limit_n=e.monitor.limits.force_limit_n,
+            ee_z_m=self.tap.ee_z_m,
+            in_contact=live.in_contact,
+            contacts=len(live.contacts),
+            stop=e.monitor.stopped,
+            running=running,
+            notes_marked=st.marks,
+            pause_requested=st.pause_requested,
+            quit_requested=st.quit_requested,
+            message=st.message,
+            simulated=self.labels.simulated,
+            glyphs=self.glyphs,
+        )
+
+    def render(self) -> RenderableType:
+        s = self.snapshot()
+        prompt = self.prompt
+        if prompt is not None and not prompt.done:
+            return prompt_screen(s, prompt.render())
+        if s.running:
+            return live_screen(s)
+        waiting = (
+            "interrupted: halting and closing the session ..."
+            if self.status.interrupted
+            else "working ..."
+        )
+        return prompt_screen(s, Text(waiting, style="italic"))

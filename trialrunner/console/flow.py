@@ -1,0 +1,428 @@
+"""What the operator is asked, and when: the worker-thread side of the console.
+
+Every method here runs in the engine's worker thread and talks to the operator only
+through ``Bridge`` prompts, so the terminal has one reader (the UI thread). Before
+each attempt the gate shows a latched stop for acknowledgement (the monitor is
+cleared only then), any pause or end requested during the trial, then the trial's
+instructions and a readiness prompt. After the motion ends, notes marked during the
+trial get their text (written to the attempt's ``/events`` and the journal while its
+recording is still open), then the protocol's outcome question is asked.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from rich.console import Group, RenderableType
+from rich.table import Table
+from rich.text import Text
+
+from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, TextEntry
+from trialrunner.console.session import Go, OperatorSession
+from trialrunner.console.view import STOP_TITLES, method_text
+from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
+from trialrunner.participant import Participant
+from trialrunner.protocol.model import Protocol
+from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.types import SafetyStop, StopReason
+
+NOTE_LEVEL_INFO = 2  # Foxglove Log level
+
+
+class SessionStatus:
+    """Shared by the worker, the UI thread and the key thread: plain fields, and a lock
+    for the list of note marks."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.done = 0
+        self.trial: PlannedTrial | None = None
+        self.attempt = 0
+        self.running = False
+        self.started_t = 0.0
+        self.pause_requested = False
+        self.quit_requested = False
+        self.interrupted = False
+        self.message = ""
+        self._marks: list[float] = []
+        self._lock = threading.Lock()
+
+    def mark_note(self, t: float) -> int:
+        with self._lock:
+            self._marks.append(t)
+            return len(self._marks)
+
+    def take_marks(self) -> list[float]:
+        with self._lock:
+            marks, self._marks = self._marks, []
+            return marks
+
+    @property
+    def marks(self) -> int:
+        return len(self._marks)
+
+
+class OperatorFlow:
+    def __init__(
+        self,
+        bridge: Bridge,
+        status: SessionStatus,
+        engine: Engine,
+        protocol: Protocol,
+        participant: Participant,
+        *,
+        simulated: bool,
+    ) -> None:
+        self.bridge = bridge
+        self.status = status
+        self.engine = engine
+        self.protocol = protocol
+        self.participant = participant
+        self.simulated = simulated
+        self.session: OperatorSession | None = None
+        self._redo: int | None = None
+        self._redo_reason = ""
+
+    # ---- wiring ------------------------------------------------------------------
+    def attach(self, session: OperatorSession) -> None:
+        self.session = session
+
+    def _journal(self, event: str, **fields: Any) -> None:
+        assert self.session is not None, "attach() the session first"
+        self.session.journal(event, **fields)
+
+    def _count_done(self) -> None:
+        if self.session is not None:
+            self.status.done = self.session.done_count()
+
+    def attempt_ended(self, trial: PlannedTrial, result: Any) -> None:
+        self.status.running = False
+        self.status.trial = trial
+        self.status.message = f"trial {trial.index} attempt {result.attempt}: {result.outcome}"
+
+    def take_redo(self) -> int | None:
+        redo, self._redo = self._redo, None
+        return redo
+
+    # ---- before each attempt -------------------------------------------------------
+    def gate(self, trial: PlannedTrial, attempt: int) -> Go:
+        """The operator's go for the next attempt (or a redo, or the end)."""
+        self._count_done()
+        while True:
+            if self.status.interrupted:
+                self._journal_interrupted()
+                return Go.END
+            stop = self.engine.monitor.stopped
+            if stop is not None and not self._acknowledge(stop):
+                return Go.END
+            if self.status.quit_requested:
+                self.status.quit_requested = False
+                if self._confirm_end():
+                    return Go.END
+            if self.status.pause_requested:
+                self.status.pause_requested = False
+                if self._pause() is Go.END:
+                    return Go.END
+            decision = self._ready(trial, attempt)
+            if decision is Go.GO and self.engine.monitor.stopped is not None:
+                continue  # halted while reading the prompt: acknowledge first
+            if decision is Go.END and self.status.interrupted:
+                self._journal_interrupted()
+            return decision
+
+    def at_end(self) -> Go:
+        """Every planned trial is done: a last chance to redo the final one."""
+        self._count_done()
+        while True:
+            if self.status.interrupted:
+                return Go.END
+            body = Text(f"All {self.status.total} planned trials are done.", style="bold")
+            options = [
+                Option(ENTER, "end", "end the session and show the summary"),
+                Option("r", "redo", "redo the last trial (a deviation; you give the reason)"),
+                Option("n", "note", "add a note"),
+            ]
+            choice = self.bridge.ask(Choice("Session complete", options, body))
+            if choice is None or choice == "end":
+                return Go.END
+            if choice == "note":
+                self._note_between()
+            elif choice == "redo" and self._ask_redo():
+                return Go.REDO
+
+    def _ready(self, trial: PlannedTrial, attempt: int) -> Go:
+        while True:
+            options = [
+                Option(ENTER, "go", "the participant is ready: START the trial"),
+                Option("n", "note", "add a note"),
+                Option("r", "redo", "redo the last trial instead (a deviation)"),
+                Option("p", "pause", "pause"),
+                Option("q", "quit", "end the session"),
+            ]
+            body = self.instructions(trial, attempt)
+            choice = self.bridge.ask(Choice("Ready?", options, body))
+            if choice is None:
+                return Go.END
+            if choice == "go":
+                return Go.GO
+            if choice == "note":
+                self._note_between()
+            elif choice == "redo":
+                if self._ask_redo():
+                    return Go.REDO
+            elif choice == "pause":
+                if self._pause() is Go.END:
+                    return Go.END
+            elif choice == "quit" and self._confirm_end():
+                return Go.END
+
+    def _acknowledge(self, stop: SafetyStop) -> bool:
+        """The latched stop stays until the operator acknowledges it here."""
+        title = STOP_TITLES.get(stop.reason, str(stop.reason))
+        body = Text.assemble(
+            ("The robot is halted and the stop is latched: ", "bold"),
+            title,
+            "\n",
+            "Check the participant, the garment and the robot before going on.",
+        )
+        options = [
+            Option("a", "ack", "acknowledge: all is safe, clear the stop"),
+            Option("q", "quit", "end the session"),
+        ]
+        while True:
+            choice = self.bridge.ask(Choice("Acknowledge the stop", options, body))
+            if choice is None:
+                return False
+            if choice == "ack":
+                self.engine.monitor.clear()
+                self.status.message = f"stop acknowledged ({title})"
+                return True
+            if self._confirm_end():
+                return False
+
+    def _pause(self) -> Go:
+        while True:
+            options = [
+                Option("p", "resume", "continue"),
+                Option(ENTER, "resume", "continue"),
+                Option("n", "note", "add a note"),
+                Option("q", "quit", "end the session"),
+            ]
+            body = Text("PAUSED between trials. The robot is holding still.", style="bold")
+            choice = self.bridge.ask(Choice("Paused", options, body))
+            if choice is None:
+                return Go.END
+            if choice == "resume":
+                return Go.GO
+            if choice == "note":
+                self._note_between()
+            elif choice == "quit" and self._confirm_end():
+                return Go.END
+
+    def _confirm_end(self) -> bool:
+        remaining = self.status.total - self.status.done
+        body = Text(
+            f"End the session now? {remaining} planned trial(s) have not run. The session "
+            "stays resumable (trialrunner resume).",
+            style="bold",
+        )
+        options = [Option("y", "yes", "yes, end the session"), Option("n", "no", "no, go on")]
+        if self.bridge.ask(Choice("End the session?", options, body)) != "yes":
+            return False
+        reason = self.bridge.ask(TextEntry("Why end early? (recorded as a deviation)"))
+        self._journal(
+            "deviation", kind="end_early", reason=reason or "(no reason given)", remaining=remaining
+        )
+        return True
+
+    def _journal_interrupted(self) -> None:
+        if getattr(self, "_interrupt_logged", False):
+            return
+        self._interrupt_logged = True
+        self._journal(
+            "deviation",
+            kind="interrupted",
+            reason="operator pressed Ctrl-C",
+            remaining=self.status.total - self.status.done,
+        )
+
+    def _ask_redo(self) -> bool:
+        session = self.session
+        assert session is not None
+        index = session.last_index
+        if index is None:
+            self.status.message = "nothing to redo yet: no trial has run in this session"
+            return False
+        trial = session.plan.trial(index)
+        attempt = session.next_attempt(index)
+        reason = self.bridge.ask(
+            TextEntry(
+                f"Redo trial {index} ({method_text(trial.method, trial.law)}, "
+                f"{trial.start_height_cm:g} cm) as attempt {attempt}: why?"
+            )
+        )
+        if reason is None:
+            self.status.message = "redo cancelled"
+            return False
+        self._journal("deviation", kind="redo", index=index, attempt=attempt, reason=reason)
+        self._redo = index
+        self._redo_reason = reason
+        self.status.message = f"redo of trial {index} next (attempt {attempt})"
+        return True
+
+    def _note_between(self) -> None:
+        text = self.bridge.ask(TextEntry("Note (journaled with the time):"))
+        if text is None:
+            return
+        t = self.engine.clock.now()
+        self._journal("note", text=text, t_ns=self.engine.clock.to_ns(t), during_trial=False)
+        self.status.message = "note saved"
+
+    # ---- after the motion, before the outcome --------------------------------------------
+    def after_motion(self) -> None:
+        """Notes marked during the attempt: their text, into the recording and journal."""
+        marks = self.status.take_marks()
+        session = self.session
+        assert session is not None
+        trial, attempt = self.status.trial, self.status.attempt
+        index = trial.index if trial is not None else None
+        file = session.store.attempt_path(index, attempt).name if index is not None else None
+        for i, t in enumerate(marks, start=1):
+            at = t - self.status.started_t
+            text = self.bridge.ask(
+                TextEntry(f"Note {i} of {len(marks)}, marked {at:.1f} s into the attempt:")
+            )
+            text = text or "(note marked during the trial; no text entered)"
+            self.engine.streams.event(t, NOTE_LEVEL_INFO, "note", text)
+            self._journal(
+                "note",
+                text=text,
+                t_ns=self.engine.clock.to_ns(t),
+                during_trial=True,
+                index=index,
+                attempt=attempt,
+                file=file,
+            )
+
+    # ---- the outcome question -------------------------------------------------------------
+    def ask_outcome(
+        self, trial: PlannedTrial, attempt: int, suggestion: str | None, truth: str | None
+    ) -> Answer:
+        q = self.protocol.outcome_question
+        options = [Option(a.key, a.outcome, a.label) for a in q.answers]
+        marked: dict[str, str] = {}
+        stop = self.engine.monitor.stopped
+        if suggestion is not None:
+            why = "force stop" if stop and stop.reason is StopReason.FORCE_LIMIT else "the data"
+            marked[suggestion] = f"suggested by the data ({why})"
+        body = self._attempt_summary(trial, attempt, truth)
+        answer = self.bridge.ask(Choice(q.prompt, options, body, marked))
+        if answer is None:
+            note = "the session was interrupted before the outcome was answered"
+            return Answer("interrupted", "operator", note)
+        note = "" if suggestion is None else f"data suggested {suggestion}"
+        return Answer(answer, "operator", note)
+
+    def _attempt_summary(
+        self, trial: PlannedTrial, attempt: int, truth: str | None
+    ) -> RenderableType:
+        streams = self.engine.streams
+        stop = self.engine.monitor.stopped
+        elapsed = self.engine.clock.now() - self.status.started_t
+        how = "ran to the end" if stop is None else f"was STOPPED: {stop.detail}"
+        lines: list[RenderableType] = [
+            Text(f"Trial {trial.index} attempt {attempt} {how}.", style="bold"),
+            Text(
+                f"peak |F| {streams.peak_force_n:.1f} N · {len(streams.live.contacts)} "
+                f"contact(s) · {elapsed:.1f} s"
+            ),
+        ]
+        if self.simulated and truth is not None:
+            lines.append(Text(f"(simulated rig: the simulator's ground truth is {truth!r})"))
+        return Group(*lines)
+
+    # ---- the readiness screen -----------------------------------------------------------------
+    def instructions(self, trial: PlannedTrial, attempt: int) -> RenderableType:
+        redo = attempt > 1
+        head = Text.assemble(
+            (f"Next: trial {trial.index} of {self.status.total}", "bold"),
+            f" · block {trial.block} ({trial.kind}) · attempt {attempt}",
+            (" · REPEAT" if redo else "", "bold"),
+        )
+        grid = Table.grid(padding=(0, 2))
+        grid.add_column(style="bold", no_wrap=True)
+        grid.add_column()
+        p = self.protocol
+        if trial.kind == "calibration" and trial.sweep is not None:
+            s = trial.sweep
+            grid.add_row(
+                "Sweep",
+                f"at {trial.location_cm:g} cm from the fist: descend to "
+                f"contact, rise {s.rise_cm:g} cm at {s.speed_cm_s:g} cm/s, descend",
+            )
+        else:
+            grid.add_row("Method", method_text(trial.method, trial.law))
+            grid.add_row("Start height", f"{trial.start_height_cm:g} cm above the fist")
+            garment = trial.garment or "-"
+            if trial.garment in p.garments and p.garments[trial.garment].description:
+                garment += f": {p.garments[trial.garment].description}"
+            grid.add_row("Garment", garment)
+            if trial.clothing:
+                grid.add_row("Clothing", trial.clothing)
+            m = trial.motion
+            motion = (
+                "keep still"
+                if m.profile == "static"
+                else (f"{m.profile.replace('_', ' ')} within ±{m.amplitude_cm:g} cm")
+            )
+            grid.add_row("Arm motion", motion)
+        grid.add_row(
+            "Fist height",
+            Text(
+                f"show the fist at {self.participant.fist_height_cm:g} cm (top of the fist)",
+                style="bold",
+            ),
+        )
+        parts: list[RenderableType] = [head, grid]
+        if trial.instructions.strip():
+            parts.append(Text(" ".join(trial.instructions.split()), style="italic"))
+        return Group(*parts)
+
+
+class ConsoleOutcomes(OutcomeSource):
+    """The operator answers the outcome question (``answered_by`` = "operator")."""
+
+    def __init__(self) -> None:
+        self.flow: OperatorFlow | None = None
+
+    def ask(
+        self, trial: PlannedTrial, attempt: int, suggestion: str | None, truth: str | None
+    ) -> Answer:
+        assert self.flow is not None, "wire the flow first"
+        return self.flow.ask_outcome(trial, attempt, suggestion, truth)
+
+
+class ConsoleScene(Scene):
+    """Wraps the rig's scene: marks the attempt running, and collects note texts once
+    the motion has ended (the attempt's recording is still open then)."""
+
+    def __init__(self, inner: Scene, status: SessionStatus) -> None:
+        self.inner = inner
+        self.status = status
+        self.flow: OperatorFlow | None = None
+
+    def begin_trial(self, trial: PlannedTrial, attempt: int) -> None:
+        self.status.trial, self.status.attempt = trial, attempt
+        if self.flow is not None:
+            self.status.started_t = self.flow.engine.clock.now()
+        self.status.running = True
+        self.inner.begin_trial(trial, attempt)
+
+    def end_trial(self) -> str | None:
+        if self.flow is not None:
+            self.flow.after_motion()
+        return self.inner.end_trial()
+
+    def truth(self) -> dict[str, Any] | None:
+        return self.inner.truth()

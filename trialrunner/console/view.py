@@ -1,0 +1,259 @@
+"""The screens the operator reads: pure functions from a snapshot to rich renderables.
+
+Designed for a plain 80×24 terminal over SSH: at most ~22 lines, no signal carried
+by colour alone (every state is also a word or a symbol: OK / NEAR LIMIT / OVER
+LIMIT, CONTACT / no contact, a boxed STOPPED banner), bars drawn with two distinct
+glyphs (or ``#`` and ``.`` where the terminal cannot show block characters).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from rich import box
+from rich.console import Group, RenderableType
+from rich.panel import Panel
+from rich.table import Table
+from rich.text import Text
+
+from trialrunner.types import SafetyStop, StopReason
+
+WIDTH = 78
+NEAR_LIMIT = 0.7  # fraction of the force limit from which |F| is flagged
+
+PHASES = {
+    "idle": "idle",
+    "transit": "moving to the start (above the arm)",
+    "baseline": "taking the sensor baseline",
+    "approach": "descending to the start height",
+    "running": "RUNNING along the arm",
+    "sweep-down": "sweep: descending to contact",
+    "sweep-up": "sweep: rising",
+    "ended": "trial ended, robot holding still",
+}
+
+STOP_TITLES = {
+    StopReason.FORCE_LIMIT: "FORCE LIMIT",
+    StopReason.OPERATOR: "HALTED BY OPERATOR",
+    StopReason.STALE_FT: "FAULT: FORCE SENSOR SILENT",
+    StopReason.STALE_CAPACITANCE: "FAULT: CAPACITIVE SENSOR SILENT",
+    StopReason.WORKSPACE: "FAULT: OUTSIDE THE WORKSPACE",
+    StopReason.ADAPTER_ERROR: "FAULT: ROBOT ADAPTER ERROR",
+    StopReason.SENSOR_ERROR: "FAULT: SENSOR ERROR",
+    StopReason.RECORDER_ERROR: "FAULT: RECORDING FAILED",
+    StopReason.INTERRUPTED: "SESSION INTERRUPTED",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Glyphs:
+    full: str
+    empty: str
+
+    @classmethod
+    def for_encoding(cls, encoding: str) -> Glyphs:
+        return cls("█", "░") if "utf" in encoding.lower() else cls("#", ".")
+
+
+UNICODE = Glyphs("█", "░")
+
+
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    """Everything one frame of the live view shows (read from the engine's live data)."""
+
+    study: str
+    participant: str
+    session: str
+    trial_no: int = 0  # the planned trial index being run (1-based); 0 before the first
+    total: int = 0
+    done: int = 0  # planned trials finished
+    attempt: int = 0
+    block: str = ""
+    kind: str = ""
+    method: str | None = None
+    law: str | None = None
+    start_height_cm: float = 0.0
+    phase: str = "idle"
+    elapsed_s: float = 0.0
+    distance_m: float | None = None
+    range_m: float = 0.10
+    delta_c: float | None = None
+    force_n: float = 0.0
+    force_limit_n: float = 10.0
+    ee_z_m: float | None = None
+    in_contact: bool = False
+    contacts: int = 0
+    stop: SafetyStop | None = None
+    running: bool = False
+    notes_marked: int = 0
+    pause_requested: bool = False
+    quit_requested: bool = False
+    message: str = ""
+    simulated: bool = False
+    glyphs: Glyphs = field(default=UNICODE)
+
+
+# ---- small formatters ---------------------------------------------------------------
+def bar(fraction: float, width: int, glyphs: Glyphs = UNICODE) -> str:
+    """A text bar: filled then empty cells, two glyphs so it reads without colour."""
+    f = 0.0 if not math.isfinite(fraction) else min(max(fraction, 0.0), 1.0)
+    n = round(f * width)
+    return glyphs.full * n + glyphs.empty * (width - n)
+
+
+def force_state(force_n: float, limit_n: float) -> str:
+    if not math.isfinite(force_n) or force_n > limit_n:
+        return "OVER LIMIT"
+    if force_n >= NEAR_LIMIT * limit_n:
+        return "NEAR LIMIT"
+    return "OK"
+
+
+def force_line(force_n: float, limit_n: float, width: int = 30, glyphs: Glyphs = UNICODE) -> Text:
+    state = force_state(force_n, limit_n)
+    style = {"OK": "green", "NEAR LIMIT": "bold yellow", "OVER LIMIT": "bold red"}[state]
+    shown = f"{force_n:5.1f}" if math.isfinite(force_n) else "  ???"
+    return Text.assemble(
+        ("[", "bold"),
+        (bar(force_n / limit_n, width, glyphs), style),
+        ("]", "bold"),
+        f" {shown} N of {limit_n:g} N  ",
+        (state, style if state == "OK" else f"{style} reverse"),
+    )
+
+
+def distance_text(distance_m: float | None, range_m: float) -> str:
+    if distance_m is None:
+        return "--   (no baseline yet)"
+    if not math.isfinite(distance_m):
+        return "??   (invalid reading)"
+    if distance_m > range_m:
+        return f"> {range_m * 100:.0f} cm (out of sensing range)"
+    return f"{distance_m * 100:4.1f} cm"
+
+
+def delta_c_text(delta_c: float | None) -> str:
+    return "--" if delta_c is None else f"{delta_c:6.1f} counts"
+
+
+def elapsed_text(seconds: float) -> str:
+    seconds = max(seconds, 0.0)
+    minutes, s = divmod(seconds, 60.0)
+    return f"{int(minutes):02d}:{s:04.1f}"
+
+
+def method_text(method: str | None, law: str | None) -> str:
+    if method is None:
+        return "calibration sweep"
+    law_name = {"capacitive_pd": "capacitive PD", "fixed_height": "open loop, z fixed"}
+    return f"{method} ({law_name.get(law or '', law or '?')})"
+
+
+# ---- the parts of the screen ----------------------------------------------------------
+def header(s: Snapshot) -> RenderableType:
+    sim = "  [SIMULATED RIG]" if s.simulated else ""
+    title = Text.assemble(
+        ("trialrunner run", "bold"), f" · {s.study} · {s.participant} · {s.session}{sim}"
+    )
+    if s.total:
+        where = (
+            Text.assemble(
+                ("Trial ", "bold"),
+                (f"{s.trial_no} of {s.total}", "bold"),
+                f" · attempt {s.attempt}",
+            )
+            if s.running
+            else Text("Between trials", style="bold")
+        )
+        progress = Text.assemble(
+            where, "  [", bar(s.done / s.total, 30, s.glyphs), f"] {s.done}/{s.total} done"
+        )
+    else:
+        progress = Text("")
+    return Group(title, progress)
+
+
+def banner(stop: SafetyStop) -> Panel:
+    """The unmistakable stop banner: boxed, upper case, reason and detail in words."""
+    title = STOP_TITLES.get(stop.reason, str(stop.reason).upper())
+    body = Group(
+        Text(f"!!  ROBOT STOPPED: {title}  !!", style="bold", justify="center"),
+        Text(stop.detail, justify="center"),
+        Text(
+            f"at t = {stop.t:.2f} s · the stop is latched until you acknowledge it",
+            justify="center",
+            style="italic",
+        ),
+    )
+    return Panel(body, box=box.HEAVY, style="bold white on red", width=WIDTH)
+
+
+def trial_lines(s: Snapshot) -> RenderableType:
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column(style="bold", no_wrap=True)
+    grid.add_column(no_wrap=True)
+    grid.add_row("Block", f"{s.block} ({s.kind})")
+    grid.add_row("Method", method_text(s.method, s.law))
+    grid.add_row("Start height", f"{s.start_height_cm:g} cm above the fist")
+    return grid
+
+
+def live_metrics(s: Snapshot) -> RenderableType:
+    grid = Table.grid(padding=(0, 2))
+    grid.add_column(style="bold", no_wrap=True, min_width=16)
+    grid.add_column(no_wrap=True)
+    phase = PHASES.get(s.phase, s.phase)
+    grid.add_row("Phase", Text(phase, style="bold" if s.phase == "running" else ""))
+    grid.add_row("Elapsed", elapsed_text(s.elapsed_s))
+    grid.add_row("Distance (est.)", distance_text(s.distance_m, s.range_m))
+    grid.add_row("ΔC", delta_c_text(s.delta_c))
+    grid.add_row("|F|", force_line(s.force_n, s.force_limit_n, glyphs=s.glyphs))
+    z = "--" if s.ee_z_m is None or not math.isfinite(s.ee_z_m) else f"{s.ee_z_m:.3f} m"
+    grid.add_row("End effector z", z)
+    contact = (
+        Text(" CONTACT ", style="bold reverse") if s.in_contact else Text("no contact", style="")
+    )
+    contact.append(f"   ({s.contacts} this attempt)")
+    grid.add_row("Contact", contact)
+    return grid
+
+
+def flags_line(s: Snapshot) -> Text:
+    parts: list[str] = []
+    if s.notes_marked:
+        parts.append(f"{s.notes_marked} note(s) marked: you type them when the robot stops")
+    if s.pause_requested:
+        parts.append("PAUSE after this trial")
+    if s.quit_requested:
+        parts.append("END SESSION requested (you confirm after this trial)")
+    if s.message:
+        parts.append(s.message)
+    return Text(" · ".join(parts), style="bold")
+
+
+RUN_KEYS = "SPACE or Esc: HALT NOW · n: note · p: pause after trial · q: end session"
+PROMPT_KEYS = "Esc: halt · Ctrl-C: halt and end the session (resumable)"
+
+
+def keys_line(running: bool) -> Text:
+    return Text(RUN_KEYS if running else PROMPT_KEYS, style="reverse" if running else "dim")
+
+
+def live_screen(s: Snapshot) -> RenderableType:
+    """The view while an attempt is running."""
+    parts: list[RenderableType] = [header(s), Text("")]
+    if s.stop is not None:
+        parts.append(banner(s.stop))
+    parts += [trial_lines(s), Text(""), live_metrics(s), flags_line(s), keys_line(True)]
+    return Group(*parts)
+
+
+def prompt_screen(s: Snapshot, prompt: RenderableType) -> RenderableType:
+    """Between trials: header, the stop banner if one is latched, the prompt."""
+    parts: list[RenderableType] = [header(s), Text("")]
+    if s.stop is not None:
+        parts.append(banner(s.stop))
+    parts += [prompt, Text(""), flags_line(s), keys_line(False)]
+    return Group(*parts)
