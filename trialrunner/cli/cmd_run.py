@@ -66,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
     from trialrunner.console.run import RunRequest, run_session
 
     request = RunRequest(
-        protocol=args.protocol,
-        rig=args.rig,
+        protocol=args.protocol.resolve(),  # absolute: resume may run from elsewhere
+        rig=args.rig.resolve(),
         participant=args.participant,
         participants_dir=args.participants,
         out=args.out,

@@ -198,6 +198,7 @@ class LiveUI:
             start_height_cm=trial.start_height_cm if trial else 0.0,
             phase=e.phase,
             elapsed_s=e.clock.now() - st.started_t if running else 0.0,
+            started_t=st.started_t if st.trial is not None else None,
             distance_m=live.distance_m,
             range_m=e.streams.model.range_m,
             delta_c=live.delta_c,
@@ -229,3 +230,10 @@ class LiveUI:
             else "working ..."
         )
         return prompt_screen(s, Text(waiting, style="italic"))
+
+
+def resume_live(resumable: Any, pace: float | None = None) -> int:
+    """``trialrunner resume`` for a live (console) session."""
+    from trialrunner.console.run import resume_session
+
+    return resume_session(resumable, Console(), pace)

@@ -19,7 +19,7 @@ from rich.table import Table
 from rich.text import Text
 
 from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, TextEntry
-from trialrunner.console.session import Go, OperatorSession
+from trialrunner.console.session import Go, LiveTap, OperatorSession, TapRecorder
 from trialrunner.console.view import STOP_TITLES, method_text
 from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
 from trialrunner.participant import Participant
@@ -81,8 +81,8 @@ class OperatorFlow:
         self.participant = participant
         self.simulated = simulated
         self.session: OperatorSession | None = None
-        self._redo: int | None = None
-        self._redo_reason = ""
+        self.tap = LiveTap()
+        self._interrupt_logged = False
 
     # ---- wiring ------------------------------------------------------------------
     def attach(self, session: OperatorSession) -> None:
@@ -100,10 +100,6 @@ class OperatorFlow:
         self.status.running = False
         self.status.trial = trial
         self.status.message = f"trial {trial.index} attempt {result.attempt}: {result.outcome}"
-
-    def take_redo(self) -> int | None:
-        redo, self._redo = self._redo, None
-        return redo
 
     # ---- before each attempt -------------------------------------------------------
     def gate(self, trial: PlannedTrial, attempt: int) -> Go:
@@ -237,7 +233,7 @@ class OperatorFlow:
         return True
 
     def _journal_interrupted(self) -> None:
-        if getattr(self, "_interrupt_logged", False):
+        if self._interrupt_logged:
             return
         self._interrupt_logged = True
         self._journal(
@@ -265,9 +261,7 @@ class OperatorFlow:
         if reason is None:
             self.status.message = "redo cancelled"
             return False
-        self._journal("deviation", kind="redo", index=index, attempt=attempt, reason=reason)
-        self._redo = index
-        self._redo_reason = reason
+        session.request_redo(index, reason)
         self.status.message = f"redo of trial {index} next (attempt {attempt})"
         return True
 
@@ -415,7 +409,13 @@ class ConsoleScene(Scene):
     def begin_trial(self, trial: PlannedTrial, attempt: int) -> None:
         self.status.trial, self.status.attempt = trial, attempt
         if self.flow is not None:
-            self.status.started_t = self.flow.engine.clock.now()
+            engine = self.flow.engine
+            repace = getattr(engine.clock, "repace", None)
+            if repace is not None:  # a rehearsal clock: this trial runs at the set pace
+                repace()
+            self.status.started_t = engine.clock.now()
+            # the attempt's recorder is attached by now: the live view taps what it records
+            engine.streams.recorder = TapRecorder(engine.streams.recorder, self.flow.tap)
         self.status.running = True
         self.inner.begin_trial(trial, attempt)
 

@@ -14,9 +14,11 @@ exactly as in ``dry-run``, so a rehearsal can be compared with a dry run.
 
 from __future__ import annotations
 
+import re
 import secrets
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,12 +31,15 @@ from rich.text import Text
 from trialrunner.console.app import Labels, LiveUI
 from trialrunner.console.flow import ConsoleOutcomes, ConsoleScene, OperatorFlow, SessionStatus
 from trialrunner.console.keys import KeyReader, Kind
+from trialrunner.console.pacing import RehearsalClock
 from trialrunner.console.preflight import RigReport, check_rig, consent_refusal
 from trialrunner.console.prompts import Bridge
-from trialrunner.console.session import LiveTap, OperatorSession, TapStore
+from trialrunner.console.session import OperatorSession
 from trialrunner.errors import InputError
-from trialrunner.participant import Participant
+from trialrunner.participant import SIM_ID_PATTERN, Participant
 from trialrunner.protocol.plan import Plan, plan_session
+from trialrunner.recording.journal import SessionState
+from trialrunner.recording.store import SessionStore
 
 EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -94,23 +99,17 @@ def prepare(req: RunRequest) -> Prepared:
     seed = secrets.randbelow(2**31) if req.seed is None else req.seed
     plan = plan_session(loaded.protocol, participant.id, participant.number, seed)
     if rig.rig.simulated:
-        sim, sim_seed = _sim_for(participant, seed)
-        return Prepared(loaded, rig, participant, plan, sim, sim_seed)
+        return Prepared(loaded, rig, participant, plan, _sim_body(participant, seed, True), seed)
     return Prepared(loaded, rig, participant, plan, None, None)
 
 
 def _sim_number(pid: str) -> int | None:
-    from trialrunner.sim.participants import parse_sim_id
-
-    number: int | None = parse_sim_id(pid)
-    return number
+    return int(pid[3:]) if re.fullmatch(SIM_ID_PATTERN, pid) else None
 
 
 def _from_registry(req: RunRequest) -> Participant:
     from trialrunner.protocol.loader import load_registry
 
-    if not req.participants_dir.is_dir():
-        raise InputError(f"--participants {req.participants_dir}: no such registry folder")
     registry = load_registry(req.participants_dir)
     if req.participant not in registry:
         known = ", ".join(sorted(registry)) or "none"
@@ -122,41 +121,103 @@ def _from_registry(req: RunRequest) -> Participant:
     return participant
 
 
-def _sim_for(participant: Participant, seed: int) -> tuple[Any, int]:
-    """A simulated body with a registry participant's measurements (rehearsals)."""
+def _sim_body(participant: Participant, seed: int, from_registry: bool) -> Any:
+    """The simulated body: SIMnn as in dry-run; a registry participant gets a body with
+    their own measurements (a rehearsal on the simulated rig)."""
     import dataclasses
 
     from trialrunner.dryrun import sim_participant
 
     sim = sim_participant(seed, participant.number)
-    return dataclasses.replace(sim, entry=participant), seed
+    return dataclasses.replace(sim, entry=participant) if from_registry else sim
 
 
 # ---- the session ---------------------------------------------------------------------------
 def run_session(req: RunRequest, console: Console) -> int:
     prepared = prepare(req)
-    refusal = (
-        consent_refusal(prepared.participant, prepared.loaded.protocol)
-        if prepared.from_registry
-        else None
-    )
-    if refusal is not None:
-        console.print(
-            Panel(
-                Text(refusal, style="bold"), title="SESSION REFUSED: CONSENT", border_style="bold"
-            )
+    if prepared.from_registry:
+        refusal = consent_refusal(prepared.participant, prepared.loaded.protocol)
+        if refusal is not None:
+            _refuse_consent(console, refusal)
+            return EXIT_REFUSED
+    extra: dict[str, Any] = {"console": True, "participants_dir": str(req.participants_dir)}
+    if prepared.sim_seed is not None:
+        extra.update(sim_seed=prepared.sim_seed, sim_pace=req.pace or 1.0)
+
+    def new_store() -> SessionStore:
+        from trialrunner.runtime import create_store
+
+        p = prepared
+        return create_store(
+            req.out, p.loaded, p.rig, p.participant, p.plan, dry_run=False, extra=extra
         )
-        console.print("Nothing was opened or written.")
-        return EXIT_REFUSED
-    keys = KeyReader(on_halt=lambda: None)
-    with keys:
-        return _run(prepared, req, console, keys)
+
+    return _live(prepared, console, new_store, None, req.pace)
 
 
-def _run(p: Prepared, req: RunRequest, console: Console, keys: KeyReader) -> int:
-    from trialrunner.clock import Clock, SimClock, WallClock
+def resume_session(r: Any, console: Console, pace: float | None = None) -> int:
+    """Continue an interrupted live session (``trialrunner resume``): consent is checked
+    again against the registry the session started with, the rig is checked again,
+    and the operator confirms before anything moves."""
+    manifest = r.store.manifest
+    participant: Participant = r.participant
+    sim = sim_seed = None
+    from_registry = not re.fullmatch(SIM_ID_PATTERN, participant.id)
+    if from_registry:
+        registry = manifest.get("participants_dir")
+        if registry is not None and Path(registry).is_dir():
+            from trialrunner.protocol.loader import load_registry
+
+            current = load_registry(Path(registry)).get(participant.id)
+            if current is None:
+                _refuse_consent(
+                    console,
+                    f"Participant {participant.id} is no longer in the "
+                    f"registry {registry}; the session cannot be resumed.",
+                )
+                return EXIT_REFUSED
+            participant = current if current.number == participant.number else participant
+        refusal = consent_refusal(participant, r.loaded.protocol)
+        if refusal is not None:
+            _refuse_consent(console, refusal)
+            return EXIT_REFUSED
+    if r.rig.rig.simulated:
+        sim_seed = int(manifest.get("sim_seed", 0))
+        sim = _sim_body(participant, sim_seed, from_registry)
+        pace = pace or float(manifest.get("sim_pace", 1.0))
+    prepared = Prepared(r.loaded, r.rig, r.participant, r.plan, sim, sim_seed, from_registry)
+    console.print(
+        f"Resuming {r.store.dir}: {sum(len(v) for v in r.state.attempts.values())} "
+        "attempt(s) already journaled."
+    )
+    return _live(
+        prepared,
+        console,
+        lambda: r.store,
+        r.state,
+        pace,
+        anchor_ns=int(r.last_time_ns) + 1_000_000_000,
+    )
+
+
+def _refuse_consent(console: Console, refusal: str) -> None:
+    console.print(
+        Panel(Text(refusal, style="bold"), title="SESSION REFUSED: CONSENT", border_style="bold")
+    )
+    console.print("Nothing was opened or written.")
+
+
+def _live(
+    p: Prepared,
+    console: Console,
+    open_store: Callable[[], SessionStore],
+    state: SessionState | None,
+    pace: float | None,
+    anchor_ns: int = 0,
+) -> int:
+    from trialrunner.clock import Clock, WallClock
     from trialrunner.engine.scene import NoScene, Scene
-    from trialrunner.runtime import build_runtime, create_store, file_metadata
+    from trialrunner.runtime import build_runtime, file_metadata
 
     status = SessionStatus(len(p.plan.trials))
     bridge = Bridge()
@@ -169,7 +230,8 @@ def _run(p: Prepared, req: RunRequest, console: Console, keys: KeyReader) -> int
         from trialrunner.sim.devices import SimContext
 
         assert p.sim_seed is not None
-        sim_clock = SimClock(wall_anchor_ns=time.time_ns(), pace=req.pace or 1.0)
+        anchor = max(time.time_ns(), anchor_ns)
+        sim_clock = RehearsalClock(wall_anchor_ns=anchor, pace=pace or 1.0)
         world = sim_world(sim_clock, p.loaded, p.rig.rig.workcell, p.sim, p.sim_seed)
         inner, context, clock = SimScene(world, p.sim_seed), SimContext(sim_clock, world), sim_clock
     else:
@@ -177,7 +239,8 @@ def _run(p: Prepared, req: RunRequest, console: Console, keys: KeyReader) -> int
     scene = ConsoleScene(inner, status)
     simulated = bool(p.rig.rig.simulated)
     _print_header(console, p, simulated)
-    with build_runtime(p.loaded, p.rig, clock, scene, outcomes, context) as rt:
+    keys = KeyReader(on_halt=lambda: None)
+    with keys, build_runtime(p.loaded, p.rig, clock, scene, outcomes, context) as rt:
         keys.on_halt = rt.engine.abort  # from here on, space and Esc halt the robot
         console.print("Rig check (about 1 s) ...")
         report = check_rig(rt, p.loaded.protocol.safety.force_limit_n)
@@ -190,52 +253,43 @@ def _run(p: Prepared, req: RunRequest, console: Console, keys: KeyReader) -> int
                 )
             )
             return EXIT_REFUSED
-        _print_plan(console, p.plan)
+        _print_plan(console, p.plan, state)
         if not _confirm_start(console, keys):
             console.print("Not started. Nothing was written.")
             return EXIT_OK
-        extra: dict[str, Any] = {"console": True}
-        if p.sim_seed is not None:
-            extra["sim_seed"] = p.sim_seed
-        store = create_store(
-            req.out, p.loaded, p.rig, p.participant, p.plan, dry_run=False, extra=extra
-        )
+        store = open_store()
         try:
-            tap = LiveTap()
             flow = OperatorFlow(
                 bridge, status, rt.engine, p.loaded.protocol, p.participant, simulated=simulated
             )
             meta = file_metadata(p.loaded, p.rig, p.participant, p.plan.seed, dry_run=False)
             session = OperatorSession(
-                TapStore(store, tap),
+                store,
                 rt.engine,
                 p.plan,
                 p.participant,
                 meta,
                 gate=flow.gate,
                 at_end=flow.at_end,
-                take_redo=flow.take_redo,
                 after_attempt=flow.attempt_ended,
             )
             flow.attach(session)
             scene.flow = flow
             outcomes.flow = flow
-            session.journal(
-                "session_start",
-                participant=p.participant.id,
-                seed=p.plan.seed,
-                dry_run=False,
-                console=True,
-                rig=p.rig.rig.id,
-            )
+            if state is None:
+                session.journal(
+                    "session_start",
+                    participant=p.participant.id,
+                    seed=p.plan.seed,
+                    dry_run=False,
+                    console=True,
+                )
             labels = Labels(p.loaded.protocol.study.id, p.participant.id, store.dir.name, simulated)
-            ui = LiveUI(console, keys, bridge, status, rt.engine, tap, labels)
-            error = ui.run(session.run)
+            ui = LiveUI(console, keys, bridge, status, rt.engine, flow.tap, labels)
+            error = ui.run(lambda: session.run(state))
         finally:
             rt.robot.halt()
-            close = getattr(store, "close", None)
-            if close is not None:
-                close()
+            store.close()
     return _finish(console, store.dir, session, error, status.interrupted)
 
 
@@ -302,7 +356,7 @@ def _print_report(console: Console, report: RigReport) -> None:
     console.print(table)
 
 
-def _print_plan(console: Console, plan: Plan) -> None:
+def _print_plan(console: Console, plan: Plan, state: SessionState | None) -> None:
     table = Table(
         title=f"Plan: {len(plan.trials)} trials (seed {plan.seed})",
         title_justify="left",
@@ -325,6 +379,9 @@ def _print_plan(console: Console, plan: Plan) -> None:
             ", ".join(f"{h:g}" for h in heights),
         )
     console.print(table)
+    if state is not None:
+        done = sum(1 for t in plan.trials if t.index in state.attempts)
+        console.print(f"Already run: {done} of {len(plan.trials)} planned trials.")
 
 
 def _confirm_start(console: Console, keys: KeyReader) -> bool:

@@ -77,6 +77,7 @@ class Snapshot:
     start_height_cm: float = 0.0
     phase: str = "idle"
     elapsed_s: float = 0.0
+    started_t: float | None = None  # session time the attempt began (for the banner)
     distance_m: float | None = None
     range_m: float = 0.10
     delta_c: float | None = None
@@ -175,14 +176,19 @@ def header(s: Snapshot) -> RenderableType:
     return Group(title, progress)
 
 
-def banner(stop: SafetyStop) -> Panel:
+def banner(stop: SafetyStop, started_t: float | None = None) -> Panel:
     """The unmistakable stop banner: boxed, upper case, reason and detail in words."""
     title = STOP_TITLES.get(stop.reason, str(stop.reason).upper())
+    when = (
+        f"at t = {stop.t:.2f} s"
+        if started_t is None or stop.t < started_t
+        else f"{stop.t - started_t:.1f} s into the attempt"
+    )
     body = Group(
         Text(f"!!  ROBOT STOPPED: {title}  !!", style="bold", justify="center"),
         Text(stop.detail, justify="center"),
         Text(
-            f"at t = {stop.t:.2f} s · the stop is latched until you acknowledge it",
+            f"{when} · the stop is latched until you acknowledge it",
             justify="center",
             style="italic",
         ),
@@ -245,7 +251,7 @@ def live_screen(s: Snapshot) -> RenderableType:
     """The view while an attempt is running."""
     parts: list[RenderableType] = [header(s), Text("")]
     if s.stop is not None:
-        parts.append(banner(s.stop))
+        parts.append(banner(s.stop, s.started_t))
     parts += [trial_lines(s), Text(""), live_metrics(s), flags_line(s), keys_line(True)]
     return Group(*parts)
 
@@ -254,6 +260,6 @@ def prompt_screen(s: Snapshot, prompt: RenderableType) -> RenderableType:
     """Between trials: header, the stop banner if one is latched, the prompt."""
     parts: list[RenderableType] = [header(s), Text("")]
     if s.stop is not None:
-        parts.append(banner(s.stop))
+        parts.append(banner(s.stop, s.started_t))
     parts += [prompt, Text(""), flags_line(s), keys_line(False)]
     return Group(*parts)
