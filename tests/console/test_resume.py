@@ -1,0 +1,62 @@
+"""Ctrl-C halts the robot and ends the session cleanly; ``trialrunner resume`` finishes it.
+
+A real process in a pty: Ctrl-C while trial 1 runs must end that attempt as an
+operator abort (no ``trial_start`` without its ``trial_end``), journal the
+interruption as a deviation, write no ``session_end`` and exit 130; ``resume``
+then runs the console again on the same folder and completes the plan.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .term import Term, journal, run_args, session_dir
+
+PACE = 10.0
+
+
+def _answer_remaining(t: Term, start: tuple[int, int]) -> None:
+    index, attempt = start
+    for i, a in [(index, attempt), *[(j, 1) for j in range(index + 1, 4)]]:
+        t.expect(rf"Next: trial {i} of 3 · block \w+ \(trial\) · attempt {a}")
+        t.send("\r")
+        t.expect(rf"Trial {i} attempt {a} ran to the end")
+        t.send("s")
+
+
+def test_ctrl_c_then_resume(tmp_path: Path) -> None:
+    t = Term(run_args(tmp_path, PACE), cwd=tmp_path)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Next: trial 1 of 3")
+    t.send("\r")
+    t.expect(r"RUNNING along the arm")
+    t.send("\x03")  # Ctrl-C through the terminal: SIGINT to the process
+    t.expect(r"trialrunner resume")
+    assert t.wait_exit() == 130
+
+    folder = session_dir(tmp_path)
+    entries = journal(folder)
+    starts = [(e["index"], e["attempt"]) for e in entries if e["event"] == "trial_start"]
+    ends = [e for e in entries if e["event"] == "trial_end"]
+    assert starts == [(e["index"], e["attempt"]) for e in ends] == [(1, 1)]
+    assert (ends[0]["outcome"], ends[0]["stop_reason"]) == ("aborted", "operator")
+    assert [e["kind"] for e in entries if e["event"] == "deviation"] == ["interrupted"]
+    assert not any(e["event"] == "session_end" for e in entries)
+    assert (folder / "trial-001-a1.mcap").is_file()
+
+    r = Term(["resume", str(folder)], cwd=tmp_path)
+    r.expect(r"Resuming")
+    r.expect(r"Start the session\?")
+    r.send("y")
+    _answer_remaining(r, (1, 2))
+    r.expect(r"All 3 planned trials are done")
+    r.send("\r")
+    assert r.wait_exit() == 0
+
+    entries = journal(folder)
+    kinds = [e["event"] for e in entries]
+    assert kinds.count("resume") == 1 and kinds[-1] == "session_end"
+    ends = [(e["index"], e["attempt"], e["outcome"]) for e in entries if e["event"] == "trial_end"]
+    assert ends == [(1, 1, "aborted"), (1, 2, "success"), (2, 1, "success"), (3, 1, "success")]
+    assert kinds.count("session_start") == 1
