@@ -92,3 +92,14 @@ def session_dir(out: Path, study: str = "console-tiny", participant: str = "SIM0
 def run_args(out: Path, pace: float, *extra: str) -> list[str]:
     return ["run", str(TINY), "--participant", "SIM01", "--rig", str(SIM_RIG),
             "--out", str(out), "--pace", str(pace), *extra]  # fmt: skip
+
+
+def plain(renderable: Any, width: int = 80) -> str:
+    """What a colourless 80-column terminal shows for ``renderable``."""
+    import io
+
+    from rich.console import Console
+
+    console = Console(width=width, color_system=None, record=True, file=io.StringIO())
+    console.print(renderable)
+    return console.export_text()

@@ -4,7 +4,9 @@ The terminal is put in cbreak mode (no echo, no line buffering, signals kept, so
 Ctrl-C still raises SIGINT). Space and Esc call the halt callback *in the reader
 thread*, before anything else, so a stop never waits for the UI to redraw. The one
 exception is text entry (a note or a reason, typed only while the robot is still):
-there space is a character; Esc still halts, and also cancels the entry.
+there space is a character, and Esc cancels the entry and halts the robot again
+without latching a new stop (``on_hold``), so a note typed after a completed trial
+cannot turn that trial into an operator abort.
 
 Where stdin is not a terminal (or ``termios`` is missing) a line reader is the
 portable fallback: each line's characters are keys, then Enter.
@@ -12,6 +14,7 @@ portable fallback: each line's characters are keys, then Enter.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import select
@@ -83,12 +86,19 @@ def is_halt(key: Key) -> bool:
 class KeyReader:
     """Reads the terminal in a daemon thread; halts at once, queues every key.
 
-    ``on_halt`` is called from the reader thread and must be thread-safe
-    (``Engine.abort`` is). ``text_mode`` is set by the UI while a text prompt is open.
+    ``on_halt`` (a latching stop, ``Engine.abort``) and ``on_hold`` (a halt without a
+    latch, ``SafetyMonitor.halt``) are called from the reader thread and must be
+    thread-safe. ``text_mode`` is set by the UI while a text prompt is open.
     """
 
-    def __init__(self, on_halt: Callable[[], None], fd: int | None = None) -> None:
+    def __init__(
+        self,
+        on_halt: Callable[[], None],
+        on_hold: Callable[[], None] | None = None,
+        fd: int | None = None,
+    ) -> None:
         self.on_halt = on_halt
+        self.on_hold = on_hold
         self.keys: queue.Queue[Key] = queue.Queue()
         self.text_mode = threading.Event()
         self._fd = sys.stdin.fileno() if fd is None else fd
@@ -117,8 +127,9 @@ class KeyReader:
         if self._saved is not None:
             import termios
 
-            termios.tcsetattr(self._fd, termios.TCSADRAIN, self._saved)
-            self._saved = None
+            saved, self._saved = self._saved, None
+            with contextlib.suppress(termios.error):  # the terminal may be gone (SSH)
+                termios.tcsetattr(self._fd, termios.TCSADRAIN, saved)
 
     def __enter__(self) -> KeyReader:
         self.start()
@@ -130,8 +141,10 @@ class KeyReader:
     def feed(self, data: bytes) -> None:
         """Handle bytes as if typed (the reader threads and tests call this)."""
         for key in decode(data, text_mode=self.text_mode.is_set()):
-            if is_halt(key):
+            if key.kind is Kind.HALT:
                 self.on_halt()  # first, before the UI hears of it
+            elif key.kind is Kind.CANCEL:
+                (self.on_hold or self.on_halt)()
             self.keys.put(key)
 
     def _read_raw(self) -> None:

@@ -242,6 +242,7 @@ def _live(
     keys = KeyReader(on_halt=lambda: None)
     with keys, build_runtime(p.loaded, p.rig, clock, scene, outcomes, context) as rt:
         keys.on_halt = rt.engine.abort  # from here on, space and Esc halt the robot
+        keys.on_hold = rt.monitor.halt
         console.print("Rig check (about 1 s) ...")
         report = check_rig(rt, p.loaded.protocol.safety.force_limit_n)
         _print_report(console, report)

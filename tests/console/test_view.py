@@ -1,0 +1,104 @@
+"""The live view's words, bars and banner, and that every screen fits 80×24 in
+plain text (no colour): what an operator over SSH actually reads."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from rich.console import RenderableType
+
+from trialrunner.console.view import (
+    Glyphs,
+    Snapshot,
+    banner,
+    bar,
+    distance_text,
+    elapsed_text,
+    force_line,
+    force_state,
+    live_screen,
+    prompt_screen,
+)
+from trialrunner.types import SafetyStop, StopReason
+
+from .term import plain as plain_text
+
+
+def plain(renderable: RenderableType, width: int = 80) -> list[str]:
+    return plain_text(renderable, width).rstrip("\n").split("\n")
+
+
+def snap(**kw: object) -> Snapshot:
+    base: dict[str, object] = dict(
+        study="erickson2018-dressing", participant="P07", session="session-01",
+        trial_no=17, total=51, done=16, attempt=2, block="pose-error", kind="trial",
+        method="capacitive", law="capacitive_pd", start_height_cm=15, phase="running",
+        elapsed_s=7.25, distance_m=0.048, delta_c=12.9, force_n=2.4, force_limit_n=10,
+        ee_z_m=0.912, running=True, started_t=100.0,
+    )  # fmt: skip
+    base.update(kw)
+    return Snapshot(**base)  # type: ignore[arg-type]
+
+
+def test_bar_uses_two_glyphs_and_clamps() -> None:
+    assert bar(0.5, 10) == "█████░░░░░"
+    assert bar(2.0, 4) == "████" and bar(-1, 4) == "░░░░" and bar(math.nan, 4) == "░░░░"
+    assert bar(0.25, 4, Glyphs.for_encoding("ascii")) == "#..."
+
+
+@pytest.mark.parametrize(
+    ("force", "state"),
+    [(0.0, "OK"), (6.9, "OK"), (7.0, "NEAR LIMIT"), (10.0, "NEAR LIMIT"), (10.01, "OVER LIMIT"),
+     (math.inf, "OVER LIMIT"), (math.nan, "OVER LIMIT")],
+)  # fmt: skip
+def test_force_state_in_words(force: float, state: str) -> None:
+    assert force_state(force, 10.0) == state
+    assert force_line(force, 10.0).plain.endswith(state)
+
+
+def test_force_line_shows_value_and_limit() -> None:
+    line = force_line(4.2, 10.0, width=10).plain
+    assert line.startswith("[████░░░░░░]") and "4.2 N of 10 N" in line
+
+
+def test_distance_text() -> None:
+    assert distance_text(None, 0.1).startswith("--")
+    assert distance_text(0.0523, 0.1) == " 5.2 cm"
+    assert "out of sensing range" in distance_text(0.18, 0.1)
+    assert elapsed_text(75.25) == "01:15.2"
+
+
+def test_banner_says_what_stopped_in_words() -> None:
+    stop = SafetyStop(StopReason.FORCE_LIMIT, 107.5, "|F| = 12.31 N over the 10 N limit", 12.31)
+    lines = plain(banner(stop, started_t=100.0))
+    text = "\n".join(lines)
+    assert "ROBOT STOPPED: FORCE LIMIT" in text
+    assert "|F| = 12.31 N over the 10 N limit" in text
+    assert "7.5 s into the attempt" in text
+    assert lines[0].startswith("┏") and len(lines) == 5  # boxed, heavy, unmissable
+
+
+def test_live_screen_fits_80x24_and_reads_without_colour() -> None:
+    lines = plain(live_screen(snap(force_n=11.0, in_contact=True, contacts=1)))
+    text = "\n".join(lines)
+    assert len(lines) <= 24 and max(map(len, lines)) <= 80
+    expected = ["Trial 17 of 51", "attempt 2", "16/51 done", "capacitive (capacitive PD)",
+                "15 cm above the fist", "RUNNING along the arm", "4.8 cm", "12.9 counts",
+                "OVER LIMIT", "0.912 m", "CONTACT", "00:07.2", "HALT NOW"]  # fmt: skip
+    for words in expected:
+        assert words in text, words
+
+
+def test_live_screen_with_a_stop_banner_still_fits() -> None:
+    stop = SafetyStop(StopReason.STALE_FT, 101.0, "no F/T sample for 0.150 s", 0.15)
+    lines = plain(live_screen(snap(stop=stop, notes_marked=2, pause_requested=True)))
+    text = "\n".join(lines)
+    assert len(lines) <= 24 and max(map(len, lines)) <= 80
+    assert "ROBOT STOPPED: FAULT: FORCE SENSOR SILENT" in text
+    assert "2 note(s) marked" in text and "PAUSE after this trial" in text
+
+
+def test_prompt_screen_between_trials() -> None:
+    lines = plain(prompt_screen(snap(running=False), "Ready?"))
+    assert "Between trials" in lines[1] and "Trial 17" not in lines[1]
