@@ -273,3 +273,28 @@ def test_instructions_name_the_fist_height_garment_and_method(rig: Rig) -> None:
     assert f"show the fist at {PARTICIPANT.fist_height_cm:g} cm" in text
     assert "gown: hospital gown, short wide sleeve" in text
     assert "5 cm above the fist" in text and "Next: trial 1 of 3" in text
+
+
+PAPER = Protocol.model_validate(
+    yaml.safe_load((TINY.parents[3] / "protocols/erickson2018-dressing.yaml").read_text())
+)
+PAPER_PLAN = plan_session(PAPER, "SIM02", 2, seed=1)
+
+
+def test_every_ready_screen_of_the_paper_study_fits_80x24(rig: Rig) -> None:
+    from trialrunner.console.view import Snapshot, prompt_screen
+    from trialrunner.types import SafetyStop
+
+    flow = OperatorFlow(rig.bridge, SessionStatus(len(PAPER_PLAN.trials)), rig.engine,  # type: ignore[arg-type]
+                        PAPER, PARTICIPANT, simulated=False)  # fmt: skip
+    stop = SafetyStop(StopReason.FORCE_LIMIT, 1.0, "|F| = 10.42 N over the 10 N limit", 10.42)
+    kinds = set()
+    for trial in PAPER_PLAN.trials:
+        kinds.add(trial.kind)
+        prompt = flow.ready_prompt(trial, 2)
+        snap = Snapshot("erickson2018-dressing", "P07", "session-01", total=51, done=50,
+                        stop=stop, message="stop acknowledged (FORCE LIMIT)")  # fmt: skip
+        lines = plain(prompt_screen(snap, prompt.render())).rstrip("\n").split("\n")
+        assert len(lines) <= 24, (trial.index, len(lines))
+        assert max(map(len, lines)) <= 80
+    assert kinds == {"practice", "trial", "demo", "calibration"}

@@ -147,17 +147,20 @@ class OperatorFlow:
             elif choice == "redo" and self._ask_redo():
                 return Go.REDO
 
+    def ready_prompt(self, trial: PlannedTrial, attempt: int) -> Choice:
+        """The trial's instructions and the readiness question."""
+        options = [
+            Option(ENTER, "go", "the participant is ready: START the trial"),
+            Option("n", "note", "note", inline=True),
+            Option("r", "redo", "redo last trial", inline=True),
+            Option("p", "pause", "pause", inline=True),
+            Option("q", "quit", "end session", inline=True),
+        ]
+        return Choice("Ready?", options, self.instructions(trial, attempt))
+
     def _ready(self, trial: PlannedTrial, attempt: int) -> Go:
         while True:
-            options = [
-                Option(ENTER, "go", "the participant is ready: START the trial"),
-                Option("n", "note", "add a note"),
-                Option("r", "redo", "redo the last trial instead (a deviation)"),
-                Option("p", "pause", "pause"),
-                Option("q", "quit", "end the session"),
-            ]
-            body = self.instructions(trial, attempt)
-            choice = self.bridge.ask(Choice("Ready?", options, body))
+            choice = self.bridge.ask(self.ready_prompt(trial, attempt))
             if choice is None:
                 return Go.END
             if choice == "go":

@@ -26,6 +26,7 @@ class Option:
     key: str  # one character, or ENTER
     value: str
     label: str
+    inline: bool = False  # shown with the other inline options on one line (saves rows)
 
     @property
     def shown(self) -> str:
@@ -100,13 +101,22 @@ class Choice(Prompt[str]):
         if self.body is not None:
             lines.append(self.body)
         lines.append(Text(self.title, style="bold"))
+        inline = [o for o in self.options if o.inline]
         for o in self.options:
+            if o.inline:
+                continue
             line = Text.assemble(
                 ("  [", "bold"), (o.shown, "bold reverse"), ("] ", "bold"), o.label
             )
             if o.value in self.marked:
                 line.append(f"   <- {self.marked[o.value]}", style="bold")
             lines.append(line)
+        if inline:
+            row = Text("  ")
+            for o in inline:
+                row.append_text(Text.assemble(("[", "bold"), (o.shown, "bold reverse"),
+                                              ("] ", "bold"), o.label, "   "))  # fmt: skip
+            lines.append(row)
         if self.error:
             lines.append(Text(self.error, style="italic"))
         return Group(*lines)
