@@ -12,6 +12,7 @@ recording is still open), then the protocol's outcome question is asked.
 from __future__ import annotations
 
 import threading
+import time
 from typing import Any
 
 from rich.console import Group, RenderableType
@@ -28,6 +29,7 @@ from trialrunner.protocol.plan import PlannedTrial
 from trialrunner.types import SafetyStop, StopReason
 
 NOTE_LEVEL_INFO = 2  # Foxglove Log level
+MESSAGE_S = 8.0  # how long a one-line message stays on screen
 
 
 class SessionStatus:
@@ -44,9 +46,19 @@ class SessionStatus:
         self.pause_requested = False
         self.quit_requested = False
         self.interrupted = False
-        self.message = ""
+        self._message = ("", 0.0)
         self._marks: list[float] = []
         self._lock = threading.Lock()
+
+    @property
+    def message(self) -> str:
+        """The latest one-line message for the operator, for ``MESSAGE_S`` seconds."""
+        text, at = self._message
+        return text if time.monotonic() - at < MESSAGE_S else ""
+
+    @message.setter
+    def message(self, text: str) -> None:
+        self._message = (text, time.monotonic())
 
     def mark_note(self, t: float) -> int:
         with self._lock:

@@ -42,6 +42,7 @@ from trialrunner.recording.journal import SessionState
 from trialrunner.recording.store import SessionStore
 
 EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
+HALT_DETAIL = "the operator pressed the halt key"
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,7 +242,8 @@ def _live(
     _print_header(console, p, simulated)
     keys = KeyReader(on_halt=lambda: None)
     with keys, build_runtime(p.loaded, p.rig, clock, scene, outcomes, context) as rt:
-        keys.on_halt = rt.engine.abort  # from here on, space and Esc halt the robot
+        engine = rt.engine
+        keys.on_halt = lambda: engine.abort(HALT_DETAIL)  # from here on, space and Esc halt
         keys.on_hold = rt.monitor.halt
         console.print("Rig check (about 1 s) ...")
         report = check_rig(rt, p.loaded.protocol.safety.force_limit_n)
