@@ -33,7 +33,7 @@ def driven(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
     t.send("\r")
     t.expect(r"RUNNING along the arm")
     t.send("n")
-    t.expect(r"note 1 marked")
+    t.expect(r"NOTES MARKED: 1")
     t.send(" ")
     t.expect(r"ROBOT STOPPED: HALTED BY OPERATOR")
     t.expect(r"Note 1 of 1, marked [0-9.]+ s into the attempt")

@@ -96,7 +96,7 @@ def test_live_screen_with_a_stop_banner_still_fits() -> None:
     text = "\n".join(lines)
     assert len(lines) <= 24 and max(map(len, lines)) <= 80
     assert "ROBOT STOPPED: FAULT: FORCE SENSOR SILENT" in text
-    assert "2 note(s) marked" in text and "PAUSE after this trial" in text
+    assert "NOTES MARKED: 2" in text and "PAUSE after this trial" in text
 
 
 def test_prompt_screen_between_trials() -> None:

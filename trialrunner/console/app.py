@@ -106,6 +106,7 @@ class LiveUI:
                 self.error = exc
 
         thread = threading.Thread(target=worker, name="session", daemon=True)
+        self.console.clear()  # nothing stale above the live view (the checks are in scrollback)
         with (
             self.signals(),
             Live(self.render(), console=self.console, auto_refresh=False, transient=False) as live,
@@ -163,8 +164,7 @@ class LiveUI:
             self.status.message = "HALT pressed"
         elif key.is_char("n"):
             if self.status.running:
-                n = self.status.mark_note(self.engine.clock.now())
-                self.status.message = f"note {n} marked at this moment"
+                self.status.mark_note(self.engine.clock.now())
             else:
                 self.status.message = "n: notes are taken at the prompts between trials"
         elif key.is_char("p"):

@@ -402,7 +402,7 @@ def _confirm_start(console: Console, keys: KeyReader) -> bool:
 
 
 def _print_attempts(console: Console, session: OperatorSession) -> None:
-    table = Table(title="Attempts this run", title_justify="left", show_edge=False, pad_edge=False)
+    table = Table(title="Attempts this run", title_justify="left", box=None, pad_edge=False)
     for col in ("trial", "att.", "block", "method", "start cm", "outcome", "stop", "by"):
         table.add_column(col, no_wrap=True)
     for r in session.results:

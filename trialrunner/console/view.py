@@ -229,7 +229,7 @@ def live_metrics(s: Snapshot) -> RenderableType:
 def flags_line(s: Snapshot) -> Text:
     parts: list[str] = []
     if s.notes_marked:
-        parts.append(f"{s.notes_marked} note(s) marked: you type them when the robot stops")
+        parts.append(f"NOTES MARKED: {s.notes_marked} (typed when the robot stops)")
     if s.pause_requested:
         parts.append("PAUSE after this trial")
     if s.quit_requested:
