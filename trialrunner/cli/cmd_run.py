@@ -8,6 +8,8 @@ stopped on an error, 2 bad input, 130 interrupted (the session is resumable).
 from __future__ import annotations
 
 import argparse
+import io
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -74,4 +76,6 @@ def run(args: argparse.Namespace) -> int:
         pace=args.pace,
         seed=args.seed,
     )
+    if isinstance(sys.stdout, io.TextIOWrapper):  # a terminal without UTF-8 shows '?', not a crash
+        sys.stdout.reconfigure(errors="replace")
     return run_session(request, Console())

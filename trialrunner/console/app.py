@@ -112,18 +112,25 @@ class LiveUI:
             Live(self.render(), console=self.console, auto_refresh=False, transient=False) as live,
         ):
             thread.start()
-            next_frame = time.monotonic()
-            while thread.is_alive():
-                self._pump_keys(max(0.0, next_frame - time.monotonic()))
-                if time.monotonic() >= next_frame:
-                    self._next_prompt()
-                    live.update(self.render(), refresh=True)
-                    next_frame = time.monotonic() + FRAME_S
-                if self._stuck():
-                    break
-            self._next_prompt()
-            live.update(self.render(), refresh=True)
+            try:
+                self._loop(thread, live)
+            except BaseException:
+                self.interrupt("the console failed: halted")  # never leave the robot running
+                raise
         return self.error
+
+    def _loop(self, thread: threading.Thread, live: Live) -> None:
+        next_frame = time.monotonic()
+        while thread.is_alive():
+            self._pump_keys(max(0.0, next_frame - time.monotonic()))
+            if time.monotonic() >= next_frame:
+                self._next_prompt()
+                live.update(self.render(), refresh=True)
+                next_frame = time.monotonic() + FRAME_S
+            if self._stuck():
+                break
+        self._next_prompt()
+        live.update(self.render(), refresh=True)
 
     def _stuck(self) -> bool:
         t = self._interrupted_at
