@@ -147,6 +147,7 @@ def test_plan_bad_participant_arguments(capsys: Capture, argv: list[str], messag
     "argv",
     [
         ["--participant-number", "0"],
+        ["--participant-number", "100001"],
         ["--participant-number", "x"],
         ["--participant", "SIM01", "--seed", "-1"],
         ["--participant", "SIM01", "--participant-number", "1"],
@@ -204,3 +205,23 @@ def test_python_dash_m_entry_point() -> None:
         check=False,
     )
     assert done.returncode == 0 and done.stdout.startswith("OK ")
+
+
+def test_check_with_a_bad_rig_passes_no_protocol(capsys: Capture) -> None:
+    bad_rig = str(HERE / "bad" / "rig-unknown-driver.yaml")
+    code, out, err = _run(capsys, "protocol", "check", SMOKE, "--rig", bad_rig)
+    assert code == 2 and out == ""  # not checked against the rig, so not OK
+    assert err.startswith(f"{bad_rig}:10:11: force_torque.driver: ")
+
+
+def test_check_a_folder_checks_its_yaml_files(capsys: Capture) -> None:
+    code, out, _ = _run(capsys, "protocol", "check", str(REPO / "protocols"))
+    assert code == 0
+    assert [x.split(":")[0] for x in out.splitlines()] == [
+        f"OK {REPO / 'protocols' / name}" for name in ("erickson2018-dressing.yaml", "smoke.yaml")
+    ]
+
+
+def test_check_an_empty_folder_is_an_error(capsys: Capture, tmp_path: Path) -> None:
+    code, out, err = _run(capsys, "protocol", "check", str(tmp_path))
+    assert (code, out) == (2, "") and "no protocol files" in err
