@@ -72,3 +72,15 @@ def test_unknown_participant_is_bad_input(
     assert "P09" in err and "not in the registry" in err
     assert "Traceback" not in err
     assert not (tmp_path / "data").exists()
+
+
+def test_a_rig_mixing_simulated_and_real_devices_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    emulated = TINY.parents[3] / "rigs/emulated.yaml"
+    argv = ["run", str(TINY), "--participant", "SIM01", "--rig", str(emulated),
+            "--out", str(tmp_path / "data")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "mixes simulated and real devices" in err and "trialrunner emulate session" in err
+    assert not (tmp_path / "data").exists()

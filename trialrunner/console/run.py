@@ -21,7 +21,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.panel import Panel
@@ -35,11 +35,17 @@ from trialrunner.console.pacing import RehearsalClock
 from trialrunner.console.preflight import RigReport, check_rig, consent_refusal
 from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import OperatorSession
+from trialrunner.devices.base import DeviceError
 from trialrunner.errors import InputError
 from trialrunner.participant import SIM_ID_PATTERN, Participant
 from trialrunner.protocol.plan import Plan, plan_session
 from trialrunner.recording.journal import SessionState
 from trialrunner.recording.store import SessionStore
+from trialrunner.rig import Rig
+
+if TYPE_CHECKING:
+    from trialrunner.clock import Clock
+    from trialrunner.runtime import Runtime
 
 EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 HALT_DETAIL = "the operator pressed the halt key"
@@ -78,6 +84,12 @@ def prepare(req: RunRequest) -> Prepared:
     problems = check_against_rig(loaded, rig)
     if problems:
         raise InputError(problems)
+    if rig.rig.simulated and not _all_sim(rig.rig):
+        raise InputError(
+            f"{req.rig}: this rig mixes simulated and real devices; the console runs either "
+            "a real rig or the fully simulated one (rehearse this one with "
+            "`trialrunner emulate session`)"
+        )
     if req.pace is not None and not rig.rig.simulated:
         raise InputError(f"--pace only applies to a simulated rig; {req.rig} is real hardware")
     number = _sim_number(req.participant)
@@ -102,6 +114,10 @@ def prepare(req: RunRequest) -> Prepared:
     if rig.rig.simulated:
         return Prepared(loaded, rig, participant, plan, _sim_body(participant, seed, True), seed)
     return Prepared(loaded, rig, participant, plan, None, None)
+
+
+def _all_sim(rig: Rig) -> bool:
+    return all(spec.driver == "sim" for spec in (rig.robot, rig.capacitive, rig.force_torque))
 
 
 def _sim_number(pid: str) -> int | None:
@@ -216,54 +232,100 @@ def _live(
     pace: float | None,
     anchor_ns: int = 0,
 ) -> int:
-    from trialrunner.clock import Clock, WallClock
-    from trialrunner.engine.scene import NoScene, Scene
-    from trialrunner.runtime import build_runtime, file_metadata
+    """Open the rig, check it, confirm, then run the session in the live view."""
+    from trialrunner.runtime import build_runtime
 
-    status = SessionStatus(len(p.plan.trials))
-    bridge = Bridge()
-    outcomes = ConsoleOutcomes()
-    clock: Clock
-    context: object | None = None
-    inner: Scene
-    if p.sim is not None:
+    live = LiveRun(p, console, SessionStatus(len(p.plan.trials)))
+    clock, scene, context = live.world(pace, anchor_ns)
+    _print_header(console, p, live.simulated)
+    with live.keys:
+        try:
+            rt = build_runtime(p.loaded, p.rig, clock, scene, live.outcomes, context)
+        except (DeviceError, OSError) as exc:
+            console.print(
+                Text(
+                    f"RIG NOT READY: a device could not be opened: {exc}\nNothing was written.",
+                    style="bold",
+                )
+            )
+            return EXIT_REFUSED
+        with rt:
+            live.arm_keys(rt)
+            if not live.preflight(rt, state):
+                return live.code
+            return live.run(rt, open_store(), state)
+
+
+class LiveRun:
+    """The pieces of one console run, wired together once the runtime exists."""
+
+    def __init__(self, p: Prepared, console: Console, status: SessionStatus) -> None:
+        self.p = p
+        self.console = console
+        self.status = status
+        self.bridge = Bridge()
+        self.outcomes = ConsoleOutcomes()
+        self.keys = KeyReader(on_halt=lambda: None)  # nothing to halt until the rig is open
+        self.simulated = bool(p.rig.rig.simulated)
+        self.scene: ConsoleScene | None = None
+        self.code = EXIT_OK
+
+    def world(self, pace: float | None, anchor_ns: int) -> tuple[Clock, ConsoleScene, object]:
+        """The clock and scene: the simulated world on a rehearsal clock, or the wall."""
+        from trialrunner.clock import WallClock
+        from trialrunner.engine.scene import NoScene
+
+        p = self.p
+        if p.sim is None:
+            self.scene = ConsoleScene(NoScene(), self.status)
+            return WallClock(), self.scene, None
         from trialrunner.dryrun import SimScene, sim_world
         from trialrunner.sim.devices import SimContext
 
         assert p.sim_seed is not None
-        anchor = max(time.time_ns(), anchor_ns)
-        sim_clock = RehearsalClock(wall_anchor_ns=anchor, pace=pace or 1.0)
-        world = sim_world(sim_clock, p.loaded, p.rig.rig.workcell, p.sim, p.sim_seed)
-        inner, context, clock = SimScene(world, p.sim_seed), SimContext(sim_clock, world), sim_clock
-    else:
-        inner, clock = NoScene(), WallClock()
-    scene = ConsoleScene(inner, status)
-    simulated = bool(p.rig.rig.simulated)
-    _print_header(console, p, simulated)
-    keys = KeyReader(on_halt=lambda: None)
-    with keys, build_runtime(p.loaded, p.rig, clock, scene, outcomes, context) as rt:
+        clock = RehearsalClock(wall_anchor_ns=max(time.time_ns(), anchor_ns), pace=pace or 1.0)
+        world = sim_world(clock, p.loaded, p.rig.rig.workcell, p.sim, p.sim_seed)
+        self.scene = ConsoleScene(SimScene(world, p.sim_seed), self.status)
+        return clock, self.scene, SimContext(clock, world)
+
+    def arm_keys(self, rt: Runtime) -> None:
         engine = rt.engine
-        keys.on_halt = lambda: engine.abort(HALT_DETAIL)  # from here on, space and Esc halt
-        keys.on_hold = rt.monitor.halt
-        console.print("Rig check (about 1 s) ...")
-        report = check_rig(rt, p.loaded.protocol.safety.force_limit_n)
-        _print_report(console, report)
+        self.keys.on_halt = lambda: engine.abort(HALT_DETAIL)  # space and Esc halt from now on
+        self.keys.on_hold = rt.monitor.halt
+
+    def preflight(self, rt: Runtime, state: SessionState | None) -> bool:
+        """Rig check, plan, the operator's go; False (and ``code``) if not starting."""
+        self.console.print("Rig check (about 1 s) ...")
+        report = check_rig(rt, self.p.loaded.protocol.safety.force_limit_n)
+        _print_report(self.console, report)
         if not report.ok:
-            console.print(
+            self.console.print(
                 Text(
                     "RIG CHECK FAILED: the session will not start. Nothing was written.",
                     style="bold",
                 )
             )
-            return EXIT_REFUSED
-        _print_plan(console, p.plan, state)
-        if not _confirm_start(console, keys):
-            console.print("Not started. Nothing was written.")
-            return EXIT_OK
-        store = open_store()
+            self.code = EXIT_REFUSED
+            return False
+        _print_plan(self.console, self.p.plan, state)
+        if not _confirm_start(self.console, self.keys):
+            self.console.print("Not started. Nothing was written.")
+            return False
+        return True
+
+    def run(self, rt: Runtime, store: SessionStore, state: SessionState | None) -> int:
+        from trialrunner.runtime import file_metadata
+
+        p = self.p
+        assert self.scene is not None
         try:
             flow = OperatorFlow(
-                bridge, status, rt.engine, p.loaded.protocol, p.participant, simulated=simulated
+                self.bridge,
+                self.status,
+                rt.engine,
+                p.loaded.protocol,
+                p.participant,
+                simulated=self.simulated,
             )
             meta = file_metadata(p.loaded, p.rig, p.participant, p.plan.seed, dry_run=False)
             session = OperatorSession(
@@ -277,8 +339,8 @@ def _live(
                 after_attempt=flow.attempt_ended,
             )
             flow.attach(session)
-            scene.flow = flow
-            outcomes.flow = flow
+            self.scene.flow = flow
+            self.outcomes.flow = flow
             if state is None:
                 session.journal(
                     "session_start",
@@ -287,13 +349,17 @@ def _live(
                     dry_run=False,
                     console=True,
                 )
-            labels = Labels(p.loaded.protocol.study.id, p.participant.id, store.dir.name, simulated)
-            ui = LiveUI(console, keys, bridge, status, rt.engine, flow.tap, labels)
+            labels = Labels(
+                p.loaded.protocol.study.id, p.participant.id, store.dir.name, self.simulated
+            )
+            ui = LiveUI(
+                self.console, self.keys, self.bridge, self.status, rt.engine, flow.tap, labels
+            )
             error = ui.run(lambda: session.run(state))
         finally:
             rt.robot.halt()
             store.close()
-    return _finish(console, store.dir, session, error, status.interrupted)
+        return _finish(self.console, store.dir, session, error, self.status.interrupted)
 
 
 def _finish(
