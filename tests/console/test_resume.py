@@ -8,6 +8,7 @@ then runs the console again on the same folder and completes the plan.
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 from .term import Term, journal, run_args, session_dir
@@ -60,3 +61,22 @@ def test_ctrl_c_then_resume(tmp_path: Path) -> None:
     ends = [(e["index"], e["attempt"], e["outcome"]) for e in entries if e["event"] == "trial_end"]
     assert ends == [(1, 1, "aborted"), (1, 2, "success"), (2, 1, "success"), (3, 1, "success")]
     assert kinds.count("session_start") == 1
+
+
+def test_hangup_halts_and_leaves_the_journal_consistent(tmp_path: Path) -> None:
+    """SIGHUP (an SSH connection dropping) is handled like Ctrl-C."""
+    t = Term(run_args(tmp_path, PACE), cwd=tmp_path)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Next: trial 1 of 3")
+    t.send("\r")
+    t.expect(r"RUNNING along the arm")
+    t.child.kill(signal.SIGHUP)
+    t.expect(r"trialrunner resume")
+    assert t.wait_exit() == 130
+    entries = journal(session_dir(tmp_path))
+    ends = [e for e in entries if e["event"] == "trial_end"]
+    assert [(e["index"], e["attempt"], e["outcome"]) for e in ends] == [(1, 1, "aborted")]
+    assert sum(e["event"] == "trial_start" for e in entries) == 1
+    (dev,) = [e for e in entries if e["event"] == "deviation"]
+    assert dev["kind"] == "interrupted" and dev["reason"].startswith("SIGHUP")

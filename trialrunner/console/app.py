@@ -71,6 +71,8 @@ class LiveUI:
     def interrupt(self, detail: str = INTERRUPT_DETAIL) -> None:
         """Halt first, then wind the session down (safe to call repeatedly)."""
         self.engine.abort(detail)
+        if not self.status.interrupted:
+            self.status.interrupt_reason = detail
         self.status.interrupted = True
         if self._interrupted_at is None:
             self._interrupted_at = time.monotonic()
@@ -116,6 +118,7 @@ class LiveUI:
                 self._loop(thread, live)
             except BaseException:
                 self.interrupt("the console failed: halted")  # never leave the robot running
+                thread.join(WORKER_GRACE_S)  # let the attempt close and journal before we go
                 raise
         return self.error
 

@@ -46,6 +46,7 @@ class SessionStatus:
         self.pause_requested = False
         self.quit_requested = False
         self.interrupted = False
+        self.interrupt_reason = ""
         self._message = ("", 0.0)
         self._marks: list[float] = []
         self._lock = threading.Lock()
@@ -254,7 +255,7 @@ class OperatorFlow:
         self._journal(
             "deviation",
             kind="interrupted",
-            reason="operator pressed Ctrl-C",
+            reason=self.status.interrupt_reason or "the session was interrupted",
             remaining=self.status.total - self.status.done,
         )
 

@@ -359,7 +359,10 @@ class LiveRun:
         finally:
             rt.robot.halt()
             store.close()
-        return _finish(self.console, store.dir, session, error, self.status.interrupted)
+        try:
+            return _finish(self.console, store.dir, session, error, self.status.interrupted)
+        except OSError:  # the terminal is gone (SSH dropped): the files are complete anyway
+            return EXIT_INTERRUPTED
 
 
 def _finish(
