@@ -64,6 +64,9 @@ class EngineParts:
     streams: Streams
     phase: str = "idle"
 
+    def abort(self, detail: str = "operator halt") -> None:  # as Engine.abort
+        self.monitor.trip(StopReason.OPERATOR, self.clock.now(), detail)
+
 
 @dataclass
 class Store:
@@ -298,3 +301,22 @@ def test_every_ready_screen_of_the_paper_study_fits_80x24(rig: Rig) -> None:
         assert len(lines) <= 24, (trial.index, len(lines))
         assert max(map(len, lines)) <= 80
     assert kinds == {"practice", "trial", "demo", "calibration"}
+
+
+def test_a_halt_between_go_and_the_attempt_start_is_not_lost(rig: Rig) -> None:
+    """Session clears the monitor as the attempt starts; a halt pressed just before
+    that must still stop the attempt before anything moves."""
+    from trialrunner.console.flow import ConsoleScene
+    from trialrunner.engine.scene import NoScene
+
+    scene = ConsoleScene(NoScene(), rig.status)
+    scene.flow = rig.flow
+    rig.status.halts_at_go = rig.status.halts
+    scene.begin_trial(TRIAL_1, 1)
+    assert rig.engine.monitor.stopped is None  # no halt: the attempt goes ahead
+
+    rig.status.count_halt()  # the key thread: pressed after "go" ...
+    rig.engine.monitor.clear()  # ... and Session cleared the latch as the attempt began
+    scene.begin_trial(TRIAL_1, 2)
+    stop = rig.engine.monitor.stopped
+    assert stop is not None and stop.reason is StopReason.OPERATOR

@@ -47,6 +47,8 @@ class SessionStatus:
         self.quit_requested = False
         self.interrupted = False
         self.interrupt_reason = ""
+        self.halts = 0  # halt key presses (the key thread counts them)
+        self.halts_at_go = 0  # ... as of the operator's last "go"
         self._message = ("", 0.0)
         self._marks: list[float] = []
         self._lock = threading.Lock()
@@ -60,6 +62,10 @@ class SessionStatus:
     @message.setter
     def message(self, text: str) -> None:
         self._message = (text, time.monotonic())
+
+    def count_halt(self) -> None:
+        with self._lock:
+            self.halts += 1
 
     def mark_note(self, t: float) -> int:
         with self._lock:
@@ -133,6 +139,7 @@ class OperatorFlow:
                 self.status.pause_requested = False
                 if self._pause() is Go.END:
                     return Go.END
+            self.status.halts_at_go = self.status.halts
             decision = self._ready(trial, attempt)
             if decision is Go.GO and self.engine.monitor.stopped is not None:
                 continue  # halted while reading the prompt: acknowledge first
@@ -426,6 +433,11 @@ class ConsoleScene(Scene):
         self.status.trial, self.status.attempt = trial, attempt
         if self.flow is not None:
             engine = self.flow.engine
+            st = self.status
+            if st.halts != st.halts_at_go or st.interrupted:
+                # halted between the "go" and here, where Session has just cleared the
+                # monitor: latch it again, before anything moves
+                engine.abort("halt pressed as the attempt started")
             repace = getattr(engine.clock, "repace", None)
             if repace is not None:  # a rehearsal clock: this trial runs at the set pace
                 repace()

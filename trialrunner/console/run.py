@@ -289,8 +289,13 @@ class LiveRun:
         return clock, self.scene, SimContext(clock, world)
 
     def arm_keys(self, rt: Runtime) -> None:
-        engine = rt.engine
-        self.keys.on_halt = lambda: engine.abort(HALT_DETAIL)  # space and Esc halt from now on
+        engine, status = rt.engine, self.status
+
+        def halt() -> None:  # space and Esc, from the key thread: halt first, count after
+            engine.abort(HALT_DETAIL)
+            status.count_halt()
+
+        self.keys.on_halt = halt
         self.keys.on_hold = rt.monitor.halt
 
     def preflight(self, rt: Runtime, state: SessionState | None) -> bool:
