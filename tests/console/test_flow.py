@@ -268,7 +268,7 @@ def test_outcome_answer_with_a_suggestion(rig: Rig) -> None:
 def test_outcome_not_answered_before_an_interrupt_is_interrupted(rig: Rig) -> None:
     threading.Timer(0.2, rig.bridge.close).start()
     answer = rig.flow.ask_outcome(TRIAL_1, 1, None, None)
-    assert (answer.outcome, answer.answered_by) == ("interrupted", "operator")
+    assert (answer.outcome, answer.answered_by) == ("interrupted", "engine")
 
 
 def test_instructions_name_the_fist_height_garment_and_method(rig: Rig) -> None:

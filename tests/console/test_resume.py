@@ -80,3 +80,30 @@ def test_hangup_halts_and_leaves_the_journal_consistent(tmp_path: Path) -> None:
     assert sum(e["event"] == "trial_start" for e in entries) == 1
     (dev,) = [e for e in entries if e["event"] == "deviation"]
     assert dev["kind"] == "interrupted" and dev["reason"].startswith("SIGHUP")
+
+
+def test_resume_refuses_when_consent_was_withdrawn(tmp_path: Path) -> None:
+    registry = tmp_path / "participants"
+    registry.mkdir()
+    entry = (
+        "format: trialrunner.participant/1\nid: P07\nnumber: 7\narm_length_cm: 70\n"
+        "fist_height_cm: 80\nhandedness: right\nconsent: {status: given, form_version: '1'}\n"
+    )
+    (registry / "P07.yaml").write_text(entry)
+    args = run_args(tmp_path / "data", PACE)
+    args[args.index("SIM01")] = "P07"
+    t = Term([*args, "--participants", str(registry)], cwd=tmp_path)
+    t.expect(r"Consent: given on form version 1")
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Next: trial 1 of 3")
+    t.send("\x03")  # Ctrl-C at the ready prompt: nothing ran
+    assert t.wait_exit() == 130
+    folder = session_dir(tmp_path / "data", participant="P07")
+
+    (registry / "P07.yaml").write_text(entry.replace("status: given", "status: withdrawn"))
+    r = Term(["resume", str(folder)], cwd=tmp_path)
+    r.expect(r"consent is 'withdrawn', not 'given'")
+    r.expect(r"not continued")
+    assert r.wait_exit() == 1
+    assert not any(e["event"] == "trial_start" for e in journal(folder))

@@ -337,7 +337,7 @@ class OperatorFlow:
         answer = self.bridge.ask(Choice(q.prompt, options, body, marked))
         if answer is None:
             note = "the session was interrupted before the outcome was answered"
-            return Answer("interrupted", "operator", note)
+            return Answer("interrupted", "engine", note)  # nobody answered: say so
         note = "" if suggestion is None else f"data suggested {suggestion}"
         return Answer(answer, "operator", note)
 

@@ -157,7 +157,8 @@ def run_session(req: RunRequest, console: Console) -> int:
         if refusal is not None:
             _refuse_consent(console, refusal)
             return EXIT_REFUSED
-    extra: dict[str, Any] = {"console": True, "participants_dir": str(req.participants_dir)}
+    registry = str(req.participants_dir.resolve())  # resume re-checks consent there
+    extra: dict[str, Any] = {"console": True, "participants_dir": registry}
     if prepared.sim_seed is not None:
         extra.update(sim_seed=prepared.sim_seed, sim_pace=req.pace or 1.0)
 
@@ -176,27 +177,21 @@ def resume_session(r: Any, console: Console, pace: float | None = None) -> int:
     """Continue an interrupted live session (``trialrunner resume``): consent is checked
     again against the registry the session started with, the rig is checked again,
     and the operator confirms before anything moves."""
+    try:
+        return _resume(r, console, pace)
+    finally:
+        r.store.close()  # idempotent: a session that ran has closed it already
+
+
+def _resume(r: Any, console: Console, pace: float | None) -> int:
     manifest = r.store.manifest
     participant: Participant = r.participant
     sim = sim_seed = None
     from_registry = not re.fullmatch(SIM_ID_PATTERN, participant.id)
     if from_registry:
-        registry = manifest.get("participants_dir")
-        if registry is not None and Path(registry).is_dir():
-            from trialrunner.protocol.loader import load_registry
-
-            current = load_registry(Path(registry)).get(participant.id)
-            if current is None:
-                _refuse_consent(
-                    console,
-                    f"Participant {participant.id} is no longer in the "
-                    f"registry {registry}; the session cannot be resumed.",
-                )
-                return EXIT_REFUSED
-            participant = current if current.number == participant.number else participant
-        refusal = consent_refusal(participant, r.loaded.protocol)
+        refusal = _consent_on_resume(participant, manifest.get("participants_dir"), r.loaded)
         if refusal is not None:
-            _refuse_consent(console, refusal)
+            _refuse_consent(console, refusal, "The session was not continued; nothing moved.")
             return EXIT_REFUSED
     if r.rig.rig.simulated:
         sim_seed = int(manifest.get("sim_seed", 0))
@@ -217,11 +212,30 @@ def resume_session(r: Any, console: Console, pace: float | None = None) -> int:
     )
 
 
-def _refuse_consent(console: Console, refusal: str) -> None:
+def _consent_on_resume(participant: Participant, registry: str | None, loaded: Any) -> str | None:
+    """Consent as the registry says *now* (it may have been withdrawn since)."""
+    if registry is None or not Path(registry).is_dir():
+        return consent_refusal(participant, loaded.protocol)
+    from trialrunner.protocol.loader import load_registry
+
+    current = load_registry(Path(registry)).get(participant.id)
+    if current is None:
+        return f"Participant {participant.id} is no longer in the registry {registry}."
+    if current.number != participant.number:
+        return (
+            f"The registry entry of {participant.id} now has enrollment number "
+            f"{current.number}, the session was planned for {participant.number}."
+        )
+    return consent_refusal(current, loaded.protocol)
+
+
+def _refuse_consent(
+    console: Console, refusal: str, outcome: str = "Nothing was opened or written."
+) -> None:
     console.print(
         Panel(Text(refusal, style="bold"), title="SESSION REFUSED: CONSENT", border_style="bold")
     )
-    console.print("Nothing was opened or written.")
+    console.print(outcome)
 
 
 def _live(
