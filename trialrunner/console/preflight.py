@@ -25,9 +25,13 @@ if TYPE_CHECKING:
     from trialrunner.runtime import Runtime
 
 CHECK_S = 1.0
-MIN_RATE_FRACTION = 0.8
-MAX_NOISE_FRACTION = 0.1  # of the force limit: F/T noise above it would mask contact forces
-MAX_BASELINE_STD_COUNTS = 5.0  # steadiness needed for a 50-frame baseline
+MIN_RATE_FRACTION = 0.8  # of the nominal rate; the watchdogs fault on far less
+# F/T noise (mean + σ of |F − tare|) above 10 % of the limit (1 N at 10 N; an ATI
+# Mini45 is ~0.1 N) would hide the light contacts the study expects (< 5 N)
+MAX_NOISE_FRACTION = 0.1
+# frame-to-frame σ of the raw counts: with d = α/(ΔC+β) (α = 84.38, β = 4.681) 3 counts
+# move the 5 cm set point by about 0.7 cm; more means the reading is not steady
+MAX_BASELINE_STD_COUNTS = 3.0
 COUNTS_RANGE = (0, 1023)  # MPR121 filtered data are 10-bit
 
 

@@ -20,7 +20,7 @@ from rich.text import Text
 from trialrunner.types import SafetyStop, StopReason
 
 WIDTH = 78
-NEAR_LIMIT = 0.7  # fraction of the force limit from which |F| is flagged
+NEAR_LIMIT = 0.7  # of the force limit: 7 N at 10 N, above the paper's light contacts (< 5 N)
 
 PHASES = {
     "idle": "idle",
