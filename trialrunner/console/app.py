@@ -11,6 +11,7 @@ cancelled, and the journal is left resumable.
 
 from __future__ import annotations
 
+import queue
 import signal
 import threading
 import time
@@ -142,7 +143,7 @@ class LiveUI:
     def _pump_keys(self, timeout: float) -> None:
         try:
             key = self.keys.keys.get(timeout=timeout)
-        except Exception:  # queue.Empty: nothing typed this frame
+        except queue.Empty:  # nothing typed this frame
             return
         self.on_key(key)
 

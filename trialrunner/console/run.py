@@ -14,6 +14,7 @@ exactly as in ``dry-run``, so a rehearsal can be compared with a dry run.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import secrets
 import time
@@ -21,13 +22,14 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from rich.console import Console
 from rich.panel import Panel
 from rich.table import Table
 from rich.text import Text
 
+from trialrunner.clock import Clock, WallClock
 from trialrunner.console.app import Labels, LiveUI
 from trialrunner.console.flow import ConsoleOutcomes, ConsoleScene, OperatorFlow, SessionStatus
 from trialrunner.console.keys import KeyReader, Kind
@@ -36,16 +38,25 @@ from trialrunner.console.preflight import RigReport, check_rig, consent_refusal
 from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import OperatorSession
 from trialrunner.devices.base import DeviceError
+from trialrunner.dryrun import SimScene, derive_seed, sim_participant, sim_world
+from trialrunner.engine.scene import NoScene
 from trialrunner.errors import InputError
 from trialrunner.participant import SIM_ID_PATTERN, Participant
+from trialrunner.protocol.loader import (
+    LoadedProtocol,
+    LoadedRig,
+    check_against_rig,
+    load_protocol,
+    load_registry,
+    load_rig,
+)
 from trialrunner.protocol.plan import Plan, plan_session
 from trialrunner.recording.journal import SessionState
 from trialrunner.recording.store import SessionStore
 from trialrunner.rig import Rig
-
-if TYPE_CHECKING:
-    from trialrunner.clock import Clock
-    from trialrunner.runtime import Runtime
+from trialrunner.runtime import Runtime, build_runtime, create_store, file_metadata
+from trialrunner.sim.devices import SimContext
+from trialrunner.sim.participants import SimParticipant
 
 EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 HALT_DETAIL = "the operator pressed the halt key"
@@ -64,19 +75,17 @@ class RunRequest:
 
 @dataclass
 class Prepared:
-    loaded: Any  # LoadedProtocol
-    rig: Any  # LoadedRig
+    loaded: LoadedProtocol
+    rig: LoadedRig
     participant: Participant
     plan: Plan
-    sim: Any | None  # SimParticipant on a simulated rig
+    sim: SimParticipant | None  # the simulated body, on a simulated rig
     sim_seed: int | None
     from_registry: bool = True  # False for SIM01 …: no person, no consent
 
 
 def prepare(req: RunRequest) -> Prepared:
     """Load and check the three files; raise ``InputError`` for the user's mistakes."""
-    from trialrunner.protocol.loader import check_against_rig, load_protocol, load_rig
-
     if req.pace is not None and req.pace <= 0:
         raise InputError("--pace must be positive")
     loaded = load_protocol(req.protocol)
@@ -99,8 +108,6 @@ def prepare(req: RunRequest) -> Prepared:
                 f"--participant {req.participant}: simulated participants run only on a "
                 f"simulated rig, and {req.rig} is real hardware"
             )
-        from trialrunner.dryrun import derive_seed, sim_participant
-
         seed = 0 if req.seed is None else req.seed
         sim = sim_participant(seed, number)
         participant = sim.entry
@@ -125,8 +132,6 @@ def _sim_number(pid: str) -> int | None:
 
 
 def _from_registry(req: RunRequest) -> Participant:
-    from trialrunner.protocol.loader import load_registry
-
     registry = load_registry(req.participants_dir)
     if req.participant not in registry:
         known = ", ".join(sorted(registry)) or "none"
@@ -138,13 +143,9 @@ def _from_registry(req: RunRequest) -> Participant:
     return participant
 
 
-def _sim_body(participant: Participant, seed: int, from_registry: bool) -> Any:
+def _sim_body(participant: Participant, seed: int, from_registry: bool) -> SimParticipant:
     """The simulated body: SIMnn as in dry-run; a registry participant gets a body with
     their own measurements (a rehearsal on the simulated rig)."""
-    import dataclasses
-
-    from trialrunner.dryrun import sim_participant
-
     sim = sim_participant(seed, participant.number)
     return dataclasses.replace(sim, entry=participant) if from_registry else sim
 
@@ -163,8 +164,6 @@ def run_session(req: RunRequest, console: Console) -> int:
         extra.update(sim_seed=prepared.sim_seed, sim_pace=req.pace or 1.0)
 
     def new_store() -> SessionStore:
-        from trialrunner.runtime import create_store
-
         p = prepared
         return create_store(
             req.out, p.loaded, p.rig, p.participant, p.plan, dry_run=False, extra=extra
@@ -216,8 +215,6 @@ def _consent_on_resume(participant: Participant, registry: str | None, loaded: A
     """Consent as the registry says *now* (it may have been withdrawn since)."""
     if registry is None or not Path(registry).is_dir():
         return consent_refusal(participant, loaded.protocol)
-    from trialrunner.protocol.loader import load_registry
-
     current = load_registry(Path(registry)).get(participant.id)
     if current is None:
         return f"Participant {participant.id} is no longer in the registry {registry}."
@@ -247,8 +244,6 @@ def _live(
     anchor_ns: int = 0,
 ) -> int:
     """Open the rig, check it, confirm, then run the session in the live view."""
-    from trialrunner.runtime import build_runtime
-
     live = LiveRun(p, console, SessionStatus(len(p.plan.trials)))
     clock, scene, context = live.world(pace, anchor_ns)
     _print_header(console, p, live.simulated)
@@ -286,16 +281,10 @@ class LiveRun:
 
     def world(self, pace: float | None, anchor_ns: int) -> tuple[Clock, ConsoleScene, object]:
         """The clock and scene: the simulated world on a rehearsal clock, or the wall."""
-        from trialrunner.clock import WallClock
-        from trialrunner.engine.scene import NoScene
-
         p = self.p
         if p.sim is None:
             self.scene = ConsoleScene(NoScene(), self.status)
             return WallClock(), self.scene, None
-        from trialrunner.dryrun import SimScene, sim_world
-        from trialrunner.sim.devices import SimContext
-
         assert p.sim_seed is not None
         clock = RehearsalClock(wall_anchor_ns=max(time.time_ns(), anchor_ns), pace=pace or 1.0)
         world = sim_world(clock, p.loaded, p.rig.rig.workcell, p.sim, p.sim_seed)
@@ -333,8 +322,6 @@ class LiveRun:
         return True
 
     def run(self, rt: Runtime, store: SessionStore, state: SessionState | None) -> int:
-        from trialrunner.runtime import file_metadata
-
         p = self.p
         assert self.scene is not None
         try:
