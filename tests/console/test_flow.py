@@ -271,6 +271,15 @@ def test_outcome_not_answered_before_an_interrupt_is_interrupted(rig: Rig) -> No
     assert (answer.outcome, answer.answered_by) == ("interrupted", "engine")
 
 
+def test_the_pull_runs_from_the_lead_in_to_the_shoulder(rig: Rig) -> None:
+    from trialrunner.rig import Workcell
+
+    rig.flow.workcell = Workcell(fist_x_cm=60, lead_in_cm=5)
+    start, length = rig.flow.along(TRIAL_1) or (0.0, 0.0)
+    assert start == pytest.approx(0.55)
+    assert length == pytest.approx(0.05 + PARTICIPANT.arm_length_cm / 100)
+
+
 def test_instructions_name_the_fist_height_garment_and_method(rig: Rig) -> None:
     text = plain(rig.flow.instructions(TRIAL_1, 1))
     assert f"show the fist at {PARTICIPANT.fist_height_cm:g} cm" in text

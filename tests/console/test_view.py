@@ -35,7 +35,7 @@ def snap(**kw: object) -> Snapshot:
         trial_no=17, total=51, done=16, attempt=2, block="pose-error", kind="trial",
         method="capacitive", law="capacitive_pd", start_height_cm=15, phase="running",
         elapsed_s=7.25, distance_m=0.048, delta_c=12.9, force_n=2.4, force_limit_n=10,
-        ee_z_m=0.912, running=True, started_t=100.0,
+        ee_z_m=0.912, running=True, started_t=100.0, along_m=0.3, along_total_m=0.75,
     )  # fmt: skip
     base.update(kw)
     return Snapshot(**base)  # type: ignore[arg-type]
@@ -85,7 +85,8 @@ def test_live_screen_fits_80x24_and_reads_without_colour() -> None:
     assert len(lines) <= 24 and max(map(len, lines)) <= 80
     expected = ["Trial 17 of 51", "attempt 2", "16/51 done", "capacitive (capacitive PD)",
                 "15 cm above the fist", "RUNNING along the arm", "4.8 cm", "12.9 counts",
-                "OVER LIMIT", "0.912 m", "CONTACT", "00:07.2", "HALT NOW"]  # fmt: skip
+                "OVER LIMIT", "0.912 m", "CONTACT", "00:07.2", "HALT NOW",
+                "Along the arm     [████████░░░░░░░░░░░░] 30.0 of 75 cm"]  # fmt: skip
     for words in expected:
         assert words in text, words
 

@@ -216,6 +216,8 @@ class LiveUI:
             force_n=live.force_n,
             force_limit_n=e.monitor.limits.force_limit_n,
             ee_z_m=self.tap.ee_z_m,
+            along_m=self._along(),
+            along_total_m=st.along[1] if st.along else None,
             in_contact=live.in_contact,
             contacts=len(live.contacts),
             stop=e.monitor.stopped,
@@ -227,6 +229,12 @@ class LiveUI:
             simulated=self.labels.simulated,
             glyphs=self.glyphs,
         )
+
+    def _along(self) -> float | None:
+        x, along = self.tap.ee_x_m, self.status.along
+        if x is None or along is None or not self.status.running:
+            return None
+        return min(max(x - along[0], 0.0), along[1])
 
     def render(self) -> RenderableType:
         s = self.snapshot()

@@ -23,9 +23,11 @@ from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, TextEntry
 from trialrunner.console.session import Go, LiveTap, OperatorSession, TapRecorder
 from trialrunner.console.view import STOP_TITLES, method_text
 from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
+from trialrunner.params import CM
 from trialrunner.participant import Participant
 from trialrunner.protocol.model import Protocol
 from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.rig import Workcell
 from trialrunner.types import SafetyStop, StopReason
 
 NOTE_LEVEL_INFO = 2  # Foxglove Log level
@@ -49,6 +51,7 @@ class SessionStatus:
         self.interrupt_reason = ""
         self.halts = 0  # halt key presses (the key thread counts them)
         self.halts_at_go = 0  # ... as of the operator's last "go"
+        self.along: tuple[float, float] | None = None  # (start x, length) of the pull, m
         self._message = ("", 0.0)
         self._marks: list[float] = []
         self._lock = threading.Lock()
@@ -92,8 +95,10 @@ class OperatorFlow:
         participant: Participant,
         *,
         simulated: bool,
+        workcell: Workcell | None = None,
     ) -> None:
         self.bridge = bridge
+        self.workcell = workcell
         self.status = status
         self.engine = engine
         self.protocol = protocol
@@ -102,6 +107,15 @@ class OperatorFlow:
         self.session: OperatorSession | None = None
         self.tap = LiveTap()
         self._interrupt_logged = False
+
+    def along(self, trial: PlannedTrial) -> tuple[float, float] | None:
+        """Where a dressing trial's pull starts (robot x) and how long it is, in m:
+        from ``lead_in_cm`` before the fist to the shoulder, as the engine moves."""
+        w = self.workcell
+        if w is None or trial.kind == "calibration":
+            return None
+        start = (w.fist_x_cm - w.lead_in_cm) * CM
+        return start, (w.lead_in_cm + self.participant.arm_length_cm) * CM
 
     # ---- wiring ------------------------------------------------------------------
     def attach(self, session: OperatorSession) -> None:
@@ -442,6 +456,7 @@ class ConsoleScene(Scene):
             if repace is not None:  # a rehearsal clock: this trial runs at the set pace
                 repace()
             self.status.started_t = engine.clock.now()
+            self.status.along = self.flow.along(trial)
             # the attempt's recorder is attached by now: the live view taps what it records
             engine.streams.recorder = TapRecorder(engine.streams.recorder, self.flow.tap)
         self.status.running = True

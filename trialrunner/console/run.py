@@ -332,6 +332,7 @@ class LiveRun:
                 p.loaded.protocol,
                 p.participant,
                 simulated=self.simulated,
+                workcell=p.rig.rig.workcell,
             )
             meta = file_metadata(p.loaded, p.rig, p.participant, p.plan.seed, dry_run=False)
             session = OperatorSession(

@@ -37,11 +37,13 @@ class LiveTap:
     """The latest recorded values the engine does not keep itself (read by the UI)."""
 
     def __init__(self) -> None:
+        self.ee_x_m: float | None = None
         self.ee_z_m: float | None = None
 
     def seen(self, topic: str, message: Mapping[str, Any]) -> None:
         if topic == "/ee_pose":
-            self.ee_z_m = float(message["pose"]["position"]["z"])
+            position = message["pose"]["position"]
+            self.ee_x_m, self.ee_z_m = float(position["x"]), float(position["z"])
 
 
 class TapRecorder(Recorder):

@@ -84,6 +84,8 @@ class Snapshot:
     force_n: float = 0.0
     force_limit_n: float = 10.0
     ee_z_m: float | None = None
+    along_m: float | None = None  # how far the pull has come along the arm
+    along_total_m: float | None = None
     in_contact: bool = False
     contacts: int = 0
     stop: SafetyStop | None = None
@@ -216,6 +218,12 @@ def live_metrics(s: Snapshot) -> RenderableType:
     grid.add_row("Distance (est.)", distance_text(s.distance_m, s.range_m))
     grid.add_row("ΔC", delta_c_text(s.delta_c))
     grid.add_row("|F|", force_line(s.force_n, s.force_limit_n, glyphs=s.glyphs))
+    if s.along_m is not None and s.along_total_m:
+        frac = s.along_m / s.along_total_m
+        grid.add_row(
+            "Along the arm",
+            f"[{bar(frac, 20, s.glyphs)}] {s.along_m * 100:4.1f} of {s.along_total_m * 100:.0f} cm",
+        )
     z = "--" if s.ee_z_m is None or not math.isfinite(s.ee_z_m) else f"{s.ee_z_m:.3f} m"
     grid.add_row("End effector z", z)
     contact = (
