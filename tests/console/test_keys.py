@@ -49,9 +49,13 @@ class Calls:
         self.halts: list[float] = []
         self.holds: list[float] = []
         self.event = threading.Event()
+        self.reader: KeyReader | None = None
+        self.queued_at_halt: list[int] = []
 
     def halt(self) -> None:
         self.halts.append(time.monotonic())
+        if self.reader is not None:
+            self.queued_at_halt.append(self.reader.keys.qsize())
         self.event.set()
 
     def hold(self) -> None:
@@ -81,14 +85,15 @@ def test_reader_halts_from_its_own_thread_and_restores_the_terminal(
     before = termios.tcgetattr(slave)
     calls = Calls()
     reader = KeyReader(calls.halt, calls.hold, fd=slave)
+    calls.reader = reader
     assert reader.raw
     with reader:
         assert termios.tcgetattr(slave)[3] & termios.ICANON == 0  # cbreak: no line buffering
-        sent = time.monotonic()
         os.write(master, b" ")
         assert calls.event.wait(2.0)
         assert drain(reader.keys, 1)[0].kind is Kind.HALT
-    assert calls.halts and calls.halts[0] - sent < 0.5
+    assert len(calls.halts) == 1
+    assert calls.queued_at_halt == [0]  # halted before the key reached the UI's queue
     assert termios.tcgetattr(slave) == before
 
 
