@@ -36,6 +36,7 @@ from trialrunner.drivers._common import (
     RateMeter,
     host_clock,
     publish_guarded,
+    report_guarded,
     validate_params,
 )
 from trialrunner.drivers.ati_can_wire import (
@@ -75,7 +76,9 @@ class AtiCanParams(DriverParams):
     calibration_index: int | None = Field(None, ge=0, le=15, description="Select, or keep active.")
     response_timeout_s: float = Field(0.01, gt=0, le=1, description="Wait for one answer (s).")
     connect_timeout_s: float = Field(0.25, gt=0, le=10, description="Wait per setup request.")
-    silence_error_s: float = Field(0.05, gt=0, le=10, description="No answers this long: fault.")
+    silence_error_s: float = Field(
+        0.08, gt=0, le=10, description="No answers this long: fault (< a 0.1 s control period)."
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -259,7 +262,7 @@ class AtiNetCanSensor(ForceTorqueSensor):
                     self._silences += 1
                     self._rate.reset()
                     msg = f"ati-can {self.name!r}: no answer for {now - last_ok:.3f} s"
-                    self._publish_error(DeviceError(msg))
+                    report_guarded(self._publish_error, DeviceError(msg))
             next_t += period
             delay = next_t - time.monotonic()
             if delay < -period:
@@ -281,7 +284,7 @@ class AtiNetCanSensor(ForceTorqueSensor):
                 self._status_errors += 1
                 why = describe_status(status)
                 msg = f"ati-can {self.name!r}: status word 0x{status:04x} ({why})"
-                self._publish_error(DeviceError(msg))
+                report_guarded(self._publish_error, DeviceError(msg))
             return
         self._status_bad = False
         w = self.wrench(sg)
