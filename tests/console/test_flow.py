@@ -1,170 +1,21 @@
-"""What the operator is asked and when (the worker side), with a scripted operator.
-
-The flow runs against the real safety monitor, the real engine data path
-(``Streams``, recording into memory) and a plan of the test protocol; a thread
-plays the operator, answering each prompt the bridge shows by its title.
-"""
+"""What the operator is asked and when (the worker side), with a scripted operator
+(see ``parts.py``: the real safety monitor and engine data path)."""
 
 from __future__ import annotations
 
-import re
 import threading
-from collections.abc import Iterator
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import pytest
 import yaml
 
-from trialrunner.clock import SimClock
 from trialrunner.console.flow import OperatorFlow, SessionStatus
-from trialrunner.console.keys import decode
-from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import Go
-from trialrunner.devices.base import RobotAdapter
-from trialrunner.engine.streams import Streams
-from trialrunner.params import SafetyLimits, SensorModel
-from trialrunner.participant import simulated_participant
-from trialrunner.protocol.model import Protocol, SafetySpec, SensorModelSpec
-from trialrunner.protocol.plan import Plan, plan_session
-from trialrunner.recording.base import MemoryRecorder
-from trialrunner.types import Pose, StopReason
+from trialrunner.protocol.model import Protocol
+from trialrunner.protocol.plan import plan_session
+from trialrunner.types import StopReason
 
+from .parts import PARTICIPANT, PLAN, Rig
 from .term import TINY, plain
-
-PROTOCOL = Protocol.model_validate(yaml.safe_load(TINY.read_text()))
-PARTICIPANT = simulated_participant("SIM01")
-PLAN = plan_session(PROTOCOL, "SIM01", 1, seed=3)
-
-
-class StillRobot(RobotAdapter):
-    """Holds still at one pose; counts halts."""
-
-    def __init__(self) -> None:
-        super().__init__("robot")
-        self.halts = 0
-
-    def _open_device(self) -> None: ...
-    def _close_device(self) -> None: ...
-    def pose(self) -> Pose:
-        return Pose((0.55, -0.5, 1.0))
-
-    def _move_to(self, target: Pose) -> None: ...
-    def _halt(self) -> None:
-        self.halts += 1
-
-
-@dataclass
-class EngineParts:
-    """The parts of the engine the flow reads: clock, monitor, data path."""
-
-    clock: SimClock
-    monitor: Any
-    streams: Streams
-    phase: str = "idle"
-
-    def abort(self, detail: str = "operator halt") -> None:  # as Engine.abort
-        self.monitor.trip(StopReason.OPERATOR, self.clock.now(), detail)
-
-
-@dataclass
-class Store:
-    dir: Path = Path("/nonexistent")
-
-    def attempt_path(self, index: int, attempt: int) -> Path:
-        return self.dir / f"trial-{index:03d}-a{attempt}.mcap"
-
-
-@dataclass
-class SessionSide:
-    """What the flow asks of the session: journal, redo, progress."""
-
-    plan: Plan = PLAN
-    store: Store = field(default_factory=Store)
-    entries: list[dict[str, Any]] = field(default_factory=list)
-    redos: list[tuple[int, str]] = field(default_factory=list)
-    last_index: int | None = None
-
-    def journal(self, event: str, **fields: Any) -> None:
-        self.entries.append({"event": event, **fields})
-
-    def request_redo(self, index: int, reason: str) -> None:
-        self.journal("deviation", kind="redo", index=index, reason=reason)
-        self.redos.append((index, reason))
-
-    def next_attempt(self, index: int) -> int:
-        return 2
-
-    def done_count(self) -> int:
-        return 1
-
-
-class Operator(threading.Thread):
-    """Answers prompts in order: (title pattern, keys) pairs; ``on`` runs a side effect."""
-
-    def __init__(self, bridge: Bridge, script: list[tuple[str, bytes]], on: Any = None) -> None:
-        super().__init__(daemon=True)
-        self.bridge, self.script, self.on = bridge, script, on
-        self.seen: list[str] = []
-        self.error: str | None = None
-
-    def run(self) -> None:
-        for pattern, keys in self.script:
-            prompt = self.bridge.next(timeout=5.0)
-            if prompt is None or not re.search(pattern, prompt.title):
-                self.error = f"expected {pattern!r}, got {prompt and prompt.title!r}"
-                self.bridge.close()
-                return
-            self.seen.append(prompt.title)
-            if self.on is not None:
-                self.on(prompt.title)
-            for key in decode(keys, text_mode=prompt.text_mode):
-                prompt.handle(key)
-
-    def finish(self) -> None:
-        self.join(5.0)
-        assert self.error is None, self.error
-        assert not self.is_alive()
-
-
-@dataclass
-class Rig:
-    flow: OperatorFlow
-    bridge: Bridge
-    status: SessionStatus
-    engine: EngineParts
-    session: SessionSide
-    robot: StillRobot
-    recorder: MemoryRecorder
-
-    def operator(self, script: list[tuple[str, bytes]], on: Any = None) -> Operator:
-        op = Operator(self.bridge, script, on)
-        op.start()
-        return op
-
-
-@pytest.fixture
-def rig() -> Iterator[Rig]:
-    clock = SimClock()
-    robot = StillRobot()
-    with robot:
-        from trialrunner.safety import SafetyMonitor
-
-        monitor = SafetyMonitor(robot, SafetyLimits.from_spec(SafetySpec()), clock,
-                                max_speed_m_s=0.25)  # fmt: skip
-        model = SensorModel.from_spec(SensorModelSpec())
-        streams = Streams(monitor, model, clock.to_ns)
-        recorder = MemoryRecorder()
-        streams.begin(recorder, model)
-        engine = EngineParts(clock, monitor, streams)
-        bridge, status = Bridge(), SessionStatus(len(PLAN.trials))
-        flow = OperatorFlow(bridge, status, engine, PROTOCOL, PARTICIPANT,  # type: ignore[arg-type]
-                            simulated=True)  # fmt: skip
-        session = SessionSide()
-        flow.attach(session)  # type: ignore[arg-type]
-        yield Rig(flow, bridge, status, engine, session, robot, recorder)
-
 
 TRIAL_1 = PLAN.trial(1)
 
