@@ -180,3 +180,14 @@ def test_a_halt_between_go_and_the_attempt_start_is_not_lost(rig: Rig) -> None:
     scene.begin_trial(TRIAL_1, 2)
     stop = rig.engine.monitor.stopped
     assert stop is not None and stop.reason is StopReason.OPERATOR
+
+
+def test_the_last_allowed_attempt_says_so(rig: Rig) -> None:
+    from types import SimpleNamespace
+
+    trial = PLAN.trial(1)
+    rig.flow.attempt_ended(trial, SimpleNamespace(attempt=1, outcome="aborted"))
+    assert rig.status.message == "trial 1 attempt 1: aborted"
+    last = trial.repeat.max_attempts
+    rig.flow.attempt_ended(trial, SimpleNamespace(attempt=last, outcome="aborted"))
+    assert "no attempts left" in rig.status.message and not rig.status.running

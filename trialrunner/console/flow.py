@@ -132,7 +132,11 @@ class OperatorFlow:
     def attempt_ended(self, trial: PlannedTrial, result: Any) -> None:
         self.status.running = False
         self.status.trial = trial
-        self.status.message = f"trial {trial.index} attempt {result.attempt}: {result.outcome}"
+        said = f"trial {trial.index} attempt {result.attempt}: {result.outcome}"
+        policy = trial.repeat
+        if result.outcome in policy.when and result.attempt >= policy.max_attempts:
+            said += f" (no attempts left: the protocol allows {policy.max_attempts}; moving on)"
+        self.status.message = said
 
     # ---- before each attempt -------------------------------------------------------
     def gate(self, trial: PlannedTrial, attempt: int) -> Go:
