@@ -89,3 +89,28 @@ def plain(ui: LiveUI) -> str:
     console = Console(width=80, color_system=None, record=True, file=io.StringIO())
     console.print(ui.render())
     return console.export_text()
+
+
+def test_plain_screen_prints_when_the_meaning_changes(ui: LiveUI, rig: Rig) -> None:
+    from trialrunner.console.app import PlainScreen
+
+    out = ui.console.file
+    assert isinstance(out, io.StringIO)
+    screen = PlainScreen(ui)
+    screen.STATUS_S = 0.0
+    screen.draw()
+    screen.draw()  # nothing changed: nothing printed
+    assert out.getvalue().count("trialrunner run") == 1
+    rig.status.running, rig.status.trial = True, PLAN.trial(1)
+    screen.draw()  # a trial started: the full screen
+    screen.draw()  # then one status line at a time
+    text = out.getvalue()
+    assert text.count("trialrunner run") == 2
+    assert text.splitlines()[-1] == "00:00.0 idle | d -- | |F| 0.0/10 N OK | z -- | no contact"
+    entry = TextEntry("Note:")
+    rig.bridge._queue.put(entry)
+    ui._next_prompt()
+    screen.draw()
+    press(ui, b"cuff")
+    screen.draw()
+    assert out.getvalue().splitlines()[-1] == "  > cuff"

@@ -103,3 +103,11 @@ def test_live_screen_with_a_stop_banner_still_fits() -> None:
 def test_prompt_screen_between_trials() -> None:
     lines = plain(prompt_screen(snap(running=False), "Ready?"))
     assert "Between trials" in lines[1] and "Trial 17" not in lines[1]
+
+
+def test_status_line_fits_one_row() -> None:
+    from trialrunner.console.view import status_line
+
+    line = status_line(snap(phase="sweep-down", force_n=10.5, in_contact=True))
+    assert len(line) <= 80
+    assert line == "00:07.2 sweep-down | d 4.8 cm | |F| 10.5/10 N OVER LIMIT | z 0.912 m | CONTACT"

@@ -27,9 +27,9 @@ from rich.text import Text
 
 from trialrunner.console.flow import SessionStatus
 from trialrunner.console.keys import Key, KeyReader, Kind, is_halt
-from trialrunner.console.prompts import Bridge, Prompt
+from trialrunner.console.prompts import Bridge, Prompt, TextEntry
 from trialrunner.console.session import LiveTap
-from trialrunner.console.view import Glyphs, Snapshot, live_screen, prompt_screen
+from trialrunner.console.view import Glyphs, Snapshot, live_screen, prompt_screen, status_line
 from trialrunner.engine import Engine
 
 FRAME_S = 0.1  # ≤ 10 Hz redraw
@@ -109,32 +109,39 @@ class LiveUI:
                 self.error = exc
 
         thread = threading.Thread(target=worker, name="session", daemon=True)
-        self.console.clear()  # nothing stale above the live view (the checks are in scrollback)
-        with (
-            self.signals(),
-            Live(self.render(), console=self.console, auto_refresh=False, transient=False) as live,
-        ):
+        with self.signals(), self._screen() as draw:
             thread.start()
             try:
-                self._loop(thread, live)
+                self._loop(thread, draw)
             except BaseException:
                 self.interrupt("the console failed: halted")  # never leave the robot running
                 thread.join(WORKER_GRACE_S)  # let the attempt close and journal before we go
                 raise
         return self.error
 
-    def _loop(self, thread: threading.Thread, live: Live) -> None:
+    @contextmanager
+    def _screen(self) -> Iterator[Callable[[], None]]:
+        """How frames reach the terminal: redrawn in place (rich Live), or, on a
+        terminal without cursor control (TERM=dumb, a pipe), printed as they change."""
+        if self.console.is_dumb_terminal or not self.console.is_terminal:
+            yield PlainScreen(self).draw
+            return
+        self.console.clear()  # nothing stale above the live view (the checks are in scrollback)
+        with Live(self.render(), console=self.console, auto_refresh=False) as live:
+            yield lambda: live.update(self.render(), refresh=True)
+
+    def _loop(self, thread: threading.Thread, draw: Callable[[], None]) -> None:
         next_frame = time.monotonic()
         while thread.is_alive():
             self._pump_keys(max(0.0, next_frame - time.monotonic()))
             if time.monotonic() >= next_frame:
                 self._next_prompt()
-                live.update(self.render(), refresh=True)
+                draw()
                 next_frame = time.monotonic() + FRAME_S
             if self._stuck():
                 break
         self._next_prompt()
-        live.update(self.render(), refresh=True)
+        draw()
 
     def _stuck(self) -> bool:
         t = self._interrupted_at
@@ -249,6 +256,36 @@ class LiveUI:
             else "working ..."
         )
         return prompt_screen(s, Text(waiting, style="italic"))
+
+
+class PlainScreen:
+    """Frames for a terminal that cannot redraw in place: the whole screen when its
+    meaning changes (a new prompt, a stop, a trial starting or ending), a one-line
+    status every ``STATUS_S`` while a trial runs, and typed text as it changes."""
+
+    STATUS_S = 2.0
+
+    def __init__(self, ui: LiveUI) -> None:
+        self.ui = ui
+        self._shown: tuple[object, ...] | None = None
+        self._typed = ""
+        self._status_at = 0.0
+
+    def draw(self) -> None:
+        ui = self.ui
+        prompt = ui.prompt if ui.prompt is not None and not ui.prompt.done else None
+        stop = ui.engine.monitor.stopped
+        meaning = (id(prompt), prompt.error if prompt else "", id(stop), ui.status.running)
+        now = time.monotonic()
+        if meaning != self._shown:
+            self._shown, self._typed, self._status_at = meaning, "", now
+            ui.console.print(ui.render())
+        elif isinstance(prompt, TextEntry) and prompt.text != self._typed:
+            self._typed = prompt.text
+            ui.console.print(f"  > {prompt.text}")
+        elif prompt is None and ui.status.running and now - self._status_at >= self.STATUS_S:
+            self._status_at = now
+            ui.console.print(status_line(ui.snapshot()))
 
 
 def resume_live(resumable: Any, pace: float | None = None) -> int:

@@ -255,6 +255,19 @@ def keys_line(running: bool) -> Text:
     return Text(RUN_KEYS if running else PROMPT_KEYS, style="reverse" if running else "dim")
 
 
+def status_line(s: Snapshot) -> str:
+    """One line (≤ 80 columns) of the live view, for terminals that cannot redraw."""
+    contact = "CONTACT" if s.in_contact else "no contact"
+    z = "--" if s.ee_z_m is None or not math.isfinite(s.ee_z_m) else f"{s.ee_z_m:.3f} m"
+    d = "--" if s.distance_m is None else f"{s.distance_m * 100:.1f} cm"
+    force = f"{s.force_n:.1f}" if math.isfinite(s.force_n) else "???"
+    state = force_state(s.force_n, s.force_limit_n)
+    return (
+        f"{elapsed_text(s.elapsed_s)} {s.phase} | d {d} | |F| {force}/{s.force_limit_n:g} N "
+        f"{state} | z {z} | {contact}"
+    )
+
+
 def live_screen(s: Snapshot) -> RenderableType:
     """The view while an attempt is running."""
     parts: list[RenderableType] = [header(s), Text("")]
