@@ -47,12 +47,28 @@ def _raw(path: Path) -> dict[str, list[tuple[int, dict]]]:
 def _recompute(path: Path) -> tuple[float, int, float]:
     """Peak |F| in the control phase, contact count, mean tracking error (cm) after settling."""
     raw = _raw(path)
-    spec_ = raw["/trial"][0][1]["spec"]
+    return _peak(raw), _contacts(raw), _tracking(raw)
+
+
+def _distance_along_arm_cm(path: Path) -> float:
+    raw = _raw(path)
+    t_ctrl = raw["/controller"][0][0]
+    poses = [(t, m["pose"]["position"]["x"]) for t, m in raw["/ee_pose"]]
+    x0 = float(np.interp(t_ctrl, [t for t, _ in poses], [x for _, x in poses]))
+    return (poses[-1][1] - x0) * 100
+
+
+def _peak(raw: dict[str, list[tuple[int, dict]]]) -> float:
     t_ctrl = raw["/controller"][0][0]
     peak = 0.0
     for t, m in raw["/ft"]:
         if t >= t_ctrl:
             peak = max(peak, math.sqrt(m["fx"] ** 2 + m["fy"] ** 2 + m["fz"] ** 2))
+    return peak
+
+
+def _contacts(raw: dict[str, list[tuple[int, dict]]]) -> int:
+    spec_ = raw["/trial"][0][1]["spec"]
     contacts, inside = 0, False
     for _, m in raw["/capacitance"]:
         now = (
@@ -61,13 +77,19 @@ def _recompute(path: Path) -> tuple[float, int, float]:
         )
         contacts += now and not inside
         inside = now
+    return contacts
+
+
+def _tracking(raw: dict[str, list[tuple[int, dict]]]) -> float:
+    spec_ = raw["/trial"][0][1]["spec"]
+    t_ctrl = raw["/controller"][0][0]
     settle_ns = t_ctrl + spec_["controller"]["settling_s"] * 1e9
     errs = [
         abs(m["d_measured_m"] - m["d_desired_m"]) * 100
         for t, m in raw["/controller"]
         if t >= settle_ns
     ]
-    return peak, contacts, sum(errs) / len(errs)
+    return sum(errs) / len(errs)
 
 
 def test_summary_numbers_agree_with_an_independent_recompute(tmp_path: Path) -> None:
@@ -79,6 +101,8 @@ def test_summary_numbers_agree_with_an_independent_recompute(tmp_path: Path) -> 
         assert t["peak_force_n"] == pytest.approx(peak, rel=1e-12)
         assert t["contact_count"] == contacts
         assert t["tracking_error_mean_cm"] == pytest.approx(err, rel=1e-12)
+        along = _distance_along_arm_cm(session / t["file"])
+        assert t["distance_along_arm_cm"] == pytest.approx(along, rel=1e-9)
     by_file = {t["file"]: t for t in doc["trials"]}
     assert by_file["trial-005-a1.mcap"]["contact_count"] == 2  # the fixture has two dips
     stopped = by_file["trial-004-a2.mcap"]
@@ -153,8 +177,29 @@ def test_partial_and_torn_session_summarizes_and_is_marked(
     assert torn["torn"] and torn["outcome"] == "interrupted" and not torn["ended"]
     assert 0 < torn["duration_s"] < 8.0  # read up to the tear
     assert doc["trials"][0]["outcome"] == "success" and not doc["trials"][0]["torn"]
+    assert s["missing_files"] == []
     assert main(["summarize", str(folder)]) == 0
     assert "partial" in capsys.readouterr().out
+
+
+def test_a_file_torn_before_its_start_marker_takes_its_spec_from_the_plan(tmp_path: Path) -> None:
+    folder = _paper_like(tmp_path / "P05", "P05")
+    manifest = json.loads((folder / "session.json").read_text())
+    manifest["plan"] = [{"index": 8, "kind": "demo", "method": "capacitive",
+                         "start_height_cm": 5.0, "condition": "cardigan"}]  # fmt: skip
+    (folder / "session.json").write_text(json.dumps(manifest))
+    (folder / "trial-008-a1.mcap").write_bytes(b"\x89MCAP0\r\n")  # killed after the magic
+    doc = summarize_sessions([folder])
+    torn = next(t for t in doc["trials"] if t["index"] == 8)
+    assert (torn["kind"], torn["condition"], torn["outcome"]) == ("demo", "cardigan", "interrupted")
+    assert torn["torn"] and doc["sessions"][0]["torn_files"] == ["trial-008-a1.mcap"]
+
+
+def test_a_file_the_journal_names_but_the_disk_lacks_is_reported(tmp_path: Path) -> None:
+    folder = _paper_like(tmp_path / "P04", "P04")
+    (folder / "trial-003-a1.mcap").unlink()
+    (s,) = summarize_sessions([folder])["sessions"]
+    assert s["missing_files"] == ["trial-003-a1.mcap"]
 
 
 def test_cli_csv_tables_are_tidy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -39,6 +39,9 @@ def _sessions(doc: dict[str, Any]) -> Table:
     for s in doc["sessions"]:
         status = s["status"] + (" (journal torn)" if s["journal_torn"] else "")
         style = "" if s["status"] == "complete" and not s["torn_files"] else "yellow"
+        if s["missing_files"]:
+            status += f" ({len(s['missing_files'])} file(s) missing)"
+            style = "red"
         t.add_row(
             s["participant"],
             s["path"],
@@ -120,6 +123,18 @@ def _contacts(doc: dict[str, Any]) -> Table:
             _f(c["peak_force_max_n"], 1),
             str(c["force_stops_n"]),
         )
+    study = doc["study"]["contacts"]
+    if len(doc["participants"]) > 1:
+        t.add_row(
+            "all (mean±SD)",
+            str(study["attempts_n"]),
+            f"{study['contact_total_count']} ({_msd(study['contact_count'], 1)})",
+            _f(study["contact_max_duration_s"]),
+            _f(study["contact_max_force_n"], 1),
+            _f(study["peak_force_max_n"], 1),
+            str(study["force_stops_n"]),
+            style="bold",
+        )
     return t
 
 
@@ -132,9 +147,13 @@ def render_summary(doc: dict[str, Any], console: Console) -> None:
         console.print(_tracking(doc))
     if doc["participants"]:
         console.print(_contacts(doc))
-    partial = [s for s in doc["sessions"] if s["status"] != "complete" or s["torn_files"]]
+    partial = [
+        s
+        for s in doc["sessions"]
+        if s["status"] != "complete" or s["torn_files"] or s["missing_files"]
+    ]
     if partial:
         console.print(
-            f"[yellow]{len(partial)} session(s) partial or with torn files: "
+            f"[yellow]{len(partial)} session(s) partial, with torn or missing files: "
             "figures cover the attempts that were recorded.[/yellow]"
         )

@@ -15,6 +15,7 @@ one. No dates or names appear in any path.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -24,7 +25,14 @@ from types import TracebackType
 from typing import Any
 
 from trialrunner.clock import Clock, SimClock
-from trialrunner.recording.journal import Journal, SessionState, read_journal, replay
+from trialrunner.recording.durable import fsync_dir
+from trialrunner.recording.journal import (
+    Journal,
+    JournalError,
+    SessionState,
+    read_journal,
+    replay,
+)
 from trialrunner.recording.mcap_recorder import McapRecorder
 
 MANIFEST = "session.json"
@@ -34,8 +42,9 @@ RIG_COPY = "rig.yaml"
 _SESSION_DIR = re.compile(r"^session-(\d{2,})$")
 _ATTEMPT_FILE = re.compile(r"^trial-(\d{3,})-a(\d+)\.mcap$")
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
-# In simulated time a producer may wait for the writer (nothing real is moving);
-# on a live rig it never does: a full queue faults the trial instead.
+# In simulated time a producer may wait for the writer (nothing real is moving), and
+# chunks close on session time only (same seed, same bytes); on a live rig a producer
+# never waits (a full queue faults the trial) and chunks close on wall time too.
 SIM_MAX_WAIT_S = 10.0
 
 
@@ -58,7 +67,7 @@ def write_json_atomic(path: Path, data: Mapping[str, Any]) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-    _fsync_dir(path.parent)
+    fsync_dir(path.parent)
 
 
 def _write_durable(path: Path, text: str) -> None:
@@ -66,14 +75,6 @@ def _write_durable(path: Path, text: str) -> None:
         f.write(text)
         f.flush()
         os.fsync(f.fileno())
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _claim_session_dir(parent: Path) -> Path:
@@ -87,8 +88,17 @@ def _claim_session_dir(parent: Path) -> Path:
         except FileExistsError:
             number += 1
             continue
-        _fsync_dir(parent)
+        fsync_dir(parent)
         return candidate
+
+
+def _remove_unstarted(session_dir: Path) -> None:
+    """Undo a session folder whose creation failed (nothing was recorded in it yet)."""
+    for name in (PROTOCOL_COPY, RIG_COPY, MANIFEST, f".{MANIFEST}.tmp", JOURNAL):
+        with contextlib.suppress(OSError):
+            (session_dir / name).unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        session_dir.rmdir()
 
 
 def attempt_files(session_dir: Path) -> list[Path]:
@@ -126,18 +136,22 @@ class SessionStore:
         )
         try:
             session_dir = _claim_session_dir(parent)
-            full = {
-                **manifest,
-                "study_id": study_id,
-                "participant_id": participant_id,
-                "session": session_dir.name,
-            }
+        except OSError as exc:
+            raise SessionStoreError(f"cannot create a session under {parent}: {exc}") from exc
+        full = {
+            **manifest,
+            "study_id": study_id,
+            "participant_id": participant_id,
+            "session": session_dir.name,
+        }
+        try:
             _write_durable(session_dir / PROTOCOL_COPY, protocol_text)
             _write_durable(session_dir / RIG_COPY, rig_text)
             write_json_atomic(session_dir / MANIFEST, full)
             journal = Journal(session_dir / JOURNAL)
-        except OSError as exc:
-            raise SessionStoreError(f"cannot create a session under {parent}: {exc}") from exc
+        except (OSError, JournalError) as exc:
+            _remove_unstarted(session_dir)
+            raise SessionStoreError(f"cannot create a session in {session_dir}: {exc}") from exc
         return cls(session_dir, full, journal)
 
     @classmethod
@@ -197,7 +211,9 @@ class SessionStore:
                 (PROTOCOL_COPY, "application/yaml", (self.dir / PROTOCOL_COPY).read_bytes()),
                 (RIG_COPY, "application/yaml", (self.dir / RIG_COPY).read_bytes()),
             )
-        options.setdefault("max_wait_s", SIM_MAX_WAIT_S if isinstance(clock, SimClock) else 0.0)
+        simulated = isinstance(clock, SimClock)
+        options.setdefault("max_wait_s", SIM_MAX_WAIT_S if simulated else 0.0)
+        options.setdefault("wall_clock_chunks", not simulated)
         return McapRecorder(
             self.attempt_path(index, attempt),
             to_ns=clock.to_ns,

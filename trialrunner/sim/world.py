@@ -4,11 +4,17 @@ Robot frame (REP 103, metres): the fist top is at (fist_x, fist_y, fist_height)
 = (workcell.fist_x_cm, workcell.fist_y_cm, participant.fist_height_cm) / 100,
 and the arm runs along +x from the fist to the shoulder at fist_x + arm length.
 Each trial the participant places the fist at the mark with an error of
-``Body.hold_sd_m`` (s.d. 0.5–1 cm), then moves as the trial's motion profile says
-(``motion.py``).
+``Body.hold_sd_m`` (s.d. 0.5–1 cm) once the robot is 20 cm or more above the mark
+(until then the arm stays where the last trial left it: nobody moves an arm into
+a robot), holds it there, and moves as the trial's motion profile says
+(``motion.py``) once the robot, having been clear, starts pulling along the arm.
+Pressed on by the plate for more than a reaction time (0.3 s, ≥ 2 mm ≈ 3 N), the
+participant pulls the whole arm down and away until it is 1 cm clear.
 
 ``advance_to(t)`` is lazy and idempotent: every query first advances the physics
-to its time, in internal steps of at most 10 ms (the manipulator's lags are
+to its time (times within 1 µs of the last step count as the same instant: the
+engine's tick times and the sensors' sample times differ by float rounding), in
+internal steps of at most 10 ms (the manipulator's lags are
 solved exactly within a step; the garment's state machine and the contact
 statistics are updated once per step). A query for a time already reached
 changes nothing, so the same world runs on a ``SimClock`` (queries come from
@@ -47,6 +53,7 @@ from trialrunner.sim.sensing import effective_gap
 CM = 0.01
 G = 9.81
 MAX_STEP_S = 0.01
+MIN_STEP_S = 1e-6
 TOOL_MASS_KG = 0.45
 SKIN_STIFFNESS_N_M = 1500.0
 SKIN_FRICTION = 0.4
@@ -54,11 +61,28 @@ GRIPPER_BELOW_SENSOR_M = 0.06  # lever arm of garment forces about the sensor
 PLATE_BELOW_SENSOR_M = 0.04  # lever arm of contact forces
 SAG_TRIAL_SD = 0.45
 START_VX_M_S = 0.01  # the robot pulling along the arm: the participant's cue
+PLACE_CLEARANCE_M = 0.20  # robot this far above the mark: the fist can be re-placed
+# Pressed on by the plate (≥ 2 mm, ~3 N) for longer than a reaction time, a participant
+# lowers the arm at 10 cm/s until it is 1 cm clear (at most 15 cm); the arm returns to
+# the mark when the fist is next placed.
+WITHDRAW_PRESS_M = 0.002
+WITHDRAW_CLEAR_M = 0.01
+WITHDRAW_REACTION_S = 0.3
+WITHDRAW_SPEED_M_S = 0.10
+WITHDRAW_MAX_M = 0.15
 
 
 @dataclass(frozen=True, slots=True)
 class TrialTruth:
-    """What physically happened in one trial (the simulator's ground truth)."""
+    """What physically happened in one trial (the simulator's ground truth).
+
+    ``outcome`` answers the protocol's question "are the arm and shoulder both in
+    the sleeve?" as the lab classified it: ``success`` when the fist went into the
+    opening and the armhole reached within 6 cm of the shoulder; ``caught`` when the
+    hem caught on the fist, or the fist went in but the pull stopped short (the
+    sleeve is stuck part-way on the arm); ``missed`` when the opening passed above
+    the fist or never reached it.
+    """
 
     outcome: str  # success | caught | missed
     garment: str | None
@@ -102,7 +126,7 @@ class SimWorld:
         self.fist_y = workcell.fist_y_cm * CM
         self.fist_top = participant.entry.fist_height_cm * CM
         self.arm = ArmSurface(self.body)
-        self._lock = threading.RLock()
+        self._lock = threading.Lock()  # devices on threads (wall clock) query concurrently
         self._t = clock.now()
         home = (
             self.fist_x - workcell.lead_in_cm * CM,
@@ -110,7 +134,10 @@ class SimWorld:
             self.fist_top + workcell.clearance_cm * CM,
         )
         self.robot = Manipulator(home)
-        self._hold = 0.0
+        self._hold = 0.0  # where the hand rests (offset from the mark) when not moving
+        self._placement: float | None = None  # where it will be put for the next trial
+        self._drop = 0.0  # how far the participant has pulled the whole arm down, away
+        self._pressed_s = 0.0  # how long the plate has been pressing on the arm
         self._motion: HandMotion | None = None
         self._hand = 0.0
         self._thickness = 0.0
@@ -149,7 +176,9 @@ class SimWorld:
                     )
                 self._thickness = cspec.thickness_cm * CM
             self._state = gm.HELD
-            self._hold = rng.gauss(0.0, self.body.hold_sd_m)
+            # the participant puts the fist back at the mark (with their error) once the
+            # robot is clear of the arm; until then the arm stays where the last trial left it
+            self._placement = rng.gauss(0.0, self.body.hold_sd_m)
             self._motion = HandMotion(
                 trial.motion,
                 None,  # starts when the robot starts pulling along the arm
@@ -191,7 +220,7 @@ class SimWorld:
             self._trial = None
             self._garment = None
             self._state = gm.HELD
-            self._hold = self._hand  # the participant stays where the arm is, no jump
+            self._hold = self._hand  # the participant stops moving where the arm is
             self._motion = None
             self._thickness = 0.0
             return truth
@@ -215,6 +244,8 @@ class SimWorld:
             self._advance(t)
 
     def _advance(self, t: float) -> None:
+        if t - self._t < MIN_STEP_S:  # the same instant (clocks' float drift): nothing to do
+            return
         while self._t < t:
             dt = t - self._t
             if dt > MAX_STEP_S:
@@ -230,18 +261,37 @@ class SimWorld:
                 self._contact_s += dt
                 if -self._gap > self._max_pen:
                     self._max_pen = -self._gap
+            self._withdraw(dt)
             if self._gap < self._min_gap:
                 self._min_gap = self._gap
+
+    def _withdraw(self, dt: float) -> None:
+        """A participant pressed on by the plate pulls the arm down and away."""
+        if self._gap < -WITHDRAW_PRESS_M:
+            self._pressed_s += dt
+        elif self._gap > WITHDRAW_CLEAR_M:
+            self._pressed_s = 0.0
+        if self._pressed_s > WITHDRAW_REACTION_S and self._drop < WITHDRAW_MAX_M:
+            self._drop += WITHDRAW_SPEED_M_S * dt
 
     def _update_geometry(self) -> None:
         m = self._motion
         r = self.robot
-        if m is not None and m.t0 is None and r.velocity()[0] > START_VX_M_S:
+        x, _, z = r.position()
+        if self._placement is not None and z - self.fist_top > PLACE_CLEARANCE_M:
+            self._hold, self._placement = self._placement, None
+            self._drop = 0.0
+        if (
+            m is not None
+            and m.t0 is None
+            and self._placement is None  # placed at the mark this trial
+            and r.velocity()[0] > START_VX_M_S
+        ):
             m.start(self._t)
         self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
-        x, _, z = r.position()
         self._x, self._z = x, z
-        gap = self.arm.plate_distance(x - self.fist_x, z - self.fist_top, self._hand)
+        z_rel = z - self.fist_top + self._drop
+        gap = self.arm.plate_distance(x - self.fist_x, z_rel, self._hand)
         self._gap = gap - self._thickness
 
     def _update_garment(self) -> None:
@@ -261,7 +311,7 @@ class SimWorld:
             return
         if not self._armed:  # still coming back from behind the fist
             return
-        fist_top = self.fist_top + self._hand
+        fist_top = self.fist_top + self._hand - self._drop
         hem_z = z - g.hem_below_plate_m
         u = hem_z - fist_top
         self._entry_t, self._entry_u = self._t, u
@@ -310,7 +360,8 @@ class SimWorld:
     def sensor_wrench(self, t: float) -> tuple[float, float, float, float, float, float]:
         """Force (N) and torque (N·m) at the F/T sensor, robot frame, before bias and noise."""
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:
+                self._advance(t)
             fx, fy, fz = self._interaction()
             mag = math.sqrt(fx * fx + fy * fy + fz * fz)
             if mag > self._max_force:
@@ -329,7 +380,8 @@ class SimWorld:
     def sensing_gap(self, t: float) -> float:
         """The capacitive plate's dielectric-weighted gap to the skin (m)."""
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:
+                self._advance(t)
             return effective_gap(self._gap, self._thickness)
 
     def command(self, t: float, x: float, y: float, z: float) -> None:
@@ -344,7 +396,8 @@ class SimWorld:
 
     def ee_position(self, t: float) -> tuple[float, float, float]:
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:
+                self._advance(t)
             return self.robot.position()
 
     # ---- ground truth -------------------------------------------------------------
@@ -355,7 +408,7 @@ class SimWorld:
             self._advance(self.clock.now())
             x, y, z = self.robot.position()
             s = x - self.fist_x
-            height = self.arm.height(s, self._hand)
+            height = self.arm.height(s, self._hand) - self._drop
             fx, fy, fz = self._interaction()
             return {
                 "t": self._t,
@@ -365,7 +418,7 @@ class SimWorld:
                 "plate_z_m": z,
                 "arm_height_m": self.fist_top + height if math.isfinite(height) else math.nan,
                 "hand_offset_m": self._hand,
-                "fist_top_m": self.fist_top + self._hand,
+                "fist_top_m": self.fist_top + self._hand - self._drop,
                 "garment_state": "none" if self._garment is None else self._state,
                 "sleeve_progress_m": self._progress,
                 "fx": fx,
