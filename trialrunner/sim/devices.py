@@ -294,8 +294,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
         b = self.bias
         nf, nt = self._noise_n, self._noise_nm
-        gx, gy, gz = self._gauss.next3()
-        hx, hy, hz = self._gauss.next3()
+        gx, gy, gz, hx, hy, hz = self._gauss.next6()
         self._seq += 1
         self._publish(
             ForceSample(

@@ -54,6 +54,22 @@ class GaussianStream:
         self._i = i
         return a, b, tab[i]
 
+    def next6(self) -> tuple[float, float, float, float, float, float]:
+        """Six draws at once (one force and one torque vector)."""
+        if self._left < 6:
+            self._new_pass()
+        self._left -= 6
+        i, st, m, tab = self._i, self._stride, self._mask, self._table
+        self._i = (i + 6 * st) & m
+        return (
+            tab[(i + st) & m],
+            tab[(i + 2 * st) & m],
+            tab[(i + 3 * st) & m],
+            tab[(i + 4 * st) & m],
+            tab[(i + 5 * st) & m],
+            tab[self._i],
+        )
+
 
 class Ar1Noise:
     """Correlated gaussian noise n_k = a·n_{k−1} + √(1−a²)·σ·g_k at a fixed rate."""
