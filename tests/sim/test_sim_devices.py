@@ -218,3 +218,19 @@ def test_sensors_run_on_a_wall_clock_thread(protocol: Protocol) -> None:
     assert (len(frames), len(forces)) == n  # threads stopped on close
     assert 10 <= n[0] <= 40 and 25 <= n[1] <= 80
     assert all(b.t > a.t for a, b in itertools.pairwise(frames))
+
+
+def test_same_seed_same_streams_other_participant_other_noise(protocol: Protocol) -> None:
+    def streams(number: int) -> tuple[list[int], list[tuple[float, float, float]]]:
+        r = Rig(sample_participant(number, 9), protocol, 9)
+        frames: list[CapacitanceFrame] = []
+        forces: list[ForceSample] = []
+        r.cap.subscribe(frames.append)
+        r.ft.subscribe(forces.append)
+        w = r.world
+        r.move_gated(w.fist_x + 0.1, w.fist_y, w.fist_top + 0.04)
+        r.close()
+        return [f.raw_counts for f in frames], [s.force for s in forces]
+
+    assert streams(3) == streams(3)  # deterministic for a seed
+    assert streams(3)[1] != streams(5)[1]  # each participant's rig has its own noise
