@@ -36,6 +36,11 @@ class InputError(Exception):
         super().__init__("\n".join(str(p) for p in problems))
 
 
+class SessionError(Exception):
+    """A session cannot go on safely (e.g. its files cannot be written). The robot has
+    been halted; the message says what happened and how to continue (exit code 1)."""
+
+
 def report_input_error(exc: InputError) -> None:
     for problem in exc.problems:
         sys.stderr.write(f"{problem}\n")

@@ -15,16 +15,18 @@ the manifest's protocol hash.
 
 from __future__ import annotations
 
+import contextlib
 import json
 from collections.abc import Callable
 from typing import Any
 
 from trialrunner import __version__
 from trialrunner.engine import AttemptResult, Engine
+from trialrunner.errors import SessionError
 from trialrunner.participant import Participant
 from trialrunner.protocol.plan import Plan, PlannedTrial
 from trialrunner.recording.base import Recorder, RecorderError
-from trialrunner.recording.journal import Attempt, SessionState
+from trialrunner.recording.journal import Attempt, JournalError, SessionState
 from trialrunner.recording.store import SessionStore
 from trialrunner.types import StopReason
 
@@ -119,12 +121,15 @@ class Session:
 
     def _attempt(self, trial: PlannedTrial, attempt: int) -> tuple[AttemptResult, str]:
         file = self.store.attempt_path(trial.index, attempt).name
-        self.journal("trial_start", index=trial.index, attempt=attempt, file=file)
         meta = dict(self.metadata)
         meta["trial"] = {"spec": json.dumps(trial.spec(), sort_keys=True),
                          "attempt": str(attempt)}  # fmt: skip
-        self.engine.monitor.clear()
-        recorder = self.store.open_recorder(trial.index, attempt, self.engine.clock, meta)
+        try:
+            self.journal("trial_start", index=trial.index, attempt=attempt, file=file)
+            self.engine.monitor.clear()
+            recorder = self.store.open_recorder(trial.index, attempt, self.engine.clock, meta)
+        except (RecorderError, JournalError, OSError) as exc:
+            raise self._cannot_record(trial, attempt, file, exc) from exc
         try:
             result = self.engine.run_attempt(trial, attempt, self.participant, recorder)
         finally:
@@ -134,16 +139,35 @@ class Session:
             result.outcome, result.stop_reason = "fault", StopReason.RECORDER_ERROR
             result.note = close_error
         self.results.append(result)
-        self.journal(
-            "trial_end",
-            index=trial.index,
-            attempt=attempt,
-            outcome=result.outcome,
-            stop_reason=str(result.stop_reason),
-            answered_by=result.answered_by,
-            file=file,
-        )
+        try:
+            self.journal(
+                "trial_end",
+                index=trial.index,
+                attempt=attempt,
+                outcome=result.outcome,
+                stop_reason=str(result.stop_reason),
+                answered_by=result.answered_by,
+                file=file,
+            )
+        except (JournalError, OSError) as exc:
+            raise self._cannot_record(trial, attempt, file, exc) from exc
         return result, file
+
+    def _cannot_record(
+        self, trial: PlannedTrial, attempt: int, file: str, exc: BaseException
+    ) -> SessionError:
+        """The session's files cannot be written: halt, journal what we can, stop."""
+        monitor = self.engine.monitor
+        monitor.trip(StopReason.RECORDER_ERROR, monitor.now(), f"cannot record: {exc}")
+        with contextlib.suppress(JournalError, OSError):  # the journal may be what failed
+            self.journal(
+                "trial_end", index=trial.index, attempt=attempt, outcome="fault",
+                stop_reason=str(StopReason.RECORDER_ERROR), answered_by="engine", file=file,
+            )  # fmt: skip
+        return SessionError(
+            f"trial {trial.index} attempt {attempt} cannot be recorded ({exc}); the robot is "
+            f"halted. Fix the disk or folder, then: trialrunner resume {self.store.dir}"
+        )
 
 
 def _close(recorder: Recorder) -> str | None:

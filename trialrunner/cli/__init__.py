@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from trialrunner import __version__
-from trialrunner.errors import InputError, report_input_error
+from trialrunner.errors import InputError, SessionError, report_input_error
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -52,6 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         report_input_error(exc)
         return EXIT_BAD_INPUT
+    except SessionError as exc:
+        sys.stderr.write(f"trialrunner: {exc}\n")
+        return EXIT_FAILED
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130

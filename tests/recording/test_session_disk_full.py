@@ -1,0 +1,34 @@
+"""A session whose disk fills: the trial faults, the robot halts, the session stops
+resumably with a clear message (exit 1), and what was written stays readable."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from trialrunner.cli import main
+from trialrunner.recording.journal import read_journal, replay
+from trialrunner.recording.reader import file_info
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_a_full_disk_stops_the_session_cleanly(
+    tiny_fs: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["dry-run", str(REPO / "protocols/smoke.yaml"), "--participants", "1",
+                 "--out", str(tiny_fs), "--json"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "cannot be recorded" in err and "trialrunner resume" in err
+    assert "Traceback" not in err
+    session = next(tiny_fs.glob("smoke/SIM01/session-*"))
+    state = replay(read_journal(session / "journal.jsonl"))
+    ends = [a for attempts in state.attempts.values() for a in attempts]
+    assert ends and ends[-1].outcome == "fault" and ends[-1].stop_reason == "recorder_error"
+    assert not state.ended
+    files = sorted(session.glob("trial-*.mcap"))
+    assert files  # the trial that filled the disk kept its (partial) recording …
+    assert sum(file_info(f)["messages"] for f in files) > 100  # … and it reads
+    assert (session / "session.json").is_file() and (session / "protocol.yaml").is_file()
