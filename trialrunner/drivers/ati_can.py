@@ -20,25 +20,15 @@ each poll; frames that do not fit the expected answer are counted and ignored.
 
 from __future__ import annotations
 
-import contextlib
-import threading
-import time
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import can
 from pydantic import Field
 
-from trialrunner.devices.base import DeviceError, ForceTorqueSensor
-from trialrunner.drivers._common import (
-    DriverParams,
-    GuardedThread,
-    RateMeter,
-    host_clock,
-    publish_guarded,
-    report_guarded,
-    validate_params,
-)
+from trialrunner.devices.base import DeviceError
+from trialrunner.drivers._can import PolledCanSensor
+from trialrunner.drivers._common import DriverParams, validate_params
 from trialrunner.drivers.ati_can_wire import (
     MAX_BASE,
     OP_CALIBRATION,
@@ -101,29 +91,17 @@ class CanStats:
     measured_rate_hz: float
 
 
-class AtiNetCanSensor(ForceTorqueSensor):
+class AtiNetCanSensor(PolledCanSensor[list[bytes]]):
     Params = AtiCanParams  # for loaders that check a rig before opening anything
 
     def __init__(self, name: str, params: dict[str, Any], context: object | None = None) -> None:
-        super().__init__(name)
-        self.params = validate_params(AtiCanParams, "ati-can", params)
-        self._now = host_clock(context)
-        self._bus: can.BusABC | None = None
-        self._thread: GuardedThread | None = None
-        self._rate = RateMeter()
+        p = validate_params(AtiCanParams, "ati-can", params)
+        super().__init__(name, "ati-can", p, context)
+        self.params = p
         self.calibration: CanCalibration | None = None
         self._scale = (1.0,) * 6
-        self._samples = self._timeouts = self._unexpected = 0
-        self._status_errors = self._silences = 0
+        self._status_errors = 0
         self._status_bad = False
-
-    @property
-    def nominal_rate_hz(self) -> float:
-        return self.params.rate_hz
-
-    @property
-    def measured_rate_hz(self) -> float:
-        return self._rate.rate_hz
 
     def stats(self) -> CanStats:
         return CanStats(
@@ -132,43 +110,21 @@ class AtiNetCanSensor(ForceTorqueSensor):
             unexpected_frames=self._unexpected,
             status_errors=self._status_errors,
             silences=self._silences,
-            measured_rate_hz=self._rate.rate_hz,
+            measured_rate_hz=self.measured_rate_hz,
         )
 
     # ---- lifecycle -------------------------------------------------------------------
     def _open_device(self) -> None:
-        p = self.params
-        base_filter = {"can_id": p.base_id << 4, "can_mask": 0x7F0, "extended": False}
+        bus = self._open_bus([{"can_id": self.params.base_id << 4, "can_mask": 0x7F0,
+                               "extended": False}])  # fmt: skip
         try:
-            bus = can.Bus(
-                interface=p.interface,
-                channel=p.channel,
-                bitrate=p.bitrate,
-                can_filters=[base_filter],
-            )
-        except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
-            where = f"{p.interface}:{p.channel}"
-            raise DeviceError(f"ati-can {self.name!r}: cannot open bus {where}: {exc}") from exc
-        self._bus = bus
-        try:
-            self.calibration = self._read_calibration(bus)
+            self.calibration = cal = self._read_calibration(bus)
         except Exception:
-            self._bus = None
             bus.shutdown()
             raise
-        cal = self.calibration
         fu, tu = FORCE_TO_N[cal.force_units], TORQUE_TO_NM[cal.torque_units]
         self._scale = (fu / cal.counts_per_force,) * 3 + (tu / cal.counts_per_torque,) * 3
-        self._thread = GuardedThread(f"ati-can:{self.name}", self._run, self._publish_error)
-        self._thread.start()
-
-    def _close_device(self) -> None:
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.join()
-        bus, self._bus = self._bus, None
-        if bus is not None:
-            bus.shutdown()
+        self._start_polling(bus)
 
     # ---- requests ---------------------------------------------------------------------
     def _read_calibration(self, bus: can.BusABC) -> CanCalibration:
@@ -223,52 +179,16 @@ class AtiNetCanSensor(ForceTorqueSensor):
         timeout: float,
     ) -> list[bytes] | None:
         base = self.params.base_id
-        while bus.recv(0.0) is not None:  # late answers to an earlier request
-            self._unexpected += 1
         msg = can.Message(arbitration_id=can_id(base, opcode), data=data, is_extended_id=False)
-        bus.send(msg, timeout=timeout)
         collector = AnswerCollector(base, answers)
-        deadline = time.monotonic() + timeout
-        while not collector.done:
-            left = deadline - time.monotonic()
-            frame = bus.recv(left) if left > 0 else None
-            if frame is None:
-                self._unexpected += collector.ignored
-                return None
-            collector.offer(frame.arbitration_id, frame.is_extended_id, bytes(frame.data))
-        self._unexpected += collector.ignored
-        return collector.parts
+        return collector.parts if self._exchange(bus, msg, collector, timeout) else None
 
     # ---- the polling thread ------------------------------------------------------------------
-    def _run(self, stop: threading.Event) -> None:
-        bus = self._bus
-        assert bus is not None
-        period = 1.0 / self.params.rate_hz
-        answers = [(OP_SG_DATA, 8), (OP_SG_DATA_B, 6)]
-        next_t = last_ok = time.monotonic()
-        silent = False
-        while not stop.is_set():
-            got: list[bytes] | None = None
-            with contextlib.suppress(can.CanError):  # bus-off, interface down: as no answer
-                got = self._transact(bus, OP_SG_DATA, b"", answers, self.params.response_timeout_s)
-            now = time.monotonic()
-            if got is not None:
-                last_ok, silent = now, False
-                self._reading(got[0], got[1])
-            else:
-                self._timeouts += 1
-                if not silent and now - last_ok > self.params.silence_error_s:
-                    silent = True
-                    self._silences += 1
-                    self._rate.reset()
-                    msg = f"ati-can {self.name!r}: no answer for {now - last_ok:.3f} s"
-                    report_guarded(self._publish_error, DeviceError(msg))
-            next_t += period
-            delay = next_t - time.monotonic()
-            if delay < -period:
-                next_t = time.monotonic()  # fell behind: do not burst polls
-            if delay > 0 and stop.wait(delay):
-                return
+    def _poll_once(self, bus: can.BusABC, timeout: float) -> list[bytes] | None:
+        return self._transact(bus, OP_SG_DATA, b"", [(OP_SG_DATA, 8), (OP_SG_DATA_B, 6)], timeout)
+
+    def _answered(self, answer: list[bytes]) -> None:
+        self._reading(answer[0], answer[1])
 
     def _reading(self, a: bytes, b: bytes) -> None:
         t = self._now()
@@ -277,20 +197,18 @@ class AtiNetCanSensor(ForceTorqueSensor):
         except CanFormatError:
             self._unexpected += 1
             return
-        self._rate.tick(t)
+        self._reader.rate.tick(t)
         if status != 0:
             if not self._status_bad:
                 self._status_bad = True
                 self._status_errors += 1
-                why = describe_status(status)
-                msg = f"ati-can {self.name!r}: status word 0x{status:04x} ({why})"
-                report_guarded(self._publish_error, DeviceError(msg))
+                self._reader.fault(f"status word 0x{status:04x} ({describe_status(status)})")
             return
         self._status_bad = False
         w = self.wrench(sg)
         self._samples += 1
         sample = ForceSample(t=t, force=(w[0], w[1], w[2]), torque=(w[3], w[4], w[5]), status=0)
-        publish_guarded(self._publish, self._publish_error, sample)
+        self._reader.emit(sample)
 
     def wrench(self, sg: tuple[int, ...]) -> tuple[float, ...]:
         """F/T (N, N·m) = M · SG / counts, the conversion of every sample (no device bias)."""

@@ -30,15 +30,8 @@ from typing import Any, Literal
 from pydantic import Field
 
 from trialrunner.devices.base import DeviceError, ForceTorqueSensor
-from trialrunner.drivers._common import (
-    DriverParams,
-    GuardedThread,
-    RateMeter,
-    host_clock,
-    publish_guarded,
-    report_guarded,
-    validate_params,
-)
+from trialrunner.drivers._common import DriverParams, host_clock, validate_params
+from trialrunner.drivers._reader import Reader, SilenceWatch
 from trialrunner.drivers.ati_rdt_wire import (
     CMD_SET_BIAS,
     CMD_START_STREAMING,
@@ -98,14 +91,15 @@ class AtiRdtSensor(ForceTorqueSensor):
         self._force_unit = FORCE_TO_N[p.force_units]
         self._torque_unit = TORQUE_TO_NM[p.torque_units]
         self._sock: socket.socket | None = None
-        self._thread: GuardedThread | None = None
-        self._rate = RateMeter()
+        self._reader: Reader[ForceSample] = Reader(
+            "ati-rdt", name, self._publish, self._publish_error
+        )
+        self._watch = SilenceWatch(p.silence_error_s)
         self._last_seq: int | None = None
         self._stale_run: list[int] = []
         self._records = self._lost = self._stale = self._malformed = 0
         self._status_errors = self._silences = self._restarts = 0
         self._status_bad = False
-        self._silent = False
         self._first_record = threading.Event()
 
     @property
@@ -114,7 +108,7 @@ class AtiRdtSensor(ForceTorqueSensor):
 
     @property
     def measured_rate_hz(self) -> float:
-        return self._rate.rate_hz
+        return self._reader.rate.rate_hz
 
     def stats(self) -> RdtStats:
         return RdtStats(
@@ -125,7 +119,7 @@ class AtiRdtSensor(ForceTorqueSensor):
             status_errors=self._status_errors,
             silences=self._silences,
             sequence_restarts=self._restarts,
-            measured_rate_hz=self._rate.rate_hz,
+            measured_rate_hz=self.measured_rate_hz,
         )
 
     def device_bias(self) -> None:
@@ -154,8 +148,7 @@ class AtiRdtSensor(ForceTorqueSensor):
             sock.close()
             raise
         self._first_record.clear()
-        self._thread = GuardedThread(f"ati-rdt:{self.name}", self._run, self._publish_error)
-        self._thread.start()
+        self._reader.start(self._run)
         wait = p.first_record_timeout_s
         if wait > 0 and not self._first_record.wait(wait):
             self._close_device()
@@ -164,9 +157,7 @@ class AtiRdtSensor(ForceTorqueSensor):
             )
 
     def _close_device(self) -> None:
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.join()
+        self._reader.stop()
         sock, self._sock = self._sock, None
         if sock is not None:
             with contextlib.suppress(OSError):  # tell the box to stop; it may be gone
@@ -186,8 +177,9 @@ class AtiRdtSensor(ForceTorqueSensor):
     def _run(self, stop: threading.Event) -> None:
         sock = self._sock
         assert sock is not None
-        last_rx = time.monotonic()
-        last_request = last_rx
+        watch = self._watch
+        watch.arrived(time.monotonic())
+        last_request = watch.last_ok
         while not stop.is_set():
             try:
                 data = sock.recv(4096)
@@ -197,16 +189,15 @@ class AtiRdtSensor(ForceTorqueSensor):
                 data = b""  # ICMP unreachable while the box is down: same as silence
             now = time.monotonic()
             if data and self._packet(data):
-                last_rx = now
+                watch.arrived(now)
                 continue
-            if now - last_rx > self.params.silence_error_s and not self._silent:
-                self._silent = True
+            quiet = watch.overdue(now)
+            if quiet is not None:
                 self._silences += 1
-                self._rate.reset()
+                self._reader.rate.reset()
                 self._last_seq = None  # a box that comes back may count from 1 again
-                msg = f"ati-rdt {self.name!r}: no records for {now - last_rx:.3f} s"
-                report_guarded(self._publish_error, DeviceError(msg))
-            if self._silent and now - last_request > self.params.restart_interval_s:
+                self._reader.fault(f"no records for {quiet:.3f} s")
+            if watch.silent and now - last_request > self.params.restart_interval_s:
                 last_request = now
                 with contextlib.suppress(OSError):
                     sock.send(encode_request(CMD_START_STREAMING, 0))
@@ -228,7 +219,6 @@ class AtiRdtSensor(ForceTorqueSensor):
         except RdtFormatError:
             self._malformed += 1
             return False
-        self._silent = False
         self._first_record.set()
         for record in records:
             self._record(t, record)
@@ -247,13 +237,12 @@ class AtiRdtSensor(ForceTorqueSensor):
                 self._restarts += 1
         self._last_seq = r.rdt_sequence
         self._records += 1
-        self._rate.tick(t)
+        self._reader.rate.tick(t)
         if r.status != 0:
             if not self._status_bad:
                 self._status_bad = True
                 self._status_errors += 1
-                msg = f"ati-rdt {self.name!r}: status word 0x{r.status:08x} (sensor fault)"
-                report_guarded(self._publish_error, DeviceError(msg))
+                self._reader.fault(f"status word 0x{r.status:08x} (sensor fault)")
             return
         self._status_bad = False
         cf, ct = self.params.counts_per_force, self.params.counts_per_torque
@@ -266,4 +255,4 @@ class AtiRdtSensor(ForceTorqueSensor):
             status=r.status,
             sequence=r.rdt_sequence,
         )
-        publish_guarded(self._publish, self._publish_error, sample)
+        self._reader.emit(sample)

@@ -11,25 +11,15 @@ other ATI drivers), and polling goes on so data resumes when the box answers.
 
 from __future__ import annotations
 
-import contextlib
-import threading
-import time
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import can
 from pydantic import Field
 
-from trialrunner.devices.base import DeviceError, ForceTorqueSensor
-from trialrunner.drivers._common import (
-    DriverParams,
-    GuardedThread,
-    RateMeter,
-    host_clock,
-    publish_guarded,
-    report_guarded,
-    validate_params,
-)
+from trialrunner.devices.base import DeviceError
+from trialrunner.drivers._can import PolledCanSensor
+from trialrunner.drivers._common import DriverParams, validate_params
 from trialrunner.drivers.netft_can_wire import (
     AXES,
     MAX_ID,
@@ -69,28 +59,16 @@ class NetFtCanStats:
     measured_rate_hz: float
 
 
-class NetFtCanSensor(ForceTorqueSensor):
+class NetFtCanSensor(PolledCanSensor[tuple[int, ...]]):
     Params = NetFtCanParams
 
     def __init__(self, name: str, params: dict[str, Any], context: object | None = None) -> None:
-        super().__init__(name)
-        self.params = p = validate_params(NetFtCanParams, "netft-can", params)
-        self._now = host_clock(context)
+        p = validate_params(NetFtCanParams, "netft-can", params)
+        super().__init__(name, "netft-can", p, context)
+        self.params = p
         uf, ut = FORCE_TO_N[p.force_units], TORQUE_TO_NM[p.torque_units]
         self._per = (p.counts_per_force,) * 3 + (p.counts_per_torque,) * 3
         self._unit = (uf,) * 3 + (ut,) * 3
-        self._bus: can.BusABC | None = None
-        self._thread: GuardedThread | None = None
-        self._rate = RateMeter()
-        self._samples = self._timeouts = self._unexpected = self._silences = 0
-
-    @property
-    def nominal_rate_hz(self) -> float:
-        return self.params.rate_hz
-
-    @property
-    def measured_rate_hz(self) -> float:
-        return self._rate.rate_hz
 
     def stats(self) -> NetFtCanStats:
         return NetFtCanStats(
@@ -98,7 +76,7 @@ class NetFtCanSensor(ForceTorqueSensor):
             timeouts=self._timeouts,
             unexpected_frames=self._unexpected,
             silences=self._silences,
-            measured_rate_hz=self._rate.rate_hz,
+            measured_rate_hz=self.measured_rate_hz,
         )
 
     def device_bias(self) -> None:
@@ -112,30 +90,14 @@ class NetFtCanSensor(ForceTorqueSensor):
     def _open_device(self) -> None:
         p = self.params
         ids = answer_ids(p.base_id)
-        filters = [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids]
-        try:
-            bus = can.Bus(interface=p.interface, channel=p.channel, bitrate=p.bitrate,
-                          can_filters=filters)  # fmt: skip
-        except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
-            where = f"{p.interface}:{p.channel}"
-            raise DeviceError(f"netft-can {self.name!r}: cannot open bus {where}: {exc}") from exc
-        if self._poll(bus, p.connect_timeout_s) is None:
+        bus = self._open_bus([{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids])
+        if self._poll_once(bus, p.connect_timeout_s) is None:
             bus.shutdown()
             raise DeviceError(
                 f"netft-can {self.name!r}: no answer from base ID 0x{p.base_id:03x} "
                 f"within {p.connect_timeout_s:g} s"
             )
-        self._bus = bus
-        self._thread = GuardedThread(f"netft-can:{self.name}", self._run, self._publish_error)
-        self._thread.start()
-
-    def _close_device(self) -> None:
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.join()
-        bus, self._bus = self._bus, None
-        if bus is not None:
-            bus.shutdown()
+        self._start_polling(bus)
 
     # ---- polling ---------------------------------------------------------------------------
     def _message(self, request: int) -> can.Message:
@@ -143,55 +105,15 @@ class NetFtCanSensor(ForceTorqueSensor):
             arbitration_id=self.params.base_id, data=bytes([request]), is_extended_id=False
         )
 
-    def _poll(self, bus: can.BusABC, timeout: float) -> tuple[int, ...] | None:
-        while bus.recv(0.0) is not None:  # late answers to an earlier poll
-            self._unexpected += 1
-        bus.send(self._message(REQUEST[self.params.data]), timeout=timeout)
+    def _poll_once(self, bus: can.BusABC, timeout: float) -> tuple[int, ...] | None:
         collector = AxisCollector(self.params.base_id, self.params.data)
-        deadline = time.monotonic() + timeout
-        while not collector.done:
-            left = deadline - time.monotonic()
-            frame = bus.recv(left) if left > 0 else None
-            if frame is None:
-                self._unexpected += collector.ignored
-                return None
-            collector.offer(frame.arbitration_id, frame.is_extended_id, bytes(frame.data))
-        self._unexpected += collector.ignored
-        return collector.values()
+        request = self._message(REQUEST[self.params.data])
+        return collector.values() if self._exchange(bus, request, collector, timeout) else None
 
-    def _run(self, stop: threading.Event) -> None:
-        bus = self._bus
-        assert bus is not None
-        period = 1.0 / self.params.rate_hz
-        next_t = last_ok = time.monotonic()
-        silent = False
-        while not stop.is_set():
-            counts: tuple[int, ...] | None = None
-            with contextlib.suppress(can.CanError):  # bus-off, interface down: as no answer
-                counts = self._poll(bus, self.params.response_timeout_s)
-            now = time.monotonic()
-            if counts is not None:
-                last_ok, silent = now, False
-                self._publish_counts(counts)
-            else:
-                self._timeouts += 1
-                if not silent and now - last_ok > self.params.silence_error_s:
-                    silent = True
-                    self._silences += 1
-                    self._rate.reset()
-                    msg = f"netft-can {self.name!r}: no answer for {now - last_ok:.3f} s"
-                    report_guarded(self._publish_error, DeviceError(msg))
-            next_t += period
-            delay = next_t - time.monotonic()
-            if delay < -period:
-                next_t = time.monotonic()
-            if delay > 0 and stop.wait(delay):
-                return
-
-    def _publish_counts(self, counts: tuple[int, ...]) -> None:
+    def _answered(self, answer: tuple[int, ...]) -> None:
         t = self._now()
-        self._rate.tick(t)
+        self._reader.rate.tick(t)
         self._samples += 1
-        v = [c / per * u for c, per, u in zip(counts, self._per, self._unit, strict=True)]
+        v = [c / per * u for c, per, u in zip(answer, self._per, self._unit, strict=True)]
         sample = ForceSample(t=t, force=(v[0], v[1], v[2]), torque=(v[3], v[4], v[5]))
-        publish_guarded(self._publish, self._publish_error, sample)
+        self._reader.emit(sample)

@@ -24,15 +24,8 @@ import serial
 from pydantic import Field
 
 from trialrunner.devices.base import CapacitiveSensor, DeviceError
-from trialrunner.drivers._common import (
-    DriverParams,
-    GuardedThread,
-    RateMeter,
-    host_clock,
-    publish_guarded,
-    report_guarded,
-    validate_params,
-)
+from trialrunner.drivers._common import DriverParams, host_clock, validate_params
+from trialrunner.drivers._reader import Reader
 from trialrunner.drivers.touchboard_wire import ELECTRODES, DataStreamParser
 from trialrunner.types import CapacitanceFrame
 
@@ -75,10 +68,11 @@ class TouchBoardSensor(CapacitiveSensor):
         self.params = validate_params(TouchBoardParams, "touchboard", params)
         self._now = host_clock(context)
         self._parser = DataStreamParser()
-        self._rate = RateMeter()
+        self._reader: Reader[CapacitanceFrame] = Reader(
+            "touchboard", name, self._publish, self._publish_error
+        )
         self._port: serial.SerialBase | None = None
         self._port_lock = threading.Lock()
-        self._thread: GuardedThread | None = None
         self._disconnects = 0
         self._reconnects = 0
         self._first_frame = threading.Event()
@@ -89,7 +83,7 @@ class TouchBoardSensor(CapacitiveSensor):
 
     @property
     def measured_rate_hz(self) -> float:
-        return self._rate.rate_hz
+        return self._reader.rate.rate_hz
 
     def stats(self) -> TouchBoardStats:
         s = self._parser.stats
@@ -102,7 +96,7 @@ class TouchBoardSensor(CapacitiveSensor):
             out_of_order_lines=s.out_of_order_lines,
             disconnects=self._disconnects,
             reconnects=self._reconnects,
-            measured_rate_hz=self._rate.rate_hz,
+            measured_rate_hz=self._reader.rate.rate_hz,
             connected=self._port is not None,
         )
 
@@ -110,8 +104,7 @@ class TouchBoardSensor(CapacitiveSensor):
     def _open_device(self) -> None:
         self._port = self._connect()  # a port that cannot be opened fails open() itself
         self._first_frame.clear()
-        self._thread = GuardedThread(f"touchboard:{self.name}", self._run, self._publish_error)
-        self._thread.start()
+        self._reader.start(self._run)
         wait = self.params.first_frame_timeout_s
         if wait > 0 and not self._first_frame.wait(wait):
             self._close_device()
@@ -121,11 +114,7 @@ class TouchBoardSensor(CapacitiveSensor):
             )
 
     def _close_device(self) -> None:
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            thread.stop.set()
-            self._cancel_read()
-            thread.join()
+        self._reader.stop(wake=self._cancel_read)
         self._drop_port()
 
     def _connect(self) -> serial.SerialBase:
@@ -136,7 +125,7 @@ class TouchBoardSensor(CapacitiveSensor):
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(f"touchboard {self.name!r}: cannot open {p.port!r}: {exc}") from exc
         self._parser.reset()
-        self._rate.reset()
+        self._reader.rate.reset()
         return port
 
     def _cancel_read(self) -> None:
@@ -178,17 +167,16 @@ class TouchBoardSensor(CapacitiveSensor):
         electrode = self.params.electrode
         for frame in self._parser.feed(data):
             self._first_frame.set()
-            self._rate.tick(t)
+            self._reader.rate.tick(t)
             sample = CapacitanceFrame(t=t, raw_counts=frame.fdat[electrode], channels=frame.fdat)
-            publish_guarded(self._publish, self._publish_error, sample)
+            self._reader.emit(sample)
 
     def _lost(self, exc: BaseException) -> None:
         self._disconnects += 1
         self._drop_port()
         self._parser.reset()
-        self._rate.reset()
-        msg = f"touchboard {self.name!r} on {self.params.port!r} disconnected: {exc}"
-        report_guarded(self._publish_error, DeviceError(msg))
+        self._reader.rate.reset()
+        self._reader.fault(f"on {self.params.port!r} disconnected: {exc}", sep=" ")
 
     def _try_reconnect(self, stop: threading.Event) -> None:
         if stop.wait(self.params.reconnect_interval_s):
