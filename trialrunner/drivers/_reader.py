@@ -9,15 +9,75 @@ rule the drivers share: it fires once per outage and re-arms on the next arrival
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
 from trialrunner.devices.base import DeviceError
-from trialrunner.drivers._common import GuardedThread, RateMeter, publish_guarded, report_guarded
 
 T = TypeVar("T")
+
+
+class RateMeter:
+    """Measured sample rate over the last ``window`` arrivals (Hz; 0 until two)."""
+
+    def __init__(self, window: int = 100) -> None:
+        self._times: deque[float] = deque(maxlen=window)
+
+    def tick(self, t: float) -> None:
+        self._times.append(t)
+
+    def reset(self) -> None:
+        self._times.clear()
+
+    @property
+    def rate_hz(self) -> float:
+        times = self._times  # appended by the reader; a snapshot is enough
+        if len(times) < 2:
+            return 0.0
+        span = times[-1] - times[0]
+        return (len(times) - 1) / span if span > 0 else 0.0
+
+
+class GuardedThread:
+    """A daemon thread running ``body(stop)`` whose exceptions go to ``on_error``.
+
+    No exception escapes a reader thread: whatever ``body`` raises becomes a
+    ``DeviceError`` for the sensor's error subscribers.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        body: Callable[[threading.Event], None],
+        on_error: Callable[[BaseException], None],
+    ) -> None:
+        self.stop = threading.Event()
+        self._body = body
+        self._on_error = on_error
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._body(self.stop)
+        except Exception as exc:  # the thread's last resort: report, never escape
+            error = exc if isinstance(exc, DeviceError) else DeviceError(repr(exc))
+            # an error subscriber that itself raises has nobody left to tell
+            with contextlib.suppress(Exception):
+                self._on_error(error)
+
+    def join(self, timeout: float = 2.0) -> None:
+        self.stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+        if self._thread.is_alive():
+            raise DeviceError(f"thread {self._thread.name!r} did not stop within {timeout} s")
 
 
 class Reader(Generic[T]):
@@ -52,10 +112,19 @@ class Reader(Generic[T]):
         thread.join()
 
     def emit(self, sample: T) -> None:
-        publish_guarded(self._publish, self._publish_error, sample)
+        """Deliver a sample; a subscriber that raises is reported, not let kill the reader."""
+        try:
+            self._publish(sample)
+        except Exception as exc:
+            self._report(DeviceError(f"a subscriber failed on a sample: {exc!r}"))
 
     def fault(self, detail: str, sep: str = ": ") -> None:
-        report_guarded(self._publish_error, DeviceError(f"{self.who}{sep}{detail}"))
+        self._report(DeviceError(f"{self.who}{sep}{detail}"))
+
+    def _report(self, error: DeviceError) -> None:
+        # an error subscriber that raises has nobody left to tell, and the reader must go on
+        with contextlib.suppress(Exception):
+            self._publish_error(error)
 
 
 class SilenceWatch:
