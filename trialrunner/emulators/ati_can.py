@@ -13,13 +13,11 @@ frames and half answers.
 from __future__ import annotations
 
 import random
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import can
 import numpy as np
@@ -43,10 +41,10 @@ from trialrunner.drivers.ati_can_wire import (
     encode_sg,
     split_id,
 )
+from trialrunner.emulators._server import CanEmulator, Wrench
 from trialrunner.emulators.signals import SyntheticWrench
 
 DEFAULT_FIRMWARE = Firmware(3, 1, 42)
-Wrench = tuple[float, float, float, float, float, float]
 SG = tuple[int, int, int, int, int, int]
 
 
@@ -75,7 +73,9 @@ class _Faults:
     half_answers: int = 0
 
 
-class AtiCanEmulator:
+class AtiCanEmulator(CanEmulator):
+    thread_name = "ati-can-emulator"
+
     def __init__(
         self,
         source: Callable[[float], Wrench] | None = None,
@@ -94,6 +94,7 @@ class AtiCanEmulator:
         clock: Callable[[], float] | None = None,
         bus_kwargs: dict[str, Any] | None = None,
     ) -> None:
+        super().__init__(seed, clock, interface, channel, bus_kwargs)
         self.source = source or SyntheticWrench(seed=seed)
         self.base_id = base_id
         self.matrix = matrix or default_matrix(seed)
@@ -104,40 +105,11 @@ class AtiCanEmulator:
         self.firmware = firmware
         self.serial = serial
         self.active_calibration = 0
-        self._rng = random.Random(seed)
-        self._bus = can.Bus(interface=interface, channel=channel, **(bus_kwargs or {}))
-        self._lock = threading.Lock()
         self._faults = _Faults()
         self._last_sg: SG = (0,) * 6
         self.sent_sg: deque[tuple[int, SG]] = deque(maxlen=history)
         self.requests: list[int] = []
         self.status_sent_at: list[float] = []  # monotonic time of each faulty status answer
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._t0 = 0.0
-        self._clock = clock  # the time the source is asked at: session time if given
-
-    # ---- lifecycle ----------------------------------------------------------------------
-    def start(self) -> Self:
-        self._t0 = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="ati-can-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-            self._thread = None
-        self._bus.shutdown()
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(
-        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
 
     # ---- faults -----------------------------------------------------------------------------
     def disconnect(self, seconds: float) -> None:
@@ -168,31 +140,15 @@ class AtiCanEmulator:
             self._faults.half_answers += polls
 
     # ---- the board ---------------------------------------------------------------------------
-    def _elapsed(self) -> float:
-        return time.monotonic() - self._t0
-
-    def _source_t(self) -> float:
-        return self._clock() if self._clock is not None else self._elapsed()
-
-    def _id(self, opcode: int) -> int:
-        return can_id(self.base_id, opcode)
-
     def _send(self, opcode: int, data: bytes) -> None:
-        msg = can.Message(arbitration_id=self._id(opcode), data=data, is_extended_id=False)
-        self._bus.send(msg)
+        self._send_frame(can_id(self.base_id, opcode), data)
 
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            msg = self._bus.recv(0.02)
-            if msg is None or msg.is_extended_id:
-                continue
-            base, opcode = split_id(msg.arbitration_id)
-            if base != self.base_id:
-                continue
-            if self._elapsed() < self._faults.silent_until:
-                continue
-            self.requests.append(opcode)
-            self._answer(opcode, bytes(msg.data))
+    def _request(self, msg: can.Message) -> None:
+        base, opcode = split_id(msg.arbitration_id)
+        if base != self.base_id or self._elapsed() < self._faults.silent_until:
+            return
+        self.requests.append(opcode)
+        self._answer(opcode, bytes(msg.data))
 
     def _answer(self, opcode: int, data: bytes) -> None:
         if opcode == OP_SG_DATA and not data:

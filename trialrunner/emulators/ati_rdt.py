@@ -12,15 +12,11 @@ latency bench starts its clock there).
 
 from __future__ import annotations
 
-import random
 import socket
-import threading
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import TracebackType
-from typing import Self
 
 from trialrunner.drivers.ati_rdt_wire import (
     CMD_SET_BIAS,
@@ -31,9 +27,9 @@ from trialrunner.drivers.ati_rdt_wire import (
     decode_request,
     encode_record,
 )
+from trialrunner.emulators._server import EmulatorServer, Wrench, add_wrench, wrench_counts
 from trialrunner.emulators.signals import SyntheticWrench
 
-Wrench = tuple[float, float, float, float, float, float]
 Source = Callable[[float], Wrench]
 
 
@@ -51,7 +47,9 @@ class _Faults:
     reset: bool = False
 
 
-class AtiRdtEmulator:
+class AtiRdtEmulator(EmulatorServer):
+    thread_name = "ati-rdt-emulator"
+
     def __init__(
         self,
         source: Source | None = None,
@@ -64,12 +62,11 @@ class AtiRdtEmulator:
         seed: int = 0,
         clock: Callable[[], float] | None = None,
     ) -> None:
+        super().__init__(seed, clock)
         self.source: Source = source or SyntheticWrench(seed=seed)
         self.rate_hz = rate_hz
         self.counts_per_force = counts_per_force
         self.counts_per_torque = counts_per_torque
-        self._rng = random.Random(seed)
-        self._lock = threading.Lock()
         self._faults = _Faults()
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(("127.0.0.1", port))
@@ -87,36 +84,13 @@ class AtiRdtEmulator:
         self.status_sent_at: list[float] = []  # monotonic time of each faulty status record
         self.requests: list[tuple[int, int]] = []
         self.bad_requests = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._t0 = 0.0
-        self._clock = clock  # the time the source is asked at: session time if given
 
     @property
     def address(self) -> str:
         return f"127.0.0.1:{self.port}"
 
-    # ---- lifecycle -------------------------------------------------------------
-    def start(self) -> Self:
-        self._t0 = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="ati-rdt-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-            self._thread = None
+    def _release(self) -> None:
         self._sock.close()
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(
-        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
 
     @property
     def streaming(self) -> bool:
@@ -163,12 +137,6 @@ class AtiRdtEmulator:
             self._faults.duplicate += packets
 
     # ---- the box -------------------------------------------------------------------
-    def _elapsed(self) -> float:
-        return time.monotonic() - self._t0
-
-    def _source_t(self) -> float:
-        return self._clock() if self._clock is not None else self._elapsed()
-
     def _run(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
@@ -263,16 +231,5 @@ class AtiRdtEmulator:
                 self._client = None
 
     def _counts(self, spike: Wrench | None) -> tuple[int, int, int, int, int, int]:
-        w = self.source(self._source_t())
-        if spike is not None:
-            w = (w[0] + spike[0], w[1] + spike[1], w[2] + spike[2],
-                 w[3] + spike[3], w[4] + spike[4], w[5] + spike[5])  # fmt: skip
-        cf, ct = self.counts_per_force, self.counts_per_torque
-        return (
-            round(w[0] * cf),
-            round(w[1] * cf),
-            round(w[2] * cf),
-            round(w[3] * ct),
-            round(w[4] * ct),
-            round(w[5] * ct),
-        )
+        w = add_wrench(self.source(self._source_t()), spike)
+        return wrench_counts(w, self.counts_per_force, self.counts_per_torque)

@@ -9,14 +9,10 @@ answer's counts (ground truth).
 
 from __future__ import annotations
 
-import random
-import threading
-import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import TracebackType
-from typing import Any, Self
+from typing import Any
 
 import can
 
@@ -28,10 +24,9 @@ from trialrunner.drivers.netft_can_wire import (
     answer_ids,
     encode_axis,
 )
+from trialrunner.emulators._server import CanEmulator, Counts, Wrench, add_wrench, wrench_counts
 from trialrunner.emulators.signals import SyntheticWrench
 
-Wrench = tuple[float, float, float, float, float, float]
-Counts = tuple[int, int, int, int, int, int]
 _LIMIT = {"long": 2**31 - 1, "short": 2**15 - 1}
 
 
@@ -45,7 +40,9 @@ class _Faults:
     missing_axis: int = 0
 
 
-class NetFtCanEmulator:
+class NetFtCanEmulator(CanEmulator):
+    thread_name = "netft-can-emulator"
+
     def __init__(
         self,
         source: Callable[[float], Wrench] | None = None,
@@ -60,44 +57,17 @@ class NetFtCanEmulator:
         clock: Callable[[], float] | None = None,
         bus_kwargs: dict[str, Any] | None = None,
     ) -> None:
+        super().__init__(seed, clock, interface, channel, bus_kwargs)
         self.source = source or SyntheticWrench(seed=seed)
         self.base_id = base_id
         self.ids = answer_ids(base_id)
         self.counts_per_force = counts_per_force
         self.counts_per_torque = counts_per_torque
-        self._rng = random.Random(seed)
-        self._bus = can.Bus(interface=interface, channel=channel, **(bus_kwargs or {}))
-        self._lock = threading.Lock()
         self._faults = _Faults()
         self._bias: Counts = (0,) * 6
         self._last: Counts = (0,) * 6
         self.sent: deque[tuple[Mode, Counts]] = deque(maxlen=history)
         self.requests: list[int] = []
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._t0 = 0.0
-        self._clock = clock
-
-    def start(self) -> Self:
-        self._t0 = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="netft-can-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-            self._thread = None
-        self._bus.shutdown()
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(
-        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
 
     # ---- faults ----------------------------------------------------------------------------
     def disconnect(self, seconds: float) -> None:
@@ -123,22 +93,17 @@ class NetFtCanEmulator:
             self._faults.missing_axis += polls
 
     # ---- the box --------------------------------------------------------------------------
-    def _elapsed(self) -> float:
-        return time.monotonic() - self._t0
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            msg = self._bus.recv(0.02)
-            if msg is None or msg.is_extended_id or msg.arbitration_id != self.base_id:
-                continue
-            if len(msg.data) != 1 or self._elapsed() < self._faults.silent_until:
-                continue
-            request = msg.data[0]
-            self.requests.append(request)
-            if request in (REQ_LONG, REQ_SHORT):
-                self._answer("long" if request == REQ_LONG else "short")
-            elif request == REQ_BIAS:
-                self._bias = _add(self._bias, self._last)
+    def _request(self, msg: can.Message) -> None:
+        if msg.arbitration_id != self.base_id or len(msg.data) != 1:
+            return
+        if self._elapsed() < self._faults.silent_until:
+            return
+        request = msg.data[0]
+        self.requests.append(request)
+        if request in (REQ_LONG, REQ_SHORT):
+            self._answer("long" if request == REQ_LONG else "short")
+        elif request == REQ_BIAS:
+            self._bias = _add(self._bias, self._last)
 
     def _answer(self, mode: Mode) -> None:
         t = self._elapsed()
@@ -155,30 +120,20 @@ class NetFtCanEmulator:
         limit = _LIMIT[mode]
         counts = _clip(_add(raw, tuple(-b for b in self._bias)), limit)
         for _ in range(garbage):
-            self._send(
-                self._rng.choice(self.ids), self._rng.randbytes(self._rng.choice((0, 1, 3, 8)))
-            )
+            junk = self._rng.randbytes(self._rng.choice((0, 1, 3, 8)))
+            self._send_frame(self._rng.choice(self.ids), junk)
         skip = self._rng.randrange(6) if missing else -1
         order = list(range(6))
         self._rng.shuffle(order)  # the driver may not rely on the order of the axes
         for axis in order:
             if axis != skip:
-                self._send(self.ids[axis], encode_axis(mode, counts[axis]))
+                self._send_frame(self.ids[axis], encode_axis(mode, counts[axis]))
         if not missing:
             self.sent.append((mode, counts))
 
-    def _send(self, arbitration_id: int, data: bytes) -> None:
-        self._bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
-
     def _counts(self, spike: Wrench | None) -> Counts:
-        t = self._clock() if self._clock is not None else self._elapsed()
-        w = self.source(t)
-        if spike is not None:
-            w = (w[0] + spike[0], w[1] + spike[1], w[2] + spike[2],
-                 w[3] + spike[3], w[4] + spike[4], w[5] + spike[5])  # fmt: skip
-        cf, ct = self.counts_per_force, self.counts_per_torque
-        return (round(w[0] * cf), round(w[1] * cf), round(w[2] * cf),
-                round(w[3] * ct), round(w[4] * ct), round(w[5] * ct))  # fmt: skip
+        w = add_wrench(self.source(self._source_t()), spike)
+        return wrench_counts(w, self.counts_per_force, self.counts_per_torque)
 
 
 def _add(a: tuple[int, ...], b: tuple[int, ...]) -> Counts:

@@ -18,19 +18,17 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
-import random
 import select
 import socket
-import threading
 import time
 import tty
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
-from typing import Literal, Self
+from typing import Literal
 
 from trialrunner.drivers.touchboard_wire import ELECTRODES, DataStreamFrame, encode_frame
+from trialrunner.emulators._server import EmulatorServer
 from trialrunner.emulators.signals import SyntheticCapacitance
 
 TOUCH_THRESHOLD, RELEASE_THRESHOLD = 40, 20  # the sketch's defaults
@@ -56,7 +54,9 @@ class _Link:
         self.write_fd, self.close, self.path = write_fd, close, path
 
 
-class TouchBoardEmulator:
+class TouchBoardEmulator(EmulatorServer):
+    thread_name = "touchboard-emulator"
+
     def __init__(
         self,
         source: Callable[[float], int] | None = None,
@@ -74,6 +74,7 @@ class TouchBoardEmulator:
             raise ValueError(f"electrode must be 0–12, got {electrode}")
         if rate_hz <= 0:
             raise ValueError("rate_hz must be positive")
+        super().__init__(seed, clock)
         self.source = source or SyntheticCapacitance(seed=seed)
         self.electrode = electrode
         self.rate_hz = rate_hz
@@ -81,8 +82,6 @@ class TouchBoardEmulator:
         self.link_path = link
         self.tag_frames = tag_frames
         self._tcp_port = tcp_port
-        self._rng = random.Random(seed)
-        self._lock = threading.Lock()
         self._faults = _Faults(garbage=[], text=[])
         self._intact: list[DataStreamFrame] = []
         self.lost_frames = 0
@@ -91,10 +90,6 @@ class TouchBoardEmulator:
         self.unplugged_at: list[float] = []  # monotonic times the cable was pulled
         self._server: socket.socket | None = None
         self._conn: _Link | None = None
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._t0 = 0.0
-        self._clock = clock  # the time the source is asked at: session time if given
         self._seq = 0
         self._bval = [float(700)] * ELECTRODES
         self._touch = [0] * ELECTRODES
@@ -103,7 +98,7 @@ class TouchBoardEmulator:
         self.port = ""
 
     # ---- lifecycle --------------------------------------------------------
-    def start(self) -> Self:
+    def _prepare(self) -> None:
         if self.transport == "tcp":
             server = socket.create_server(("127.0.0.1", self._tcp_port))
             server.settimeout(0.05)
@@ -112,30 +107,14 @@ class TouchBoardEmulator:
         else:
             self._conn = self._open_pty()
             self.port = str(self.link_path) if self.link_path else self._conn.path
-        self._t0 = time.monotonic()
-        self._thread = threading.Thread(target=self._run, name="touchboard-emulator", daemon=True)
-        self._thread.start()
-        return self
 
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-            self._thread = None
+    def _release(self) -> None:
         self._close_conn()
         if self._server is not None:
             self._server.close()
             self._server = None
         if self.link_path is not None and self.link_path.is_symlink():
             self.link_path.unlink()
-
-    def __enter__(self) -> Self:
-        return self.start()
-
-    def __exit__(
-        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.stop()
 
     # ---- faults (thread-safe; applied from the next frame) -----------------------
     def inject_garbage(self, n_bytes: int = 24) -> None:
@@ -186,12 +165,6 @@ class TouchBoardEmulator:
             return list(self._intact)
 
     # ---- the board's loop -------------------------------------------------------------
-    def _elapsed(self) -> float:
-        return time.monotonic() - self._t0
-
-    def _source_t(self) -> float:
-        return self._clock() if self._clock is not None else self._elapsed()
-
     def _run(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
