@@ -19,9 +19,6 @@ from typing import Any, ClassVar, Self
 
 import can
 
-Wrench = tuple[float, float, float, float, float, float]  # N, N·m
-Counts = tuple[int, int, int, int, int, int]
-
 
 class EmulatorServer(ABC):
     """Start, serve from one thread, stop: the lifecycle of every emulator."""
@@ -105,17 +102,3 @@ class CanEmulator(EmulatorServer):
 
     def _send_frame(self, arbitration_id: int, data: bytes) -> None:
         self._bus.send(can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False))
-
-
-def add_wrench(w: Wrench, extra: Wrench | None) -> Wrench:
-    if extra is None:
-        return w
-    return (w[0] + extra[0], w[1] + extra[1], w[2] + extra[2],
-            w[3] + extra[3], w[4] + extra[4], w[5] + extra[5])  # fmt: skip
-
-
-def wrench_counts(w: Wrench, per_force: float, per_torque: float) -> Counts:
-    """The wrench in a box's counts (force axes at ``per_force``, torque at ``per_torque``)."""
-    f, t = per_force, per_torque
-    return (round(w[0] * f), round(w[1] * f), round(w[2] * f),
-            round(w[3] * t), round(w[4] * t), round(w[5] * t))  # fmt: skip

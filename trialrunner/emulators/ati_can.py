@@ -41,7 +41,8 @@ from trialrunner.drivers.ati_can_wire import (
     encode_sg,
     split_id,
 )
-from trialrunner.emulators._server import CanEmulator, Wrench
+from trialrunner.emulators._server import CanEmulator
+from trialrunner.emulators._wrench import Wrench, WrenchFaults
 from trialrunner.emulators.signals import SyntheticWrench
 
 DEFAULT_FIRMWARE = Firmware(3, 1, 42)
@@ -62,14 +63,7 @@ def default_matrix(seed: int = 0) -> tuple[tuple[float, ...], ...]:
 
 
 @dataclass(slots=True)
-class _Faults:
-    silent_until: float = 0.0
-    status: int = 0
-    status_polls: int = 0
-    frozen_until: float = 0.0
-    spike: Wrench | None = None
-    spike_polls: int = 0
-    garbage: int = 0
+class _Faults(WrenchFaults):
     half_answers: int = 0
 
 
@@ -119,7 +113,7 @@ class AtiCanEmulator(CanEmulator):
 
     def status_error(self, status: int = 0x8040, polls: int = 1) -> None:
         with self._lock:
-            self._faults.status, self._faults.status_polls = status, polls
+            self._faults.status, self._faults.status_left = status, polls
 
     def freeze(self, seconds: float) -> None:
         with self._lock:
@@ -127,7 +121,7 @@ class AtiCanEmulator(CanEmulator):
 
     def spike(self, wrench: Wrench, polls: int = 1) -> None:
         with self._lock:
-            self._faults.spike, self._faults.spike_polls = wrench, polls
+            self._faults.spike, self._faults.spike_left = wrench, polls
 
     def garbage(self, frames: int = 1) -> None:
         """Frames of the wrong length on the board's answer IDs, before the next answer."""
@@ -145,7 +139,7 @@ class AtiCanEmulator(CanEmulator):
 
     def _request(self, msg: can.Message) -> None:
         base, opcode = split_id(msg.arbitration_id)
-        if base != self.base_id or self._elapsed() < self._faults.silent_until:
+        if base != self.base_id or self._faults.silent(self._elapsed()):
             return
         self.requests.append(opcode)
         self._answer(opcode, bytes(msg.data))
@@ -176,27 +170,22 @@ class AtiCanEmulator(CanEmulator):
         t = self._elapsed()
         with self._lock:
             f = self._faults
-            frozen = t < f.frozen_until
-            status = f.status if f.status_polls > 0 else 0
-            f.status_polls = max(0, f.status_polls - 1)
-            spike = f.spike if f.spike_polls > 0 else None
-            f.spike_polls = max(0, f.spike_polls - 1)
-            garbage, f.garbage = f.garbage, 0
+            shot = f.take(t)
             half = f.half_answers > 0
             f.half_answers = max(0, f.half_answers - 1)
-        sg = self._last_sg if frozen else self._gauges(spike)
+        sg = self._last_sg if shot.frozen else self._gauges(shot.spike)
         self._last_sg = sg
-        for _ in range(garbage):
+        for _ in range(shot.garbage):
             op = self._rng.choice((OP_SG_DATA, OP_SG_DATA_B))
             self._send(op, self._rng.randbytes(self._rng.choice((0, 3, 5, 7))))
-        a, b = encode_sg(status, sg)
-        if status:
+        a, b = encode_sg(shot.status, sg)
+        if shot.status:
             self.status_sent_at.append(time.monotonic())
         self._send(OP_SG_DATA, a)
         if half:
             return
         self._send(OP_SG_DATA_B, b)
-        self.sent_sg.append((status, sg))
+        self.sent_sg.append((shot.status, sg))
 
     def _gauges(self, spike: Wrench | None) -> SG:
         w = np.array(self.source(self._source_t()), dtype=float)

@@ -27,22 +27,16 @@ from trialrunner.drivers.ati_rdt_wire import (
     decode_request,
     encode_record,
 )
-from trialrunner.emulators._server import EmulatorServer, Wrench, add_wrench, wrench_counts
+from trialrunner.emulators._server import EmulatorServer
+from trialrunner.emulators._wrench import Wrench, WrenchFaults, add_wrench, wrench_counts
 from trialrunner.emulators.signals import SyntheticWrench
 
 Source = Callable[[float], Wrench]
 
 
 @dataclass(slots=True)
-class _Faults:
-    silent_until: float = 0.0
+class _Faults(WrenchFaults):
     gap: int = 0
-    status: int = 0
-    status_records: int = 0
-    frozen_until: float = 0.0
-    spike: Wrench | None = None
-    spike_records: int = 0
-    garbage: int = 0
     duplicate: int = 0
     reset: bool = False
 
@@ -115,7 +109,7 @@ class AtiRdtEmulator(EmulatorServer):
 
     def status_error(self, status: int = 0x80000000, records: int = 1) -> None:
         with self._lock:
-            self._faults.status, self._faults.status_records = status, records
+            self._faults.status, self._faults.status_left = status, records
 
     def freeze(self, seconds: float) -> None:
         with self._lock:
@@ -124,7 +118,7 @@ class AtiRdtEmulator(EmulatorServer):
     def spike(self, wrench: Wrench, records: int = 1) -> None:
         """Add ``wrench`` (N, N·m) to the next ``records`` records."""
         with self._lock:
-            self._faults.spike, self._faults.spike_records = wrench, records
+            self._faults.spike, self._faults.spike_left = wrench, records
 
     def garbage(self, packets: int = 1) -> None:
         """Send malformed packets (not a multiple of 36 bytes)."""
@@ -159,7 +153,7 @@ class AtiRdtEmulator(EmulatorServer):
                 return
             except OSError:
                 return  # e.g. ICMP unreachable from a vanished client
-            if self._elapsed() < self._faults.silent_until:
+            if self._faults.silent(self._elapsed()):
                 continue  # the box is down: requests go unanswered
             try:
                 command, count = decode_request(data)
@@ -181,14 +175,9 @@ class AtiRdtEmulator(EmulatorServer):
         t = self._elapsed()
         with self._lock:
             f = self._faults
-            silent = t < f.silent_until
-            frozen = t < f.frozen_until
+            silent = f.silent(t)
+            shot = f.take(t)
             gap, f.gap = f.gap, 0
-            status = f.status if f.status_records > 0 else 0
-            f.status_records = max(0, f.status_records - 1)
-            spike = f.spike if f.spike_records > 0 else None
-            f.spike_records = max(0, f.spike_records - 1)
-            garbage, f.garbage = f.garbage, 0
             duplicate, f.duplicate = f.duplicate, 0
             reset, f.reset = f.reset, False
         self._ft_seq += 1  # the box samples whether or not anyone listens
@@ -201,7 +190,7 @@ class AtiRdtEmulator(EmulatorServer):
         if reset:
             self.reboots.append(len(self.sent))
             self._rdt_seq = 0
-        counts = self._last_counts if frozen else self._counts(spike)
+        counts = self._last_counts if shot.frozen else self._counts(shot.spike)
         self._last_counts = counts
         client = self._client
         if client is None:
@@ -210,14 +199,14 @@ class AtiRdtEmulator(EmulatorServer):
         b = self._bias
         biased = (counts[0] - b[0], counts[1] - b[1], counts[2] - b[2],
                   counts[3] - b[3], counts[4] - b[4], counts[5] - b[5])  # fmt: skip
-        record = RdtRecord(self._rdt_seq, self._ft_seq, status, biased)
+        record = RdtRecord(self._rdt_seq, self._ft_seq, shot.status, biased)
         packet = encode_record(record)
         try:
-            for _ in range(garbage):
+            for _ in range(shot.garbage):
                 self._sock.sendto(self._rng.randbytes(self._rng.choice((7, 35, 37, 50))), client)
-            if spike is not None:
+            if shot.spike is not None:
                 self.spike_sent_ns.append(time.perf_counter_ns())
-            if status:
+            if shot.status:
                 self.status_sent_at.append(time.monotonic())
             self._sock.sendto(packet, client)
             for _ in range(duplicate):

@@ -24,19 +24,15 @@ from trialrunner.drivers.netft_can_wire import (
     answer_ids,
     encode_axis,
 )
-from trialrunner.emulators._server import CanEmulator, Counts, Wrench, add_wrench, wrench_counts
+from trialrunner.emulators._server import CanEmulator
+from trialrunner.emulators._wrench import Counts, Wrench, WrenchFaults, add_wrench, wrench_counts
 from trialrunner.emulators.signals import SyntheticWrench
 
 _LIMIT = {"long": 2**31 - 1, "short": 2**15 - 1}
 
 
 @dataclass(slots=True)
-class _Faults:
-    silent_until: float = 0.0
-    frozen_until: float = 0.0
-    spike: Wrench | None = None
-    spike_polls: int = 0
-    garbage: int = 0
+class _Faults(WrenchFaults):
     missing_axis: int = 0
 
 
@@ -80,7 +76,7 @@ class NetFtCanEmulator(CanEmulator):
 
     def spike(self, wrench: Wrench, polls: int = 1) -> None:
         with self._lock:
-            self._faults.spike, self._faults.spike_polls = wrench, polls
+            self._faults.spike, self._faults.spike_left = wrench, polls
 
     def garbage(self, frames: int = 1) -> None:
         """Wrong-length frames on the answer IDs before the next answer."""
@@ -96,7 +92,7 @@ class NetFtCanEmulator(CanEmulator):
     def _request(self, msg: can.Message) -> None:
         if msg.arbitration_id != self.base_id or len(msg.data) != 1:
             return
-        if self._elapsed() < self._faults.silent_until:
+        if self._faults.silent(self._elapsed()):
             return
         request = msg.data[0]
         self.requests.append(request)
@@ -109,19 +105,16 @@ class NetFtCanEmulator(CanEmulator):
         t = self._elapsed()
         with self._lock:
             f = self._faults
-            frozen = t < f.frozen_until
-            spike = f.spike if f.spike_polls > 0 else None
-            f.spike_polls = max(0, f.spike_polls - 1)
-            garbage, f.garbage = f.garbage, 0
+            shot = f.take(t)
             missing = f.missing_axis > 0
             f.missing_axis = max(0, f.missing_axis - 1)
-        raw = self._last if frozen else self._counts(spike)
+        raw = self._last if shot.frozen else self._counts(shot.spike)
         self._last = raw
         limit = _LIMIT[mode]
         counts = _clip(_add(raw, tuple(-b for b in self._bias)), limit)
-        for _ in range(garbage):
-            junk = self._rng.randbytes(self._rng.choice((0, 1, 3, 8)))
-            self._send_frame(self._rng.choice(self.ids), junk)
+        for _ in range(shot.garbage):
+            arbitration_id = self._rng.choice(self.ids)
+            self._send_frame(arbitration_id, self._rng.randbytes(self._rng.choice((0, 1, 3, 8))))
         skip = self._rng.randrange(6) if missing else -1
         order = list(range(6))
         self._rng.shuffle(order)  # the driver may not rely on the order of the axes
