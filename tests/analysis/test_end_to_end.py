@@ -145,3 +145,12 @@ def test_report_of_a_dry_run_draws_every_figure(session: Path, tmp_path: Path) -
         assert (tmp_path / "r" / f"{name}.png").stat().st_size > 10_000
         assert f"]({name}.png)" in md
     assert "**Recorded sweeps**: fit of d(ΔC)" in md and "SIM02" in md
+
+
+def test_calibrate_fit_takes_a_session_folder(
+    session: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["calibrate", "fit", str(session.parent.parent), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [g["group"] for g in doc["generalization"]["groups"]] == ["SIM02"]
+    assert len(doc["sources"]) == 2 and doc["skipped"] == []

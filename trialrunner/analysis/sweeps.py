@@ -13,6 +13,9 @@ Recorded sweeps (MCAP, one calibration attempt): ``/capacitance`` frames give Δ
 threshold; the distance of each frame is ee z (linearly interpolated to the frame's
 time) minus z at contact. Frames before the ee pose stream starts or after it ends
 are dropped rather than extrapolated.
+
+Session folders: the final attempt of each trial the manifest's plan marks
+``calibration``; sweeps that did not complete are left out and listed.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 
 from trialrunner.analysis.calibration import FloatArray, Sweep
 from trialrunner.analysis.read import Recording, load_recording
+from trialrunner.analysis.sessions import final_attempts, find_sessions, read_session
 from trialrunner.errors import InputError, Problem
 
 CSV_COLUMNS = ("delta_c_counts", "dz_m")
@@ -164,8 +168,37 @@ def load_recorded_sweep(path: Path) -> Sweep:
     )
 
 
-def load_sweeps(paths: Sequence[Path]) -> list[Sweep]:
-    """CSV and MCAP sweeps; the CSV ones share one dz shift (the lab's procedure)."""
+def session_sweeps(folders: Sequence[Path]) -> tuple[list[Sweep], list[str]]:
+    """The final attempt of every planned calibration trial in the sessions at or below
+    ``folders`` (the manifest's plan says which), and the ones left out, with why."""
+    sweeps: list[Sweep] = []
+    skipped: list[str] = []
+    for folder in find_sessions(list(folders)):
+        session = read_session(folder)
+        for index, _, path in final_attempts(session):
+            if session.planned(index).get("kind") != "calibration":
+                continue
+            try:
+                sweeps.append(load_recorded_sweep(path))
+            except InputError as exc:
+                where = f"{session.participant()}/{folder.name}/{path.name}"
+                skipped.append(f"{where}: {exc.problems[0].message}")
+    return sweeps, skipped
+
+
+def load_sweeps(paths: Sequence[Path]) -> tuple[list[Sweep], list[str]]:
+    """CSV and MCAP sweeps, and session folders' recorded sweeps (with those left out);
+    the CSV ones share one dz shift (the lab's procedure)."""
+    folders = [p for p in paths if p.is_dir()]
+    from_sessions, skipped = session_sweeps(folders) if folders else ([], [])
+    if folders and not from_sessions:
+        raise InputError(
+            [
+                Problem(str(p), 0, 0, "", "no completed calibration sweep in these sessions")
+                for p in folders
+            ]
+        )
+    paths = [p for p in paths if not p.is_dir()]
     missing = [p for p in paths if not p.is_file()]
     if missing:
         raise InputError([Problem(str(p), 0, 0, "", "no such file") for p in missing])
@@ -176,4 +209,4 @@ def load_sweeps(paths: Sequence[Path]) -> list[Sweep]:
         raise InputError(
             [Problem(str(p), 0, 0, "", "expected a .csv sweep or a .mcap recording") for p in other]
         )
-    return load_csv_sweeps(csvs) + [load_recorded_sweep(p) for p in mcaps]
+    return load_csv_sweeps(csvs) + [load_recorded_sweep(p) for p in mcaps] + from_sessions, skipped

@@ -32,11 +32,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "fit",
         help="fit d(ΔC) = α/(ΔC+β) to sweeps",
         description="Fit d(ΔC) = alpha/(ΔC + beta) by least squares on distance residuals to "
-        "calibration sweeps: the lab's CSV files (delta_c_counts, dz_m) and/or recorded "
-        "calibration attempts (.mcap). Reports the fit and how it scores on each "
-        "participant's (recordings) or each file's (CSV) samples.",
+        "calibration sweeps: the lab's CSV files (delta_c_counts, dz_m), recorded "
+        "calibration attempts (.mcap) and/or session folders (their final calibration "
+        "attempts). Reports the fit and how it scores on each participant's (recordings) "
+        "or each file's (CSV) samples.",
     )
-    fit.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    fit.add_argument("files", nargs="+", type=Path, metavar="FILE|DIR")
     fit.add_argument("--json", action="store_true", help="print the fit as JSON")
     fit.add_argument("--write-rig", type=Path, metavar="RIG", help="write the fit into this rig")
     fit.add_argument(
@@ -98,7 +99,7 @@ def _groups(gen: Generalization) -> Table:
 
 def run_fit(args: argparse.Namespace) -> int:
     selection = _selection(args)
-    sweeps = load_sweeps(args.files)
+    sweeps, skipped = load_sweeps(args.files)
     try:
         fit = fit_sweeps(sweeps, selection)
     except CalibrationError as exc:
@@ -111,7 +112,7 @@ def run_fit(args: argparse.Namespace) -> int:
         )
         write_calibration(args.write_rig, fit.alpha_cm, fit.beta_counts, comment)
     if args.json:
-        doc = fit.to_json() | {"generalization": gen.to_json()}
+        doc = fit.to_json() | {"generalization": gen.to_json(), "skipped": skipped}
         if args.write_rig is not None:
             doc["rig_written"] = str(args.write_rig)
         sys.stdout.write(json.dumps(doc, indent=2) + "\n")
@@ -119,6 +120,10 @@ def run_fit(args: argparse.Namespace) -> int:
     console = Console()
     console.print(_table(fit, gen))
     console.print(_groups(gen))
+    if skipped:
+        console.print(f"[yellow]{len(skipped)} recorded sweep(s) left out of the fit:[/yellow]")
+        for line in skipped:
+            console.print(f"  {line}", highlight=False)
     if args.write_rig is not None:
         console.print(f"wrote calibration to {args.write_rig}")
     return 0
