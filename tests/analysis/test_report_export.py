@@ -122,3 +122,20 @@ def test_parquet_export_reads_back(tmp_path: Path) -> None:
     assert str(table.schema.field("delta_c").type) == "double"
     assert table.column("delta_c").null_count > 0  # no baseline yet at the start: null, not 0
     assert str(table.schema.field("log_time_ns").type) == "int64"
+
+
+def test_export_of_a_torn_session_keeps_what_was_recorded(tmp_path: Path) -> None:
+    from tests.analysis.mcapfix import tear
+
+    folder = tmp_path / "P09"
+    attempts = [
+        Attempt(spec(1), seed=1, steps=20),
+        Attempt(spec(2), seed=2, steps=20, outcome=None),
+    ]
+    write_session(folder, "P09", attempts, complete=False, recorder=False)
+    clean = _counts(folder / "trial-002-a1.mcap")["/ft"]
+    tear(folder / "trial-002-a1.mcap", 0.5)
+    rows = export_streams([folder], tmp_path / "out", "csv")
+    ft = list(csv.DictReader((tmp_path / "out" / "ft.csv").read_text().splitlines()))
+    second = [r for r in ft if r["index"] == "2"]
+    assert 0 < len(second) < clean and rows["ft.csv"] == len(ft)
