@@ -18,7 +18,8 @@ from typing import Any
 ATTEMPT_COLUMNS = (
     "participant", "session", "index", "attempt", "final", "block", "kind", "method", "law",
     "start_height_cm", "condition", "recorded", "repetition", "location_cm", "file", "outcome",
-    "stop_reason", "answered_by", "ended", "torn", "duration_s", "control_duration_s",
+    "stop_reason", "success", "answered_by", "ended", "torn", "read_error", "duration_s",
+    "control_duration_s",
     "distance_along_arm_cm", "peak_force_n", "force_stop_time_s", "contact_count",
     "contact_total_s", "contact_max_duration_s", "contact_max_force_n",
     "tracking_error_mean_cm", "tracking_error_rms_cm", "within_1cm_fraction",
