@@ -170,7 +170,11 @@ def load_recording(
     ``lazy`` topics are kept undecoded in ``Recording.raw`` (see ``decode_at``)."""
     rec = Recording(path=path, torn=True)
     reader = _Reader(rec, None if topics is None else frozenset(topics), frozenset(lazy))
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:  # unreadable (permissions, I/O error): say so, read the rest
+        rec.error = f"cannot read: {exc}"
+        return rec
     if not data.startswith(MAGIC):
         rec.error = "not an MCAP file (bad magic)" if len(data) >= len(MAGIC) else "empty file"
         return rec
