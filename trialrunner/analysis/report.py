@@ -31,6 +31,14 @@ from trialrunner.analysis.sweeps import load_csv_sweeps, load_recorded_sweep
 from trialrunner.errors import InputError
 
 FIGURE_TOPICS = ("/trial", "/controller", "/capacitance", "/ee_pose", "/sim/truth")
+# For comparison, what Erickson et al. (2018) report (seed paper, §IV).
+PAPER_NOTE = (
+    "_The paper (10 participants): open loop succeeded from 5 and 10 cm and failed from 15 "
+    "(caught) and 20 cm (missed); capacitive control succeeded from every height; the "
+    "estimated distance stayed within 4–6 cm for most of a trial; contacts were rare, short "
+    "(< 0.4 s) and light (< 5 N); under arm motion the tracking error was about 1.5 cm; one "
+    "sensor model fitted every participant's sweep with R² 0.964 and a distance SD < 0.2 cm._"
+)
 
 
 @dataclass
@@ -235,6 +243,7 @@ def write_report(paths: list[Path], outdir: Path, calibration_csv: Sequence[Path
         md += [f"**{len(partial)} session(s) are partial or have torn or missing files**: "
                + ", ".join(s["path"] for s in partial), ""]  # fmt: skip
     md += ["## Success by start height × method", "", *_design_md(doc["study"])]
+    md += [PAPER_NOTE, ""]
     md += ["## Tracking error after settling (capacitive)", "", *_tracking_md(doc["study"])]
     md += ["## Contacts and forces", "", *_contacts_md(doc)]
     md += ["## Calibration", "", *_calibration_md(data)]
