@@ -33,6 +33,7 @@ def _sessions(doc: dict[str, Any]) -> Table:
         "status",
         "done/planned",
         "attempts",
+        "not ended",
         "torn files",
     ):
         t.add_column(c)
@@ -48,6 +49,12 @@ def _sessions(doc: dict[str, Any]) -> Table:
             status,
             f"{s['finished_n']} / {'?' if s['planned_n'] is None else s['planned_n']}",
             str(s["attempts_n"]),
+            ", ".join(
+                f"{o} {n}"
+                for o, n in s["attempt_outcomes"].items()
+                if o in ("aborted", "fault", "interrupted")
+            )
+            or "–",
             ", ".join(s["torn_files"]) or "–",
             style=style,
         )

@@ -95,6 +95,8 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         "finished_n": len({t["index"] for t in trials if t["ended"] and t["final"]}),
         "journal_torn": s.journal_torn,
         "attempts_n": len(trials),
+        "repeated_n": sum(1 for t in trials if not t["final"]),
+        "attempt_outcomes": _counts(t["outcome"] for t in trials),
         "torn_files": [t["file"] for t in trials if t["torn"]],
         "missing_files": sorted(
             str(e["file"])
@@ -103,6 +105,13 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         ),
         "protocol_sha256": s.manifest.get("protocol_sha256"),
     }
+
+
+def _counts(values: Iterable[str]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for v in values:
+        out[v] = out.get(v, 0) + 1
+    return dict(sorted(out.items()))
 
 
 def _relative(path: Path, root: Path) -> Path:
