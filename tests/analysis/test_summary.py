@@ -123,6 +123,8 @@ def test_design_table_counts_the_final_attempt_of_recorded_trials(tmp_path: Path
     assert cells[("open_loop", 15.0)]["n"] == 1  # the aborted first attempt is not a result
     assert cells[("open_loop", 15.0)]["outcome_counts"] == {"caught": 1}
     assert cells[("open_loop", 5.0)]["n"] == 1  # practice is not in the table
+    (session,) = doc["sessions"]
+    assert session["repeated_n"] == 1 and session["attempt_outcomes"]["aborted"] == 1
     finals = {(t["index"], t["attempt"]): t["final"] for t in doc["trials"]}
     assert finals[(4, 1)] is False and finals[(4, 2)] is True
     assert p["contacts"]["contact_count"] == 3
