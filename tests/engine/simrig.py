@@ -1,4 +1,4 @@
-"""Build the real engine on the real simulated devices, without a session on disk."""
+"""The real engine on the real simulated devices, without a session on disk."""
 
 from __future__ import annotations
 
@@ -7,42 +7,25 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import SimScene, derive_seed
-from trialrunner.engine import Engine, EngineConfig
+from trialrunner.dryrun import SimScene, sim_participant, sim_world
+from trialrunner.engine import Engine
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.params import CM, SafetyLimits
+from trialrunner.protocol.loader import load_protocol, load_rig
 from trialrunner.protocol.model import Protocol
-from trialrunner.rig import Rig
+from trialrunner.runtime import build_runtime
 from trialrunner.safety import SafetyMonitor
-from trialrunner.sim.devices import (
-    SimCapacitiveSensor,
-    SimContext,
-    SimForceTorqueSensor,
-    SimRobot,
-)
-from trialrunner.sim.participants import SimParticipant, sample_participant
+from trialrunner.sim.devices import SimCapacitiveSensor, SimContext, SimForceTorqueSensor, SimRobot
+from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.world import SimWorld
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def load_yaml_model(path: Path, model: type[Protocol] | type[Rig]) -> Protocol | Rig:
-    return model.model_validate(yaml.safe_load(path.read_text()))
+PAPER = load_protocol(REPO / "protocols/erickson2018-dressing.yaml")
+RIG = load_rig(REPO / "rigs/sim.yaml")
 
 
 def paper_protocol() -> Protocol:
-    p = load_yaml_model(REPO / "protocols/erickson2018-dressing.yaml", Protocol)
-    assert isinstance(p, Protocol)
-    return p
-
-
-def sim_rig() -> Rig:
-    r = load_yaml_model(REPO / "rigs/sim.yaml", Rig)
-    assert isinstance(r, Rig)
-    return r
+    return PAPER.protocol
 
 
 @dataclass
@@ -58,25 +41,17 @@ class SimBench:
 
 
 @contextmanager
-def sim_bench(protocol: Protocol, number: int = 1, seed: int = 0) -> Iterator[SimBench]:
-    rig = sim_rig()
+def sim_bench(number: int = 1, seed: int = 0) -> Iterator[SimBench]:
+    """The dry run's own assembly (``runtime.build_runtime``) for one participant of
+    the paper's study."""
+    loaded = PAPER
     clock = SimClock()
-    sim = sample_participant(number, derive_seed(seed, "participant", number))
-    world = SimWorld(
-        clock, sim, rig.workcell, derive_seed(seed, "world", number),
-        garments=dict(protocol.garments), clothing=dict(protocol.clothing),
-    )  # fmt: skip
+    sim = sim_participant(seed, number)
+    world = sim_world(clock, loaded, RIG.rig.workcell, sim, seed)
     ctx = SimContext(clock, world)
-    robot = SimRobot("robot", dict(rig.robot.params), ctx)
-    cap = SimCapacitiveSensor("capacitive", dict(rig.capacitive.params), ctx)
-    ft = SimForceTorqueSensor("force_torque", dict(rig.force_torque.params), ctx)
-    speed = rig.limits.max_speed_cm_s * CM
-    monitor = SafetyMonitor(robot, SafetyLimits.from_spec(protocol.safety), clock,
-                            max_speed_m_s=speed)  # fmt: skip
-    engine = Engine(
-        clock, robot, cap, ft, monitor,
-        EngineConfig(workcell=rig.workcell, max_speed_m_s=speed),
-        SimScene(world, seed), GroundTruthOutcomes(),
-    )  # fmt: skip
-    with robot, cap, ft:
-        yield SimBench(clock, world, sim, robot, cap, ft, monitor, engine)
+    with build_runtime(loaded, RIG, clock, SimScene(world, seed), GroundTruthOutcomes(), ctx) as rt:
+        assert isinstance(rt.robot, SimRobot)
+        assert isinstance(rt.capacitive, SimCapacitiveSensor)
+        assert isinstance(rt.force_torque, SimForceTorqueSensor)
+        yield SimBench(clock, world, sim, rt.robot, rt.capacitive, rt.force_torque,
+                       rt.monitor, rt.engine)  # fmt: skip

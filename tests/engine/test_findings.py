@@ -31,7 +31,7 @@ def _run_participant(number: int, seed: int) -> list[dict[str, object]]:
         t for t in plan.trials if (t.kind == "trial" and t.repetition <= 2) or t.kind == "demo"
     ]
     rows = []
-    with sim_bench(PROTOCOL, number=number, seed=seed) as bench:
+    with sim_bench(number=number, seed=seed) as bench:
         for trial in trials:
             rec = MemoryRecorder()
             bench.monitor.clear()

@@ -27,21 +27,17 @@ def run(bench: SimBench, trial=CAPACITIVE_5CM):
     return result, rec
 
 
-def running_start(bench: SimBench) -> float:
-    """Sim time at which the control phase will be running (probe run on a twin)."""
-    with sim_bench(PROTOCOL, number=2) as probe:
-        times: list[float] = []
+@pytest.fixture(scope="module")
+def t_run() -> float:
+    """Sim time at which the control phase starts, from a probe run of the same
+    deterministic attempt: faults are injected relative to it."""
+    times: list[float] = []
+    with sim_bench(number=2) as probe:
         probe.engine.on_phase = lambda ph: (
             times.append(probe.clock.now()) if ph == "running" else None
         )
         run(probe)
     return times[0]
-
-
-@pytest.fixture(scope="module")
-def t_run() -> float:
-    with sim_bench(PROTOCOL, number=2) as b:
-        return running_start(b)
 
 
 def assert_no_command_after(bench: SimBench, t_stop: float) -> None:
@@ -52,7 +48,7 @@ def assert_no_command_after(bench: SimBench, t_stop: float) -> None:
 
 
 def test_completed_trial_has_no_stop(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         result, _ = run(b)
     assert result.stop_reason is StopReason.COMPLETED
     assert result.outcome in {"success", "caught", "missed"}
@@ -61,7 +57,7 @@ def test_completed_trial_has_no_stop(t_run: float) -> None:
 
 
 def test_force_spike_halts_on_the_crossing_sample(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         b.force_torque.inject("spike", at_t=t_run + 2.0, value=25.0)
         result, rec = run(b)
     assert result.stop_reason is StopReason.FORCE_LIMIT
@@ -80,7 +76,7 @@ def test_force_spike_halts_on_the_crossing_sample(t_run: float) -> None:
 
 
 def test_stale_force_torque(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         b.force_torque.inject("stop", at_t=t_run + 1.0)
         result, _ = run(b)
     assert result.stop_reason is StopReason.STALE_FT and result.outcome == "fault"
@@ -90,7 +86,7 @@ def test_stale_force_torque(t_run: float) -> None:
 
 
 def test_force_torque_driver_error(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         b.force_torque.inject("error", at_t=t_run + 1.0)
         result, _ = run(b)
     assert result.stop_reason is StopReason.STALE_FT and result.outcome == "fault"
@@ -99,7 +95,7 @@ def test_force_torque_driver_error(t_run: float) -> None:
 
 
 def test_stale_capacitance(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         b.capacitive.inject("stop", at_t=t_run + 1.0)
         result, _ = run(b)
     assert result.stop_reason is StopReason.STALE_CAPACITANCE and result.outcome == "fault"
@@ -109,7 +105,7 @@ def test_stale_capacitance(t_run: float) -> None:
 
 
 def test_adapter_exception(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         b.robot.inject("error", at_t=t_run + 1.0)
         result, _ = run(b)
     assert result.stop_reason is StopReason.ADAPTER_ERROR and result.outcome == "fault"
@@ -124,7 +120,7 @@ def test_workspace_bound() -> None:
                  if t.method == "capacitive" and t.start_height_cm == 20)  # fmt: skip
     from dataclasses import replace
 
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         result, rec = run(b, replace(trial, safety=tight))
     assert result.stop_reason is StopReason.WORKSPACE and result.outcome == "fault"
     assert result.stop is not None
@@ -135,7 +131,7 @@ def test_workspace_bound() -> None:
 
 
 def test_operator_abort(t_run: float) -> None:
-    with sim_bench(PROTOCOL, number=2) as b:
+    with sim_bench(number=2) as b:
         b.clock.schedule(t_run + 1.5, lambda t: b.engine.abort())
         result, _ = run(b)
     assert result.stop_reason is StopReason.OPERATOR and result.outcome == "aborted"
