@@ -69,10 +69,12 @@ def test_plate_distance_agrees_with_brute_force(arm: ArmSurface) -> None:
     rng = random.Random(4)
     for _ in range(60):
         s_plate = rng.uniform(-0.2, arm.end + 0.05)
-        z_plate = rng.uniform(-0.01, 0.25)
+        z_plate = rng.uniform(-0.01, 0.35)
         hand = rng.uniform(-0.2, 0.2)
         ours = arm.plate_distance(s_plate, z_plate, hand)
         ref = _brute_distance(arm, s_plate, z_plate, hand)
         # ours looks at the footprint's ends and the knots: never nearer than the truth,
         # and within a few mm of it (a sloped segment's inside can be a little nearer)
-        assert ref - 1e-9 <= ours <= ref + 0.003, (s_plate, z_plate, hand)
+        # far above the arm (> 20 cm) the height above its top is returned: a lower bound
+        assert ours <= ref + 0.003, (s_plate, z_plate, hand)
+        assert ours >= ref - 1e-9 or ours > 0.2, (s_plate, z_plate, hand)

@@ -26,7 +26,9 @@ electrode) is centred over the arm. Its distance to the arm is the shortest
 distance from the plate rectangle to the surface: straight down to the highest
 surface point under the footprint, or diagonally to a knot outside it (the
 fringe field sees the fist's top edge before the plate is over it). Negative
-means the plate is pressed into the surface by that much.
+means the plate is pressed into the surface by that much. More than 20 cm above
+the arm's highest point (transit, baseline: no sensor reads anything there) the
+distance is that height, which is a lower bound of the true distance.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ HALF_PLATE = PLATE_LENGTH_M / 2.0
 WRIST_GAP_M = 0.02  # fist's back edge to the wrist's narrowest section
 SHOULDER_CAP_M = 0.08
 FRINGE_M = 0.10  # knots further than this outside the footprint cannot be nearest
+FAR_M = 0.20  # above the arm's highest point by more than this, the height is the distance
 
 
 class ArmSurface:
@@ -86,6 +89,7 @@ class ArmSurface:
             (self.z[i] - self.z[i - 1]) / (self.s[i] - self.s[i - 1]) for i in range(1, self._n)
         ]
         self._slope = (0.0, *slopes)
+        self._z_max = max(self.z)
 
     def height(self, s: float, hand: float = 0.0) -> float:
         """Top surface at ``s`` (−inf where there is no body) with hand offset ``hand``."""
@@ -132,6 +136,9 @@ class ArmSurface:
         lift = hand * self.lift
         rot = (hand - lift) / length  # surface offset = lift + rot·(L − s) for s < L
         zp = z_plate - lift  # plate height over the lifted (not yet rotated) arm
+        far = zp - self._z_max - (rot * length if rot > 0.0 else 0.0)
+        if far > FAR_M:  # well above the arm's highest point: nothing to resolve
+            return far
         best = math.inf
         # straight down to the footprint's ends (inside the body)
         if 0.0 <= lo <= end:

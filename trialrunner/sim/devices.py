@@ -223,9 +223,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
         counts = int(raw + 0.5) if raw > 0.0 else 0
         return counts if counts < sensing.FDAT_MAX else sensing.FDAT_MAX
 
-    def _sample(self, t: float) -> bool:
-        if not self._open:
-            return False
+    def _sample(self, t: float) -> bool:  # the sampler stops calling it on close
         if self._faults.next_t <= t:
             for kind, _ in self._faults.due(t):
                 if kind == "stop":
@@ -277,9 +275,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
     def _close_device(self) -> None:
         self._sampler.stop()
 
-    def _sample(self, t: float) -> bool:
-        if not self._open:
-            return False
+    def _sample(self, t: float) -> bool:  # the sampler stops calling it on close
         spike = 0.0
         if self._faults.next_t <= t:
             for kind, value in self._faults.due(t):
