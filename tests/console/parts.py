@@ -19,9 +19,10 @@ from typing import Any
 import yaml
 
 from trialrunner.clock import SimClock
-from trialrunner.console.flow import OperatorFlow, SessionStatus
+from trialrunner.console.flow import OperatorFlow
 from trialrunner.console.keys import decode
 from trialrunner.console.prompts import Bridge
+from trialrunner.console.status import SessionStatus
 from trialrunner.devices.base import RobotAdapter
 from trialrunner.engine.streams import Streams
 from trialrunner.params import SafetyLimits, SensorModel

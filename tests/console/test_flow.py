@@ -8,8 +8,9 @@ import threading
 import pytest
 import yaml
 
-from trialrunner.console.flow import OperatorFlow, SessionStatus
+from trialrunner.console.flow import OperatorFlow
 from trialrunner.console.session import Go
+from trialrunner.console.status import SessionStatus
 from trialrunner.protocol.model import Protocol
 from trialrunner.protocol.plan import plan_session
 from trialrunner.types import StopReason

@@ -25,10 +25,10 @@ from rich.console import Console, RenderableType
 from rich.live import Live
 from rich.text import Text
 
-from trialrunner.console.flow import SessionStatus
 from trialrunner.console.keys import Key, KeyReader, Kind, is_halt
 from trialrunner.console.prompts import Bridge, Prompt, TextEntry
 from trialrunner.console.session import LiveTap
+from trialrunner.console.status import SessionStatus
 from trialrunner.console.view import Glyphs, Snapshot, live_screen, prompt_screen, status_line
 from trialrunner.engine import Engine
 

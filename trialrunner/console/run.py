@@ -31,12 +31,13 @@ from rich.text import Text
 
 from trialrunner.clock import Clock, WallClock
 from trialrunner.console.app import Labels, LiveUI
-from trialrunner.console.flow import ConsoleOutcomes, ConsoleScene, OperatorFlow, SessionStatus
+from trialrunner.console.flow import ConsoleOutcomes, ConsoleScene, OperatorFlow
 from trialrunner.console.keys import KeyReader, Kind
 from trialrunner.console.pacing import RehearsalClock
 from trialrunner.console.preflight import RigReport, check_rig, consent_refusal
 from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import OperatorSession
+from trialrunner.console.status import SessionStatus
 from trialrunner.devices.base import DeviceError
 from trialrunner.dryrun import SimScene, derive_seed, sim_participant, sim_world
 from trialrunner.engine.scene import NoScene

@@ -93,10 +93,6 @@ class OperatorSession(Session):
         attempts = self.state.attempts
         return sum(1 for t in self.plan.trials if not needs_attempt(t, attempts.get(t.index, [])))
 
-    @property
-    def redo_pending(self) -> bool:
-        return bool(self._redo)
-
     # ---- the hooks into Session.run -------------------------------------------------------
     def run(self, state: SessionState | None = None) -> list[AttemptResult]:
         self.state = state or SessionState()
