@@ -18,7 +18,6 @@ import dataclasses
 import re
 import secrets
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,15 +25,21 @@ from typing import Any
 
 from rich.console import Console
 from rich.panel import Panel
-from rich.table import Table
 from rich.text import Text
 
 from trialrunner.clock import Clock, WallClock
 from trialrunner.console.app import Labels, LiveUI
 from trialrunner.console.flow import ConsoleOutcomes, ConsoleScene, OperatorFlow
-from trialrunner.console.keys import KeyReader, Kind
+from trialrunner.console.keys import KeyReader
 from trialrunner.console.pacing import RehearsalClock
-from trialrunner.console.preflight import RigReport, check_rig, consent_refusal
+from trialrunner.console.preflight import check_rig, consent_refusal
+from trialrunner.console.printouts import (
+    confirm_start,
+    print_attempts,
+    print_plan,
+    print_report,
+    print_summary,
+)
 from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import OperatorSession
 from trialrunner.console.status import SessionStatus
@@ -306,7 +311,7 @@ class LiveRun:
         """Rig check, plan, the operator's go; False (and ``code``) if not starting."""
         self.console.print("Rig check (about 1 s) ...")
         report = check_rig(rt, self.p.loaded.protocol.safety.force_limit_n)
-        _print_report(self.console, report)
+        print_report(self.console, report)
         if not report.ok:
             self.console.print(
                 Text(
@@ -316,8 +321,8 @@ class LiveRun:
             )
             self.code = EXIT_REFUSED
             return False
-        _print_plan(self.console, self.p.plan, state)
-        if not _confirm_start(self.console, self.keys):
+        print_plan(self.console, self.p.plan, state)
+        if not confirm_start(self.console, self.keys):
             self.console.print("Not started. Nothing was written.")
             return False
         return True
@@ -393,8 +398,8 @@ def _finish(
                 border_style="bold",
             )
         )
-    _print_attempts(console, session)
-    _print_summary(console, folder)
+    print_attempts(console, session)
+    print_summary(console, folder)
     console.print(f"Files: {folder}/ (journal.jsonl, session.json, one .mcap per attempt)")
     if session.ended_early or error is not None:
         console.print(
@@ -425,82 +430,3 @@ def _print_header(console: Console, p: Prepared, simulated: bool) -> None:
             f"Consent: given on form version {who.consent.form_version} (required "
             f"{study.consent_form_version}): OK"
         )
-
-
-def _print_report(console: Console, report: RigReport) -> None:
-    table = Table(title="Rig check", title_justify="left", show_edge=False, pad_edge=False)
-    for col in ("check", "result", "value", "detail"):
-        table.add_column(col, no_wrap=col != "detail")
-    for c in report.checks:
-        table.add_row(c.name, "PASS" if c.ok else "FAIL", c.value, c.detail)
-    console.print(table)
-
-
-def _print_plan(console: Console, plan: Plan, state: SessionState | None) -> None:
-    table = Table(
-        title=f"Plan: {len(plan.trials)} trials (seed {plan.seed})",
-        title_justify="left",
-        show_edge=False,
-        pad_edge=False,
-    )
-    for col in ("block", "kind", "trials", "methods", "start heights (cm)"):
-        table.add_column(col)
-    blocks: dict[str, list[Any]] = {}
-    for t in plan.trials:
-        blocks.setdefault(t.block, []).append(t)
-    for block, trials in blocks.items():
-        methods = Counter(t.method or "sweep" for t in trials)
-        heights = sorted({t.start_height_cm for t in trials})
-        table.add_row(
-            block,
-            trials[0].kind,
-            str(len(trials)),
-            ", ".join(f"{m} ×{n}" for m, n in methods.items()),
-            ", ".join(f"{h:g}" for h in heights),
-        )
-    console.print(table)
-    if state is not None:
-        done = sum(1 for t in plan.trials if t.index in state.attempts)
-        console.print(f"Already run: {done} of {len(plan.trials)} planned trials.")
-
-
-def _confirm_start(console: Console, keys: KeyReader) -> bool:
-    console.print(
-        Text("Start the session?  [y] yes, start   [q] quit (nothing is written)", style="bold")
-    )
-    while True:
-        key = keys.keys.get()
-        if key.kind is Kind.EOF:
-            return False
-        if key.is_char("y"):
-            return True
-        if key.is_char("q") or key.is_char("n"):
-            return False
-
-
-def _print_attempts(console: Console, session: OperatorSession) -> None:
-    table = Table(title="Attempts this run", title_justify="left", box=None, pad_edge=False)
-    for col in ("trial", "att.", "block", "method", "start cm", "outcome", "stop", "by"):
-        table.add_column(col, no_wrap=True)
-    for r in session.results:
-        t = session.plan.trial(r.index)
-        table.add_row(
-            str(r.index),
-            str(r.attempt),
-            t.block,
-            t.method or "sweep",
-            f"{t.start_height_cm:g}",
-            r.outcome,
-            str(r.stop_reason),
-            r.answered_by,
-        )
-    console.print(table)
-
-
-def _print_summary(console: Console, folder: Path) -> None:
-    try:
-        from trialrunner.analysis.summary import render_summary, summarize_sessions
-    except ImportError:
-        console.print("(the study summary is not available in this installation)")
-        return
-    render_summary(summarize_sessions([folder]), console)

@@ -1,0 +1,97 @@
+"""What the console prints before and after the live view: the rig check, the plan,
+the start question, and at the end the attempts, the summary and where the files are."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
+
+from trialrunner.console.keys import KeyReader, Kind
+from trialrunner.console.preflight import RigReport
+from trialrunner.console.session import OperatorSession
+from trialrunner.protocol.plan import Plan
+from trialrunner.recording.journal import SessionState
+
+
+def print_report(console: Console, report: RigReport) -> None:
+    table = Table(title="Rig check", title_justify="left", show_edge=False, pad_edge=False)
+    for col in ("check", "result", "value", "detail"):
+        table.add_column(col, no_wrap=col != "detail")
+    for c in report.checks:
+        table.add_row(c.name, "PASS" if c.ok else "FAIL", c.value, c.detail)
+    console.print(table)
+
+
+def print_plan(console: Console, plan: Plan, state: SessionState | None) -> None:
+    table = Table(
+        title=f"Plan: {len(plan.trials)} trials (seed {plan.seed})",
+        title_justify="left",
+        show_edge=False,
+        pad_edge=False,
+    )
+    for col in ("block", "kind", "trials", "methods", "start heights (cm)"):
+        table.add_column(col)
+    blocks: dict[str, list[Any]] = {}
+    for t in plan.trials:
+        blocks.setdefault(t.block, []).append(t)
+    for block, trials in blocks.items():
+        methods = Counter(t.method or "sweep" for t in trials)
+        heights = sorted({t.start_height_cm for t in trials})
+        table.add_row(
+            block,
+            trials[0].kind,
+            str(len(trials)),
+            ", ".join(f"{m} ×{n}" for m, n in methods.items()),
+            ", ".join(f"{h:g}" for h in heights),
+        )
+    console.print(table)
+    if state is not None:
+        done = sum(1 for t in plan.trials if t.index in state.attempts)
+        console.print(f"Already run: {done} of {len(plan.trials)} planned trials.")
+
+
+def confirm_start(console: Console, keys: KeyReader) -> bool:
+    console.print(
+        Text("Start the session?  [y] yes, start   [q] quit (nothing is written)", style="bold")
+    )
+    while True:
+        key = keys.keys.get()
+        if key.kind is Kind.EOF:
+            return False
+        if key.is_char("y"):
+            return True
+        if key.is_char("q") or key.is_char("n"):
+            return False
+
+
+def print_attempts(console: Console, session: OperatorSession) -> None:
+    table = Table(title="Attempts this run", title_justify="left", box=None, pad_edge=False)
+    for col in ("trial", "att.", "block", "method", "start cm", "outcome", "stop", "by"):
+        table.add_column(col, no_wrap=True)
+    for r in session.results:
+        t = session.plan.trial(r.index)
+        table.add_row(
+            str(r.index),
+            str(r.attempt),
+            t.block,
+            t.method or "sweep",
+            f"{t.start_height_cm:g}",
+            r.outcome,
+            str(r.stop_reason),
+            r.answered_by,
+        )
+    console.print(table)
+
+
+def print_summary(console: Console, folder: Path) -> None:
+    try:
+        from trialrunner.analysis.summary import render_summary, summarize_sessions
+    except ImportError:
+        console.print("(the study summary is not available in this installation)")
+        return
+    render_summary(summarize_sessions([folder]), console)
