@@ -107,3 +107,39 @@ def test_resume_refuses_when_consent_was_withdrawn(tmp_path: Path) -> None:
     r.expect(r"not continued")
     assert r.wait_exit() == 1
     assert not any(e["event"] == "trial_start" for e in journal(folder))
+
+
+def test_pause_then_end_early_with_q(tmp_path: Path) -> None:
+    t = Term(run_args(tmp_path, PACE), cwd=tmp_path)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Next: trial 1 of 3")
+    t.send("\r")
+    t.expect(r"RUNNING along the arm")
+    t.send("p")
+    t.expect(r"PAUSE after this trial")
+    t.expect(r"Trial 1 attempt 1 ran to the end")
+    t.send("s")
+    t.expect(r"PAUSED between trials")
+    t.send("p")
+    t.expect(r"Next: trial 2 of 3")
+    t.send("q")
+    t.expect(r"End the session now\? 2 planned trial\(s\) have not run")
+    t.send("y")
+    t.expect(r"Why end early\?")
+    t.send("participant needed a break\r")
+    t.expect(r"The session is not finished")
+    assert t.wait_exit() == 0
+    entries = journal(session_dir(tmp_path))
+    assert [e["event"] for e in entries] == [
+        "session_start",
+        "trial_start",
+        "trial_end",
+        "deviation",
+    ]
+    dev = entries[-1]
+    assert (dev["kind"], dev["reason"], dev["remaining"]) == (
+        "end_early",
+        "participant needed a break",
+        2,
+    )
