@@ -111,6 +111,7 @@ def test_bad_input_is_named(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         cli("sensor", "stream", "--rig", str(rig), "--role", "capacitive")
     assert f"{rig}:9:" in str(info.value) and "capacitive.params.electrode" in str(info.value)
+    rig.write_text(rig.read_text().replace("electrode: 99", "electrode: 3"))
     with pytest.raises(InputError, match=r"force_torque\.driver"):
         cli("sensor", "stream", "--rig", str(rig), "--role", "force_torque")
     with pytest.raises(SystemExit) as exit_info:

@@ -452,7 +452,7 @@ class _Tracking:
         self._n = 0
 
     def add(self, t: float, error: float | None) -> None:
-        if error is not None and t >= self._from:
+        if error is not None and t >= self._from - 1e-9:  # float time: keep the boundary step
             self._sum += abs(error)
             self._n += 1
 
