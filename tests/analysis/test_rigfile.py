@@ -54,7 +54,7 @@ def test_flow_style_block_is_rewritten() -> None:
 def test_invalid_result_leaves_the_file_untouched(tmp_path: Path) -> None:
     rig = tmp_path / "rig.yaml"
     rig.write_text(SIM)
-    with pytest.raises(InputError, match="not valid"):
+    with pytest.raises(InputError, match=r"rig.yaml:[0-9]+:[0-9]+: calibration.alpha_cm"):
         write_calibration(rig, -1.0, 5.0, "bad")
     assert rig.read_text() == SIM
     assert [p.name for p in tmp_path.iterdir()] == ["rig.yaml"]  # no temporary left

@@ -17,9 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import ValidationError
 
 from trialrunner.errors import InputError, Problem
+from trialrunner.protocol.files import parse_file
 from trialrunner.rig import Rig
 
 _TOP = re.compile(r"^calibration\s*:(?P<rest>.*)$")
@@ -90,12 +90,7 @@ def write_calibration(rig_path: Path, alpha_cm: float, beta_counts: float, comme
             [Problem(str(rig_path), 0, 0, "", f"cannot read the rig: {exc}")]
         ) from None
     new = updated_text(text, {"alpha_cm": alpha_cm, "beta_counts": beta_counts}, comment)
-    try:
-        Rig.model_validate(yaml.safe_load(new))
-    except (yaml.YAMLError, ValidationError) as exc:
-        raise InputError(
-            [Problem(str(rig_path), 0, 0, "calibration", f"the updated rig is not valid: {exc}")]
-        ) from None
+    parse_file(Rig, new, str(rig_path))  # the strict loader: problems name their line
     fd, tmp = tempfile.mkstemp(prefix=f".{rig_path.name}.", dir=rig_path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:

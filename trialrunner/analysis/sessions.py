@@ -16,9 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from trialrunner.errors import InputError, Problem
+from trialrunner.protocol.loader import protocol_from_text
 
 ATTEMPT_FILE = re.compile(r"^trial-(?P<index>\d{3,})-a(?P<attempt>\d+)\.mcap$")
 MARKERS = ("session.json", "journal.jsonl")
@@ -60,13 +59,12 @@ class SessionFolder:
 
     def success_outcomes(self) -> frozenset[str]:
         """Outcomes the session's protocol counts as success (its copy in the folder)."""
-        try:
-            data = yaml.safe_load((self.path / "protocol.yaml").read_text(encoding="utf-8"))
-            answers = data["outcome_question"]["answers"]
-            found = frozenset(a["outcome"] for a in answers if a.get("success"))
-        except (OSError, yaml.YAMLError, KeyError, TypeError):
-            found = frozenset()
-        return found or frozenset({"success"})
+        path = self.path / "protocol.yaml"
+        try:  # the strict loader, as everywhere: YAML 1.2, validated
+            protocol = protocol_from_text(path.read_text(encoding="utf-8"), path).protocol
+        except (OSError, InputError):
+            return frozenset({"success"})
+        return frozenset(a.outcome for a in protocol.outcome_question.answers if a.success)
 
     def journal_ends(self) -> dict[tuple[int, int], dict[str, Any]]:
         """The journal's ``trial_end`` entry of each (index, attempt)."""
