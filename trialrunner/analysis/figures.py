@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from trialrunner.analysis.attempt import CM, AttemptStreams, FloatArray, control_start_s
 from trialrunner.analysis.calibration import Fit, Sweep
@@ -76,13 +77,23 @@ def _resample(t: FloatArray, y: FloatArray, grid: FloatArray) -> FloatArray:
     return np.asarray(out, dtype=np.float64)
 
 
+def _in_control(s: AttemptStreams, t: FloatArray) -> npt.NDArray[np.bool_]:
+    """Samples of the control phase: from the first control step to one period after
+    the last (the approach before and the retreat after are not the trial)."""
+    if not s.ctrl_t.size:
+        return np.zeros(t.shape, dtype=bool)
+    period = float(np.median(np.diff(s.ctrl_t))) if s.ctrl_t.size > 1 else 0.0
+    inside: npt.NDArray[np.bool_] = (t >= s.ctrl_t[0]) & (t <= s.ctrl_t[-1] + period)
+    return inside
+
+
 def _height_curve(
     entry: dict[str, Any], s: AttemptStreams, grid_cm: FloatArray
 ) -> FloatArray | None:
     t0 = control_start_s(s)
     if t0 is None or s.ee_t.size < 2:
         return None
-    keep = s.ee_t >= t0
+    keep = _in_control(s, s.ee_t)
     x = (s.ee_x_m[keep] - np.interp(t0, s.ee_t, s.ee_x_m)) / CM
     z = (s.ee_z_m[keep] - np.interp(t0, s.ee_t, s.ee_z_m)) / CM + float(entry["start_height_cm"])
     order = np.argsort(x, kind="stable")
@@ -137,7 +148,8 @@ def estimated_distance(trials: Sequence[Labelled], path: Path) -> Path | None:
         for _, s in group:
             t0 = control_start_s(s)
             if t0 is not None:
-                curves.append(_resample(s.cap_t - t0, s.cap_distance_m / CM, grid))
+                run = _in_control(s, s.cap_t)
+                curves.append(_resample(s.cap_t[run] - t0, s.cap_distance_m[run] / CM, grid))
             desired = desired or s.nested("controller", "d_desired_cm")
         if curves:
             _band(
@@ -163,15 +175,15 @@ def tilt_trial(trial: Labelled, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7.0, 4.2))
     t0 = control_start_s(s) or 0.0
     z0 = float(np.interp(t0, s.ee_t, s.ee_z_m)) if s.ee_t.size else 0.0
-    ee = s.ee_t >= t0  # the control phase only: the approach is not the trial
+    ee = _in_control(s, s.ee_t)
     ax.plot(s.ee_t[ee] - t0, (s.ee_z_m[ee] - z0) / CM, color="tab:blue", label="end effector")
     if s.cap_t.size and s.ee_t.size:
-        cap = s.cap_t >= t0
+        cap = _in_control(s, s.cap_t)
         ee_at_cap = np.interp(s.cap_t[cap], s.ee_t, s.ee_z_m)
         arm = (ee_at_cap - s.cap_distance_m[cap] - z0) / CM
         label = "arm (ee − estimated distance)"
         ax.plot(s.cap_t[cap] - t0, arm, color="tab:orange", lw=1.0, label=label)
-    truth = s.truth_t >= t0
+    truth = _in_control(s, s.truth_t)
     if truth.any() and np.isfinite(s.truth_arm_z_m[truth]).any():
         y = (s.truth_arm_z_m[truth] - z0) / CM
         ax.plot(s.truth_t[truth] - t0, y, color="k", lw=0.8, ls="--", label="arm (simulator truth)")
