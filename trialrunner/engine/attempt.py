@@ -124,7 +124,7 @@ class Engine:
             self._retreat(clear_z)
         self._set_phase("ended")
         ended = self.clock.now()
-        contacts = self.streams.end(ended)
+        contacts = self.streams.close_contacts(ended)
         stop = self.monitor.stopped
         answer = self._outcome(trial, attempt, stop, truth)
         result = AttemptResult(
@@ -143,9 +143,8 @@ class Engine:
             truth_outcome=truth,
             note=answer.note,
         )
-        self.streams.recorder = recorder  # the end marker still belongs to this file
-        self._write_marker("end", trial, attempt, result)
-        self.streams.end(ended)
+        self._write_marker("end", trial, attempt, result)  # after the answer, in this file
+        self.streams.detach()
         return result
 
     def _outcome(
@@ -429,7 +428,7 @@ class Engine:
         if result is not None:
             msg["result"] = result.to_json()
             msg["contacts"] = [_contact_json(c) for c in result.contacts]
-        self.streams.write("/trial", self._t, msg)
+        self.streams.write("/trial", self.clock.now(), msg)
 
     def _on_stop(self, stop: SafetyStop) -> None:
         level = 3 if stop.reason is StopReason.OPERATOR else 4

@@ -80,12 +80,15 @@ class Streams:
         self._contact_peak = 0.0
         self.live = LiveView()
 
-    def end(self, t: float) -> list[ContactEvent]:
-        """Close an open contact at ``t`` and detach the recorder."""
+    def close_contacts(self, t: float) -> list[ContactEvent]:
+        """Close a contact still open at ``t``; the attempt's contact events."""
         if self._contact_start is not None:
             self._close_contact(t)
-        self.recorder = NullRecorder()
         return list(self.live.contacts)
+
+    def detach(self) -> None:
+        """The attempt is over: samples from now on belong to no recording."""
+        self.recorder = NullRecorder()
 
     def start_baseline(self, samples: int) -> None:
         self.baseline = Baseline(samples)
