@@ -169,7 +169,6 @@ class Engine:
         if not self._prepare(above, start):
             return
         params = ControllerParams.from_spec(trial.controller)
-        assert trial.law is not None
         self._control_loop(trial, params, start, (w.lead_in_cm + participant.arm_length_cm) * CM)
 
     def _prepare(self, above: Pose, start: Pose) -> bool:
@@ -190,7 +189,9 @@ class Engine:
         self, trial: PlannedTrial, params: ControllerParams, start: Pose, length_m: float
     ) -> None:
         self._set_phase("running")
-        law = make_law(trial.law or "fixed_height", params)
+        if trial.law is None:
+            raise ValueError(f"trial {trial.index} has no control law")
+        law = make_law(trial.law, params)
         k = max(1, round(self.config.log_rate_hz / params.rate_hz))
         dt = params.period_s / k
         self._tracking = _Tracking(params.settling_s, self._t)
