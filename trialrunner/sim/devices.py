@@ -20,7 +20,7 @@ advances once for both).
   is 1/16 N) and a ``sequence`` counter.
 - ``SimRobot``: forwards targets to the world's manipulator; ``pose()`` is the
   measured pose; ``halt()`` holds the measured position at once. Every target is
-  kept in ``commands`` and every halt time in ``halts``.
+  kept in ``commands`` as ``(t, target)`` and every halt time in ``halts``.
 
 Fault injection for stop-path tests (times on the session clock):
 ``SimForceTorqueSensor.inject("stop" | "spike" | "error", at_t, value)``,
