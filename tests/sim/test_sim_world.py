@@ -232,3 +232,14 @@ def test_arm_stays_put_after_a_trial_until_the_robot_is_clear(rig: Rig, protocol
     assert float(w.truth()["distance_m"]) > 0.0
     rig.move_gated(x, w.fist_y, w.fist_top + 0.25)
     assert abs(float(w.truth()["hand_offset_m"])) < 0.04  # back at the mark (± hold error)
+
+
+def test_truth_is_strict_json_everywhere(rig: Rig, still: PlannedTrial) -> None:
+    import json
+
+    w = rig.world
+    w.begin_trial(still, 2)
+    for x in (w.fist_x - 0.4, w.fist_x - 0.05, w.fist_x + 0.3, w.fist_x + 1.2):
+        rig.move_gated(x, w.fist_y, w.fist_top + 0.3)
+        json.dumps(w.truth(), allow_nan=False)  # no NaN or infinity, wherever the plate is
+    json.dumps(w.end_trial().to_dict(), allow_nan=False)

@@ -235,7 +235,7 @@ class SimWorld:
         self._max_force = 0.0
         self._max_pen = 0.0
         self._contact_s = 0.0
-        self._min_gap = math.inf
+        self._min_gap = self._gap
 
     # ---- physics ------------------------------------------------------------------
 
@@ -408,6 +408,8 @@ class SimWorld:
             self._advance(self.clock.now())
             x, y, z = self.robot.position()
             s = x - self.fist_x
+            # under the plate centre; beyond either end of the arm, at that end
+            s = min(max(s, 0.0), self.arm.end)
             height = self.arm.height(s, self._hand) - self._drop
             fx, fy, fz = self._interaction()
             return {
@@ -416,7 +418,7 @@ class SimWorld:
                 "plate_x_m": x,
                 "plate_y_m": y,
                 "plate_z_m": z,
-                "arm_height_m": self.fist_top + height if math.isfinite(height) else math.nan,
+                "arm_height_m": self.fist_top + height,
                 "hand_offset_m": self._hand,
                 "fist_top_m": self.fist_top + self._hand - self._drop,
                 "garment_state": "none" if self._garment is None else self._state,
