@@ -22,7 +22,8 @@ Definitions (all recomputable from the MCAP topics of issue 4):
   its first frame to the first frame at or above the threshold (or the last frame);
   its peak force is the largest |F| of ``/ft`` samples within it.
 - tracking error: mean and RMS of |d_measured − d_desired| over ``/controller`` steps
-  after settling, and the fraction of those steps within ±1 cm; in dry runs also
+  after settling, and the fraction of those steps within ±1 cm (the steps are evenly
+  spaced at the controller rate, so it is the fraction of time); in dry runs also
   against the simulator's ``/sim/truth`` ``true_distance_m`` over the same window.
 """
 
@@ -159,9 +160,11 @@ def contact_events(s: AttemptStreams) -> list[ContactEvent]:
 
 
 def _settled(s: AttemptStreams, t: FloatArray) -> npt.NDArray[np.bool_]:
+    """After the settling window; a step exactly at its end counts (1 µs tolerance for
+    the float seconds, so whether it counts never depends on rounding)."""
     t0 = control_start_s(s)
     settling = float(s.nested("controller", "settling_s") or 0.0)
-    return np.zeros(t.shape, bool) if t0 is None else t >= t0 + settling
+    return np.zeros(t.shape, bool) if t0 is None else t >= t0 + settling - 1e-6
 
 
 def _error_stats(err_m: FloatArray) -> dict[str, float | None]:

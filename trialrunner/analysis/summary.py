@@ -35,7 +35,8 @@ from trialrunner.analysis.streams import streams_from_recording
 __all__ = ["FORMAT", "render_summary", "summarize_sessions"]
 
 FORMAT = "trialrunner.summary/1"
-TOPICS = ("/trial", "/ft", "/capacitance", "/controller", "/ee_pose", "/sim/truth")
+TOPICS = ("/trial", "/ft", "/capacitance", "/controller", "/sim/truth")
+LAZY = ("/ee_pose",)  # the summary needs 3 poses of each attempt (distance along the arm)
 ANALYSED_KINDS = ("trial", "demo")
 CONDITION_ORDER = ("static", "tilt", "long-sleeve", "cardigan")
 Entry = dict[str, Any]
@@ -44,7 +45,7 @@ Entry = dict[str, Any]
 def _trial_entry(
     session: SessionFolder, index: int, attempt: int, path: Path, success: frozenset[str]
 ) -> Entry:
-    rec = load_recording(path, TOPICS)
+    rec = load_recording(path, TOPICS, lazy=LAZY)
     streams = streams_from_recording(rec)
     summary = summarize_attempt(streams)
     journal = session.journal_ends().get((index, attempt))
@@ -52,7 +53,7 @@ def _trial_entry(
         # The file was cut before its end marker; the journal knows how it ended.
         summary["outcome"] = journal.get("outcome") or summary["outcome"]
         summary["stop_reason"] = journal.get("stop_reason") or summary["stop_reason"]
-    spec = streams.spec
+    spec = streams.spec or session.planned(index)  # a file torn before its start marker
     dressing = summary["outcome"] not in DRESSING_FAILURES
     return {
         "participant": session.participant(),
@@ -95,6 +96,11 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         "journal_torn": s.journal_torn,
         "attempts_n": len(trials),
         "torn_files": [t["file"] for t in trials if t["torn"]],
+        "missing_files": sorted(
+            str(e["file"])
+            for e in s.journal_ends().values()
+            if e.get("file") and not (s.path / str(e["file"])).is_file()
+        ),
         "protocol_sha256": s.manifest.get("protocol_sha256"),
     }
 
@@ -260,6 +266,8 @@ def _study(participants: list[Entry]) -> Entry:
         "tracking": tracking,
         "contacts": {
             "contact_count": _mean_sd(c["contact_count"] for c in contacts),
+            "attempts_n": sum(c["attempts_n"] for c in contacts),
+            "contact_total_count": sum(c["contact_count"] for c in contacts),
             "contact_max_duration_s": max(
                 (c["contact_max_duration_s"] for c in contacts if c["contact_max_duration_s"]),
                 default=None,

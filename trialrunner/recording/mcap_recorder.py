@@ -6,6 +6,8 @@ only the writer thread ever touches the ``mcap`` Writer or the file. Crash safet
 comes from flushing: the open chunk is closed and written at least every
 ``flush_interval_s`` of session time *and* of wall time (so a kill loses at most
 that much), and fsync'ed every ``flush_interval_s`` of wall time and on ``flush()``.
+In simulated time (``wall_clock_chunks=False``) chunks close on session time only,
+so the same inputs give a byte-identical file.
 
 Failure is loud, never a silent drop: if the queue is full or the writer thread has
 failed (disk full, no permission), ``write``/``flush``/``close`` raise
@@ -21,8 +23,6 @@ the same bytes (NaN and infinity, which JSON lacks, become null);
 from __future__ import annotations
 
 import contextlib
-import json
-import math
 import os
 import threading
 import time
@@ -37,6 +37,8 @@ from mcap.writer import CompressionType, Writer
 
 from trialrunner import __version__
 from trialrunner.recording.base import Recorder, RecorderError
+from trialrunner.recording.durable import fsync_dir
+from trialrunner.recording.jsonenc import encode_message
 from trialrunner.recording.provenance import recorder_metadata
 from trialrunner.recording.topics import RECORDER, topic_spec
 
@@ -54,56 +56,7 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 _POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
 _WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
 _JOIN_TIMEOUT_S = 30.0
-
-
-def _not_json(value: object) -> Any:
-    raise TypeError(f"{type(value).__name__} is not JSON-serializable")
-
-
-def _make_encoder() -> Callable[[Any], str]:
-    """Sorted keys, no spaces, no NaN. The C encoder built once is ~25 % faster than
-    ``JSONEncoder.encode``, which rebuilds it per call; the output is identical."""
-    c_make_encoder = getattr(json.encoder, "c_make_encoder", None)
-    if c_make_encoder is None:  # an interpreter without the C accelerator
-        return json.JSONEncoder(separators=(",", ":"), sort_keys=True, allow_nan=False).encode
-    iterencode = c_make_encoder(
-        None,  # no cycle check: messages are trees (a cycle raises RecursionError)
-        _not_json,
-        json.encoder.encode_basestring_ascii,
-        None,  # no indent
-        ":",
-        ",",
-        True,  # sort_keys
-        False,  # skipkeys
-        False,  # allow_nan
-    )
-    join = "".join
-    return lambda message: join(iterencode(message, 0))
-
-
-_encode = _make_encoder()
-
-
-def _finite(value: Any) -> Any:
-    """``value`` with every NaN or infinity replaced by None (JSON has neither)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
-
-
-def encode_message(message: Mapping[str, Any]) -> bytes:
-    """Deterministic JSON bytes of a message: sorted keys, no spaces, and NaN or
-    infinity (an unknown value, e.g. a pose a failed adapter cannot report) as null.
-
-    Raises TypeError for a value JSON cannot hold and RecursionError for a cycle."""
-    try:
-        return _encode(message).encode()
-    except ValueError:  # a non-finite float: the rare path re-encodes a cleaned copy
-        return _encode(_finite(message)).encode()
+_START_TIMEOUT_S = 10.0  # header, metadata, attachments and the first fsync
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,7 +70,16 @@ class RecorderStats:
 
 
 class McapRecorder(Recorder):
-    """Record topics to ``path`` (created; an existing file is never overwritten)."""
+    """Record topics to ``path`` (created; an existing file is never overwritten).
+
+    ``to_ns`` maps session time (s) to log time (ns): the session clock's ``to_ns``.
+    ``metadata`` records and ``attachments`` (name, media type, bytes) are written
+    first, with this recorder's own ``recorder`` record. ``queue_size`` bounds what
+    may wait for the writer; ``flush_interval_s`` bounds what a kill loses.
+    ``max_wait_s`` > 0 lets a producer wait for room (simulated time only) and
+    ``wall_clock_chunks=False`` makes chunking depend on session time alone;
+    ``SessionStore.open_recorder`` sets both from the clock.
+    """
 
     def __init__(
         self,
@@ -132,6 +94,7 @@ class McapRecorder(Recorder):
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         start_t: float = 0.0,
         max_wait_s: float = 0.0,
+        wall_clock_chunks: bool = True,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}")
@@ -146,6 +109,9 @@ class McapRecorder(Recorder):
         # waits (up to max_wait_s) for the queue to drain to a quarter. Live sessions
         # keep 0, so a sensor callback never waits on the disk.
         self._max_wait = max_wait_s
+        # False in simulated time: chunks then close on session time only, so the same
+        # inputs give the same file, byte for byte (the fsync stays on wall time).
+        self._wall_clock_chunks = wall_clock_chunks
         self._high_water = queue_size if max_wait_s <= 0 else max(1, queue_size // 2)
         self._low_water = max(0, queue_size // 4)
         self._interval = flush_interval_s
@@ -178,7 +144,9 @@ class McapRecorder(Recorder):
             target=self._run, name=f"mcap-writer:{self.path.name}", daemon=True
         )
         self._thread.start()
-        self._started.wait()
+        if not self._started.wait(_START_TIMEOUT_S):
+            self._unavailable = self._closed = self._stop = True
+            raise RecorderError(f"cannot start recording {self.path}: the disk did not respond")
         if self._error is not None:
             self._thread.join()
             self._closed = True
@@ -318,12 +286,16 @@ class McapRecorder(Recorder):
                 "compression": self._compression,
                 "queue_size": str(self._queue_size),
                 "flush_interval_s": repr(self._interval),
+                "chunks_close_on": "session and wall time"
+                if self._wall_clock_chunks
+                else "session time",
             },
         )
         log_time = self._to_ns(self._start_t)
         for name, media_type, data in self._attachments:
             writer.add_attachment(0, log_time, name, media_type, data)
         self._sync(writer)
+        fsync_dir(self.path.parent)  # the new file's name survives a power cut too
         return writer
 
     def _loop(self, writer: Writer) -> None:
@@ -357,7 +329,7 @@ class McapRecorder(Recorder):
                     next_log_flush = t + interval
                 n += 1
                 if n % _WALL_CHECK_EVERY == 0 and time.monotonic() >= next_wall_flush:
-                    self._sync(writer)
+                    self._periodic(writer)
                     next_wall_flush = time.monotonic() + interval
             self._last_t = max(self._last_t, last_t)
             if flush_target > self._flush_done:
@@ -369,7 +341,7 @@ class McapRecorder(Recorder):
             if stopping:
                 return
             if time.monotonic() >= next_wall_flush:
-                self._sync(writer)
+                self._periodic(writer)
                 next_wall_flush = time.monotonic() + interval
             if not queue:
                 time.sleep(_POLL_S)
@@ -381,6 +353,15 @@ class McapRecorder(Recorder):
             spec.schema_name, "jsonschema", encode_message(spec.json_schema)
         )
         return int(writer.register_channel(topic, "json", schema_id))
+
+    def _periodic(self, writer: Writer) -> None:
+        """The wall-clock flush: close the chunk and fsync, or (chunking on session time
+        only, for byte-identical files in simulated time) fsync what is written."""
+        if self._wall_clock_chunks:
+            self._sync(writer)
+        else:
+            self._file.flush()
+            os.fsync(self._file.fileno())
 
     def _sync(self, writer: Writer) -> None:
         writer.flush()  # type: ignore[no-untyped-call]
