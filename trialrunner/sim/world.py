@@ -4,10 +4,11 @@ Robot frame (REP 103, metres): the fist top is at (fist_x, fist_y, fist_height)
 = (workcell.fist_x_cm, workcell.fist_y_cm, participant.fist_height_cm) / 100,
 and the arm runs along +x from the fist to the shoulder at fist_x + arm length.
 Each trial the participant places the fist at the mark with an error of
-``Body.hold_sd_m`` (s.d. 0.5–1 cm) once the robot is 20 cm or more above the mark
-(until then the arm stays where the last trial left it: nobody moves an arm into
-a robot), holds it there, and moves as the trial's motion profile says
-(``motion.py``) once the robot, having been clear, starts pulling along the arm.
+``Body.hold_sd_m`` (s.d. 0.5–1 cm) once the robot is 20 cm (or 0.8 of the rig's
+clearance, if less) above the mark (until then the arm stays where the last trial
+left it: nobody moves an arm into a robot), holds it there, and moves as the
+trial's motion profile says (``motion.py``) once the robot, having been clear,
+starts pulling along the arm.
 Pressed on by the plate for more than a reaction time (0.3 s, ≥ 2 mm ≈ 3 N), the
 participant pulls the whole arm down and away until it is 1 cm clear.
 
@@ -126,6 +127,8 @@ class SimWorld:
         self.fist_y = workcell.fist_y_cm * CM
         self.fist_top = participant.entry.fist_height_cm * CM
         self.arm = ArmSurface(self.body)
+        # the fist is re-placed once the robot is this high (below the rig's clearance)
+        self._place_clearance = min(PLACE_CLEARANCE_M, 0.8 * workcell.clearance_cm * CM)
         self._lock = threading.Lock()  # devices on threads (wall clock) query concurrently
         self._t = clock.now()
         home = (
@@ -278,7 +281,7 @@ class SimWorld:
         m = self._motion
         r = self.robot
         x, _, z = r.position()
-        if self._placement is not None and z - self.fist_top > PLACE_CLEARANCE_M:
+        if self._placement is not None and z - self.fist_top > self._place_clearance:
             self._hold, self._placement = self._placement, None
             self._drop = 0.0
         if (
