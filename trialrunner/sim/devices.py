@@ -192,6 +192,9 @@ class SimCapacitiveSensor(CapacitiveSensor):
         self._drift_phase = rng.uniform(0.0, 2.0 * math.pi)
         self._drift_w = 2.0 * math.pi / sensing.DRIFT_PERIOD_S
         self._dc = 0.0
+        self._n = 0
+        self._drift = sensing.DRIFT_COUNTS * math.sin(self._drift_phase)
+        self._baseline = self.params.baseline_counts
         self._frozen: int | None = None
         self._last = int(self.params.baseline_counts)
         self._faults = _Faults()
@@ -215,11 +218,18 @@ class SimCapacitiveSensor(CapacitiveSensor):
 
     def read_counts(self, t: float) -> int:
         """The FDAT the board would report at ``t`` (advances the filter and noise)."""
-        dc = self.model.delta_c(self.world.sensing_gap(t))
+        m = self.model
+        d = self.world.sensing_gap(t)
+        dc = m.alpha / (d + m.d0) - m.beta  # CapacitanceModel.delta_c, inlined (hot path)
+        if dc < 0.0:
+            dc = 0.0
         self._dc += (dc - self._dc) * self._lpf
-        p = self.params
-        drift = sensing.DRIFT_COUNTS * math.sin(self._drift_w * t + self._drift_phase)
-        raw = p.baseline_counts + drift - self._dc + self._noise.next(self._gauss.next())
+        self._n += 1
+        if self._n & 63 == 0:  # the drift is slow (5 min): update it every 64 frames
+            self._drift = sensing.DRIFT_COUNTS * math.sin(self._drift_w * t + self._drift_phase)
+        noise = self._noise
+        noise.value = noise.a * noise.value + noise.b * self._gauss.next()
+        raw = self._baseline + self._drift - self._dc + noise.value
         counts = int(raw + 0.5) if raw > 0.0 else 0
         return counts if counts < sensing.FDAT_MAX else sensing.FDAT_MAX
 

@@ -49,11 +49,12 @@ from trialrunner.sim.arm import ArmSurface
 from trialrunner.sim.manipulator import Manipulator
 from trialrunner.sim.motion import HandMotion
 from trialrunner.sim.participants import SimParticipant
-from trialrunner.sim.sensing import effective_gap
+from trialrunner.sim.sensing import COTTON_EPS_R
 
 CM = 0.01
 G = 9.81
 MAX_STEP_S = 0.01
+_EVOLVING = (gm.HELD, gm.ENTERED)  # garment states that still change with the motion
 MIN_STEP_S = 1e-6
 TOOL_MASS_KG = 0.45
 SKIN_STIFFNESS_N_M = 1500.0
@@ -258,15 +259,17 @@ class SimWorld:
                 self._t = t
             self.robot.advance(dt)
             self._update_geometry()
-            if self._garment is not None:
+            if self._garment is not None and self._state in _EVOLVING:
                 self._update_garment()
-            if self._gap < 0.0:
-                self._contact_s += dt
-                if -self._gap > self._max_pen:
-                    self._max_pen = -self._gap
-            self._withdraw(dt)
-            if self._gap < self._min_gap:
-                self._min_gap = self._gap
+            gap = self._gap
+            if gap < self._min_gap:
+                self._min_gap = gap
+            if gap < WITHDRAW_CLEAR_M or self._pressed_s:  # touching, or just was
+                if gap < 0.0:
+                    self._contact_s += dt
+                    if -gap > self._max_pen:
+                        self._max_pen = -gap
+                self._withdraw(dt)
 
     def _withdraw(self, dt: float) -> None:
         """A participant pressed on by the plate pulls the arm down and away."""
@@ -385,7 +388,9 @@ class SimWorld:
         with self._lock:
             if t - self._t >= MIN_STEP_S:
                 self._advance(t)
-            return effective_gap(self._gap, self._thickness)
+            gap = self._gap
+            # effective_gap(), inlined: the air gap plus the clothing's dielectric share
+            return (gap if gap > 0.0 else 0.0) + self._thickness / COTTON_EPS_R
 
     def command(self, t: float, x: float, y: float, z: float) -> None:
         with self._lock:
