@@ -46,7 +46,7 @@ from trialrunner.console.status import SessionStatus
 from trialrunner.devices.base import DeviceError
 from trialrunner.dryrun import SimScene, derive_seed, sim_participant, sim_world
 from trialrunner.engine.scene import NoScene
-from trialrunner.errors import InputError
+from trialrunner.errors import InputError, SessionError
 from trialrunner.participant import SIM_ID_PATTERN, Participant
 from trialrunner.protocol.loader import (
     LoadedProtocol,
@@ -390,8 +390,11 @@ def _finish(
         console.print(
             Panel(
                 Text(
-                    f"The session stopped on an error: {error!r}\nThe robot was "
-                    "halted. The journal is resumable.",
+                    # a SessionError says what happened and what to do; anything else is a bug
+                    str(error)
+                    if isinstance(error, SessionError)
+                    else f"The session stopped on an internal error: {error!r}\nThe robot "
+                    "was halted. The journal is resumable.",
                     style="bold",
                 ),
                 title="SESSION ERROR",
