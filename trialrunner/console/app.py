@@ -84,7 +84,11 @@ class LiveUI:
         """Ctrl-C, SIGTERM and SIGHUP interrupt the session instead of killing it."""
 
         def handler(signum: int, frame: FrameType | None) -> None:
-            self.interrupt(f"{signal.Signals(signum).name}: the session was interrupted")
+            # A handler runs between two bytecodes of this thread, which may hold the
+            # monitor's lock right now (an SSH drop brings SIGHUP and EOF together):
+            # halting from a fresh thread cannot deadlock, and starts at once.
+            detail = f"{signal.Signals(signum).name}: the session was interrupted"
+            threading.Thread(target=self.interrupt, args=(detail,), daemon=True).start()
 
         wanted = [signal.SIGINT, signal.SIGTERM] + (
             [signal.SIGHUP] if hasattr(signal, "SIGHUP") else []
