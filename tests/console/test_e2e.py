@@ -131,3 +131,10 @@ def test_outcomes_are_the_operators_answers(driven: tuple[Path, int, str]) -> No
         (2, 1): ("caught", "operator"),
         (3, 1): ("missed", "operator"),
     }
+
+
+def test_the_recording_carries_the_operators_answer(driven: tuple[Path, int, str]) -> None:
+    folder, _, _ = driven
+    markers = [m for _, _, m in read_messages(folder / "trial-002-a1.mcap", ["/trial"])]
+    end = next(m for m in markers if m["marker"] == "end")
+    assert (end["outcome"], end["answered_by"], end["attempt"]) == ("caught", "operator", 1)
