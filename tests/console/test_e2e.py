@@ -92,8 +92,11 @@ def test_halt_mid_trial_is_journaled_as_an_operator_abort(driven: tuple[Path, in
 
 def test_note_is_in_the_journal_and_the_recording(driven: tuple[Path, int, str]) -> None:
     folder, _, _ = driven
-    notes = [e for e in journal(folder) if e["event"] == "note"]
+    entries = journal(folder)
+    notes = [e for e in entries if e["event"] == "note" and "kind" not in e]
     assert [n["text"] for n in notes] == ["sleeve looked twisted"]
+    acks = [e for e in entries if e.get("kind") == "stop_acknowledged"]
+    assert [a["stop_reason"] for a in acks] == ["operator"]
     note = notes[0]
     assert (note["index"], note["attempt"], note["during_trial"]) == (1, 1, True)
     events = list(read_messages(folder / "trial-001-a1.mcap", ["/events"]))

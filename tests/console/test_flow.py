@@ -28,6 +28,12 @@ def test_a_latched_stop_is_acknowledged_before_the_next_go(rig: Rig) -> None:
     op.finish()
     assert op.seen == ["Acknowledge the stop", "Ready?"]
     assert rig.engine.monitor.stopped is None
+    (ack,) = rig.session.entries
+    assert (ack["event"], ack["kind"], ack["stop_reason"]) == (
+        "note",
+        "stop_acknowledged",
+        "force_limit",
+    )
 
 
 def test_a_halt_while_the_ready_prompt_is_open_needs_acknowledging(rig: Rig) -> None:
@@ -62,8 +68,9 @@ def test_declining_to_end_goes_on(rig: Rig) -> None:
 
 def test_p_during_a_trial_pauses_before_the_next(rig: Rig) -> None:
     rig.status.pause_requested = True
-    op = rig.operator([("Paused", b"n"), ("Note", b"gown re-folded\r"), ("Paused", b"p"),
-                       ("Ready", b"\r")])  # fmt: skip
+    op = rig.operator(
+        [("Paused", b"n"), ("Note", b"gown re-folded\r"), ("Paused", b"p"), ("Ready", b"\r")]
+    )
     assert rig.flow.gate(TRIAL_1, 1) is Go.GO
     op.finish()
     (note,) = rig.session.entries
@@ -149,15 +156,28 @@ def test_every_ready_screen_of_the_paper_study_fits_80x24(rig: Rig) -> None:
     from trialrunner.console.view import Snapshot, prompt_screen
     from trialrunner.types import SafetyStop
 
-    flow = OperatorFlow(rig.bridge, SessionStatus(len(PAPER_PLAN.trials)), rig.engine,  # type: ignore[arg-type]
-                        PAPER, PARTICIPANT, simulated=False)  # fmt: skip
+    flow = OperatorFlow(
+        rig.bridge,
+        SessionStatus(len(PAPER_PLAN.trials)),
+        rig.engine,  # type: ignore[arg-type]
+        PAPER,
+        PARTICIPANT,
+        simulated=False,
+    )
     stop = SafetyStop(StopReason.FORCE_LIMIT, 1.0, "|F| = 10.42 N over the 10 N limit", 10.42)
     kinds = set()
     for trial in PAPER_PLAN.trials:
         kinds.add(trial.kind)
         prompt = flow.ready_prompt(trial, 2)
-        snap = Snapshot("erickson2018-dressing", "P07", "session-01", total=51, done=50,
-                        stop=stop, message="stop acknowledged (FORCE LIMIT)")  # fmt: skip
+        snap = Snapshot(
+            "erickson2018-dressing",
+            "P07",
+            "session-01",
+            total=51,
+            done=50,
+            stop=stop,
+            message="stop acknowledged (FORCE LIMIT)",
+        )
         lines = plain(prompt_screen(snap, prompt.render())).rstrip("\n").split("\n")
         assert len(lines) <= 24, (trial.index, len(lines))
         assert max(map(len, lines)) <= 80

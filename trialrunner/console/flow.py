@@ -181,6 +181,13 @@ class OperatorFlow:
             if choice == "ack":
                 self.engine.monitor.clear()
                 self.status.message = f"stop acknowledged ({title})"
+                # who cleared the latch, and when, belongs in the record
+                self._journal(
+                    "note",
+                    kind="stop_acknowledged",
+                    stop_reason=str(stop.reason),
+                    text=f"stop acknowledged by the operator: {stop.detail}",
+                )
                 return True
             if self._confirm_end():
                 return False
