@@ -92,8 +92,11 @@ def test_halt_mid_trial_is_journaled_as_an_operator_abort(driven: tuple[Path, in
 
 def test_note_is_in_the_journal_and_the_recording(driven: tuple[Path, int, str]) -> None:
     folder, _, _ = driven
-    notes = [e for e in journal(folder) if e["event"] == "note"]
+    entries = journal(folder)
+    notes = [e for e in entries if e["event"] == "note" and "kind" not in e]
     assert [n["text"] for n in notes] == ["sleeve looked twisted"]
+    acks = [e for e in entries if e.get("kind") == "stop_acknowledged"]
+    assert [a["stop_reason"] for a in acks] == ["operator"]
     note = notes[0]
     assert (note["index"], note["attempt"], note["during_trial"]) == (1, 1, True)
     events = list(read_messages(folder / "trial-001-a1.mcap", ["/events"]))
@@ -131,3 +134,10 @@ def test_outcomes_are_the_operators_answers(driven: tuple[Path, int, str]) -> No
         (2, 1): ("caught", "operator"),
         (3, 1): ("missed", "operator"),
     }
+
+
+def test_the_recording_carries_the_operators_answer(driven: tuple[Path, int, str]) -> None:
+    folder, _, _ = driven
+    markers = [m for _, _, m in read_messages(folder / "trial-002-a1.mcap", ["/trial"])]
+    end = next(m for m in markers if m["marker"] == "end")
+    assert (end["outcome"], end["answered_by"], end["attempt"]) == ("caught", "operator", 1)

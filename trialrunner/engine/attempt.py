@@ -124,7 +124,7 @@ class Engine:
             self._retreat(clear_z)
         self._set_phase("ended")
         ended = self.clock.now()
-        contacts = self.streams.end(ended)
+        contacts = self.streams.close_contacts(ended)
         stop = self.monitor.stopped
         answer = self._outcome(trial, attempt, stop, truth)
         result = AttemptResult(
@@ -143,9 +143,8 @@ class Engine:
             truth_outcome=truth,
             note=answer.note,
         )
-        self.streams.recorder = recorder  # the end marker still belongs to this file
-        self._write_marker("end", trial, attempt, result)
-        self.streams.end(ended)
+        self._write_marker("end", trial, attempt, result)  # after the answer, in this file
+        self.streams.detach()
         return result
 
     def _outcome(
@@ -170,7 +169,6 @@ class Engine:
         if not self._prepare(above, start):
             return
         params = ControllerParams.from_spec(trial.controller)
-        assert trial.law is not None
         self._control_loop(trial, params, start, (w.lead_in_cm + participant.arm_length_cm) * CM)
 
     def _prepare(self, above: Pose, start: Pose) -> bool:
@@ -191,7 +189,9 @@ class Engine:
         self, trial: PlannedTrial, params: ControllerParams, start: Pose, length_m: float
     ) -> None:
         self._set_phase("running")
-        law = make_law(trial.law or "fixed_height", params)
+        if trial.law is None:
+            raise ValueError(f"trial {trial.index} has no control law")
+        law = make_law(trial.law, params)
         k = max(1, round(self.config.log_rate_hz / params.rate_hz))
         dt = params.period_s / k
         self._tracking = _Tracking(params.settling_s, self._t)
@@ -429,7 +429,7 @@ class Engine:
         if result is not None:
             msg["result"] = result.to_json()
             msg["contacts"] = [_contact_json(c) for c in result.contacts]
-        self.streams.write("/trial", self._t, msg)
+        self.streams.write("/trial", self.clock.now(), msg)
 
     def _on_stop(self, stop: SafetyStop) -> None:
         level = 3 if stop.reason is StopReason.OPERATOR else 4
@@ -452,7 +452,7 @@ class _Tracking:
         self._n = 0
 
     def add(self, t: float, error: float | None) -> None:
-        if error is not None and t >= self._from:
+        if error is not None and t >= self._from - 1e-9:  # float time: keep the boundary step
             self._sum += abs(error)
             self._n += 1
 

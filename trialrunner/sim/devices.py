@@ -20,7 +20,7 @@ advances once for both).
   is 1/16 N) and a ``sequence`` counter.
 - ``SimRobot``: forwards targets to the world's manipulator; ``pose()`` is the
   measured pose; ``halt()`` holds the measured position at once. Every target is
-  kept in ``commands`` and every halt time in ``halts``.
+  kept in ``commands`` as ``(t, target)`` and every halt time in ``halts``.
 
 Fault injection for stop-path tests (times on the session clock):
 ``SimForceTorqueSensor.inject("stop" | "spike" | "error", at_t, value)``,
@@ -192,6 +192,9 @@ class SimCapacitiveSensor(CapacitiveSensor):
         self._drift_phase = rng.uniform(0.0, 2.0 * math.pi)
         self._drift_w = 2.0 * math.pi / sensing.DRIFT_PERIOD_S
         self._dc = 0.0
+        self._n = 0
+        self._drift = sensing.DRIFT_COUNTS * math.sin(self._drift_phase)
+        self._baseline = self.params.baseline_counts
         self._frozen: int | None = None
         self._last = int(self.params.baseline_counts)
         self._faults = _Faults()
@@ -215,17 +218,22 @@ class SimCapacitiveSensor(CapacitiveSensor):
 
     def read_counts(self, t: float) -> int:
         """The FDAT the board would report at ``t`` (advances the filter and noise)."""
-        dc = self.model.delta_c(self.world.sensing_gap(t))
+        m = self.model
+        d = self.world.sensing_gap(t)
+        dc = m.alpha / (d + m.d0) - m.beta  # CapacitanceModel.delta_c, inlined (hot path)
+        if dc < 0.0:
+            dc = 0.0
         self._dc += (dc - self._dc) * self._lpf
-        p = self.params
-        drift = sensing.DRIFT_COUNTS * math.sin(self._drift_w * t + self._drift_phase)
-        raw = p.baseline_counts + drift - self._dc + self._noise.next(self._gauss.next())
+        self._n += 1
+        if self._n & 63 == 0:  # the drift is slow (5 min): update it every 64 frames
+            self._drift = sensing.DRIFT_COUNTS * math.sin(self._drift_w * t + self._drift_phase)
+        noise = self._noise
+        noise.value = noise.a * noise.value + noise.b * self._gauss.next()
+        raw = self._baseline + self._drift - self._dc + noise.value
         counts = int(raw + 0.5) if raw > 0.0 else 0
         return counts if counts < sensing.FDAT_MAX else sensing.FDAT_MAX
 
-    def _sample(self, t: float) -> bool:
-        if not self._open:
-            return False
+    def _sample(self, t: float) -> bool:  # the sampler stops calling it on close
         if self._faults.next_t <= t:
             for kind, _ in self._faults.due(t):
                 if kind == "stop":
@@ -277,9 +285,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
     def _close_device(self) -> None:
         self._sampler.stop()
 
-    def _sample(self, t: float) -> bool:
-        if not self._open:
-            return False
+    def _sample(self, t: float) -> bool:  # the sampler stops calling it on close
         spike = 0.0
         if self._faults.next_t <= t:
             for kind, value in self._faults.due(t):

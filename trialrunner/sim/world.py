@@ -4,10 +4,11 @@ Robot frame (REP 103, metres): the fist top is at (fist_x, fist_y, fist_height)
 = (workcell.fist_x_cm, workcell.fist_y_cm, participant.fist_height_cm) / 100,
 and the arm runs along +x from the fist to the shoulder at fist_x + arm length.
 Each trial the participant places the fist at the mark with an error of
-``Body.hold_sd_m`` (s.d. 0.5–1 cm) once the robot is 20 cm or more above the mark
-(until then the arm stays where the last trial left it: nobody moves an arm into
-a robot), holds it there, and moves as the trial's motion profile says
-(``motion.py``) once the robot, having been clear, starts pulling along the arm.
+``Body.hold_sd_m`` (s.d. 0.5–1 cm) once the robot is 20 cm (or 0.8 of the rig's
+clearance, if less) above the mark (until then the arm stays where the last trial
+left it: nobody moves an arm into a robot), holds it there, and moves as the
+trial's motion profile says (``motion.py``) once the robot, having been clear,
+starts pulling along the arm.
 Pressed on by the plate for more than a reaction time (0.3 s, ≥ 2 mm ≈ 3 N), the
 participant pulls the whole arm down and away until it is 1 cm clear.
 
@@ -48,11 +49,12 @@ from trialrunner.sim.arm import ArmSurface
 from trialrunner.sim.manipulator import Manipulator
 from trialrunner.sim.motion import HandMotion
 from trialrunner.sim.participants import SimParticipant
-from trialrunner.sim.sensing import effective_gap
+from trialrunner.sim.sensing import COTTON_EPS_R
 
 CM = 0.01
 G = 9.81
 MAX_STEP_S = 0.01
+_EVOLVING = (gm.HELD, gm.ENTERED)  # garment states that still change with the motion
 MIN_STEP_S = 1e-6
 TOOL_MASS_KG = 0.45
 SKIN_STIFFNESS_N_M = 1500.0
@@ -126,6 +128,8 @@ class SimWorld:
         self.fist_y = workcell.fist_y_cm * CM
         self.fist_top = participant.entry.fist_height_cm * CM
         self.arm = ArmSurface(self.body)
+        # the fist is re-placed once the robot is this high (below the rig's clearance)
+        self._place_clearance = min(PLACE_CLEARANCE_M, 0.8 * workcell.clearance_cm * CM)
         self._lock = threading.Lock()  # devices on threads (wall clock) query concurrently
         self._t = clock.now()
         home = (
@@ -235,7 +239,7 @@ class SimWorld:
         self._max_force = 0.0
         self._max_pen = 0.0
         self._contact_s = 0.0
-        self._min_gap = math.inf
+        self._min_gap = self._gap
 
     # ---- physics ------------------------------------------------------------------
 
@@ -255,15 +259,17 @@ class SimWorld:
                 self._t = t
             self.robot.advance(dt)
             self._update_geometry()
-            if self._garment is not None:
+            if self._garment is not None and self._state in _EVOLVING:
                 self._update_garment()
-            if self._gap < 0.0:
-                self._contact_s += dt
-                if -self._gap > self._max_pen:
-                    self._max_pen = -self._gap
-            self._withdraw(dt)
-            if self._gap < self._min_gap:
-                self._min_gap = self._gap
+            gap = self._gap
+            if gap < self._min_gap:
+                self._min_gap = gap
+            if gap < WITHDRAW_CLEAR_M or self._pressed_s:  # touching, or just was
+                if gap < 0.0:
+                    self._contact_s += dt
+                    if -gap > self._max_pen:
+                        self._max_pen = -gap
+                self._withdraw(dt)
 
     def _withdraw(self, dt: float) -> None:
         """A participant pressed on by the plate pulls the arm down and away."""
@@ -278,7 +284,7 @@ class SimWorld:
         m = self._motion
         r = self.robot
         x, _, z = r.position()
-        if self._placement is not None and z - self.fist_top > PLACE_CLEARANCE_M:
+        if self._placement is not None and z - self.fist_top > self._place_clearance:
             self._hold, self._placement = self._placement, None
             self._drop = 0.0
         if (
@@ -382,7 +388,9 @@ class SimWorld:
         with self._lock:
             if t - self._t >= MIN_STEP_S:
                 self._advance(t)
-            return effective_gap(self._gap, self._thickness)
+            gap = self._gap
+            # effective_gap(), inlined: the air gap plus the clothing's dielectric share
+            return (gap if gap > 0.0 else 0.0) + self._thickness / COTTON_EPS_R
 
     def command(self, t: float, x: float, y: float, z: float) -> None:
         with self._lock:
@@ -408,6 +416,8 @@ class SimWorld:
             self._advance(self.clock.now())
             x, y, z = self.robot.position()
             s = x - self.fist_x
+            # under the plate centre; beyond either end of the arm, at that end
+            s = min(max(s, 0.0), self.arm.end)
             height = self.arm.height(s, self._hand) - self._drop
             fx, fy, fz = self._interaction()
             return {
@@ -416,7 +426,7 @@ class SimWorld:
                 "plate_x_m": x,
                 "plate_y_m": y,
                 "plate_z_m": z,
-                "arm_height_m": self.fist_top + height if math.isfinite(height) else math.nan,
+                "arm_height_m": self.fist_top + height,
                 "hand_offset_m": self._hand,
                 "fist_top_m": self.fist_top + self._hand - self._drop,
                 "garment_state": "none" if self._garment is None else self._state,
