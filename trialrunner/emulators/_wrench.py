@@ -3,12 +3,15 @@
 ``WrenchFaults`` holds the faults all of them take (no answers, frozen values,
 spikes, status-word errors, malformed frames); ``take(t)`` says what they do to the
 answer at ``t`` and counts down those that last a number of answers (polls or
-records). Each emulator adds its own faults in a subclass.
+records). Each emulator adds its own faults in a subclass. ``CanWrenchEmulator``
+holds the injections the two CAN boxes share, counted in polls.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+from trialrunner.emulators._server import CanEmulator
 
 Wrench = tuple[float, float, float, float, float, float]  # N, N·m
 Counts = tuple[int, int, int, int, int, int]
@@ -63,3 +66,28 @@ def wrench_counts(w: Wrench, per_force: float, per_torque: float) -> Counts:
     f, t = per_force, per_torque
     return (round(w[0] * f), round(w[1] * f), round(w[2] * f),
             round(w[3] * t), round(w[4] * t), round(w[5] * t))  # fmt: skip
+
+
+class CanWrenchEmulator(CanEmulator):
+    """The fault injections both CAN force/torque emulators take (thread-safe; they
+    apply from the next answer)."""
+
+    _faults: WrenchFaults
+
+    def disconnect(self, seconds: float) -> None:
+        """Answer nothing for ``seconds`` (unplugged or powered off)."""
+        with self._lock:
+            self._faults.silent_until = self._elapsed() + seconds
+
+    def freeze(self, seconds: float) -> None:
+        with self._lock:
+            self._faults.frozen_until = self._elapsed() + seconds
+
+    def spike(self, wrench: Wrench, polls: int = 1) -> None:
+        with self._lock:
+            self._faults.spike, self._faults.spike_left = wrench, polls
+
+    def garbage(self, frames: int = 1) -> None:
+        """Frames of the wrong length on the answer IDs, before the next answer."""
+        with self._lock:
+            self._faults.garbage += frames

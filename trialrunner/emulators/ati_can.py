@@ -41,8 +41,7 @@ from trialrunner.drivers.ati_can_wire import (
     encode_sg,
     split_id,
 )
-from trialrunner.emulators._server import CanEmulator
-from trialrunner.emulators._wrench import Wrench, WrenchFaults
+from trialrunner.emulators._wrench import CanWrenchEmulator, Wrench, WrenchFaults
 from trialrunner.emulators.signals import SyntheticWrench
 
 DEFAULT_FIRMWARE = Firmware(3, 1, 42)
@@ -67,7 +66,8 @@ class _Faults(WrenchFaults):
     half_answers: int = 0
 
 
-class AtiCanEmulator(CanEmulator):
+class AtiCanEmulator(CanWrenchEmulator):
+    _faults: _Faults
     thread_name = "ati-can-emulator"
 
     def __init__(
@@ -105,28 +105,10 @@ class AtiCanEmulator(CanEmulator):
         self.requests: list[int] = []
         self.status_sent_at: list[float] = []  # monotonic time of each faulty status answer
 
-    # ---- faults -----------------------------------------------------------------------------
-    def disconnect(self, seconds: float) -> None:
-        """Answer nothing for ``seconds`` (unplugged or powered off)."""
-        with self._lock:
-            self._faults.silent_until = self._elapsed() + seconds
-
+    # ---- faults (and CanWrenchEmulator's: disconnect, freeze, spike, garbage) ----
     def status_error(self, status: int = 0x8040, polls: int = 1) -> None:
         with self._lock:
             self._faults.status, self._faults.status_left = status, polls
-
-    def freeze(self, seconds: float) -> None:
-        with self._lock:
-            self._faults.frozen_until = self._elapsed() + seconds
-
-    def spike(self, wrench: Wrench, polls: int = 1) -> None:
-        with self._lock:
-            self._faults.spike, self._faults.spike_left = wrench, polls
-
-    def garbage(self, frames: int = 1) -> None:
-        """Frames of the wrong length on the board's answer IDs, before the next answer."""
-        with self._lock:
-            self._faults.garbage += frames
 
     def half_answers(self, polls: int = 1) -> None:
         """Answer only the first frame of the next SG reads (a frame lost on the bus)."""

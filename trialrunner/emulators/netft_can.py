@@ -24,8 +24,14 @@ from trialrunner.drivers.netft_can_wire import (
     answer_ids,
     encode_axis,
 )
-from trialrunner.emulators._server import CanEmulator
-from trialrunner.emulators._wrench import Counts, Wrench, WrenchFaults, add_wrench, wrench_counts
+from trialrunner.emulators._wrench import (
+    CanWrenchEmulator,
+    Counts,
+    Wrench,
+    WrenchFaults,
+    add_wrench,
+    wrench_counts,
+)
 from trialrunner.emulators.signals import SyntheticWrench
 
 _LIMIT = {"long": 2**31 - 1, "short": 2**15 - 1}
@@ -36,7 +42,8 @@ class _Faults(WrenchFaults):
     missing_axis: int = 0
 
 
-class NetFtCanEmulator(CanEmulator):
+class NetFtCanEmulator(CanWrenchEmulator):
+    _faults: _Faults
     thread_name = "netft-can-emulator"
 
     def __init__(
@@ -65,24 +72,7 @@ class NetFtCanEmulator(CanEmulator):
         self.sent: deque[tuple[Mode, Counts]] = deque(maxlen=history)
         self.requests: list[int] = []
 
-    # ---- faults ----------------------------------------------------------------------------
-    def disconnect(self, seconds: float) -> None:
-        with self._lock:
-            self._faults.silent_until = self._elapsed() + seconds
-
-    def freeze(self, seconds: float) -> None:
-        with self._lock:
-            self._faults.frozen_until = self._elapsed() + seconds
-
-    def spike(self, wrench: Wrench, polls: int = 1) -> None:
-        with self._lock:
-            self._faults.spike, self._faults.spike_left = wrench, polls
-
-    def garbage(self, frames: int = 1) -> None:
-        """Wrong-length frames on the answer IDs before the next answer."""
-        with self._lock:
-            self._faults.garbage += frames
-
+    # ---- faults (and CanWrenchEmulator's: disconnect, freeze, spike, garbage) ----
     def missing_axis(self, polls: int = 1) -> None:
         """Leave one axis out of the next answers (a frame lost on the bus)."""
         with self._lock:
