@@ -82,3 +82,16 @@ def test_emit_reports_a_failing_subscriber_and_fault_names_the_device() -> None:
     assert "cannot take 7" in str(errors[0])
     assert str(errors[1]) == "touchboard 'cap': no frames for 0.100 s"
     assert str(errors[2]) == "touchboard 'cap' on 'loop://' disconnected: gone"
+
+
+def test_open_waits_for_first_data_only_when_asked() -> None:
+    reader: Reader[int] = Reader("dev", "x", lambda s: None, lambda e: None)
+    reader.start(lambda stop: None)
+    reader.stop()
+    assert reader.await_first(0)  # 0: do not wait
+    assert not reader.await_first(0.01)
+    reader.first_data.set()
+    assert reader.await_first(0.01)
+    reader.start(lambda stop: None)  # a new start forgets the last session's data
+    reader.stop()
+    assert not reader.first_data.is_set()

@@ -96,10 +96,16 @@ class Reader(Generic[T]):
         self._publish = publish
         self._publish_error = publish_error
         self._thread: GuardedThread | None = None
+        self.first_data = threading.Event()  # set by the driver when data first arrives
 
     def start(self, body: Callable[[threading.Event], None]) -> None:
+        self.first_data.clear()
         self._thread = GuardedThread(self._thread_name, body, self._publish_error)
         self._thread.start()
+
+    def await_first(self, timeout: float) -> bool:
+        """False if no data came within ``timeout`` s (0: do not wait)."""
+        return timeout <= 0 or self.first_data.wait(timeout)
 
     def stop(self, wake: Callable[[], None] | None = None) -> None:
         """Stop and join the thread; ``wake`` unblocks a read the timeout would end later."""

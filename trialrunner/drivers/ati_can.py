@@ -115,8 +115,8 @@ class AtiNetCanSensor(PolledCanSensor[list[bytes]]):
 
     # ---- lifecycle -------------------------------------------------------------------
     def _open_device(self) -> None:
-        bus = self._open_bus([{"can_id": self.params.base_id << 4, "can_mask": 0x7F0,
-                               "extended": False}])  # fmt: skip
+        base_filter = {"can_id": self.params.base_id << 4, "can_mask": 0x7F0, "extended": False}
+        bus = self._open_bus([base_filter])
         try:
             self.calibration = cal = self._read_calibration(bus)
         except Exception:
@@ -188,12 +188,9 @@ class AtiNetCanSensor(PolledCanSensor[list[bytes]]):
         return self._transact(bus, OP_SG_DATA, b"", [(OP_SG_DATA, 8), (OP_SG_DATA_B, 6)], timeout)
 
     def _answered(self, answer: list[bytes]) -> None:
-        self._reading(answer[0], answer[1])
-
-    def _reading(self, a: bytes, b: bytes) -> None:
         t = self._now()
         try:
-            status, sg = decode_sg(a, b)
+            status, sg = decode_sg(answer[0], answer[1])
         except CanFormatError:
             self._unexpected += 1
             return

@@ -100,7 +100,6 @@ class AtiRdtSensor(ForceTorqueSensor):
         self._records = self._lost = self._stale = self._malformed = 0
         self._status_errors = self._silences = self._restarts = 0
         self._status_bad = False
-        self._first_record = threading.Event()
 
     @property
     def nominal_rate_hz(self) -> float:
@@ -147,10 +146,9 @@ class AtiRdtSensor(ForceTorqueSensor):
             self._sock = None
             sock.close()
             raise
-        self._first_record.clear()
         self._reader.start(self._run)
         wait = p.first_record_timeout_s
-        if wait > 0 and not self._first_record.wait(wait):
+        if not self._reader.await_first(wait):
             self._close_device()
             raise DeviceError(
                 f"ati-rdt {self.name!r}: no RDT records from {p.host}:{p.port} within {wait:g} s"
@@ -219,7 +217,7 @@ class AtiRdtSensor(ForceTorqueSensor):
         except RdtFormatError:
             self._malformed += 1
             return False
-        self._first_record.set()
+        self._reader.first_data.set()
         for record in records:
             self._record(t, record)
         return True

@@ -75,7 +75,6 @@ class TouchBoardSensor(CapacitiveSensor):
         self._port_lock = threading.Lock()
         self._disconnects = 0
         self._reconnects = 0
-        self._first_frame = threading.Event()
 
     @property
     def nominal_rate_hz(self) -> float:
@@ -103,10 +102,9 @@ class TouchBoardSensor(CapacitiveSensor):
     # ---- lifecycle ------------------------------------------------------------
     def _open_device(self) -> None:
         self._port = self._connect()  # a port that cannot be opened fails open() itself
-        self._first_frame.clear()
         self._reader.start(self._run)
         wait = self.params.first_frame_timeout_s
-        if wait > 0 and not self._first_frame.wait(wait):
+        if not self._reader.await_first(wait):
             self._close_device()
             raise DeviceError(
                 f"touchboard {self.name!r}: no DataStream frame on {self.params.port!r} within "
@@ -166,7 +164,7 @@ class TouchBoardSensor(CapacitiveSensor):
         t = self._now()
         electrode = self.params.electrode
         for frame in self._parser.feed(data):
-            self._first_frame.set()
+            self._reader.first_data.set()
             self._reader.rate.tick(t)
             sample = CapacitanceFrame(t=t, raw_counts=frame.fdat[electrode], channels=frame.fdat)
             self._reader.emit(sample)
