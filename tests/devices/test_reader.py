@@ -6,6 +6,8 @@ import itertools
 import threading
 import time
 
+import pytest
+
 from trialrunner.devices.base import DeviceError
 from trialrunner.drivers._reader import Reader, SilenceWatch, pace
 
@@ -95,3 +97,14 @@ def test_open_waits_for_first_data_only_when_asked() -> None:
     reader.start(lambda stop: None)  # a new start forgets the last session's data
     reader.stop()
     assert not reader.first_data.is_set()
+
+
+def test_a_reader_that_does_not_stop_is_an_error_not_a_hang() -> None:
+    reader: Reader[int] = Reader("dev", "stuck", lambda s: None, lambda e: None)
+    release = threading.Event()
+    reader.start(lambda stop: release.wait(5.0))  # ignores stop, like a hung driver call
+    try:
+        with pytest.raises(DeviceError, match=r"'dev:stuck' did not stop within 0\.05 s"):
+            reader.stop(timeout=0.05)
+    finally:
+        release.set()

@@ -1,6 +1,7 @@
 """The reader side every driver shares: its thread, measured rate, publishing and faults.
 
-A driver owns one ``Reader``: it starts the guarded thread that reads the transport,
+A driver owns one ``Reader``: it starts the thread that reads the transport (nothing
+it raises escapes: it becomes a ``DeviceError`` for the error subscribers),
 counts arrivals for ``measured_rate_hz``, delivers samples so that a failing
 subscriber is reported instead of killing the thread, and words every fault as
 ``"<driver> '<name>': <detail>"``. ``SilenceWatch`` is the "no data for this long"
@@ -42,44 +43,6 @@ class RateMeter:
         return (len(times) - 1) / span if span > 0 else 0.0
 
 
-class GuardedThread:
-    """A daemon thread running ``body(stop)`` whose exceptions go to ``on_error``.
-
-    No exception escapes a reader thread: whatever ``body`` raises becomes a
-    ``DeviceError`` for the sensor's error subscribers.
-    """
-
-    def __init__(
-        self,
-        name: str,
-        body: Callable[[threading.Event], None],
-        on_error: Callable[[BaseException], None],
-    ) -> None:
-        self.stop = threading.Event()
-        self._body = body
-        self._on_error = on_error
-        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def _run(self) -> None:
-        try:
-            self._body(self.stop)
-        except Exception as exc:  # the thread's last resort: report, never escape
-            error = exc if isinstance(exc, DeviceError) else DeviceError(repr(exc))
-            # an error subscriber that itself raises has nobody left to tell
-            with contextlib.suppress(Exception):
-                self._on_error(error)
-
-    def join(self, timeout: float = 2.0) -> None:
-        self.stop.set()
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(timeout)
-        if self._thread.is_alive():
-            raise DeviceError(f"thread {self._thread.name!r} did not stop within {timeout} s")
-
-
 class Reader(Generic[T]):
     """One driver's reader thread and how it tells the sensor's subscribers."""
 
@@ -95,27 +58,41 @@ class Reader(Generic[T]):
         self._thread_name = f"{driver}:{name}"
         self._publish = publish
         self._publish_error = publish_error
-        self._thread: GuardedThread | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
         self.first_data = threading.Event()  # set by the driver when data first arrives
 
     def start(self, body: Callable[[threading.Event], None]) -> None:
+        """Run ``body(stop)`` on a daemon thread; whatever it raises becomes a fault."""
         self.first_data.clear()
-        self._thread = GuardedThread(self._thread_name, body, self._publish_error)
+        self._stop = stop = threading.Event()
+        self._thread = threading.Thread(
+            target=self._guarded, args=(body, stop), name=self._thread_name, daemon=True
+        )
         self._thread.start()
+
+    def _guarded(self, body: Callable[[threading.Event], None], stop: threading.Event) -> None:
+        try:
+            body(stop)
+        except Exception as exc:  # the thread's last resort: report, never escape
+            self._report(exc if isinstance(exc, DeviceError) else DeviceError(repr(exc)))
 
     def await_first(self, timeout: float) -> bool:
         """False if no data came within ``timeout`` s (0: do not wait)."""
         return timeout <= 0 or self.first_data.wait(timeout)
 
-    def stop(self, wake: Callable[[], None] | None = None) -> None:
+    def stop(self, wake: Callable[[], None] | None = None, timeout: float = 2.0) -> None:
         """Stop and join the thread; ``wake`` unblocks a read the timeout would end later."""
         thread, self._thread = self._thread, None
         if thread is None:
             return
-        thread.stop.set()
+        self._stop.set()
         if wake is not None:
             wake()
-        thread.join()
+        if thread is not threading.current_thread():  # a thread cannot join itself
+            thread.join(timeout)
+        if thread.is_alive():
+            raise DeviceError(f"thread {thread.name!r} did not stop within {timeout} s")
 
     def emit(self, sample: T) -> None:
         """Deliver a sample; a subscriber that raises is reported, not let kill the reader."""
@@ -127,7 +104,7 @@ class Reader(Generic[T]):
     def fault(self, detail: str, sep: str = ": ") -> None:
         self._report(DeviceError(f"{self.who}{sep}{detail}"))
 
-    def _report(self, error: DeviceError) -> None:
+    def _report(self, error: BaseException) -> None:
         # an error subscriber that raises has nobody left to tell, and the reader must go on
         with contextlib.suppress(Exception):
             self._publish_error(error)
