@@ -102,7 +102,11 @@ def test_open_waits_for_first_data_only_when_asked() -> None:
 def test_a_reader_that_does_not_stop_is_an_error_not_a_hang() -> None:
     reader: Reader[int] = Reader("dev", "stuck", lambda s: None, lambda e: None)
     release = threading.Event()
-    reader.start(lambda stop: release.wait(5.0))  # ignores stop, like a hung driver call
+
+    def hung(stop: threading.Event) -> None:
+        release.wait(5.0)  # ignores stop, like a driver call that hangs
+
+    reader.start(hung)
     try:
         with pytest.raises(DeviceError, match=r"'dev:stuck' did not stop within 0\.05 s"):
             reader.stop(timeout=0.05)
