@@ -43,7 +43,7 @@ from trialrunner.drivers.ati_rdt_wire import (
     encode_request,
     sequence_delta,
 )
-from trialrunner.drivers.units import FORCE_TO_N, TORQUE_TO_NM
+from trialrunner.drivers.units import CountsScale
 from trialrunner.types import ForceSample
 
 # A record at most this far behind the last one is a UDP repeat or reorder (dropped);
@@ -88,8 +88,9 @@ class AtiRdtSensor(ForceTorqueSensor):
         super().__init__(name)
         self.params = p = validate_params(AtiRdtParams, "ati-rdt", params)
         self._now = host_clock(context)
-        self._force_unit = FORCE_TO_N[p.force_units]
-        self._torque_unit = TORQUE_TO_NM[p.torque_units]
+        self._scale = CountsScale(
+            p.counts_per_force, p.counts_per_torque, p.force_units, p.torque_units
+        )
         self._sock: socket.socket | None = None
         self._reader: Reader[ForceSample] = Reader(
             "ati-rdt", name, self._publish, self._publish_error
@@ -243,14 +244,8 @@ class AtiRdtSensor(ForceTorqueSensor):
                 self._reader.fault(f"status word 0x{r.status:08x} (sensor fault)")
             return
         self._status_bad = False
-        cf, ct = self.params.counts_per_force, self.params.counts_per_torque
-        uf, ut = self._force_unit, self._torque_unit
-        c = r.counts
+        force, torque = self._scale.wrench(r.counts)
         sample = ForceSample(
-            t=t,
-            force=(c[0] / cf * uf, c[1] / cf * uf, c[2] / cf * uf),
-            torque=(c[3] / ct * ut, c[4] / ct * ut, c[5] / ct * ut),
-            status=r.status,
-            sequence=r.rdt_sequence,
+            t=t, force=force, torque=torque, status=r.status, sequence=r.rdt_sequence
         )
         self._reader.emit(sample)

@@ -28,7 +28,7 @@ from trialrunner.drivers.netft_can_wire import (
     AxisCollector,
     answer_ids,
 )
-from trialrunner.drivers.units import FORCE_TO_N, TORQUE_TO_NM
+from trialrunner.drivers.units import CountsScale
 from trialrunner.types import ForceSample
 
 
@@ -66,9 +66,9 @@ class NetFtCanSensor(PolledCanSensor[tuple[int, ...]]):
         p = validate_params(NetFtCanParams, "netft-can", params)
         super().__init__(name, "netft-can", p, context)
         self.params = p
-        uf, ut = FORCE_TO_N[p.force_units], TORQUE_TO_NM[p.torque_units]
-        self._per = (p.counts_per_force,) * 3 + (p.counts_per_torque,) * 3
-        self._unit = (uf,) * 3 + (ut,) * 3
+        self._scale = CountsScale(
+            p.counts_per_force, p.counts_per_torque, p.force_units, p.torque_units
+        )
 
     def stats(self) -> NetFtCanStats:
         return NetFtCanStats(
@@ -114,6 +114,5 @@ class NetFtCanSensor(PolledCanSensor[tuple[int, ...]]):
         t = self._now()
         self._reader.rate.tick(t)
         self._samples += 1
-        v = [c / per * u for c, per, u in zip(answer, self._per, self._unit, strict=True)]
-        sample = ForceSample(t=t, force=(v[0], v[1], v[2]), torque=(v[3], v[4], v[5]))
-        self._reader.emit(sample)
+        force, torque = self._scale.wrench(answer)
+        self._reader.emit(ForceSample(t=t, force=force, torque=torque))

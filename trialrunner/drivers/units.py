@@ -37,3 +37,22 @@ TORQUE_CODES: dict[int, str] = {
     5: "kgf-cm",
     6: "kN-m",
 }
+
+
+Vec3 = tuple[float, float, float]
+
+
+class CountsScale:
+    """A box's counts to SI: counts ÷ counts per unit (its configuration) × the unit in SI."""
+
+    def __init__(
+        self, per_force: float, per_torque: float, force_units: str, torque_units: str
+    ) -> None:
+        self._pf, self._uf = per_force, FORCE_TO_N[force_units]
+        self._pt, self._ut = per_torque, TORQUE_TO_NM[torque_units]
+
+    def wrench(self, c: tuple[int, ...]) -> tuple[Vec3, Vec3]:
+        """(force in N, torque in N·m) of the six counts Fx, Fy, Fz, Tx, Ty, Tz."""
+        pf, uf, pt, ut = self._pf, self._uf, self._pt, self._ut
+        return ((c[0] / pf * uf, c[1] / pf * uf, c[2] / pf * uf),
+                (c[3] / pt * ut, c[4] / pt * ut, c[5] / pt * ut))  # fmt: skip
