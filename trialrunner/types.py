@@ -2,7 +2,8 @@
 
 Everything is SI (m, N, N·m, s) with REP 103 axes: x along the arm toward the
 shoulder, z up. Times are seconds on the session clock (see ``clock.py``).
-These types depend on nothing else in the package.
+These types depend on nothing else in the package. The per-sample types are
+named tuples: built millions of times per study, and immutable all the same.
 """
 
 from __future__ import annotations
@@ -10,12 +11,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import NamedTuple
 
 Vec3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class CapacitanceFrame:
+class CapacitanceFrame(NamedTuple):
     """One complete sensor frame, timestamped on the host when it arrived.
 
     ``raw_counts`` is the filtered reading (Touch Board FDAT) of the wired
@@ -28,8 +29,7 @@ class CapacitanceFrame:
     channels: tuple[int, ...] = ()
 
 
-@dataclass(frozen=True, slots=True)
-class ForceSample:
+class ForceSample(NamedTuple):
     """One untared force/torque sample in N and N·m, host-timestamped.
 
     ``status`` is the device status word (0 = healthy); ``sequence`` the

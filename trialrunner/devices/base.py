@@ -87,7 +87,8 @@ class StreamingSensor(Device, Generic[T]):
         self._subscribers = [*self._subscribers, callback]  # copy: safe against readers
 
     def unsubscribe(self, callback: Callable[[T], None]) -> None:
-        self._subscribers = [c for c in self._subscribers if c is not callback]
+        # ==, not `is`: a bound method is a new object at every attribute access
+        self._subscribers = [c for c in self._subscribers if c != callback]
 
     def subscribe_errors(self, callback: Callable[[BaseException], None]) -> None:
         """Called (from the reader) when the device fails; data then stops."""
