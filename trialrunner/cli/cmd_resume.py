@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
         "protocol changed.",
     )
     p.add_argument("session", type=Path, help="the session folder (with session.json)")
-    p.add_argument("--pace", type=float, metavar="X", help="dry runs: X × real time")
+    p.add_argument("--pace", type=float, metavar="X", help="simulated rigs: X × real time")
     p.add_argument("--json", action="store_true", help="print the session's summary as JSON")
     p.set_defaults(func=run)
 
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     if not resumable.store.manifest.get("dry_run"):
         from trialrunner.console.app import resume_live
 
-        code: int = resume_live(resumable)
+        code: int = resume_live(resumable, args.pace)
         return code
     from trialrunner.dryrun import resume_dry_run
 
