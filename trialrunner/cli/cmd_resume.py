@@ -10,6 +10,8 @@ from typing import Any
 
 from rich.console import Console
 
+from trialrunner.errors import InputError
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
@@ -29,6 +31,12 @@ def run(args: argparse.Namespace) -> int:
     from trialrunner.analysis.summary import render_summary, summarize_sessions
     from trialrunner.resume import open_for_resume
 
+    manifest_path = args.session / "session.json"
+    if manifest_path.is_file() and "rehearsal" in json.loads(manifest_path.read_text()):
+        raise InputError(
+            f"{args.session}: a rehearsal (emulated devices) is not resumed; "
+            "start a new one with `trialrunner emulate session`"
+        )
     resumable = open_for_resume(args.session)
     err = Console(stderr=True)
     if resumable.interrupted is not None:
