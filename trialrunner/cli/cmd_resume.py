@@ -10,6 +10,8 @@ from typing import Any
 
 from rich.console import Console
 
+from trialrunner.errors import InputError
+
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
@@ -20,7 +22,7 @@ def register(sub: Any) -> None:
         "protocol changed.",
     )
     p.add_argument("session", type=Path, help="the session folder (with session.json)")
-    p.add_argument("--pace", type=float, metavar="X", help="dry runs: X × real time")
+    p.add_argument("--pace", type=float, metavar="X", help="simulated rigs: X × real time")
     p.add_argument("--json", action="store_true", help="print the session's summary as JSON")
     p.set_defaults(func=run)
 
@@ -29,6 +31,12 @@ def run(args: argparse.Namespace) -> int:
     from trialrunner.analysis.summary import render_summary, summarize_sessions
     from trialrunner.resume import open_for_resume
 
+    manifest_path = args.session / "session.json"
+    if manifest_path.is_file() and "rehearsal" in json.loads(manifest_path.read_text()):
+        raise InputError(
+            f"{args.session}: a rehearsal (emulated devices) is not resumed; "
+            "start a new one with `trialrunner emulate session`"
+        )
     resumable = open_for_resume(args.session)
     err = Console(stderr=True)
     if resumable.interrupted is not None:
@@ -37,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if not resumable.store.manifest.get("dry_run"):
         from trialrunner.console.app import resume_live
 
-        code: int = resume_live(resumable)
+        code: int = resume_live(resumable, args.pace)
         return code
     from trialrunner.dryrun import resume_dry_run
 
