@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -14,6 +12,7 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from trialrunner.cli.output import print_summary
 from trialrunner.errors import InputError
 
 DEFAULT_RIG = Path("rigs/sim.yaml")
@@ -69,7 +68,6 @@ def _new_run_dir() -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trialrunner.analysis.summary import render_summary, summarize_sessions
     from trialrunner.dryrun import DryRunJob
     from trialrunner.protocol.loader import load_protocol, load_rig, require_fits_rig
 
@@ -95,12 +93,7 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     sessions = _run_jobs(jobs, workers, err, quiet=args.json)
     wall = time.perf_counter() - started
-    doc = summarize_sessions(sessions)
-    if args.json:
-        json.dump(doc, sys.stdout, indent=2, sort_keys=True)
-        sys.stdout.write("\n")
-    else:
-        render_summary(doc, Console())
+    print_summary(sessions, as_json=args.json)
     err.print(f"{len(sessions)} session(s) in {wall:.1f} s wall; recordings in {out}/")
     return 0
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 
+from trialrunner.cli.output import print_summary
 from trialrunner.errors import InputError
 
 
@@ -28,7 +28,6 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trialrunner.analysis.summary import render_summary, summarize_sessions
     from trialrunner.resume import open_for_resume
 
     manifest_path = args.session / "session.json"
@@ -50,11 +49,6 @@ def run(args: argparse.Namespace) -> int:
     from trialrunner.dryrun import resume_dry_run
 
     session = resume_dry_run(resumable, args.pace)
-    doc = summarize_sessions([session])
-    if args.json:
-        json.dump(doc, sys.stdout, indent=2, sort_keys=True)
-        sys.stdout.write("\n")
-    else:
-        render_summary(doc, Console())
+    print_summary([session], as_json=args.json)
     err.print(f"session complete: {session}")
     return 0
