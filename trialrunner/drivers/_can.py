@@ -53,6 +53,9 @@ class Collector(Protocol):
     def offer(self, arbitration_id: int, is_extended_id: bool, data: bytes) -> bool: ...
 
 
+LATE_DRAIN_MAX_FRAMES = 64  # a few answers' worth
+
+
 class PolledCanSensor(ForceTorqueSensor, Generic[R]):
     """A force/torque sensor that answers polls on a CAN bus; answers are of type ``R``."""
 
@@ -117,11 +120,21 @@ class PolledCanSensor(ForceTorqueSensor, Generic[R]):
                 left = deadline - time.monotonic()
                 frame = bus.recv(left) if left > 0 else None
                 if frame is None:
+                    self._drain_late(bus, timeout)
                     return False
                 collector.offer(frame.arbitration_id, frame.is_extended_id, bytes(frame.data))
             return True
         finally:
             self._unexpected += collector.ignored
+
+    def _drain_late(self, bus: can.BusABC, quiet_s: float) -> None:
+        """A timed-out answer may still be on its way: wait until the bus has been quiet
+        for ``quiet_s`` so that none of its frames is taken for the next answer's (the
+        frames carry no sequence number). Bounded, in case the bus never goes quiet."""
+        for _ in range(LATE_DRAIN_MAX_FRAMES):
+            if bus.recv(quiet_s) is None:
+                return
+            self._unexpected += 1
 
     # ---- the polling thread -------------------------------------------------------------
     def _run(self, stop: threading.Event) -> None:
