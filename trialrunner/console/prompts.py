@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import queue
 import threading
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -33,7 +34,7 @@ class Option:
         return "Enter" if self.key == ENTER else self.key
 
 
-class Prompt(Generic[T]):
+class Prompt(ABC, Generic[T]):
     """Base: a title and body, a result once answered, cancellable."""
 
     text_mode = False
@@ -61,11 +62,13 @@ class Prompt(Generic[T]):
     def wait(self, timeout: float | None = None) -> bool:
         return self._done.wait(timeout)
 
+    @abstractmethod
     def handle(self, key: Key) -> None:
-        raise NotImplementedError
+        """React to one key (answer, edit, cancel)."""
 
+    @abstractmethod
     def render(self) -> RenderableType:
-        raise NotImplementedError
+        """What the prompt shows now."""
 
 
 class Choice(Prompt[str]):
