@@ -34,11 +34,17 @@ MANIFEST_FORMAT = "trialrunner.session/1"
 
 
 def needs_attempt(trial: PlannedTrial, done: list[Attempt]) -> bool:
-    """Whether ``trial`` needs another attempt given the attempts already made."""
+    """Whether ``trial`` needs another attempt given the attempts already made.
+
+    An attempt a crash interrupted is kept but does not use up one of the protocol's
+    ``max_attempts``: the software failed, not the trial."""
     if not done:
         return True
     last = done[-1].outcome
-    return last in trial.repeat.when and len(done) < trial.repeat.max_attempts
+    if last not in trial.repeat.when:
+        return False
+    used = sum(1 for a in done if a.outcome != "interrupted")
+    return last == "interrupted" or used < trial.repeat.max_attempts
 
 
 # Called before each attempt; returning False ends the session (resumably).

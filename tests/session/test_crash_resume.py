@@ -52,3 +52,20 @@ def test_resume_refuses_a_complete_session_and_a_non_session(
     assert (session / "journal.jsonl").read_bytes() == journal  # nothing appended
     assert main(["resume", str(tmp_path)]) == 2
     assert "not a session folder" in capsys.readouterr().err
+
+
+def test_interrupted_attempts_do_not_use_up_the_repeat_policy() -> None:
+    from trialrunner.protocol.loader import load_protocol
+    from trialrunner.protocol.plan import plan_session
+    from trialrunner.recording.journal import Attempt
+    from trialrunner.session import needs_attempt
+
+    plan = plan_session(load_protocol(SMOKE).protocol, "SIM01", 1, seed=0)
+    trial = plan.trials[0]  # repeat: when [aborted, fault, interrupted], max_attempts 3
+    crash = Attempt(1, "interrupted", "interrupted", "f")
+    fault = Attempt(1, "fault", "stale_ft", "f")
+    ok = Attempt(1, "success", "completed", "f")
+    assert needs_attempt(trial, [crash, crash, crash])  # three crashes: still to do
+    assert needs_attempt(trial, [fault, crash, fault])  # two counted attempts of three
+    assert not needs_attempt(trial, [fault, fault, fault])  # the protocol's limit
+    assert not needs_attempt(trial, [crash, ok])
