@@ -62,7 +62,9 @@ def assert_exact(samples: list[ForceSample], emu: NetFtCanEmulator, per: float =
 def test_streams_exact_values_from_answers_in_any_order(
     channel: str, emu: NetFtCanEmulator
 ) -> None:
-    sensor, samples, errors = sensor_on(channel)
+    # exact parsing, not timing: a generous answer timeout so that a pause of the
+    # whole test process cannot turn into a timeout (timeouts are tested below)
+    sensor, samples, errors = sensor_on(channel, response_timeout_s=0.2)
     with sensor:
         assert wait_for(lambda: len(samples) >= 100)
     assert_exact(samples, emu)

@@ -117,8 +117,10 @@ class PolledCanSensor(ForceTorqueSensor, Generic[R]):
         deadline = time.monotonic() + timeout
         try:
             while not collector.done:
-                left = deadline - time.monotonic()
-                frame = bus.recv(left) if left > 0 else None
+                # Past the deadline still look once without waiting: after a late
+                # wake-up (a GC pause, a loaded machine) the answer may be queued already.
+                left = max(deadline - time.monotonic(), 0.0)
+                frame = bus.recv(left)
                 if frame is None:
                     self._drain_late(bus, timeout)
                     return False
