@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -42,21 +41,13 @@ class WallClock(Clock):
     def __init__(self) -> None:
         self._t0 = time.monotonic()
         self.wall_anchor_ns = time.time_ns()
-        self._wake = threading.Event()
 
     def now(self) -> float:
         return time.monotonic() - self._t0
 
     def sleep_until(self, t: float) -> None:
-        # Event.wait rather than time.sleep so that interrupt() can end a wait early.
         while (remaining := t - self.now()) > 0:
-            if self._wake.wait(remaining):
-                self._wake.clear()
-                return
-
-    def interrupt(self) -> None:
-        """Wake a thread blocked in sleep_until (e.g. on an operator halt)."""
-        self._wake.set()
+            time.sleep(remaining)
 
 
 class SimClock(Clock):

@@ -18,7 +18,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from trialrunner.params import ControllerParams, SensorModel
+from trialrunner.params import ControllerParams
 
 
 class Baseline:
@@ -99,8 +99,3 @@ LAWS: dict[str, type[ControlLaw]] = {"fixed_height": FixedHeight, "capacitive_pd
 
 def make_law(name: str, params: ControllerParams) -> ControlLaw:
     return LAWS[name](params)
-
-
-def estimate_distance(model: SensorModel, delta_c: float) -> float:
-    """d(ΔC) in metres, ΔC clipped at the model's floor."""
-    return model.distance_m(delta_c)

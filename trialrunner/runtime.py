@@ -21,9 +21,10 @@ from trialrunner.params import CM, SafetyLimits
 from trialrunner.participant import Participant
 from trialrunner.protocol.loader import LoadedProtocol, LoadedRig, require_fits_rig
 from trialrunner.protocol.plan import Plan
+from trialrunner.recording.provenance import recorder_metadata
 from trialrunner.recording.store import SessionStore
 from trialrunner.safety import SafetyMonitor
-from trialrunner.session import MANIFEST_FORMAT, software_metadata
+from trialrunner.session import MANIFEST_FORMAT
 
 
 @dataclass
@@ -105,7 +106,7 @@ def manifest(
         "participant": participant.model_dump(mode="json"),
         "seed": plan.seed,
         "dry_run": dry_run,
-        "software": software_metadata(),
+        "software": recorder_metadata(),  # version and git revision
         "plan": plan.to_json()["trials"],
         **(extra or {}),
     }
@@ -145,5 +146,4 @@ def file_metadata(
                 "capacitive": r.capacitive.driver, "force_torque": r.force_torque.driver},
         "calibration": {k: json.dumps(v) for k, v in model.model_dump(mode="json").items()},
         "session": {"seed": str(seed), "dry_run": json.dumps(dry_run)},
-        "software": software_metadata(),
     }  # fmt: skip

@@ -20,7 +20,6 @@ import json
 from collections.abc import Callable
 from typing import Any
 
-from trialrunner import __version__
 from trialrunner.engine import AttemptResult, Engine
 from trialrunner.errors import SessionError
 from trialrunner.participant import Participant
@@ -84,9 +83,6 @@ class Session:
         """The operator redoes a finished trial: a deviation, and one more attempt."""
         self.journal("deviation", kind="redo", index=index, reason=reason)
         self._redo.append((index, reason))
-
-    def note(self, text: str) -> None:
-        self.journal("note", text=text)
 
     def run(self, state: SessionState | None = None) -> list[AttemptResult]:
         """Run every trial still to do (all of them, or what ``state`` leaves); returns
@@ -182,7 +178,3 @@ def _close(recorder: Recorder) -> str | None:
     except RecorderError as exc:
         return str(exc)
     return None
-
-
-def software_metadata() -> dict[str, str]:
-    return {"trialrunner": __version__}

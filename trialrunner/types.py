@@ -68,14 +68,6 @@ class Pose:
 
 
 @dataclass(frozen=True, slots=True)
-class PoseSample:
-    """The robot's reported pose at time ``t``."""
-
-    t: float
-    pose: Pose
-
-
-@dataclass(frozen=True, slots=True)
 class MotionCommand:
     """A Cartesian position target for the end effector, issued at ``t``."""
 
@@ -113,20 +105,6 @@ class StopReason(StrEnum):
     SENSOR_ERROR = "sensor_error"
     RECORDER_ERROR = "recorder_error"
     INTERRUPTED = "interrupted"
-
-
-# Stop reasons that are faults (the robot was halted by the safety layer for
-# something other than the operator or the force limit).
-FAULT_REASONS = frozenset(
-    {
-        StopReason.STALE_FT,
-        StopReason.STALE_CAPACITANCE,
-        StopReason.WORKSPACE,
-        StopReason.ADAPTER_ERROR,
-        StopReason.SENSOR_ERROR,
-        StopReason.RECORDER_ERROR,
-    }
-)
 
 
 @dataclass(frozen=True, slots=True)

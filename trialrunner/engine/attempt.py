@@ -36,6 +36,7 @@ from trialrunner.participant import Participant
 from trialrunner.protocol.model import SensorModelSpec, merge
 from trialrunner.protocol.plan import PlannedTrial
 from trialrunner.recording.base import Recorder
+from trialrunner.recording.topics import pose_in_frame
 from trialrunner.rig import Workcell
 from trialrunner.safety import SafetyMonitor
 from trialrunner.types import ContactEvent, Pose, SafetyStop, StopReason
@@ -383,20 +384,8 @@ class Engine:
 
     def _log_pose(self) -> None:
         p = self._safe_pose()
-        ns = self.clock.to_ns(self._t)
-        (x, y, z), (qx, qy, qz, qw) = p.position, p.orientation
-        self.streams.write(
-            "/ee_pose",
-            self._t,
-            {
-                "timestamp": {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000},
-                "frame_id": "base",
-                "pose": {
-                    "position": {"x": x, "y": y, "z": z},
-                    "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
-                },
-            },
-        )
+        msg = pose_in_frame(self.clock.to_ns(self._t), *p.position, *p.orientation)
+        self.streams.write("/ee_pose", self._t, msg)
 
     def _safe_pose(self) -> Pose:
         try:

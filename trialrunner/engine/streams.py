@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from trialrunner.control import Baseline
 from trialrunner.params import SensorModel
 from trialrunner.recording.base import NullRecorder, Recorder, RecorderError
+from trialrunner.recording.topics import log_message
 from trialrunner.safety import SafetyMonitor
 from trialrunner.types import CapacitanceFrame, ContactEvent, ForceSample, StopReason, Vec3
 
@@ -67,7 +68,6 @@ class Streams:
         self.peak_force_n = 0.0
         self._contact_start: float | None = None
         self._contact_peak = 0.0
-        self.error: str | None = None
 
     # ---- per-attempt lifecycle -----------------------------------------------
     def begin(self, recorder: Recorder, model: SensorModel) -> None:
@@ -125,7 +125,7 @@ class Streams:
             self._contact_peak = tared.magnitude_n
         f, tq = s.force, s.torque
         g, h = tared.force, tared.torque
-        self._write(
+        self.write(
             "/ft/raw",
             s.t,
             {
@@ -133,7 +133,7 @@ class Streams:
                 "status": s.status, "sequence": s.sequence,
             },
         )  # fmt: skip
-        self._write(
+        self.write(
             "/ft",
             s.t,
             {"fx": g[0], "fy": g[1], "fz": g[2], "tx": h[0], "ty": h[1], "tz": h[2]},
@@ -156,7 +156,7 @@ class Streams:
                 distance = self.model.distance_m(delta_c)
                 self._track_contact(frame.t, distance)
         live.delta_c, live.distance_m = delta_c, distance
-        self._write(
+        self.write(
             "/capacitance",
             frame.t,
             {
@@ -199,19 +199,10 @@ class Streams:
 
     def event(self, t: float, level: int, name: str, message: str) -> None:
         """A ``/events`` entry (Foxglove Log: level 1 debug … 5 fatal)."""
-        ns = self.to_ns(t)
-        stamp = {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-        msg = {"timestamp": stamp, "level": level, "message": message, "name": name,
-               "file": "", "line": 0}  # fmt: skip
-        self._write("/events", t, msg)
+        self.write("/events", t, log_message(self.to_ns(t), level, name, message))
 
     def write(self, topic: str, t: float, message: dict[str, object]) -> None:
-        self._write(topic, t, message)
-
-    def _write(self, topic: str, t: float, message: dict[str, object]) -> None:
         try:
             self.recorder.write(topic, t, message)
         except RecorderError as exc:
-            if self.error is None:
-                self.error = str(exc)
             self.monitor.trip(StopReason.RECORDER_ERROR, t, f"recorder failed: {exc}")

@@ -38,7 +38,6 @@ Slug = Annotated[
 PositiveCm = Annotated[float, Field(gt=0, le=500)]
 # Outcomes the engine itself assigns; answers to the outcome question may not use them.
 RESERVED_OUTCOMES = frozenset({"aborted", "fault", "interrupted", "completed"})
-TRIAL_KINDS = ("practice", "trial", "demo")
 
 FieldPath = tuple[str | int, ...]
 
