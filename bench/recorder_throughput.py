@@ -70,8 +70,7 @@ def sensor_tick(i: int, t: float) -> list[Message]:
 
 
 def ft_sample(i: int, t: float) -> list[Message]:
-    raw = {**wrench(i), "status": 0, "sequence": i}
-    return [(topics.FT, t, wrench(i)), (topics.FT_RAW, t, raw)]
+    return [(topics.FT, t, {**wrench(i), "raw": wrench(i + 7), "status": 0, "sequence": i})]
 
 
 def control_step(i: int, t: float) -> list[Message]:

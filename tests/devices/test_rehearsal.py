@@ -92,9 +92,9 @@ def test_force_spike_at_the_emulator_force_stops_the_live_trial(
     assert stop[lost] - start[lost] == 5
     assert stop[("force_torque", "records")] > start[("force_torque", "records")]
     assert ("capacitive", "malformed_lines") in stop
-    raw = [m for topic, _, m in read_messages(mcap, ["/ft/raw"])]
+    raw = [m for topic, _, m in read_messages(mcap, ["/ft"])]
     assert len(raw) > 1000  # ~1 kHz from the RDT emulator for ≥ 1.5 s
-    assert all(m["sequence"] is not None for m in raw)
+    assert all(isinstance(m.get("sequence"), int) and "raw" in m for m in raw)
     events = [m for _, _, m in read_messages(mcap, ["/events"])]
     assert any(event_kind(m) == "rehearsal.fault" for m in events)
 

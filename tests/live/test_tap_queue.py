@@ -129,7 +129,7 @@ def test_a_tap_for_some_topics_queues_only_those() -> None:
     out = Stalled()
     out.release.set()
     tap = QueuedTap("some", out, topics={"/ft", "/trial"})
-    for topic in ("/ft", "/ft/raw", "/ee_pose", "/trial"):
+    for topic in ("/ft", "/command", "/ee_pose", "/trial"):
         tap(topic, 0.0, {})
     tap.close()
     assert [m[0] for m in out.seen] == ["/ft", "/trial"]

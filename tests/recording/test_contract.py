@@ -83,7 +83,7 @@ def test_every_recorded_message_conforms_to_its_channel_schema(tmp_path: Path, k
                 problems = errors(json.loads(message.data), schemas[schema.id])
                 assert problems == [], (channel.topic, problems[:3])
     # The streams every attempt records, whatever its kind.
-    for topic in (topics.CAPACITANCE, topics.FT, topics.FT_RAW, topics.EE_POSE, topics.TRIAL):
+    for topic in (topics.CAPACITANCE, topics.FT, topics.EE_POSE, topics.TRIAL):
         assert seen.get(topic, 0) > 0, topic
     assert seen[topics.TRIAL] == 2  # start and end markers
 

@@ -99,7 +99,10 @@ def _noise(i: int) -> dict[str, str]:
     return {"noise": os.urandom(200).hex(), "i": str(i)}
 
 
-def test_disk_full_raises_recorder_error_and_leaves_earlier_files_intact(tiny_fs: Path) -> None:
+@pytest.mark.parametrize("writer_thread", [True, False], ids=["writer-thread", "caller-writes"])
+def test_disk_full_raises_recorder_error_and_leaves_earlier_files_intact(
+    tiny_fs: Path, writer_thread: bool
+) -> None:
     earlier = tiny_fs / "trial-001-a1.mcap"
     with McapRecorder(earlier, to_ns=lambda t: round(t * 1e9), metadata={}) as rec:
         for i in range(50):
@@ -111,6 +114,7 @@ def test_disk_full_raises_recorder_error_and_leaves_earlier_files_intact(tiny_fs
         to_ns=lambda t: round(t * 1e9),
         metadata={},
         flush_interval_s=0.01,
+        writer_thread=writer_thread,
     )
     with pytest.raises(RecorderError, match="No space left") as raised:
         for i in range(100_000):

@@ -65,9 +65,9 @@ def trial_messages(n: int = 300) -> list[tuple[str, float, dict[str, Any]]]:
     ]
     for i in range(n):
         t = i / 100
-        out.append(
-            (topics.FT, t, {"fx": 0.01 * i, "fy": 0.0, "fz": -0.5, "tx": 0, "ty": 0, "tz": 0})
-        )
+        wrench = {"fx": 0.01 * i, "fy": 0.0, "fz": -0.5, "tx": 0, "ty": 0, "tz": 0}
+        raw = {**wrench, "fz": -6.5}
+        out.append((topics.FT, t, {**wrench, "raw": raw, "status": 0, "sequence": i}))
         out.append(
             (
                 topics.CAPACITANCE,
@@ -285,16 +285,21 @@ def test_the_open_chunk_spans_at_most_the_flush_interval_of_session_time(tmp_pat
     assert (to_ns(5.0) - last_on_disk) / 1e9 <= 1.0
 
 
-def test_encoding_is_the_json_module_s_canonical_form() -> None:
+def test_encoding_is_canonical_json_that_reads_back_exactly() -> None:
     messages: list[Any] = [
-        {"b": 1, "a": [1.5, None, True, "ü"], "c": {"z": -0.0, "y": 1e-300}},
+        {"b": 1, "a": [1.5, None, True, "ü"], "c": {"z": -0.0, "y": 1e-300, "x": 3e-05}},
         pose_in_frame(to_ns(1.25), 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 1.0),
         {"text": 'quote " and \\ and \n'},
     ]
     for message in messages:
-        expected = json.dumps(message, sort_keys=True, separators=(",", ":"), allow_nan=False)
-        assert encode_message(message) == expected.encode()
-        assert json.loads(encode_message(message)) == message
+        data = encode_message(message)
+        assert json.loads(data) == message  # every float reads back as itself
+        reordered = dict(reversed(list(message.items())))
+        assert encode_message(reordered) == data  # keys sorted: same data, same bytes
+        # what the standard library writes, up to its exponent for small floats
+        expected = json.dumps(message, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+        assert data.decode() == expected.replace("3e-05", "0.00003")
+    assert encode_message({"x": float("nan"), "y": float("inf")}) == b'{"x":null,"y":null}'
 
 
 def test_a_cyclic_message_is_refused(tmp_path: Path) -> None:
@@ -317,7 +322,8 @@ def test_a_stalled_session_clock_is_still_flushed_on_wall_time(tmp_path: Path) -
         assert file_info(path)["torn"]
 
 
-def test_producers_on_several_threads_lose_nothing(tmp_path: Path) -> None:
+@pytest.mark.parametrize("writer_thread", [True, False], ids=["writer-thread", "caller-writes"])
+def test_producers_on_several_threads_lose_nothing(tmp_path: Path, writer_thread: bool) -> None:
     path = tmp_path / "x.mcap"
     per_thread, threads = 5000, 4
 
@@ -325,7 +331,8 @@ def test_producers_on_several_threads_lose_nothing(tmp_path: Path) -> None:
         for i in range(per_thread):
             rec.write("/sim/producer", i * 1e-3, {"thread": k, "i": i})
 
-    with McapRecorder(path, to_ns=to_ns, metadata={}, max_wait_s=10) as rec:
+    options = {"max_wait_s": 10} if writer_thread else {"writer_thread": False}
+    with McapRecorder(path, to_ns=to_ns, metadata={}, **options) as rec:  # type: ignore[arg-type]
         workers = [threading.Thread(target=produce, args=(rec, k)) for k in range(threads)]
         for w in workers:
             w.start()
@@ -364,3 +371,27 @@ def test_in_simulated_time_the_same_inputs_give_the_same_file(tmp_path: Path) ->
         return path.read_bytes()
 
     assert recording(tmp_path / "a.mcap", 0.0) == recording(tmp_path / "b.mcap", 0.3)
+
+
+def test_the_callers_writing_give_the_writer_thread_s_file_byte_for_byte(tmp_path: Path) -> None:
+    messages = trial_messages(2000)  # 20 s of session time: many chunks
+
+    def recording(path: Path, writer_thread: bool) -> McapRecorder:
+        rec = McapRecorder(path, to_ns=to_ns, metadata=METADATA, attachments=ATTACHMENTS,
+                           wall_clock_chunks=False, writer_thread=writer_thread)  # fmt: skip
+        for topic, t, message in messages:
+            rec.write(topic, t, message)
+        return rec
+
+    threaded = recording(tmp_path / "a.mcap", True)
+    threaded.flush()
+    threaded.close()
+    inline = recording(tmp_path / "b.mcap", False)
+    assert not any(t.name.startswith("mcap-writer") for t in threading.enumerate())
+    # each chunk closed as its second of session time ended, by the caller
+    assert file_info(tmp_path / "b.mcap")["messages"] > len(messages) * 0.8
+    inline.flush()  # and flush() puts the rest on disk
+    assert file_info(tmp_path / "b.mcap")["messages"] == len(messages)
+    inline.close()
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+    assert inline.stats == threaded.stats

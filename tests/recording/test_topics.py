@@ -43,14 +43,14 @@ SAMPLES: dict[str, dict[str, Any]] = {
         "delta_c": 28.5,
         "distance_m": 0.0254,
     },
-    topics.FT: {"fx": 0.1, "fy": -0.2, "fz": 1.5, "tx": 0.01, "ty": 0.0, "tz": -0.02},
-    topics.FT_RAW: {
+    topics.FT: {
         "fx": 0.1,
         "fy": -0.2,
         "fz": 1.5,
         "tx": 0.01,
         "ty": 0.0,
         "tz": -0.02,
+        "raw": {"fx": 1.4, "fy": -1.1, "fz": -5.0, "tx": 0.05, "ty": 0.01, "tz": -0.03},
         "status": 0,
         "sequence": 1234,
     },

@@ -74,7 +74,7 @@ def test_a_3_s_rdt_disconnect_waits_for_the_box_and_the_rehearsal_stays_resumabl
     # what the monitor saw between the attempts is in the session-level recording
     (between,) = folder.glob("session-run*.mcap")
     topics = {t for t, _, _ in read_messages(between)}
-    assert "/ft/raw" in topics and "/capacitance" in topics
+    assert "/ft" in topics and "/capacitance" in topics
     assert not any(e["event"] == "session_end" for e in entries)  # stopped after 2 attempts
     # a rehearsal is resumable: fresh emulators, the journal's state, trial 2 runs
     capsys.readouterr()

@@ -146,14 +146,6 @@ class Streams:
             self._contact_peak = tared.magnitude_n
         f, tq = s.force, s.torque
         g, h = tared.force, tared.torque
-        self.write(
-            "/ft/raw",
-            s.t,
-            {
-                "fx": f[0], "fy": f[1], "fz": f[2], "tx": tq[0], "ty": tq[1], "tz": tq[2],
-                "status": s.status, "sequence": s.sequence,
-            },
-        )  # fmt: skip
         if math.isfinite(tared.magnitude_n + h[0] + h[1] + h[2]):
             qf, qt = _QF, _QT  # round(v * q) / q: v to that many decimals, cheaply
             ft: dict[str, object] = {
@@ -163,6 +155,10 @@ class Streams:
             }  # fmt: skip
         else:  # recorded as it came (null in JSON): the monitor has already halted
             ft = {"fx": g[0], "fy": g[1], "fz": g[2], "tx": h[0], "ty": h[1], "tz": h[2]}
+        ft["raw"] = {"fx": f[0], "fy": f[1], "fz": f[2], "tx": tq[0], "ty": tq[1], "tz": tq[2]}
+        ft["status"] = s.status
+        if s.sequence is not None:
+            ft["sequence"] = s.sequence
         self.write("/ft", s.t, ft)
 
     def on_capacitance(self, frame: CapacitanceFrame) -> None:
@@ -182,6 +178,9 @@ class Streams:
                 distance = self.model.distance_m(delta_c)
                 self._track_contact(frame.t, distance)
         live.delta_c, live.distance_m = delta_c, distance
+        if base_value is None:  # unknown values are left out, not written as null
+            self.write("/capacitance", frame.t, {"raw_counts": frame.raw_counts})
+            return
         self.write(
             "/capacitance",
             frame.t,

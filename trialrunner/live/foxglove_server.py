@@ -24,7 +24,6 @@ from trialrunner.live.errors import LiveError, require
 from trialrunner.recording.jsonenc import encode_message
 from trialrunner.recording.topics import (
     FT,
-    FT_RAW,
     TOPICS,
     WELL_KNOWN,
     TopicSpec,
@@ -38,8 +37,8 @@ FLAG = "--foxglove"
 DEFAULT_PORT = 8765  # Foxglove's default for a WebSocket data source
 SERVER_NAME = "trialrunner"
 DEFAULT_BACKLOG = 1024  # messages per client (≈1 s of a session)
-# a screen shows no more than this of the 1 kHz F/T streams (the recording has them all)
-LIVE_VIEW_RATE_CAPS = {FT: 100.0, FT_RAW: 100.0}
+# a screen shows no more than this of the 1 kHz F/T stream (the recording has them all)
+LIVE_VIEW_RATE_CAPS = {FT: 100.0}
 
 
 def recorded_bytes(topic: str, message: Mapping[str, Any]) -> bytes | None:

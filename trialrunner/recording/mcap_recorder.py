@@ -7,7 +7,10 @@ comes from flushing: the open chunk is closed and written at least every
 ``flush_interval_s`` of session time *and* of wall time (so a kill loses at most
 that much), and fsync'ed every ``flush_interval_s`` of wall time and on ``flush()``.
 In simulated time (``wall_clock_chunks=False``) chunks close on session time only,
-so the same inputs give a byte-identical file.
+so the same inputs give a byte-identical file. There (``writer_thread=False``)
+nothing real waits on the caller, so the caller writes: every few hundred
+messages it drains the queue into the file itself, which spares a dry run the
+handing of every message, and the interpreter lock, between two threads.
 
 Failure is loud, never a silent drop: if the queue is full or the writer thread has
 failed (disk full, no permission), ``write``/``flush``/``close`` raise
@@ -58,6 +61,7 @@ _COMPRESSION = {
 DEFAULT_CHUNK_SIZE = 256 * 1024
 _POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
 _WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
+_INLINE_BATCH = 256  # messages a caller-side writer takes at a time (writer_thread=False)
 _JOIN_TIMEOUT_S = 30.0
 _START_TIMEOUT_S = 10.0  # header, metadata, attachments and the first fsync
 
@@ -87,7 +91,9 @@ class McapRecorder(Recorder):
     may wait for the writer; ``flush_interval_s`` bounds what a kill loses.
     ``max_wait_s`` > 0 lets a producer wait for room (simulated time only) and
     ``wall_clock_chunks=False`` makes chunking depend on session time alone;
-    ``SessionStore.open_recorder`` sets both from the clock.
+    ``writer_thread=False`` writes from the callers' threads instead of a thread of
+    its own (simulated time only: a chunk close then stalls the caller);
+    ``SessionStore.open_recorder`` sets all three from the clock.
     """
 
     def __init__(
@@ -104,6 +110,7 @@ class McapRecorder(Recorder):
         start_t: float = 0.0,
         max_wait_s: float = 0.0,
         wall_clock_chunks: bool = True,
+        writer_thread: bool = True,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}")
@@ -145,12 +152,23 @@ class McapRecorder(Recorder):
         self._flush_cond = threading.Condition()
         self._started = threading.Event()
         self._last_t = start_t  # latest session time written (writer thread)
+        # writer-side state, kept across drains (the writer thread's, or the callers'
+        # under _inline_lock)
+        self._channels: dict[str, list[int]] = {}  # topic -> [channel id, next sequence]
+        self._next_log_flush: float | None = None
+        self._next_wall_flush = 0.0
+        self._inline: ChunkWriter | None = None
+        self._inline_lock = threading.Lock()
+        self._batch = max(1, min(_INLINE_BATCH, self._high_water))
 
         try:
             self._file: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - owned by the thread
         except OSError as exc:
             raise RecorderError(f"cannot create recording {self.path}: {exc}") from exc
-        self._thread = threading.Thread(
+        if not writer_thread:
+            self._start_inline()
+            return
+        self._thread: threading.Thread | None = threading.Thread(
             target=self._run, name=f"mcap-writer:{self.path.name}", daemon=True
         )
         self._thread.start()
@@ -186,6 +204,11 @@ class McapRecorder(Recorder):
             self._count_drop()
             raise RecorderError(f"message on {topic} is not JSON-encodable: {exc}") from exc
         queue = self._queue
+        if self._inline is not None:
+            queue.append((topic, t, data))
+            if len(queue) >= self._batch:
+                self._drain_inline()
+            return
         # Unlocked length check: with several producer threads the bound may be passed
         # by a few messages, never silently exceeded by more.
         if len(queue) >= self._high_water:
@@ -196,6 +219,9 @@ class McapRecorder(Recorder):
         """Block until everything written so far is in the file and fsync'ed."""
         if self._unavailable:
             self._raise_unavailable()
+        if self._inline is not None:
+            self._drain_inline(sync=True)
+            return
         with self._flush_cond:
             self._flush_requested += 1
             target = self._flush_requested
@@ -217,8 +243,12 @@ class McapRecorder(Recorder):
         if self._closed:
             return
         self._closed = True
+        if self._inline is not None:
+            self._close_inline()
+            return
         self._unavailable = True
         self._stop = True
+        assert self._thread is not None
         self._thread.join(_JOIN_TIMEOUT_S)
         if self._thread.is_alive():
             raise RecorderError(f"recorder for {self.path} did not finish in {_JOIN_TIMEOUT_S} s")
@@ -323,52 +353,107 @@ class McapRecorder(Recorder):
         return writer
 
     def _loop(self, writer: ChunkWriter) -> None:
-        queue, pop, to_ns, add = self._queue, self._queue.popleft, self._to_ns, writer.add_message
-        channels: dict[str, list[int]] = {}  # topic -> [channel id, next sequence]
-        interval = self._interval
-        next_wall_flush = time.monotonic() + interval
-        next_log_flush: float | None = None
+        queue = self._queue
+        self._next_wall_flush = time.monotonic() + self._interval
         while True:
             stopping = self._stop  # read before draining: nothing is enqueued after close
             flush_target = self._flush_requested
-            n = 0
-            last_t = self._last_t
-            while queue:
-                topic, t, data = pop()
-                self._popped += 1
-                channel = channels.get(topic)
-                if channel is None:
-                    channel = channels[topic] = [self._register(writer, topic), 0]
-                log_time = to_ns(t)
-                last_t = t
-                add(channel[0], log_time, data, log_time, channel[1])
-                channel[1] += 1
-                self._written += 1
-                if next_log_flush is None:
-                    next_log_flush = t + interval
-                elif t >= next_log_flush:
-                    # Close the chunk: a kill from now on loses less than an interval.
-                    writer.flush()
-                    self._persisted = self._written
-                    next_log_flush = t + interval
-                n += 1
-                if n % _WALL_CHECK_EVERY == 0 and time.monotonic() >= next_wall_flush:
-                    self._periodic(writer)
-                    next_wall_flush = time.monotonic() + interval
-            self._last_t = max(self._last_t, last_t)
+            self._drain(writer)
             if flush_target > self._flush_done:
                 self._sync(writer)
-                next_wall_flush = time.monotonic() + interval
+                self._next_wall_flush = time.monotonic() + self._interval
                 with self._flush_cond:
                     self._flush_done = flush_target
                     self._flush_cond.notify_all()
             if stopping:
                 return
-            if time.monotonic() >= next_wall_flush:
-                self._periodic(writer)
-                next_wall_flush = time.monotonic() + interval
+            self._wall_flush_due(writer)
             if not queue:
                 time.sleep(_POLL_S)
+
+    def _drain(self, writer: ChunkWriter) -> None:
+        """Everything queued into the file's open chunk, closing a chunk each interval
+        of session time (and, in a long batch, looking at the wall clock)."""
+        queue, pop, to_ns, add = self._queue, self._queue.popleft, self._to_ns, writer.add_message
+        channels = self._channels
+        interval = self._interval
+        next_log_flush = self._next_log_flush
+        n = 0
+        last_t = self._last_t
+        while queue:
+            topic, t, data = pop()
+            self._popped += 1
+            channel = channels.get(topic)
+            if channel is None:
+                channel = channels[topic] = [self._register(writer, topic), 0]
+            log_time = to_ns(t)
+            if t > last_t:  # the latest, not the last: a message may come late
+                last_t = t
+            add(channel[0], log_time, data, log_time, channel[1])
+            channel[1] += 1
+            self._written += 1
+            if next_log_flush is None:
+                next_log_flush = t + interval
+            elif t >= next_log_flush:
+                # Close the chunk: a kill from now on loses less than an interval.
+                writer.flush()
+                self._persisted = self._written
+                next_log_flush = t + interval
+            n += 1
+            if n % _WALL_CHECK_EVERY == 0:
+                self._wall_flush_due(writer)
+        self._next_log_flush = next_log_flush
+        self._last_t = last_t
+
+    def _wall_flush_due(self, writer: ChunkWriter) -> None:
+        if time.monotonic() >= self._next_wall_flush:
+            self._periodic(writer)
+            self._next_wall_flush = time.monotonic() + self._interval
+
+    # -- the callers' writer (writer_thread=False) -------------------------------------
+
+    def _start_inline(self) -> None:
+        try:
+            writer = self._start_writer()
+        except BaseException as exc:
+            self._fail(exc)
+            self._unavailable = self._closed = self._stop = True
+            raise RecorderError(f"cannot start recording {self.path}: {exc}") from exc
+        self._thread = None
+        self._inline = writer
+        self._next_wall_flush = time.monotonic() + self._interval
+        self._started.set()
+
+    def _drain_inline(self, *, sync: bool = False) -> None:
+        writer = self._inline
+        assert writer is not None
+        with self._inline_lock:  # callers may be several threads (a console's too)
+            if self._error is not None:
+                self._raise_unavailable()
+            try:
+                self._drain(writer)
+                if sync:
+                    self._sync(writer)
+                    self._next_wall_flush = time.monotonic() + self._interval
+                else:
+                    self._wall_flush_due(writer)
+            except BaseException as exc:  # disk full, no permission: as the thread would
+                self._fail(exc)
+                self._raise_unavailable()
+
+    def _close_inline(self) -> None:
+        writer = self._inline
+        assert writer is not None
+        with self._inline_lock:
+            self._unavailable = True
+            if self._error is not None:
+                self._raise_unavailable()
+            try:
+                self._drain(writer)
+                self._finish(writer)
+            except BaseException as exc:
+                self._fail(exc)
+                self._raise_unavailable()
 
     def _register(self, writer: ChunkWriter, topic: str) -> int:
         spec = topic_spec(topic)

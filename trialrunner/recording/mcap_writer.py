@@ -44,6 +44,7 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 MCAP0_MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
 _MESSAGE_HEAD_SIZE = _MESSAGE_HEAD.size  # 31
+_MESSAGE = int(Opcode.MESSAGE)
 _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel, records length
 _FOOTER_CRC_HEAD = struct.Struct("<BQQQ")
 
@@ -118,38 +119,41 @@ class ChunkWriter:
     def add_message(
         self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
     ) -> None:
-        stats = self._stats
-        if stats.message_count == 0 or log_time < stats.message_start_time:
-            stats.message_start_time = log_time
-        if log_time > stats.message_end_time:
-            stats.message_end_time = log_time
-        counts = self._counts
-        counts[channel_id] = counts.get(channel_id, 0) + 1
-        stats.message_count += 1
-        if self._n == 0 or log_time < self._start:
+        # the file's statistics are brought up to date per chunk (_finalize_chunk)
+        if self._n == 0:
+            self._start = self._end = log_time
+        elif log_time < self._start:
             self._start = log_time
-        if log_time > self._end:
+        elif log_time > self._end:
             self._end = log_time
         index = self._index.get(channel_id)
         if index is None:
             index = self._index[channel_id] = []
         size = self._size
-        index.append(log_time)
-        index.append(size)
+        index += (log_time, size)
         n = len(data)
-        self._parts.append(
-            _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + n, channel_id, sequence, log_time, publish_time)
+        self._parts += (
+            _MESSAGE_HEAD.pack(_MESSAGE, 22 + n, channel_id, sequence, log_time, publish_time),
+            data,
         )
-        self._parts.append(data)
-        self._size = size + _MESSAGE_HEAD_SIZE + n
+        self._size = size = size + _MESSAGE_HEAD_SIZE + n
         self._n += 1
-        if self._size > self._chunk_size:
+        if size > self._chunk_size:
             self._finalize_chunk()
 
     def _finalize_chunk(self) -> None:
         if self._n == 0:
             return
-        self._stats.chunk_count += 1
+        stats = self._stats
+        if stats.message_count == 0 or self._start < stats.message_start_time:
+            stats.message_start_time = self._start
+        if self._end > stats.message_end_time:
+            stats.message_end_time = self._end
+        stats.message_count += self._n
+        counts = self._counts
+        for channel_id, flat in self._index.items():
+            counts[channel_id] = counts.get(channel_id, 0) + len(flat) // 2
+        stats.chunk_count += 1
         data = b"".join(self._parts)
         compressed = data if self._compress is None else self._compress(data)
         chunk = Chunk(

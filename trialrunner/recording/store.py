@@ -58,7 +58,8 @@ _ATTEMPT_FILE = re.compile(r"^trial-(\d{3,})-a(\d+)\.mcap$")
 _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
 # In simulated time a producer may wait for the writer (nothing real is moving), and
 # chunks close on session time only (same seed, same bytes); on a live rig a producer
-# never waits (a full queue faults the trial) and chunks close on wall time too.
+# never waits (a full queue faults the trial) and chunks close on wall time too. In
+# simulated time the producer also writes the file itself (no writer thread).
 SIM_MAX_WAIT_S = 10.0
 
 
@@ -294,6 +295,7 @@ class SessionStore:
             start_t=clock.now(),
             max_wait_s=SIM_MAX_WAIT_S if simulated else 0.0,
             wall_clock_chunks=not simulated,
+            writer_thread=not simulated,
         )
 
     def open_recorder(
@@ -316,6 +318,7 @@ class SessionStore:
         simulated = isinstance(clock, SimClock)
         options.setdefault("max_wait_s", SIM_MAX_WAIT_S if simulated else 0.0)
         options.setdefault("wall_clock_chunks", not simulated)
+        options.setdefault("writer_thread", not simulated)
         return McapRecorder(
             self.attempt_path(index, attempt),
             to_ns=clock.to_ns,

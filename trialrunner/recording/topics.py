@@ -33,7 +33,6 @@ from typing import Any
 
 CAPACITANCE = "/capacitance"
 FT = "/ft"
-FT_RAW = "/ft/raw"
 EE_POSE = "/ee_pose"
 COMMAND = "/command"
 CONTROLLER = "/controller"
@@ -193,12 +192,16 @@ TOPICS: dict[str, TopicSpec] = {
             optional=frozenset({"baseline_counts", "delta_c", "distance_m"}),
         ),
     ),
-    FT: TopicSpec("trialrunner.Wrench", _wrench("trialrunner.Wrench")),  # tared
-    FT_RAW: TopicSpec(
-        "trialrunner.RawWrench",
+    # one message per sample: the tared wrench with the sample as it came (a second
+    # topic for the raw values cost an index entry and a record per sample, a fifth
+    # of a recording's bytes)
+    FT: TopicSpec(
+        "trialrunner.Wrench",
         _wrench(
-            "trialrunner.RawWrench",
+            "trialrunner.Wrench",
             {
+                "raw": {k: v for k, v in _wrench("trialrunner.RawWrench").items() if k != "$schema"}
+                | {"description": "the sample as the sensor sent it, before the tare"},
                 "status": {"type": "integer", "description": "device status word (0 = ok)"},
                 "sequence": {
                     "type": "integer",
