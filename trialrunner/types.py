@@ -43,9 +43,9 @@ class ForceSample(NamedTuple):
     sequence: int | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class Pose:
-    """End-effector pose in the robot frame: position (m) and unit quaternion."""
+class Pose(NamedTuple):
+    """End-effector pose in the robot frame: position (m) and unit quaternion (a named
+    tuple: every tick reads one and every setpoint makes two)."""
 
     position: Vec3
     orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)

@@ -22,11 +22,13 @@ CM = 0.01
 
 def angle_between(a: Quat, b: Quat) -> float:
     """The rotation angle (rad, 0..π) taking orientation ``a`` to ``b`` (q and -q alike)."""
-    na = math.sqrt(sum(c * c for c in a))
-    nb = math.sqrt(sum(c * c for c in b))
+    ax, ay, az, aw = a  # unpacked, not summed over generators: twice per setpoint
+    bx, by, bz, bw = b
+    na = ax * ax + ay * ay + az * az + aw * aw
+    nb = bx * bx + by * by + bz * bz + bw * bw
     if not (na > 0 and nb > 0) or not (math.isfinite(na) and math.isfinite(nb)):
         return math.inf  # not an orientation at all
-    dot = abs(sum(x * y for x, y in zip(a, b, strict=True))) / (na * nb)
+    dot = abs(ax * bx + ay * by + az * bz + aw * bw) / math.sqrt(na * nb)
     return 2.0 * math.acos(min(1.0, dot))
 
 

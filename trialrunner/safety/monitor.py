@@ -27,6 +27,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from trialrunner.clock import Clock
 from trialrunner.devices.base import RobotAdapter, RobotConnectionError, RobotFault
@@ -40,15 +41,13 @@ StopListener = Callable[[SafetyStop], None]
 MIN_STEP_S, MAX_STEP_S = 0.01, 0.2
 
 
-@dataclass(frozen=True, slots=True)
-class Tared:
+class Tared(NamedTuple):  # one per force sample
     force: Vec3
     torque: Vec3
     magnitude_n: float
 
 
-@dataclass(frozen=True, slots=True)
-class GateResult:
+class GateResult(NamedTuple):  # one per setpoint
     """What the gate sent (None if refused) and whether it was clamped."""
 
     sent: Pose | None
