@@ -23,8 +23,10 @@ CM = 0.01
 def angle_between(a: Quat, b: Quat) -> float:
     """The rotation angle (rad, 0..π) taking orientation ``a`` to ``b`` (q and -q alike)."""
     ax, ay, az, aw = a  # unpacked, not summed over generators: twice per setpoint
-    bx, by, bz, bw = b
     na = ax * ax + ay * ay + az * az + aw * aw
+    if a == b:  # the usual case (every setpoint carries the rig's tool orientation)
+        return 0.0 if na > 0 and math.isfinite(na) else math.inf
+    bx, by, bz, bw = b
     nb = bx * bx + by * by + bz * bz + bw * bw
     if not (na > 0 and nb > 0) or not (math.isfinite(na) and math.isfinite(nb)):
         return math.inf  # not an orientation at all
