@@ -1,9 +1,10 @@
 """Speed and size of a dry run: the full paper study for N simulated participants.
 
 Prints {"participants", "workers", "attempts", "sim_seconds", "wall_seconds",
-"speedup", "mcap_bytes", "bytes_per_sim_second"}: simulated robot time against wall
-time, recording included (the real session, engine and MCAP recorder), and what the
-recordings weigh.
+"speedup", "mcap_bytes", "all_bytes", "bytes_per_sim_second"}: simulated robot time
+against wall time, recording included (the real session, engine and MCAP recorder),
+and what the recordings weigh (``mcap_bytes``: the attempts' recordings;
+``all_bytes``: everything the run wrote, session-level recordings and journals too).
 
 With ``--split`` it also runs participant 1 alone, in this process, three ways and
 prints the CPU seconds of each and their differences, measured in the same run:
@@ -128,6 +129,8 @@ def main() -> None:
         sim = sum(sim_seconds(s) for s in sessions)
         files = [f for s in sessions for f in s.glob("trial-*.mcap")]
         size = sum(f.stat().st_size for f in files)
+        # everything the run wrote: the session-level recordings, journals and copies too
+        written = sum(f.stat().st_size for f in Path(tmp).rglob("*") if f.is_file())
     result: dict[str, Any] = {
         "participants": args.participants,
         "workers": args.workers,
@@ -136,6 +139,7 @@ def main() -> None:
         "wall_seconds": round(wall, 2),
         "speedup": round(sim / wall, 1),
         "mcap_bytes": size,
+        "all_bytes": written,
         "bytes_per_sim_second": round(size / sim),
     }
     if args.split:

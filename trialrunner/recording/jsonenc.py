@@ -5,9 +5,10 @@ Keys sorted, no spaces, UTF-8. JSON has no NaN or infinity; a non-finite number
 
 Encoding is ``orjson``'s: 0.46 µs a message against 3.9 µs for the standard
 library's C encoder on the paper's topic mix (``bench/json_encoding.py``, 8.5×),
-and a dry run encodes some 600,000 messages per simulated participant. Floats are written as the shortest
-text that reads back as the same float, as ``repr`` does, but without an exponent
-for small numbers (``0.00003``, not ``3e-05``): the same value to every JSON reader.
+and a dry run encodes some 600,000 messages per simulated participant. Floats are
+written as the shortest text that reads back as the same float, as ``repr`` does,
+but without an exponent for small numbers (``0.00003``, not ``3e-05``): the same
+value to every JSON reader.
 """
 
 from __future__ import annotations
