@@ -84,6 +84,7 @@ class LiveUI:
         self._trace_of: tuple[object, ...] | None = None
         self._pulled = False  # this attempt's pull has begun
         self._last_peak = 0.0  # the attempt's peak |F| as of the last frame
+        self._resized = False  # a SIGWINCH since the last frame
 
     # ---- stopping ------------------------------------------------------------------
     def interrupt(self, detail: str = INTERRUPT_DETAIL) -> None:
@@ -98,7 +99,8 @@ class LiveUI:
 
     @contextmanager
     def signals(self) -> Iterator[None]:
-        """Ctrl-C, SIGTERM and SIGHUP interrupt the session instead of killing it."""
+        """Ctrl-C, SIGTERM and SIGHUP interrupt the session instead of killing it;
+        SIGWINCH (the terminal was resized) makes the next frame a clean redraw."""
 
         def handler(signum: int, frame: FrameType | None) -> None:
             # A handler runs between two bytecodes of this thread, which may hold the
@@ -107,10 +109,16 @@ class LiveUI:
             detail = f"{signal.Signals(signum).name}: the session was interrupted"
             threading.Thread(target=self.interrupt, args=(detail,), daemon=True).start()
 
+        def resized(signum: int, frame: FrameType | None) -> None:
+            self._resized = True
+
         wanted = [signal.SIGINT, signal.SIGTERM] + (
             [signal.SIGHUP] if hasattr(signal, "SIGHUP") else []
         )
         saved = {s: signal.signal(s, handler) for s in wanted}
+        if hasattr(signal, "SIGWINCH"):
+            saved[signal.SIGWINCH] = signal.signal(signal.SIGWINCH, resized)
+            signal.siginterrupt(signal.SIGWINCH, False)  # other threads' calls restart
         try:
             yield
         finally:
@@ -152,7 +160,12 @@ class LiveUI:
         with Live(self.render(), console=self.console, auto_refresh=False) as live:
 
             def draw() -> None:
-                if self.console.size != size[0]:  # resized: rewrapped old lines would linger
+                # After a resize the terminal may have rewrapped the old frame or brought
+                # rows back from its history above it: Live erases only its own last
+                # frame's rows, so start from a clear screen. The size alone misses a
+                # resize and back between two frames (tmux sends both to force a redraw).
+                resized, self._resized = self._resized, False
+                if resized or self.console.size != size[0]:
                     size[0] = self.console.size
                     self.console.clear()
                 live.update(self.render(), refresh=True)
