@@ -22,13 +22,13 @@ parse per topic. Reading is 2–4× faster than with the stock seeking reader
 from __future__ import annotations
 
 import io
-import json
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import orjson
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
@@ -50,7 +50,6 @@ _CHUNK = struct.Struct("<QQQI")
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 MAGIC = b"\x89MCAP0\r\n"
-_DECODE = json.JSONDecoder().decode
 
 
 @dataclass(slots=True)
@@ -112,8 +111,8 @@ class _Reader:
                 kept.extend(payloads)
                 continue
             try:  # one parse per topic: per-message calls cost more than the parsing
-                values = _DECODE("[" + b",".join(payloads).decode("utf-8") + "]")
-            except ValueError:
+                values = orjson.loads(b"[" + b",".join(payloads) + b"]")  # UTF-8 checked too
+            except ValueError:  # orjson.JSONDecodeError is one
                 values = [_decode_or_none(p) for p in payloads]
             msgs = self.rec.topics.setdefault(topic, [])
             msgs.extend(zip(self.times[cid], values, strict=True))
@@ -170,7 +169,7 @@ class _Reader:
 
 def _decode_or_none(payload: bytes) -> Any:
     try:
-        return _DECODE(payload.decode("utf-8"))
+        return orjson.loads(payload)
     except ValueError:
         return None  # one damaged payload; the others stand
 

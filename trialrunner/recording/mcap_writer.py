@@ -2,14 +2,15 @@
 
 ``mcap.writer.Writer`` spends about 3.5 µs of Python per message (a ``Message``
 record object, a ``BytesIO`` seek-and-patch per record, one ``struct.pack`` per
-field, one per message-index entry); at the dry run's ~800,000 messages per
-simulated participant that is a fifth of the run, on the writer thread, holding
-the GIL the simulation needs. ``ChunkWriter`` keeps the subset of the Writer's API
-the recorder uses (``start``, ``add_metadata``, ``add_attachment``,
-``register_schema``, ``register_channel``, ``add_message``, ``flush``, ``finish``)
-and builds each chunk's message records with one ``struct.pack`` per message and
-each message index with one ``struct.pack`` per channel. Everything else (header,
-schemas, channels, chunks, indexes, statistics, summary offsets, footer, CRCs) is
+field, one per message-index entry); at the dry run's ~620,000 messages per
+simulated participant that would be a fifth of the run (and in a live session it
+holds, on the writer thread, the GIL the sensor threads need). ``ChunkWriter``
+keeps the subset of the Writer's API the recorder uses (``start``,
+``add_metadata``, ``add_attachment``, ``register_schema``, ``register_channel``,
+``add_message``, ``flush``, ``finish``) and builds each chunk's message records
+with one ``struct.pack`` per message and each message index with one
+``struct.pack`` per channel. Everything else (header, schemas, channels, chunks,
+indexes, statistics, summary offsets, footer, CRCs) is
 written with ``mcap``'s own record classes, in ``Writer``'s order; a test checks
 that both writers give byte-identical files for the same calls, so every MCAP
 reader (Foxglove, the ``mcap`` CLI, the C++ indexed reader) reads them the same.
