@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -395,3 +397,29 @@ def test_the_callers_writing_give_the_writer_thread_s_file_byte_for_byte(tmp_pat
     inline.close()
     assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
     assert inline.stats == threaded.stats
+
+
+def test_ctrl_c_while_the_caller_writes_waits_until_the_file_is_whole(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    calls = 0
+
+    def to_ns_then_ctrl_c(t: float) -> int:  # called per message inside a drain
+        nonlocal calls
+        calls += 1
+        if calls == 100:
+            os.kill(os.getpid(), signal.SIGINT)
+        return to_ns(t)
+
+    rec = McapRecorder(path, to_ns=to_ns_then_ctrl_c, metadata={},
+                       wall_clock_chunks=False, writer_thread=False)  # fmt: skip
+    sample = {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0}
+    with pytest.raises(KeyboardInterrupt):
+        for i in range(10_000):
+            rec.write(topics.FT, i / 100, sample)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    stats = rec.stats
+    # raised after the drain, not inside it: no message was taken and left unwritten
+    assert stats.written == stats.enqueued == 256 and stats.dropped == 0
+    rec.close()
+    info = file_info(path)
+    assert not info["torn"] and info["messages"] == stats.enqueued + 1  # + /recorder

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -418,6 +419,8 @@ class McapRecorder(Recorder):
         except BaseException as exc:
             self._fail(exc)
             self._unavailable = self._closed = self._stop = True
+            if not isinstance(exc, Exception):
+                raise  # Ctrl-C: the torn file stays, as after a kill
             raise RecorderError(f"cannot start recording {self.path}: {exc}") from exc
         self._thread = None
         self._inline = writer
@@ -427,7 +430,8 @@ class McapRecorder(Recorder):
     def _drain_inline(self, *, sync: bool = False) -> None:
         writer = self._inline
         assert writer is not None
-        with self._inline_lock:  # callers may be several threads (a console's too)
+        # callers may be several threads (a console's too)
+        with self._inline_lock, _ctrl_c_deferred():
             if self._error is not None:
                 self._raise_unavailable()
             try:
@@ -437,21 +441,21 @@ class McapRecorder(Recorder):
                     self._next_wall_flush = time.monotonic() + self._interval
                 else:
                     self._wall_flush_due(writer)
-            except BaseException as exc:  # disk full, no permission: as the thread would
+            except Exception as exc:  # disk full, no permission: as the thread would
                 self._fail(exc)
                 self._raise_unavailable()
 
     def _close_inline(self) -> None:
         writer = self._inline
         assert writer is not None
-        with self._inline_lock:
+        with self._inline_lock, _ctrl_c_deferred():
             self._unavailable = True
             if self._error is not None:
                 self._raise_unavailable()
             try:
                 self._drain(writer)
                 self._finish(writer)
-            except BaseException as exc:
+            except Exception as exc:
                 self._fail(exc)
                 self._raise_unavailable()
 
@@ -499,6 +503,28 @@ class McapRecorder(Recorder):
         # The buffered tail cannot be written either; the file stays torn (but readable).
         with contextlib.suppress(OSError):
             self._file.close()
+
+
+@contextlib.contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Ctrl-C waits until the file is whole again. Where the callers write the file,
+    a KeyboardInterrupt raised inside a chunk close or a message's records would leave
+    them half written; so on the main thread, under Python's own Ctrl-C handler, the
+    interrupt is raised when the drain is done (a console's handlers never raise)."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 def _checked_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict[str, str]]:
