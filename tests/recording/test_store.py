@@ -143,16 +143,23 @@ def test_attempt_files_are_ordered_numerically_and_ignore_other_files(tmp_path: 
 
 
 def test_a_session_that_cannot_be_created_leaves_nothing_behind(tiny_fs: Path) -> None:
+    (tiny_fs / "demo" / "P00").mkdir(parents=True)  # the study has another participant
     with open(tiny_fs / "filler", "wb", buffering=0) as f, contextlib.suppress(OSError):
         while True:
             f.write(b"\0" * 4096)
+    for participant in ("P01", "P02"):
+        with pytest.raises(SessionStoreError, match="No space left"):
+            SessionStore.create(
+                tiny_fs / "runs",
+                study_id="demo",
+                participant_id=participant,
+                manifest={},
+                protocol_text="x" * 10_000,
+                rig_text="",
+            )
+        # no session folder, nor the participant, study and output folders made for it
+        assert not (tiny_fs / "runs").exists()
     with pytest.raises(SessionStoreError, match="No space left"):
-        SessionStore.create(
-            tiny_fs,
-            study_id="demo",
-            participant_id="P01",
-            manifest={},
-            protocol_text="x" * 10_000,
-            rig_text="",
-        )
-    assert list((tiny_fs / "demo" / "P01").iterdir()) == []
+        SessionStore.create(tiny_fs, study_id="demo", participant_id="P01", manifest={},
+                            protocol_text="x" * 10_000, rig_text="")  # fmt: skip
+    assert [p.name for p in (tiny_fs / "demo").iterdir()] == ["P00"]  # what was there stays

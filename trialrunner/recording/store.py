@@ -107,6 +107,23 @@ def _claim_session_dir(parent: Path) -> Path:
         return candidate
 
 
+def _missing_dirs(path: Path) -> list[Path]:
+    """``path`` and those of its parents that do not exist yet, deepest first."""
+    missing = []
+    while not path.exists() and path != path.parent:
+        missing.append(path)
+        path = path.parent
+    return missing
+
+
+def _remove_empty(dirs: list[Path]) -> None:
+    """Folders this store created for a session that never started: a failed start
+    leaves no empty study or participant folder behind (only empty ones go)."""
+    for d in dirs:
+        with contextlib.suppress(OSError):
+            d.rmdir()
+
+
 def _remove_unstarted(session_dir: Path) -> None:
     """Undo a session folder whose creation failed (nothing was recorded in it yet)."""
     for name in (PROTOCOL_COPY, RIG_COPY, MANIFEST, f".{MANIFEST}.tmp", JOURNAL, LOCK):
@@ -203,9 +220,11 @@ class SessionStore:
             / _check_id("study id", study_id)
             / _check_id("participant id", participant_id)
         )
+        new_dirs = _missing_dirs(parent)  # removed again if the session cannot start
         try:
             session_dir = _claim_session_dir(parent)
         except OSError as exc:
+            _remove_empty(new_dirs)
             raise SessionStoreError(f"cannot create a session under {parent}: {exc}") from exc
         full = {
             **manifest,
@@ -217,6 +236,7 @@ class SessionStore:
             lock = SessionLock(session_dir)
         except SessionStoreError as exc:
             _remove_unstarted(session_dir)
+            _remove_empty(new_dirs)
             raise SessionStoreError(f"cannot create a session in {session_dir}: {exc}") from exc
         try:
             _write_durable(session_dir / PROTOCOL_COPY, protocol_text)
@@ -226,6 +246,7 @@ class SessionStore:
         except (OSError, JournalError) as exc:
             lock.release()
             _remove_unstarted(session_dir)
+            _remove_empty(new_dirs)
             raise SessionStoreError(f"cannot create a session in {session_dir}: {exc}") from exc
         return cls(session_dir, full, journal, lock)
 
