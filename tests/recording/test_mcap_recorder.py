@@ -413,13 +413,15 @@ def test_ctrl_c_while_the_caller_writes_waits_until_the_file_is_whole(tmp_path: 
     rec = McapRecorder(path, to_ns=to_ns_then_ctrl_c, metadata={},
                        wall_clock_chunks=False, writer_thread=False)  # fmt: skip
     sample = {"fx": 0, "fy": 0, "fz": 0, "tx": 0, "ty": 0, "tz": 0}
-    with pytest.raises(KeyboardInterrupt):
-        for i in range(10_000):
-            rec.write(topics.FT, i / 100, sample)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    stats = rec.stats
-    # raised after the drain, not inside it: no message was taken and left unwritten
-    assert stats.written == stats.enqueued == 256 and stats.dropped == 0
-    rec.close()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            for i in range(10_000):
+                rec.write(topics.FT, i / 100, sample)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        stats = rec.stats
+        # raised after the drain, not inside it: no message was taken and left unwritten
+        assert stats.written == stats.enqueued == 256 and stats.dropped == 0
+    finally:
+        rec.close()
     info = file_info(path)
     assert not info["torn"] and info["messages"] == stats.enqueued + 1  # + /recorder
