@@ -208,7 +208,7 @@ class McapRecorder(Recorder):
         if self._inline is not None:
             queue.append((topic, t, data))
             if len(queue) >= self._batch:
-                self._drain_inline()
+                self._write_inline(self._wall_flush_due)
             return
         # Unlocked length check: with several producer threads the bound may be passed
         # by a few messages, never silently exceeded by more.
@@ -221,7 +221,7 @@ class McapRecorder(Recorder):
         if self._unavailable:
             self._raise_unavailable()
         if self._inline is not None:
-            self._drain_inline(sync=True)
+            self._write_inline(self._sync)
             return
         with self._flush_cond:
             self._flush_requested += 1
@@ -245,7 +245,8 @@ class McapRecorder(Recorder):
             return
         self._closed = True
         if self._inline is not None:
-            self._close_inline()
+            self._unavailable = True
+            self._write_inline(self._finish)
             return
         self._unavailable = True
         self._stop = True
@@ -355,14 +356,12 @@ class McapRecorder(Recorder):
 
     def _loop(self, writer: ChunkWriter) -> None:
         queue = self._queue
-        self._next_wall_flush = time.monotonic() + self._interval
         while True:
             stopping = self._stop  # read before draining: nothing is enqueued after close
             flush_target = self._flush_requested
             self._drain(writer)
             if flush_target > self._flush_done:
                 self._sync(writer)
-                self._next_wall_flush = time.monotonic() + self._interval
                 with self._flush_cond:
                     self._flush_done = flush_target
                     self._flush_cond.notify_all()
@@ -424,10 +423,11 @@ class McapRecorder(Recorder):
             raise RecorderError(f"cannot start recording {self.path}: {exc}") from exc
         self._thread = None
         self._inline = writer
-        self._next_wall_flush = time.monotonic() + self._interval
         self._started.set()
 
-    def _drain_inline(self, *, sync: bool = False) -> None:
+    def _write_inline(self, then: Callable[[ChunkWriter], None]) -> None:
+        """Drain the queue into the file, then ``then`` (a wall-clock check, a flush,
+        the finish), as the writer thread would, failing the same way."""
         writer = self._inline
         assert writer is not None
         # callers may be several threads (a console's too)
@@ -436,26 +436,8 @@ class McapRecorder(Recorder):
                 self._raise_unavailable()
             try:
                 self._drain(writer)
-                if sync:
-                    self._sync(writer)
-                    self._next_wall_flush = time.monotonic() + self._interval
-                else:
-                    self._wall_flush_due(writer)
-            except Exception as exc:  # disk full, no permission: as the thread would
-                self._fail(exc)
-                self._raise_unavailable()
-
-    def _close_inline(self) -> None:
-        writer = self._inline
-        assert writer is not None
-        with self._inline_lock, _ctrl_c_deferred():
-            self._unavailable = True
-            if self._error is not None:
-                self._raise_unavailable()
-            try:
-                self._drain(writer)
-                self._finish(writer)
-            except Exception as exc:
+                then(writer)
+            except Exception as exc:  # disk full, no permission
                 self._fail(exc)
                 self._raise_unavailable()
 
@@ -480,6 +462,7 @@ class McapRecorder(Recorder):
         writer.flush()
         self._persisted = self._written
         os.fsync(self._file.fileno())
+        self._next_wall_flush = time.monotonic() + self._interval  # just synced
 
     def _finish(self, writer: ChunkWriter) -> None:
         with self._lock:  # a write racing close() is counted, not lost silently
