@@ -74,3 +74,22 @@ def test_same_bytes_as_the_mcap_writer(compression: str, data_crcs: bool, chunk_
 def test_an_unknown_compression_is_refused() -> None:
     with pytest.raises(ValueError, match="zstd, lz4 or none"):
         ChunkWriter(io.BytesIO(), compression="brotli")
+
+
+def test_a_zstd_level_changes_the_chunk_bytes_not_the_records() -> None:
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    def chunks(level: int | None) -> list[Chunk]:
+        out = io.BytesIO()
+        _calls(ChunkWriter(out, chunk_size=64 * 1024, compression_level=level), seed=7)
+        out.seek(0)
+        return [r for r in StreamReader(out, emit_chunks=True).records if isinstance(r, Chunk)]
+
+    default, fast, small = chunks(None), chunks(1), chunks(19)
+    unpack = zstandard.ZstdDecompressor().decompress
+    for a, b, c in zip(default, fast, small, strict=True):
+        assert unpack(b.data) == unpack(a.data) == unpack(c.data)
+    size = [sum(len(c.data) for c in run) for run in (default, fast, small)]
+    assert size[2] < size[0] and size[1] != size[0]  # the level was used

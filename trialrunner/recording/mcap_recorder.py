@@ -60,6 +60,12 @@ _COMPRESSION = {
 # threads 24 ms against zstd's 5.6 ms), so zstd is the default. The one-second flush
 # usually closes chunks earlier anyway.
 DEFAULT_CHUNK_SIZE = 256 * 1024
+# zstd's level. A live session's writer thread has the CPU to spare for smaller files
+# (level 7: 10 % smaller than level 1 on the paper's streams, ~0.5 ms a one-second
+# chunk); a dry run spends its CPU on simulating, so simulated time takes level 1,
+# which here is both faster and smaller than zstd's default 3 (bench/chunk_compression.py).
+ZSTD_LEVEL = 7
+ZSTD_LEVEL_SIMULATED = 1
 _POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
 _WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
 _INLINE_BATCH = 256  # messages a caller-side writer takes at a time (writer_thread=False)
@@ -107,6 +113,7 @@ class McapRecorder(Recorder):
         queue_size: int = 65536,
         flush_interval_s: float = 1.0,
         compression: str = "zstd",
+        compression_level: int = ZSTD_LEVEL,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         start_t: float = 0.0,
         max_wait_s: float = 0.0,
@@ -133,6 +140,7 @@ class McapRecorder(Recorder):
         self._low_water = max(0, queue_size // 4)
         self._interval = flush_interval_s
         self._compression = compression
+        self._level = compression_level
         self._chunk_size = chunk_size
         self._start_t = start_t
 
@@ -329,6 +337,7 @@ class McapRecorder(Recorder):
             self._file,
             chunk_size=self._chunk_size,
             compression=_COMPRESSION[self._compression],
+            compression_level=self._level,
             enable_data_crcs=True,  # DataEnd's CRC also covers metadata and indexes
         )
         writer.start(profile="", library=f"trialrunner/{__version__}")
@@ -339,6 +348,7 @@ class McapRecorder(Recorder):
             {
                 **recorder_metadata(),
                 "compression": self._compression,
+                **({"compression_level": str(self._level)} if self._compression == "zstd" else {}),
                 "queue_size": str(self._queue_size),
                 "flush_interval_s": repr(self._interval),
                 "chunks_close_on": "session and wall time"

@@ -50,13 +50,14 @@ _INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel, records length
 _FOOTER_CRC_HEAD = struct.Struct("<BQQQ")
 
 
-def _compressor(compression: str | CompressionType) -> tuple[str, Any]:
+def _compressor(compression: str | CompressionType, level: int | None) -> tuple[str, Any]:
     if isinstance(compression, CompressionType):
         compression = compression.name.lower()
     if compression == "zstd":
         import zstandard
 
-        return "zstd", zstandard.compress
+        # one context for the file: no per-chunk setup (level 3 is zstandard.compress's)
+        return "zstd", zstandard.ZstdCompressor(level=3 if level is None else level).compress
     if compression == "lz4":
         import lz4.frame  # type: ignore[import-untyped]
 
@@ -77,11 +78,14 @@ class ChunkWriter:
         compression: str | CompressionType = "zstd",
         enable_crcs: bool = True,
         enable_data_crcs: bool = False,
+        compression_level: int | None = None,
     ) -> None:
+        """``compression_level``: zstd's level (default 3, as ``mcap``'s Writer); lz4
+        and none have none to set."""
         self._stream = stream
         self._rb = RecordBuilder()
         self._chunk_size = chunk_size
-        self._compression, self._compress = _compressor(compression)
+        self._compression, self._compress = _compressor(compression, compression_level)
         self._crcs = enable_crcs
         self._data_crcs = enable_data_crcs
         self._data_crc = 0
