@@ -128,3 +128,20 @@ def test_resume_from_another_folder_writes_nothing_before_commit(
         assert json.loads(added[0])["outcome"] == "interrupted"
     finally:
         resumable.store.close()
+
+
+def test_engine_times_are_whole_ticks_and_pose_stamps_are_log_times(session: Path) -> None:
+    # what a reader lines up by: whole 10 ms ticks (engine/attempt.py next_tick; its
+    # drift over a long session is tests/engine/test_tick_times.py)
+    seen = 0
+    for path in sorted(session.glob("trial-*.mcap")):
+        with open(path, "rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(
+                topics=["/ee_pose", "/command", "/controller"]
+            ):
+                assert message.log_time % 10_000_000 == 0, (path.name, channel.topic)
+                if channel.topic == "/ee_pose":
+                    stamp = json.loads(message.data)["timestamp"]
+                    assert stamp["sec"] * 1_000_000_000 + stamp["nsec"] == message.log_time
+                seen += 1
+    assert seen > 1000

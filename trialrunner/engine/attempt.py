@@ -390,7 +390,7 @@ class Engine:
 
     def _tick(self, dt: float) -> bool:
         """Advance the session clock one tick: watchdogs, then the pose record."""
-        self._t += dt
+        self._t = next_tick(self._t, dt)
         self.clock.sleep_until(self._t)
         self._t = max(self._t, self.clock.now())
         self.monitor.heartbeat()
@@ -471,6 +471,14 @@ class _Tracking:
 
     def mean(self) -> float | None:
         return self._sum / self._n if self._n else None
+
+
+def next_tick(t: float, dt: float) -> float:
+    """``t + dt`` on the nanosecond grid. Log times and stamps are whole nanoseconds,
+    and a plain float sum of ticks drifts off that grid over a session (by a
+    nanosecond after some 70,000 ticks of the paper's study: ``…849999999`` ns stamps,
+    and a tick then sorts before the sensor samples of its own instant)."""
+    return round(t + dt, 9)
 
 
 def _contact_json(c: ContactEvent) -> dict[str, float]:
