@@ -140,8 +140,14 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
     return store.dir
 
 
-def resume_dry_run(r: Resumable, pace: float | None = None) -> Path:
-    """Continue an interrupted dry run where its journal ends."""
+def resume_dry_run(
+    r: Resumable,
+    pace: float | None = None,
+    live: LiveOptions | None = None,
+    announce: Callable[[str], None] | None = None,
+) -> Path:
+    """Continue an interrupted dry run where its journal ends (journaled once the
+    devices and the live outputs ``live`` asks for are open)."""
     manifest = r.store.manifest
     seed = int(manifest["sim_seed"])
     constants = manifest_constants(manifest)
@@ -152,9 +158,16 @@ def resume_dry_run(r: Resumable, pace: float | None = None) -> Path:
     scene = SimScene(world, seed)
     ctx = SimContext(clock, world)
     outcomes = GroundTruthOutcomes()
-    with r.store, build_runtime(r.loaded, r.rig, clock, scene, outcomes, ctx) as rt:
+    source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
+    with (
+        r.store,
+        build_runtime(r.loaded, r.rig, clock, scene, outcomes, ctx) as rt,
+        open_live(live, rt, source, pace, announce) as outputs,
+    ):
+        r.commit()  # a dry run has no operator to confirm
         meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
-        session = rt.session(r.store, r.plan, r.participant, meta, acknowledge=simulated_operator)
+        session = rt.session(r.store, r.plan, r.participant, meta,
+                             acknowledge=simulated_operator, taps=outputs.taps)  # fmt: skip
         conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
         session.run(r.state)
     return r.store.dir

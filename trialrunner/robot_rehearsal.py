@@ -221,21 +221,27 @@ def run_robot_rehearsal(job: LoopJob, announce: Callable[[str], None] | None = N
     return store.dir
 
 
-def resume_robot_rehearsal(r: Resumable) -> Path:
+def resume_robot_rehearsal(
+    r: Resumable, live: LiveOptions | None = None, announce: Callable[[str], None] | None = None
+) -> Path:
     """Continue an interrupted robot-in-the-loop rehearsal (``trialrunner resume``): the
-    same simulated participant, the robot reconnected, the journal's state."""
+    same simulated participant, the robot reconnected, the journal's state, and the live
+    outputs ``live`` asks for."""
     seed = int(r.store.manifest["sim_seed"])
     sim = sim_participant(seed, r.participant.number)
     clock = WallClock()
     loop = loop_world(clock, r.loaded, r.rig, sim, seed)
     scene = SimScene(loop.world, seed)
+    source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
     with r.store, build_runtime(
         r.loaded, r.rig, clock, scene, GroundTruthOutcomes(), contexts=loop.contexts
     ) as rt:  # fmt: skip
         loop.arm.attach(rt.robot)
-        r.commit()  # nothing is journaled before the robot is back
-        meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
-        _session(rt, r.store, r.plan, r.participant, meta, SessionHooks()).run(r.state)
+        with open_live(live, rt, source, announce=announce) as outputs:
+            r.commit()  # nothing is journaled before the robot and the outputs are up
+            meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
+            hooks = SessionHooks()
+            _session(rt, r.store, r.plan, r.participant, meta, hooks, outputs.taps).run(r.state)
     return r.store.dir
 
 

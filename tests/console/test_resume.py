@@ -3,7 +3,8 @@
 A real process in a pty: Ctrl-C while trial 1 runs must end that attempt as an
 operator abort (no ``trial_start`` without its ``trial_end``), journal the
 interruption as a deviation, write no ``session_end`` and exit 130; ``resume``
-then runs the console again on the same folder and completes the plan.
+then runs the console again on the same folder (serving the live view again) and
+completes the plan.
 """
 
 from __future__ import annotations
@@ -48,11 +49,13 @@ def test_ctrl_c_then_resume(tmp_path: Path) -> None:
     assert not any(e["event"] == "session_end" for e in entries)
     assert (folder / "trial-001-a1.mcap").is_file()
 
-    r = Term(["resume", str(folder)], cwd=tmp_path)
+    # the live view comes back with the session (on a free port)
+    r = Term(["resume", str(folder), "--foxglove", "127.0.0.1:0"], cwd=tmp_path)
     r.expect(r"Resuming")
     r.expect(r"Already done: 0 of 3 planned trials")
     r.expect(r"Start the session\?")
     r.send("y")
+    r.expect(r"live view: ws://127\.0\.0\.1:\d+")
     r.expect(r"RESUMED at trial 1 · 0 of 3 done before")  # on the live screen itself
     r.expect(r"0/3 done")  # the one done count: the halted trial 1 is not done
     _answer_remaining(r, (1, 2))

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 
 from trialrunner.cli.output import print_summary
+from trialrunner.errors import InputError
+from trialrunner.live.outputs import add_arguments, options_from
 
 
 def register(sub: Any) -> None:
@@ -23,6 +26,7 @@ def register(sub: Any) -> None:
     p.add_argument("session", type=Path, help="the session folder (with session.json)")
     p.add_argument("--pace", type=float, metavar="X", help="simulated rigs: X × real time")
     p.add_argument("--json", action="store_true", help="print the session's summary as JSON")
+    add_arguments(p.add_argument_group("live outputs"))
     p.set_defaults(func=run)
 
 
@@ -30,35 +34,40 @@ def run(args: argparse.Namespace) -> int:
     from trialrunner.resume import open_for_resume
 
     resumable = open_for_resume(args.session)
+    live = options_from(args)
+    manifest = resumable.store.manifest
+    rehearsal = bool(manifest.get("robot_in_the_loop")) or "rehearsal" in manifest
+    if live.enabled and manifest.get("dry_run") and not rehearsal and args.pace is None:
+        resumable.store.close()
+        flag = "--foxglove" if live.foxglove is not None else "--lsl"
+        raise InputError(f"{flag}: a live dry run runs at a watchable pace; give --pace (e.g. 1)")
     err = Console(stderr=True)
+    announce = partial(err.print, markup=False, highlight=False)
     if resumable.interrupted is not None:
         index, attempt = resumable.interrupted
         err.print(f"trial {index} attempt {attempt} was interrupted: its file is kept")
-    manifest = resumable.store.manifest
     if manifest.get("robot_in_the_loop") and manifest.get("dry_run"):  # emulate session
         from trialrunner.robot_rehearsal import resume_robot_rehearsal
 
-        folder = resume_robot_rehearsal(resumable)  # commits once the robot is back
+        folder = resume_robot_rehearsal(resumable, live, announce)  # commits once the robot is back
         print_summary([folder], as_json=args.json)
         err.print(f"rehearsal complete: {folder}")
         return 0
     if "rehearsal" in resumable.store.manifest:  # emulated devices: start them again
         from trialrunner.emulators.rehearsal import resume_rehearsal
 
-        resumable.commit()  # a rehearsal has no operator to confirm either
-        folder = resume_rehearsal(resumable)
+        folder = resume_rehearsal(resumable, live, announce)  # no operator to confirm
         print_summary([folder], as_json=args.json)
         err.print(f"rehearsal complete: {folder}")
         return 0
     if not resumable.store.manifest.get("dry_run"):
         from trialrunner.console.app import resume_live
 
-        code: int = resume_live(resumable, args.pace)
+        code: int = resume_live(resumable, args.pace, live)
         return code
     from trialrunner.dryrun import resume_dry_run
 
-    resumable.commit()  # a dry run has no operator to confirm
-    session = resume_dry_run(resumable, args.pace)
+    session = resume_dry_run(resumable, args.pace, live, announce)  # no operator to confirm
     print_summary([session], as_json=args.json)
     err.print(f"session complete: {session}")
     return 0

@@ -220,17 +220,19 @@ def run_session(req: RunRequest, console: Console) -> int:
     return _live(prepared, console, new_store, None, req.pace, options=req.live)
 
 
-def resume_session(r: Any, console: Console, pace: float | None = None) -> int:
+def resume_session(
+    r: Any, console: Console, pace: float | None = None, live: LiveOptions | None = None
+) -> int:
     """Continue an interrupted live session (``trialrunner resume``): consent is checked
     again against the registry the session started with, the rig is checked again,
     and the operator confirms before anything moves."""
     try:
-        return _resume(r, console, pace)
+        return _resume(r, console, pace, live)
     finally:
         r.store.close()  # idempotent: a session that ran has closed it already
 
 
-def _resume(r: Any, console: Console, pace: float | None) -> int:
+def _resume(r: Any, console: Console, pace: float | None, live: LiveOptions | None) -> int:
     apply_amendments(r.state)  # changed answers decide what is done, as in the summary
     manifest = r.store.manifest
     participant: Participant = r.participant
@@ -257,6 +259,7 @@ def _resume(r: Any, console: Console, pace: float | None) -> int:
         r.state,
         pace,
         anchor_ns=int(r.last_time_ns) + 1_000_000_000,
+        options=live,
     )
 
 

@@ -203,20 +203,30 @@ def _emulated_world(
     return world, board, box
 
 
-def resume_rehearsal(r: Resumable) -> Path:
+def resume_rehearsal(
+    r: Resumable, live: LiveOptions | None = None, announce: Callable[[str], None] | None = None
+) -> Path:
     """Continue an interrupted rehearsal (``trialrunner resume``): the same simulated
-    participant and world, fresh emulators, the journal's state (no staged faults)."""
+    participant and world, fresh emulators, the journal's state (no staged faults), and
+    the live outputs ``live`` asks for; journaled once all of them are open."""
     seed = int(r.store.manifest["sim_seed"])
     sim = sim_participant(seed, r.participant.number)
     clock = WallClock()
     world, board, box = _emulated_world(clock, r.loaded, r.rig, sim, seed)
     ctx = SimContext(clock, world)
     scene = SimScene(world, seed)
-    with r.store, board, box, build_runtime(
-        r.loaded, r.rig, clock, scene, GroundTruthOutcomes(), ctx
-    ) as rt:  # fmt: skip
+    source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
+    with (
+        r.store,
+        board,
+        box,
+        build_runtime(r.loaded, r.rig, clock, scene, GroundTruthOutcomes(), ctx) as rt,
+        open_live(live, rt, source, announce=announce) as outputs,
+    ):
+        r.commit()  # a rehearsal has no operator to confirm
         meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
-        session = rt.session(r.store, r.plan, r.participant, meta, acknowledge=simulated_operator)
+        session = rt.session(r.store, r.plan, r.participant, meta,
+                             acknowledge=simulated_operator, taps=outputs.taps)  # fmt: skip
         conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
         session.run(r.state)
     return r.store.dir
