@@ -54,9 +54,10 @@ def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back
             ("fault", "robot_connection")
         ]
         em.inject_drop(0.0)  # the robot is back
-        code = main(["resume", str(folder)])
+        code = main(["resume", str(folder), "--foxglove", "127.0.0.1:0"])
         second = capsys.readouterr()
         assert code == 0, second.err
+        assert "live view: ws://127.0.0.1:" in second.err  # the live view came back too
         received = len(em.commands()) - sent
     journal = read_journal(folder)
     done = [(e["attempt"], e["stop_reason"]) for e in ends(folder)]

@@ -78,7 +78,8 @@ def test_a_3_s_rdt_disconnect_waits_for_the_box_and_the_rehearsal_stays_resumabl
     assert not any(e["event"] == "session_end" for e in entries)  # stopped after 2 attempts
     # a rehearsal is resumable: fresh emulators, the journal's state, trial 2 runs
     capsys.readouterr()
-    assert main(["resume", str(folder), "--json"]) == 0
+    assert main(["resume", str(folder), "--json", "--foxglove", "127.0.0.1:0"]) == 0
+    assert "live view: ws://127.0.0.1:" in capsys.readouterr().err  # and its live view
     entries = [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
     ends = [(e["index"], e["attempt"], e["outcome"])
             for e in entries if e["event"] == "trial_end"]  # fmt: skip
