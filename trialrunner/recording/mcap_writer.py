@@ -14,6 +14,8 @@ indexes, statistics, summary offsets, footer, CRCs) is
 written with ``mcap``'s own record classes, in ``Writer``'s order; a test checks
 that both writers give byte-identical files for the same calls, so every MCAP
 reader (Foxglove, the ``mcap`` CLI, the C++ indexed reader) reads them the same.
+That is at ``Writer``'s zstd level (3); ``compression_level`` picks another, which
+changes the compressed bytes of each chunk and nothing else (tested).
 """
 
 from __future__ import annotations
