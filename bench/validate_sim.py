@@ -189,7 +189,9 @@ def _row(job: Job, trial: PlannedTrial, result: Any, rec: MemoryRecorder, arm_cm
         return row
     t0 = ctrl[0][0]
     settle = t0 + trial.controller.settling_s
-    d_after = [m["d_measured_m"] for t, m in ctrl if t >= settle and m["d_measured_m"] is not None]
+    d_after = [
+        m["d_measured_m"] for t, m in ctrl if t >= settle and m.get("d_measured_m") is not None
+    ]
     if trial.method == "capacitive" and d_after:
         row.in_band = sum(4 * CM <= d <= 6 * CM for d in d_after) / len(d_after)
         x0 = ctrl[0][1]["x_m"]
@@ -220,7 +222,8 @@ def _row(job: Job, trial: PlannedTrial, result: Any, rec: MemoryRecorder, arm_cm
 
 def _sweep(rec: MemoryRecorder, trial: PlannedTrial) -> tuple[list[float], list[float]] | None:
     """ΔC against the plate's height above the contact point, as the paper measured it."""
-    cap = [(t, m["delta_c"]) for t, m in rec.topic("/capacitance") if m["delta_c"] is not None]
+    # delta_c is left out of the frames before the baseline is taken
+    cap = [(t, m["delta_c"]) for t, m in rec.topic("/capacitance") if m.get("delta_c") is not None]
     pose = [(t, m["pose"]["position"]["z"]) for t, m in rec.topic("/ee_pose")]
     if len(cap) < 3 or len(pose) < 2 or trial.sweep is None:
         return None
