@@ -132,7 +132,8 @@ def raw_mcap(path: Path, messages: list[Message]) -> float:
 def recorder(path: Path, messages: list[Message]) -> tuple[float, int]:
     """Seconds for McapRecorder from first write to a finished file, and drops."""
     start = time.perf_counter()
-    rec = McapRecorder(path, to_ns=to_ns, metadata={}, max_wait_s=10.0)
+    # zstd at the bare Writer's level (3), so the ratio is the recorder's own cost
+    rec = McapRecorder(path, to_ns=to_ns, metadata={}, max_wait_s=10.0, compression_level=3)
     write = rec.write
     for topic, t, message in messages:
         write(topic, t, message)

@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from trialrunner.clock import SimClock, WallClock
 from trialrunner.recording import store as store_module
 from trialrunner.recording import topics
-from trialrunner.recording.mcap_recorder import ZSTD_LEVEL, ZSTD_LEVEL_SIMULATED
+from trialrunner.recording.mcap_recorder import ZSTD_LEVEL
 from trialrunner.recording.store import SessionStore, SessionStoreError, attempt_files
 
 PROTOCOL = "study:\n  id: erickson2018-dressing\n"
@@ -115,16 +115,17 @@ def test_recorders_back_pressure_only_in_simulated_time(tmp_path: Path) -> None:
     assert live._max_wait == 0
 
 
-def test_live_files_compress_smaller_and_dry_runs_faster(tmp_path: Path) -> None:
+def test_the_zstd_level_is_the_recorders_and_is_recorded(tmp_path: Path) -> None:
     with _create(tmp_path) as store:
         store.open_recorder(1, 1, SimClock(), {}).close()
         store.open_recorder(2, 1, WallClock(), {}).close()
+        store.open_recorder(3, 1, WallClock(), {}, compression_level=9).close()
         levels = []
-        for index in (1, 2):
+        for index in (1, 2, 3):
             with open(store.attempt_path(index, 1), "rb") as f:
                 meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
             levels.append(meta["recorder"]["compression_level"])
-    assert levels == [str(ZSTD_LEVEL_SIMULATED), str(ZSTD_LEVEL)] == ["1", "7"]
+    assert levels == [str(ZSTD_LEVEL), str(ZSTD_LEVEL), "9"] == ["1", "1", "9"]
 
 
 def test_reopen_and_state_come_from_the_journal(tmp_path: Path) -> None:

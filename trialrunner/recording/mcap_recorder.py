@@ -60,12 +60,11 @@ _COMPRESSION = {
 # threads 24 ms against zstd's 5.6 ms), so zstd is the default. The one-second flush
 # usually closes chunks earlier anyway.
 DEFAULT_CHUNK_SIZE = 256 * 1024
-# zstd's level. A live session's writer thread has the CPU to spare for smaller files
-# (level 7: 10 % smaller than level 1 on the paper's streams, ~0.5 ms a one-second
-# chunk); a dry run spends its CPU on simulating, so simulated time takes level 1,
-# which here is both faster and smaller than zstd's default 3 (bench/chunk_compression.py).
-ZSTD_LEVEL = 7
-ZSTD_LEVEL_SIMULATED = 1
+# zstd's level: 1, which on the paper's streams is both smaller (0.96x) and cheaper
+# (0.8x the CPU) than zstd's default 3 (bench/chunk_compression.py). Level 7 would be
+# 0.86x the bytes for 4.4x the CPU, which the sensor threads would compete with
+# (docs/recording.md, "Compression", has the force stop's figures at each level).
+ZSTD_LEVEL = 1
 _POLL_S = 0.005  # writer thread's idle wake-up; callers never signal per message
 _WALL_CHECK_EVERY = 512  # messages between wall-clock looks inside a long batch
 _INLINE_BATCH = 256  # messages a caller-side writer takes at a time (writer_thread=False)

@@ -46,7 +46,7 @@ from trialrunner.recording.journal import (
     read_journal,
     replay,
 )
-from trialrunner.recording.mcap_recorder import ZSTD_LEVEL, ZSTD_LEVEL_SIMULATED, McapRecorder
+from trialrunner.recording.mcap_recorder import McapRecorder
 
 MANIFEST = "session.json"
 LOCK = "session.lock"
@@ -340,7 +340,6 @@ class SessionStore:
         options.setdefault("max_wait_s", SIM_MAX_WAIT_S if simulated else 0.0)
         options.setdefault("wall_clock_chunks", not simulated)
         options.setdefault("writer_thread", not simulated)
-        options.setdefault("compression_level", ZSTD_LEVEL_SIMULATED if simulated else ZSTD_LEVEL)
         return McapRecorder(
             self.attempt_path(index, attempt),
             to_ns=clock.to_ns,
