@@ -24,7 +24,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from trialrunner.answers import SimulatedAnswers
 from trialrunner.clock import Clock, WallClock
+from trialrunner.conductor import conduct
 from trialrunner.devices.base import RobotAdapter
 from trialrunner.devices.registry import Role
 from trialrunner.dryrun import SimScene, derive_seed, sim_participant
@@ -215,6 +217,7 @@ def run_robot_rehearsal(job: LoopJob, announce: Callable[[str], None] | None = N
             if job.attempts is not None:
                 _limit(job.attempts, hooks)
             session = _session(rt, store, plan, participant, meta, hooks, live.taps)
+            conduct(session, loaded.protocol, SimulatedAnswers(job.seed, participant.id), meta)
             session.journal("session_start", participant=participant.id, seed=plan.seed,
                             dry_run=True, rehearsal=REHEARSAL)  # fmt: skip
             session.run()
@@ -240,8 +243,10 @@ def resume_robot_rehearsal(
         with open_live(live, rt, source, announce=announce) as outputs:
             r.commit()  # nothing is journaled before the robot and the outputs are up
             meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
-            hooks = SessionHooks()
-            _session(rt, r.store, r.plan, r.participant, meta, hooks, outputs.taps).run(r.state)
+            session = _session(rt, r.store, r.plan, r.participant, meta, SessionHooks(),
+                               outputs.taps)  # fmt: skip
+            conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
+            session.run(r.state)
     return r.store.dir
 
 

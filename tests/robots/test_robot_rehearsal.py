@@ -19,6 +19,7 @@ from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
 from trialrunner.recording.reader import read_messages
 
 QUICK = REPO / "tests" / "robots" / "data" / "quick.yaml"
+QUICK_MEASURES = REPO / "tests" / "robots" / "data" / "quick-measures.yaml"
 
 
 def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back(
@@ -84,6 +85,27 @@ def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back
     lag = max(abs(c["z"] - measured_at(ns)) for t, ns, c in msgs if t == "/command")
     assert lag > 0.003  # commanded and measured differ: the world did not use the commands
     assert len([m for t, _, m in msgs if t == "/ft"]) > 300  # the simulated F/T ran
+
+
+def test_a_robot_rehearsal_asks_the_protocols_measures_too(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A format /2 protocol's after-trial rating is asked of the simulated participant
+    in a robot-in-the-loop rehearsal as in a dry run: journaled and recorded."""
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        rig = rig_for(em, tmp_path / "rig.yaml")
+        rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
+        code = main(["emulate", "session", "--protocol", str(QUICK_MEASURES), "--rig",
+                     str(rig), "--out", str(tmp_path / "out")])  # fmt: skip
+        err = capsys.readouterr().err
+    assert code == 0, err
+    (folder,) = {p.parent for p in (tmp_path / "out").rglob("session.json")}
+    measures = [e for e in read_journal(folder) if e["event"] == "measure"]
+    assert [(m["measure"], m["index"]) for m in measures] == [("comfort", 1)], measures
+    assert 1 <= measures[0]["number"] <= 5 and measures[0]["answered_by"] == "simulator"
+    recorded = [m for f in folder.glob("*.mcap") for t, _, m in read_messages(f)
+                if t == "/measures"]  # fmt: skip
+    assert [m["number"] for m in recorded] == [measures[0]["number"]]
 
 
 def read_journal(folder: Path) -> list[dict[str, Any]]:
