@@ -10,7 +10,11 @@ settings through a file named by ``LSLAPICFG``.
 from __future__ import annotations
 
 import os
+import re
 import socket
+import subprocess
+import time
+from typing import Any
 
 import pylsl
 
@@ -27,3 +31,23 @@ def _free_udp_port() -> int:
 LSL_CONFIG = loopback_config(_free_udp_port(), f"trialrunner-tests-{os.getpid()}")
 
 pylsl.set_config_content(LSL_CONFIG)
+
+
+def read_lines(stream: Any, into: list[str]) -> None:
+    """A subprocess's stderr, line by line, into ``into`` (run it on a thread)."""
+    for line in stream:
+        into.append(line.rstrip("\n"))
+
+
+def wait_for_live_port(lines: list[str], proc: subprocess.Popen[str], timeout: float) -> int:
+    """The port of the ``live view: ws://127.0.0.1:PORT`` line the process announces."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in lines:
+            found = re.search(r"live view: ws://127\.0\.0\.1:(\d+)", line)
+            if found:
+                return int(found.group(1))
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    raise AssertionError("no live view line:\n" + "\n".join(lines))

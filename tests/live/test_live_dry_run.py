@@ -11,7 +11,6 @@ from __future__ import annotations
 import itertools
 import json
 import os
-import re
 import statistics
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from typing import Any
 import pylsl
 import pytest
 
-from tests.live.conftest import LSL_CONFIG
+from tests.live.conftest import LSL_CONFIG, read_lines, wait_for_live_port
 from tests.live.fgclient import FoxgloveClient
 from trialrunner.recording.reader import read_messages
 from trialrunner.recording.topics import TOPICS
@@ -59,24 +58,6 @@ class LiveRun:
         return [json.loads(line) for line in lines]
 
 
-def _read_lines(stream: Any, into: list[str]) -> None:
-    for line in stream:
-        into.append(line.rstrip("\n"))
-
-
-def _wait_for_port(lines: list[str], proc: subprocess.Popen[str]) -> int:
-    deadline = time.monotonic() + DEADLINE_S
-    while time.monotonic() < deadline:
-        for line in lines:
-            found = re.search(r"live view: ws://127\.0\.0\.1:(\d+)", line)
-            if found:
-                return int(found.group(1))
-        if proc.poll() is not None:
-            break
-        time.sleep(0.05)
-    raise AssertionError("no live view line:\n" + "\n".join(lines))
-
-
 def _inlet(name: str) -> pylsl.StreamInlet:
     pred = f"name='{name}' and starts-with(source_id,'{SOURCE}')"
     found = pylsl.resolve_bypred(pred, 1, DEADLINE_S)
@@ -108,10 +89,10 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, text=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # fmt: skip
     lines: list[str] = []
-    reader = threading.Thread(target=_read_lines, args=(proc.stderr, lines), daemon=True)
+    reader = threading.Thread(target=read_lines, args=(proc.stderr, lines), daemon=True)
     reader.start()
     try:
-        port = _wait_for_port(lines, proc)
+        port = wait_for_live_port(lines, proc, DEADLINE_S)
         with FoxgloveClient.connect(port) as client, FoxgloveClient.connect(port) as stalled:
             assert client.wait_for(lambda: "/capacitance" in client.topics(), DEADLINE_S)
             client.subscribe("/ee_pose", "/capacitance", "/events", "/trial")

@@ -23,7 +23,7 @@ from typing import Any
 import pylsl
 import pytest
 
-from tests.live.conftest import LSL_CONFIG
+from tests.live.conftest import LSL_CONFIG, read_lines, wait_for_live_port
 from tests.live.fgclient import FoxgloveClient
 from trialrunner.cli import main
 from trialrunner.recording.reader import read_messages
@@ -58,24 +58,6 @@ def _resume(session: Path, *args: str, env: dict[str, str] | None = None) -> sub
     )
 
 
-def _read_lines(stream: Any, into: list[str]) -> None:
-    for line in stream:
-        into.append(line.rstrip("\n"))
-
-
-def _port(lines: list[str], proc: subprocess.Popen[str]) -> int:
-    deadline = time.monotonic() + DEADLINE_S
-    while time.monotonic() < deadline:
-        for line in lines:
-            found = re.search(r"live view: ws://127\.0\.0\.1:(\d+)", line)
-            if found:
-                return int(found.group(1))
-        if proc.poll() is not None:
-            break
-        time.sleep(0.05)
-    raise AssertionError("no live view line:\n" + "\n".join(lines))
-
-
 def test_a_resumed_dry_run_serves_foxglove_and_lsl_again(tmp_path: Path) -> None:
     session = _interrupted_session(tmp_path)
     cfg = tmp_path / "lsl_api.cfg"
@@ -83,12 +65,12 @@ def test_a_resumed_dry_run_serves_foxglove_and_lsl_again(tmp_path: Path) -> None
     proc = _resume(session, "--pace", "10", "--foxglove", "127.0.0.1:0", "--lsl", "--json",
                    env={"LSLAPICFG": str(cfg)})  # fmt: skip
     lines: list[str] = []
-    reader = threading.Thread(target=_read_lines, args=(proc.stderr, lines), daemon=True)
+    reader = threading.Thread(target=read_lines, args=(proc.stderr, lines), daemon=True)
     reader.start()
     poses: list[dict[str, Any]] = []
     markers: list[dict[str, Any]] = []
     try:
-        with FoxgloveClient.connect(_port(lines, proc)) as client:
+        with FoxgloveClient.connect(wait_for_live_port(lines, proc, DEADLINE_S)) as client:
             assert client.wait_for(lambda: "/ee_pose" in client.topics(), DEADLINE_S)
             client.subscribe("/ee_pose")
             found = pylsl.resolve_bypred(
