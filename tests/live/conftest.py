@@ -13,6 +13,7 @@ import os
 import re
 import socket
 import subprocess
+import threading
 import time
 from typing import Any
 
@@ -51,3 +52,13 @@ def wait_for_live_port(lines: list[str], proc: subprocess.Popen[str], timeout: f
             break
         time.sleep(0.05)
     raise AssertionError("no live view line:\n" + "\n".join(lines))
+
+
+def end_process(proc: subprocess.Popen[str], reader: threading.Thread) -> None:
+    """Kill the process if it is still running, then close its stderr reader."""
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    reader.join(timeout=10)
+    assert proc.stderr is not None
+    proc.stderr.close()

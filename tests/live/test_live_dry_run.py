@@ -24,7 +24,7 @@ from typing import Any
 import pylsl
 import pytest
 
-from tests.live.conftest import LSL_CONFIG, read_lines, wait_for_live_port
+from tests.live.conftest import LSL_CONFIG, end_process, read_lines, wait_for_live_port
 from tests.live.fgclient import FoxgloveClient
 from trialrunner.recording.reader import read_messages
 from trialrunner.recording.topics import TOPICS
@@ -118,12 +118,7 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
             run.capacitance_info = cap_inlet.info(timeout=10)
             yield run
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        reader.join(timeout=10)
-        assert proc.stderr is not None
-        proc.stderr.close()
+        end_process(proc, reader)
 
 
 def test_the_dry_run_finished_and_a_recorder_was_waited_for(live_run: LiveRun) -> None:

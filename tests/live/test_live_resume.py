@@ -23,7 +23,7 @@ from typing import Any
 import pylsl
 import pytest
 
-from tests.live.conftest import LSL_CONFIG, read_lines, wait_for_live_port
+from tests.live.conftest import LSL_CONFIG, end_process, read_lines, wait_for_live_port
 from tests.live.fgclient import FoxgloveClient
 from trialrunner.cli import main
 from trialrunner.recording.reader import read_messages
@@ -90,12 +90,7 @@ def test_a_resumed_dry_run_serves_foxglove_and_lsl_again(tmp_path: Path) -> None
             poses = [m.json() for m in client.received("/ee_pose")]
         assert proc.wait(timeout=30) == 0, "\n".join(lines)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        reader.join(timeout=10)
-        assert proc.stderr is not None
-        proc.stderr.close()
+        end_process(proc, reader)
     # trial 2 was run again as attempt 2, and both outputs carried it
     assert (session / "trial-002-a2.mcap").exists()
     trials = [(m["event"], m["index"], m["attempt"]) for m in markers
