@@ -20,8 +20,9 @@ def register(sub: Any) -> None:
         help="continue an interrupted session (live or dry run)",
         description="Close the attempt that was in progress as 'interrupted' (its partial "
         "recording is kept), then continue the session with the same plan (dry runs, live "
-        "sessions and rehearsals). Refuses if the protocol or the rig changed, or if another "
-        "process has the session open (exit 1).",
+        "sessions and rehearsals), with its live outputs if --foxglove or --lsl is given again. "
+        "Refuses if the protocol or the rig changed (exit 2), or if another process has the "
+        "session open (exit 1).",
     )
     p.add_argument("session", type=Path, help="the session folder (with session.json)")
     p.add_argument("--pace", type=float, metavar="X", help="simulated rigs: X × real time")
