@@ -15,8 +15,8 @@ TRIAL = next(t for t in PLAN.trials if t.kind == "trial" and t.method == "capaci
 
 
 def test_ticks_late_in_a_session_are_whole_10ms_steps_and_stamp_the_poses() -> None:
-    # a float sum of 10 ms ticks drifts off the nanosecond grid within a long session
-    # (…849999999 ns stamps), which also sorts a tick before the samples of its instant
+    # one attempt late in a session: whole 10 ms steps, and each pose stamped with its
+    # log time (one attempt is too short to drift; the drift is the next test's)
     with sim_bench(number=2) as b:
         b.clock.sleep_until(1200.0)  # where the paper's sessions spend their last trials
         rec = MemoryRecorder()
