@@ -23,7 +23,7 @@ import zstandard
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
-from trialrunner.dryrun import DryRunJob, run_participant
+from trialrunner.modes.dry_run import DryRunJob, run_participant
 
 REPO = Path(__file__).resolve().parent.parent
 LEVELS = (1, 3, 5, 7, 9)

@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from trialrunner.dryrun import DryRunJob, run_participant
+from trialrunner.modes.dry_run import DryRunJob, run_participant
 from trialrunner.recording import store
 from trialrunner.recording.base import NullRecorder
 from trialrunner.recording.journal import read_journal

@@ -58,12 +58,13 @@ from trialrunner.clock import WallClock
 from trialrunner.devices.base import RobotAdapter
 from trialrunner.drivers.ati_rdt import AtiRdtSensor
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+from trialrunner.engine.params import SensorModel
 from trialrunner.engine.streams import Streams
-from trialrunner.params import SafetyLimits, SensorModel
-from trialrunner.protocol.model import SafetySpec, SensorModelSpec
+from trialrunner.inputs.protocol.model import SafetySpec, SensorModelSpec
 from trialrunner.recording.base import Recorder
 from trialrunner.recording.mcap_recorder import McapRecorder
 from trialrunner.safety import SafetyMonitor, SafetyWatchdog, WatchdogLimits
+from trialrunner.safety.limits import SafetyLimits
 from trialrunner.types import Pose
 
 SPIKE = (0.0, 0.0, 20.0, 0.0, 0.0, 0.0)  # N: twice the paper's 10 N limit

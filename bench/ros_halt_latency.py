@@ -33,10 +33,11 @@ from trialrunner.drivers.ati_rdt import AtiRdtSensor
 from trialrunner.drivers.rosbridge import RosbridgeRobot
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
 from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
+from trialrunner.engine.params import SensorModel
 from trialrunner.engine.streams import Streams
-from trialrunner.params import SafetyLimits, SensorModel
-from trialrunner.protocol.model import SafetySpec, SensorModelSpec
+from trialrunner.inputs.protocol.model import SafetySpec, SensorModelSpec
 from trialrunner.safety import SafetyMonitor, WatchdogLimits
+from trialrunner.safety.limits import SafetyLimits
 
 SPIKE = (0.0, 0.0, 20.0, 0.0, 0.0, 0.0)  # N: twice the paper's 10 N limit
 CONTROL_HZ = 10.0

@@ -58,7 +58,7 @@ def measure(root: Path) -> dict[str, Any]:
 
 
 def dry_run(out: Path, participants: int, workers: int) -> None:
-    from trialrunner.dryrun import DryRunJob, run_participant
+    from trialrunner.modes.dry_run import DryRunJob, run_participant
 
     protocol = REPO / "protocols/erickson2018-dressing.yaml"
     jobs = [

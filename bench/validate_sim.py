@@ -43,12 +43,11 @@ from trialrunner.analysis.calibration import (
     generalization,
 )
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import SimScene, derive_seed, sim_participant, sim_world
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.plan import PlannedTrial, plan_session
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
 from trialrunner.recording.base import MemoryRecorder
-from trialrunner.runtime import build_runtime
+from trialrunner.session.assembly import build_runtime
 from trialrunner.sim.constants import (
     DEFAULT,
     ConstantInfo,
@@ -57,6 +56,8 @@ from trialrunner.sim.constants import (
     constants,
 )
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import derive_seed, sim_participant
 
 REPO = Path(__file__).resolve().parent.parent
 PROTOCOL = REPO / "protocols/erickson2018-dressing.yaml"

@@ -8,9 +8,9 @@ from typing import Annotated
 import pytest
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from trialrunner.bounds import ForceN, Paragraph, RateHz, ShortText, Text
 from trialrunner.errors import InputError
-from trialrunner.protocol.registry import load_participant
+from trialrunner.inputs.bounds import ForceN, Paragraph, RateHz, ShortText, Text
+from trialrunner.inputs.registry import load_participant
 
 
 class _Model(BaseModel):

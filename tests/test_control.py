@@ -1,6 +1,6 @@
-from trialrunner.control import Baseline, CapacitivePD, FixedHeight
-from trialrunner.params import ControllerParams, SensorModel
-from trialrunner.protocol.model import ControllerSpec, SensorModelSpec
+from trialrunner.engine.control import Baseline, CapacitivePD, FixedHeight
+from trialrunner.engine.params import ControllerParams, SensorModel
+from trialrunner.inputs.protocol.model import ControllerSpec, SensorModelSpec
 
 P = ControllerParams.from_spec(ControllerSpec())
 

@@ -15,6 +15,8 @@ from typing import NamedTuple
 
 Vec3 = tuple[float, float, float]
 
+CM = 0.01  # metres per centimetre: input files are in cm, the engine runs in SI
+
 
 class CapacitanceFrame(NamedTuple):
     """One complete sensor frame, timestamped on the host when it arrived.

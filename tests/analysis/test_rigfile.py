@@ -11,7 +11,7 @@ import yaml
 from trialrunner.analysis.rigfile import updated_text, write_calibration
 from trialrunner.cli import main
 from trialrunner.errors import InputError
-from trialrunner.rig import Rig
+from trialrunner.inputs.rig import Rig
 
 REPO = Path(__file__).resolve().parent.parent.parent
 DATA = REPO / "tests" / "data" / "hrl-calibration"

@@ -11,12 +11,13 @@ from typing import Any
 
 import pytest
 
-from trialrunner.answers import Asked, SimulatedAnswers
 from trialrunner.cli import main
-from trialrunner.dryrun import DryRunJob, run_participant
-from trialrunner.protocol.measures import LikertMeasure, items
+from trialrunner.inputs.protocol.measures import LikertMeasure, items
+from trialrunner.modes.dry_run import DryRunJob, run_participant
 from trialrunner.recording.journal import replay
+from trialrunner.recording.measures import Asked
 from trialrunner.recording.reader import read_messages
+from trialrunner.session.answers import SimulatedAnswers
 
 REPO = Path(__file__).resolve().parents[2]
 PROTOCOLS = REPO / "protocols"

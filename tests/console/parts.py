@@ -24,14 +24,15 @@ from trialrunner.console.keys import decode
 from trialrunner.console.prompts import Bridge
 from trialrunner.console.status import SessionStatus
 from trialrunner.devices.base import RobotAdapter
+from trialrunner.engine.params import SensorModel
 from trialrunner.engine.streams import Streams
-from trialrunner.params import SafetyLimits, SensorModel
-from trialrunner.participant import simulated_participant
-from trialrunner.protocol.model import Protocol, SafetySpec, SensorModelSpec
-from trialrunner.protocol.plan import Plan, plan_session
+from trialrunner.inputs.participant import simulated_participant
+from trialrunner.inputs.protocol.model import Protocol, SafetySpec, SensorModelSpec
+from trialrunner.inputs.protocol.plan import Plan, plan_session
 from trialrunner.recording.base import MemoryRecorder
 from trialrunner.recording.journal import SessionState
 from trialrunner.safety import SafetyMonitor
+from trialrunner.safety.limits import SafetyLimits
 from trialrunner.types import Pose, StopReason
 
 from .term import TINY

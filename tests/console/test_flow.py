@@ -11,8 +11,8 @@ import yaml
 from trialrunner.console.flow import OperatorFlow
 from trialrunner.console.session import Go
 from trialrunner.console.status import SessionStatus
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.recording.topics import event_kind
 from trialrunner.types import StopReason
 
@@ -201,7 +201,7 @@ def test_outcome_not_answered_before_an_interrupt_is_interrupted(rig: Rig) -> No
 
 
 def test_the_pull_runs_from_the_lead_in_to_the_shoulder(rig: Rig) -> None:
-    from trialrunner.rig import Workcell
+    from trialrunner.inputs.rig import Workcell
 
     rig.flow.workcell = Workcell(fist_x_cm=60, lead_in_cm=5)
     start, length = rig.flow.along(TRIAL_1) or (0.0, 0.0)

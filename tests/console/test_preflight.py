@@ -8,12 +8,13 @@ import pytest
 
 from trialrunner.clock import SimClock
 from trialrunner.console.preflight import check_rig, consent_refusal
-from trialrunner.dryrun import SimScene, sim_participant, sim_world
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.participant import Consent
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.runtime import Runtime, build_runtime
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.participant import Consent
+from trialrunner.session.assembly import Runtime, build_runtime
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import sim_participant
 
 from .term import SIM_RIG, TINY
 

@@ -16,9 +16,9 @@ from trialrunner.emulators.ati_can import AtiCanEmulator
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
 from trialrunner.emulators.faults import apply_fault
 from trialrunner.emulators.touchboard import TouchBoardEmulator
+from trialrunner.engine.params import SensorModel
 from trialrunner.errors import InputError
-from trialrunner.params import SensorModel
-from trialrunner.protocol.model import SensorModelSpec
+from trialrunner.inputs.protocol.model import SensorModelSpec
 
 
 def cli(*argv: str) -> int:

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from trialrunner.emulators.rehearsal import RehearsalJob, run_rehearsal
 from trialrunner.errors import InputError
-from trialrunner.protocol.loader import load_rig
+from trialrunner.inputs.loader import load_rig
+from trialrunner.modes.emulated_rehearsal import RehearsalJob, run_rehearsal
 from trialrunner.recording.reader import read_messages
 from trialrunner.recording.topics import event_kind
 
@@ -67,7 +67,7 @@ def ends(folder: Path) -> list[dict[str, object]]:
 
 def test_the_shipped_rig_loads_and_its_params_are_valid() -> None:
     loaded = load_rig(REPO / "rigs/emulated.yaml")
-    from trialrunner.emulators.rehearsal import endpoints
+    from trialrunner.modes.emulated_rehearsal import endpoints
 
     e = endpoints(loaded)
     assert e.link == Path("/tmp/trialrunner-touchboard") and e.rdt_port == 49152

@@ -8,15 +8,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import SimScene, sim_participant, sim_world
 from trialrunner.engine import Engine
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.model import Protocol
-from trialrunner.runtime import build_runtime
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.safety import SafetyMonitor
+from trialrunner.session.assembly import build_runtime
 from trialrunner.sim.devices import SimCapacitiveSensor, SimContext, SimForceTorqueSensor, SimRobot
 from trialrunner.sim.participants import SimParticipant
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import sim_participant
 from trialrunner.sim.world import SimWorld
 
 REPO = Path(__file__).resolve().parents[2]

@@ -20,9 +20,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
-from trialrunner.params import CM
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.recording.base import MemoryRecorder
+from trialrunner.types import CM
 
 from .simrig import paper_protocol, sim_bench
 

@@ -8,9 +8,9 @@ import pytest
 
 from trialrunner.clock import SimClock
 from trialrunner.devices.base import DeviceError, RobotAdapter
-from trialrunner.params import SafetyLimits
-from trialrunner.protocol.model import SafetySpec
+from trialrunner.inputs.protocol.model import SafetySpec
 from trialrunner.safety import SafetyMonitor
+from trialrunner.safety.limits import SafetyLimits
 from trialrunner.types import ForceSample, Pose, SafetyStop, StopReason
 
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import pytest
 
-from trialrunner.protocol.model import SafetySpec, WorkspaceSpec
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.protocol.model import SafetySpec, WorkspaceSpec
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.recording.base import MemoryRecorder
 from trialrunner.recording.topics import event_kind
 from trialrunner.types import StopReason

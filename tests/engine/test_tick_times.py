@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from trialrunner.engine.attempt import next_tick
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.recording.base import MemoryRecorder
 
 from .simrig import paper_protocol, sim_bench

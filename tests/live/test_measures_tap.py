@@ -6,12 +6,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from trialrunner.answers import Asked
 from trialrunner.clock import SimClock
+from trialrunner.inputs.protocol.measures import TextMeasure, items
 from trialrunner.live.lsl_outlets import marker_for
-from trialrunner.protocol.measures import TextMeasure, items
 from trialrunner.recording.base import Taps
-from trialrunner.recording.measures import MeasuresLog, measures_files
+from trialrunner.recording.measures import Asked, MeasuresLog, measures_files
 from trialrunner.recording.reader import read_messages
 from trialrunner.recording.store import SessionStore
 from trialrunner.recording.topics import MEASURES

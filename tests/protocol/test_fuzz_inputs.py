@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from trialrunner.errors import InputError
-from trialrunner.protocol.loader import protocol_from_text
-from trialrunner.yamlio import load_yaml
+from trialrunner.inputs.loader import protocol_from_text
+from trialrunner.inputs.yamlio import load_yaml
 
 REPO = Path(__file__).resolve().parent.parent.parent
 SMOKE = (REPO / "protocols" / "smoke.yaml").read_text()

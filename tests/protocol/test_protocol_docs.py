@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from trialrunner.participant import Participant
-from trialrunner.protocol.files import parse_file
-from trialrunner.protocol.reference import generated_section, reference_markdown
-from trialrunner.protocol.schema import MODELS, json_schema, schema_text
+from trialrunner.inputs.files import parse_file
+from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.reference import generated_section, reference_markdown
+from trialrunner.inputs.schema import MODELS, json_schema, schema_text
 
 REPO = Path(__file__).resolve().parent.parent.parent
 GUIDE = REPO / "docs" / "protocols.md"
@@ -25,7 +25,7 @@ def test_shipped_schema_matches_the_models() -> None:
 
 def test_guide_reference_matches_the_models() -> None:
     assert generated_section(GUIDE.read_text()) == reference_markdown().strip("\n"), (
-        "docs/protocols.md is stale: python -m trialrunner.protocol.reference docs/protocols.md"
+        "docs/protocols.md is stale: python -m trialrunner.inputs.reference docs/protocols.md"
     )
 
 

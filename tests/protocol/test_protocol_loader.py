@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 from trialrunner.errors import InputError
-from trialrunner.participant import simulated_participant
-from trialrunner.protocol.loader import (
+from trialrunner.inputs.loader import (
     check_against_rig,
     load_participant,
     load_protocol,
@@ -19,7 +18,8 @@ from trialrunner.protocol.loader import (
     require_fits_rig,
     resolve_participant,
 )
-from trialrunner.protocol.plan import canonical_sha256, plan_session
+from trialrunner.inputs.participant import simulated_participant
+from trialrunner.inputs.protocol.plan import canonical_sha256, plan_session
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent

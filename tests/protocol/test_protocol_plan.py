@@ -10,9 +10,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from trialrunner.protocol.loader import load_protocol
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import (
+from trialrunner.inputs.loader import load_protocol
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import (
     PlannedTrial,
     balanced_latin_square,
     canonical_sha256,

@@ -10,10 +10,10 @@ import pytest
 
 from trialrunner.cli import main
 from trialrunner.errors import InputError
-from trialrunner.protocol.loader import load_protocol, protocol_from_text
-from trialrunner.protocol.measures import NASA_TLX_SUBSCALES, NasaTlxMeasure, items, raw_tlx
-from trialrunner.protocol.plan import PlanError, plan_session
-from trialrunner.protocol.upgrade import upgrade_text
+from trialrunner.inputs.loader import load_protocol, protocol_from_text
+from trialrunner.inputs.protocol.measures import NASA_TLX_SUBSCALES, NasaTlxMeasure, items, raw_tlx
+from trialrunner.inputs.protocol.plan import PlanError, plan_session
+from trialrunner.inputs.upgrade import upgrade_text
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent.parent

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from trialrunner.errors import InputError
-from trialrunner.yamlio import MAX_NODES, format_path, load_yaml
+from trialrunner.inputs.yamlio import MAX_NODES, format_path, load_yaml
 
 
 def _problems(text: str) -> list[str]:

@@ -18,14 +18,15 @@ import pytest
 from mcap.reader import make_reader
 
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import WALL_ANCHOR_NS, SimScene, sim_participant, sim_world
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.plan import PlannedTrial, plan_session
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
 from trialrunner.recording import topics
 from trialrunner.recording.store import SessionStore
-from trialrunner.runtime import build_runtime
+from trialrunner.session.assembly import build_runtime
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import WALL_ANCHOR_NS, sim_participant
 
 from .schema_check import errors
 

@@ -20,15 +20,16 @@ import pytest
 from mcap.reader import make_reader
 
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import WALL_ANCHOR_NS, SimScene, sim_participant, sim_world
 from trialrunner.engine import AttemptResult
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.plan import PlannedTrial, plan_session
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
 from trialrunner.recording.base import RecorderError
 from trialrunner.recording.mcap_recorder import McapRecorder
-from trialrunner.runtime import Runtime, build_runtime
+from trialrunner.session.assembly import Runtime, build_runtime
 from trialrunner.sim.devices import SimContext, SimRobot
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import WALL_ANCHOR_NS, sim_participant
 from trialrunner.types import StopReason
 
 REPO = Path(__file__).resolve().parents[2]

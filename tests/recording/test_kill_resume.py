@@ -24,8 +24,8 @@ import pytest
 from mcap.reader import make_reader
 
 from trialrunner.cli import main
-from trialrunner.protocol.loader import load_protocol
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.loader import load_protocol
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.recording.journal import read_journal, replay
 from trialrunner.recording.store import JOURNAL, MANIFEST
 

@@ -6,10 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from trialrunner.answers import Asked
 from trialrunner.clock import SimClock
-from trialrunner.protocol.measures import ChoiceMeasure, NasaTlxMeasure, TextMeasure, items
-from trialrunner.recording.measures import MeasuresLog, measures_files
+from trialrunner.inputs.protocol.measures import ChoiceMeasure, NasaTlxMeasure, TextMeasure, items
+from trialrunner.recording.measures import Asked, MeasuresLog, measures_files
 from trialrunner.recording.reader import read_messages
 from trialrunner.recording.store import SessionStore
 from trialrunner.recording.topics import MEASURES, TOPICS

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 
 from trialrunner.cli import main
 from trialrunner.recording.topics import TOPICS
-from trialrunner.resume import open_for_resume
+from trialrunner.session.resume import open_for_resume
 
 REPO = Path(__file__).resolve().parents[2]
 DOC = (REPO / "docs" / "recording.md").read_text(encoding="utf-8")

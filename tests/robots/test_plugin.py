@@ -14,9 +14,9 @@ from pathlib import Path
 import pytest
 
 from tests.robots.conftest import REPO
-from trialrunner import bringup
 from trialrunner.cli import main
 from trialrunner.devices.registry import available
+from trialrunner.modes import bringup
 
 DIST = REPO / "tests" / "plugin_dist"
 RIG = """\

@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from tests.robots.conftest import rig_for
-from trialrunner import bringup
 from trialrunner.cli import main
 from trialrunner.drivers.ros_msgs import parse_pose_stamped
 from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
+from trialrunner.modes import bringup
 from trialrunner.types import Pose
 
 

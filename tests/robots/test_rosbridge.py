@@ -268,9 +268,9 @@ def test_without_roslibpy_the_error_names_the_extra(monkeypatch: pytest.MonkeyPa
 
 
 def test_a_lost_robot_reconnects_between_attempts_only_when_it_can(robot_for: Robot) -> None:
-    from trialrunner.protocol.plan import PlannedTrial
-    from trialrunner.reconnect import reconnect_between_attempts
-    from trialrunner.session import Go
+    from trialrunner.inputs.protocol.plan import PlannedTrial
+    from trialrunner.session.reconnect import reconnect_between_attempts
+    from trialrunner.session.session import Go
 
     trial = cast(PlannedTrial, SimpleNamespace(index=3))
     notes: list[str] = []

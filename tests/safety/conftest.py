@@ -11,10 +11,11 @@ import pytest
 from trialrunner.clock import WallClock
 from trialrunner.drivers.ati_rdt import AtiRdtSensor
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
+from trialrunner.engine.params import SensorModel
 from trialrunner.engine.streams import Streams
-from trialrunner.params import SafetyLimits, SensorModel
-from trialrunner.protocol.model import SafetySpec, SensorModelSpec
+from trialrunner.inputs.protocol.model import SafetySpec, SensorModelSpec
 from trialrunner.safety import SafetyMonitor, SafetyWatchdog, WatchdogLimits
+from trialrunner.safety.limits import SafetyLimits
 
 from .robots import BenchArm
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from trialrunner.rig import HardLimits, Watchdogs, Workcell
+from trialrunner.inputs.rig import HardLimits, Watchdogs, Workcell
 from trialrunner.types import StopReason
 
 DOC = (Path(__file__).resolve().parents[2] / "docs/safety.md").read_text()

@@ -107,8 +107,8 @@ def test_a_blocking_move_to_is_halted_by_the_watchdog() -> None:
     """The engine's thread blocked inside the adapter checks nothing; the watchdog
     thread notices the control loop's silence and halts through the halter."""
     from trialrunner.clock import WallClock
-    from trialrunner.params import SafetyLimits
-    from trialrunner.protocol.model import SafetySpec
+    from trialrunner.inputs.protocol.model import SafetySpec
+    from trialrunner.safety.limits import SafetyLimits
 
     robot = BenchArm(move="block")
     clock = WallClock()
@@ -142,9 +142,10 @@ def test_a_frozen_touch_board_halts_counting_frames() -> None:
     from trialrunner.clock import WallClock
     from trialrunner.drivers.touchboard import TouchBoardSensor
     from trialrunner.emulators.touchboard import TouchBoardEmulator
+    from trialrunner.engine.params import SensorModel
     from trialrunner.engine.streams import Streams
-    from trialrunner.params import SafetyLimits, SensorModel
-    from trialrunner.protocol.model import SafetySpec, SensorModelSpec
+    from trialrunner.inputs.protocol.model import SafetySpec, SensorModelSpec
+    from trialrunner.safety.limits import SafetyLimits
 
     robot = BenchArm()
     clock = WallClock()
@@ -191,8 +192,8 @@ class FaultyArm(BenchArm):
 
 def _faulty() -> tuple[FaultyArm, SafetyMonitor]:
     from trialrunner.clock import WallClock
-    from trialrunner.params import SafetyLimits
-    from trialrunner.protocol.model import SafetySpec
+    from trialrunner.inputs.protocol.model import SafetySpec
+    from trialrunner.safety.limits import SafetyLimits
 
     clock = WallClock()
     robot = FaultyArm(clock)

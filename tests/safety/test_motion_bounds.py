@@ -14,17 +14,18 @@ import yaml
 
 from trialrunner.clock import SimClock
 from trialrunner.devices.registry import BACKENDS
-from trialrunner.dryrun import SimScene, sim_participant, sim_world
 from trialrunner.engine import AttemptResult
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.params import SafetyLimits
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.model import SafetySpec
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.model import SafetySpec
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.recording.base import MemoryRecorder
-from trialrunner.runtime import Runtime, build_runtime
 from trialrunner.safety import Envelope, SafetyMonitor
+from trialrunner.safety.limits import SafetyLimits
+from trialrunner.session.assembly import Runtime, build_runtime
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import sim_participant
 from trialrunner.types import Pose, StopReason
 
 from .robots import BenchArm

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from trialrunner.cli import main
-from trialrunner.emulators.rehearsal import RehearsalJob, run_rehearsal
+from trialrunner.modes.emulated_rehearsal import RehearsalJob, run_rehearsal
 from trialrunner.recording.reader import read_messages
 
 REPO = Path(__file__).resolve().parents[2]

@@ -8,14 +8,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import WALL_ANCHOR_NS, SimScene, derive_seed, sim_participant, sim_world
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.protocol.loader import load_protocol, load_rig
-from trialrunner.protocol.plan import Plan, plan_session
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.plan import Plan, plan_session
 from trialrunner.recording.base import RecordTap
-from trialrunner.runtime import Runtime, build_runtime, create_store, file_metadata
-from trialrunner.session import Acknowledge, Session, SessionHooks
+from trialrunner.session.assembly import Runtime, build_runtime, create_store, file_metadata
+from trialrunner.session.session import Acknowledge, Session, SessionHooks
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import WALL_ANCHOR_NS, derive_seed, sim_participant
 
 REPO = Path(__file__).resolve().parents[2]
 SMOKE = load_protocol(REPO / "protocols/smoke.yaml")

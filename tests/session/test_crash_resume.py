@@ -55,10 +55,10 @@ def test_resume_refuses_a_complete_session_and_a_non_session(
 
 
 def test_interrupted_attempts_do_not_use_up_the_repeat_policy() -> None:
-    from trialrunner.protocol.loader import load_protocol
-    from trialrunner.protocol.plan import plan_session
+    from trialrunner.inputs.loader import load_protocol
+    from trialrunner.inputs.protocol.plan import plan_session
     from trialrunner.recording.journal import Attempt
-    from trialrunner.session import needs_attempt
+    from trialrunner.session.session import needs_attempt
 
     plan = plan_session(load_protocol(SMOKE).protocol, "SIM01", 1, seed=0)
     trial = plan.trials[0]  # repeat: when [aborted, fault, interrupted], max_attempts 3

@@ -13,9 +13,9 @@ from typing import Any
 import pytest
 
 from trialrunner.engine import AttemptResult
-from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.recording.reader import read_messages
-from trialrunner.session import Go, SessionHooks, simulated_operator
+from trialrunner.session.session import Go, SessionHooks, simulated_operator
 from trialrunner.types import SafetyStop, StopReason
 
 from .simsession import sim_session

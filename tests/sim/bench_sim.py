@@ -18,8 +18,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sim_harness import load_protocol
 
 from trialrunner.clock import SimClock
-from trialrunner.protocol.plan import plan_session
-from trialrunner.rig import Workcell
+from trialrunner.inputs.protocol.plan import plan_session
+from trialrunner.inputs.rig import Workcell
 from trialrunner.sim.devices import (
     SimCapacitiveSensor,
     SimContext,

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 import pytest
 from sim_harness import Rig, load_protocol
 
-from trialrunner.protocol.model import Protocol
+from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.sim.participants import sample_participant
 
 

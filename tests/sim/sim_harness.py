@@ -3,7 +3,7 @@
 It mirrors the engine contract of the sim brief (not the engine's code): move to
 the baseline pose through ≤ 2 cm / ≤ 10 cm/s steps, take the capacitive baseline
 (mean of 50 frames) and the F/T tare there, descend to the start height, then at
-10 Hz step +0.5 cm in x with the real control law (``trialrunner.control``) on
+10 Hz step +0.5 cm in x with the real control law (``trialrunner.engine.control``) on
 the real distance estimate until x has covered lead-in + arm length; a force
 stop halts the robot on the F/T sample where |tared F| > 10 N.
 """
@@ -17,11 +17,12 @@ from pathlib import Path
 import yaml
 
 from trialrunner.clock import SimClock
-from trialrunner.control import Baseline, make_law
-from trialrunner.params import ControllerParams, SafetyLimits, SensorModel
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import PlannedTrial, plan_session
-from trialrunner.rig import Workcell
+from trialrunner.engine.control import Baseline, make_law
+from trialrunner.engine.params import ControllerParams, SensorModel
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
+from trialrunner.inputs.rig import Workcell
+from trialrunner.safety.limits import SafetyLimits
 from trialrunner.sim.devices import (
     SimCapacitiveSensor,
     SimContext,

@@ -9,10 +9,9 @@ import pytest
 from pydantic import ValidationError
 
 from trialrunner.clock import SimClock
-from trialrunner.dryrun import manifest_constants
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import plan_session
-from trialrunner.rig import Workcell
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import plan_session
+from trialrunner.inputs.rig import Workcell
 from trialrunner.sim.constants import (
     DEFAULT,
     Provenance,
@@ -24,6 +23,7 @@ from trialrunner.sim.constants import (
 )
 from trialrunner.sim.devices import SimCapacitiveSensor, SimContext
 from trialrunner.sim.participants import sample_participant
+from trialrunner.sim.scene import manifest_constants
 from trialrunner.sim.world import SimWorld
 
 

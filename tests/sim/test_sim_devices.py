@@ -15,9 +15,9 @@ from trialrunner.clock import SimClock, WallClock
 from trialrunner.devices.base import DeviceError
 from trialrunner.devices.registry import backend_class
 from trialrunner.errors import InputError
-from trialrunner.protocol.model import Protocol
-from trialrunner.rig import Rig as RigSpec
-from trialrunner.rig import Workcell
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.rig import Rig as RigSpec
+from trialrunner.inputs.rig import Workcell
 from trialrunner.sim.devices import (
     SimCapacitiveSensor,
     SimContext,

@@ -6,7 +6,7 @@ import statistics
 
 import pytest
 
-from trialrunner.participant import Participant
+from trialrunner.inputs.participant import Participant
 from trialrunner.sim.participants import parse_sim_id, sample_participant, sim_id
 
 

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 from sim_harness import Rig
 
-from trialrunner.params import SensorModel
-from trialrunner.protocol.model import Protocol, SensorModelSpec
+from trialrunner.engine.params import SensorModel
+from trialrunner.inputs.protocol.model import Protocol, SensorModelSpec
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.participants import sample_participant
 from trialrunner.sim.sensing import CapacitanceModel, effective_gap

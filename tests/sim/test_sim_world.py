@@ -12,9 +12,9 @@ import pytest
 from sim_harness import Rig
 
 from trialrunner.clock import SimClock
-from trialrunner.protocol.model import MotionSpec, Protocol
-from trialrunner.protocol.plan import PlannedTrial, plan_session
-from trialrunner.rig import Workcell
+from trialrunner.inputs.protocol.model import MotionSpec, Protocol
+from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
+from trialrunner.inputs.rig import Workcell
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.motion import HandMotion
 from trialrunner.sim.participants import sample_participant

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from trialrunner.protocol.loader import load_protocol
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.loader import load_protocol
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.sweep.fields import FieldPathError, set_field
 
 from .conftest import TINY

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from trialrunner.cli import main
-from trialrunner.protocol.loader import load_protocol, load_rig
+from trialrunner.inputs.loader import load_protocol, load_rig
 from trialrunner.sweep.design import build_points, draw
 from trialrunner.sweep.model import Axis, json_schema, load_sweep
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.analysis.sessions import read_session
-from trialrunner.protocol.measures import NASA_TLX_SUBSCALES
+from trialrunner.inputs.protocol.measures import NASA_TLX_SUBSCALES
 
 Entry = dict[str, Any]
 BUILT_IN = ("method", "start_height_cm", "condition", "block", "group", "session_number")

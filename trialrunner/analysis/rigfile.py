@@ -19,8 +19,8 @@ from typing import Any
 import yaml
 
 from trialrunner.errors import InputError, Problem
-from trialrunner.protocol.files import parse_file
-from trialrunner.rig import Rig
+from trialrunner.inputs.files import parse_file
+from trialrunner.inputs.rig import Rig
 
 _TOP = re.compile(r"^calibration\s*:(?P<rest>.*)$")
 _CHILD = re.compile(r"^(?P<indent>[ \t]+)(?P<key>[A-Za-z_][\w]*)\s*:")

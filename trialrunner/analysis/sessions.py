@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.errors import InputError, Problem
-from trialrunner.protocol.loader import protocol_from_text
-from trialrunner.protocol.model import Protocol
+from trialrunner.inputs.loader import protocol_from_text
+from trialrunner.inputs.protocol.model import Protocol
 
 ATTEMPT_FILE = re.compile(r"^trial-(?P<index>\d{3,})-a(?P<attempt>\d+)\.mcap$")
 MARKERS = ("session.json", "journal.jsonl")

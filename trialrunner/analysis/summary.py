@@ -133,7 +133,7 @@ def _mark_final(entries: list[Entry]) -> None:
 
 
 def needs_attempt(outcomes: list[str], when: tuple[str, ...], max_attempts: int) -> bool:
-    """The session's rule (``trialrunner.session.needs_attempt``) on recorded outcomes:
+    """The session's rule (``trialrunner.session.session.needs_attempt``) on recorded outcomes:
     the last outcome is final unless the repeat policy asks again; an attempt a crash
     interrupted does not use up ``max_attempts``."""
     if not outcomes:

@@ -14,8 +14,8 @@ from rich.console import Console
 
 from trialrunner.cli.output import check_output_dir, print_summary
 from trialrunner.errors import InputError
+from trialrunner.inputs.simulable import sim_problems
 from trialrunner.live.outputs import add_arguments, options_from
-from trialrunner.protocol.simulable import sim_problems
 
 DEFAULT_RIG = Path("rigs/sim.yaml")
 
@@ -92,9 +92,9 @@ def _new_run_dir() -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trialrunner.dryrun import DryRunJob
-    from trialrunner.protocol.loader import check_against_rig, load_protocol, load_rig
-    from trialrunner.protocol.plan import session_count
+    from trialrunner.inputs.loader import check_against_rig, load_protocol, load_rig
+    from trialrunner.inputs.protocol.plan import session_count
+    from trialrunner.modes.dry_run import DryRunJob
 
     if args.workers < 1:
         raise InputError("--workers must be at least 1")
@@ -173,7 +173,7 @@ def _interrupted(err: Console, out: Path) -> None:
 
 def _run_jobs(jobs: list[Any], workers: int, err: Console, *, quiet: bool) -> list[Path]:
     from trialrunner.cli.progress import Reporter
-    from trialrunner.dryrun import run_participant
+    from trialrunner.modes.dry_run import run_participant
 
     with Reporter("dry run", len(jobs), "sessions", console=err, quiet=quiet) as progress:
         if workers == 1:

@@ -281,7 +281,7 @@ def _say(line: str) -> None:
 
 def run_session(args: argparse.Namespace) -> int:
     from trialrunner.cli.output import check_output_dir
-    from trialrunner.emulators.rehearsal import RehearsalJob, run_rehearsal
+    from trialrunner.modes.emulated_rehearsal import RehearsalJob, run_rehearsal
 
     check_output_dir(args.out)  # before any emulator or device starts
     for name in ("number", "trials", "attempts"):
@@ -317,15 +317,15 @@ def run_session(args: argparse.Namespace) -> int:
 
 
 def _robot_in_the_loop(rig_path: Path) -> bool:
-    from trialrunner.protocol.loader import load_rig
-    from trialrunner.robot_rehearsal import is_robot_in_the_loop
+    from trialrunner.inputs.loader import load_rig
+    from trialrunner.modes.robot_rehearsal import is_robot_in_the_loop
 
     return is_robot_in_the_loop(load_rig(rig_path).rig)
 
 
 def _run_robot_rehearsal(args: argparse.Namespace, faults: list[Any]) -> int:
     from trialrunner.devices.base import DeviceError
-    from trialrunner.robot_rehearsal import LoopJob, run_robot_rehearsal
+    from trialrunner.modes.robot_rehearsal import LoopJob, run_robot_rehearsal
 
     if faults:
         raise InputError(

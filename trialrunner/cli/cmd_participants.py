@@ -15,7 +15,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from trialrunner.protocol.loader import load_registry
+from trialrunner.inputs.loader import load_registry
 
 DEFAULT_DIR = Path("participants")
 

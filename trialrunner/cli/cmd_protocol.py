@@ -21,8 +21,7 @@ from rich.console import Console, JustifyMethod
 from rich.table import Table
 
 from trialrunner.errors import InputError, Problem, report_input_error
-from trialrunner.participant import MAX_NUMBER, Participant, simulated_participant
-from trialrunner.protocol.loader import (
+from trialrunner.inputs.loader import (
     LoadedProtocol,
     LoadedRig,
     check_against_rig,
@@ -30,9 +29,10 @@ from trialrunner.protocol.loader import (
     load_rig,
     resolve_participant,
 )
-from trialrunner.protocol.plan import Plan, PlanError, plan_session
-from trialrunner.protocol.schema import MODELS, schema_text
-from trialrunner.protocol.upgrade import upgrade_text
+from trialrunner.inputs.participant import MAX_NUMBER, Participant, simulated_participant
+from trialrunner.inputs.protocol.plan import Plan, PlanError, plan_session
+from trialrunner.inputs.schema import MODELS, schema_text
+from trialrunner.inputs.upgrade import upgrade_text
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 MAX_SEED = 2**63 - 1

@@ -32,7 +32,7 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trialrunner.resume import open_for_resume
+    from trialrunner.session.resume import open_for_resume
 
     resumable = open_for_resume(args.session)
     live = options_from(args)
@@ -48,14 +48,14 @@ def run(args: argparse.Namespace) -> int:
         index, attempt = resumable.interrupted
         err.print(f"trial {index} attempt {attempt} was interrupted: its file is kept")
     if manifest.get("robot_in_the_loop") and manifest.get("dry_run"):  # emulate session
-        from trialrunner.robot_rehearsal import resume_robot_rehearsal
+        from trialrunner.modes.robot_rehearsal import resume_robot_rehearsal
 
         folder = resume_robot_rehearsal(resumable, live, announce)  # commits once the robot is back
         print_summary([folder], as_json=args.json)
         err.print(f"rehearsal complete: {folder}")
         return 0
     if "rehearsal" in resumable.store.manifest:  # emulated devices: start them again
-        from trialrunner.emulators.rehearsal import resume_rehearsal
+        from trialrunner.modes.emulated_rehearsal import resume_rehearsal
 
         folder = resume_rehearsal(resumable, live, announce)  # no operator to confirm
         print_summary([folder], as_json=args.json)
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
         code: int = resume_live(resumable, args.pace, live)
         return code
-    from trialrunner.dryrun import resume_dry_run
+    from trialrunner.modes.dry_run import resume_dry_run
 
     session = resume_dry_run(resumable, args.pace, live, announce)  # no operator to confirm
     print_summary([session], as_json=args.json)

@@ -43,8 +43,8 @@ def _pose_text(p: Any) -> str:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    from trialrunner.bringup import check
-    from trialrunner.protocol.loader import load_rig
+    from trialrunner.inputs.loader import load_rig
+    from trialrunner.modes.bringup import check
 
     rig = load_rig(args.rig)
     report = check(rig)
@@ -64,9 +64,9 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_jog(args: argparse.Namespace) -> int:
-    from trialrunner.bringup import JOG_MAX_CM, check, jog
     from trialrunner.devices.base import DeviceError
-    from trialrunner.protocol.loader import load_rig
+    from trialrunner.inputs.loader import load_rig
+    from trialrunner.modes.bringup import JOG_MAX_CM, check, jog
 
     dz = args.dz_cm
     if not math.isfinite(dz) or dz == 0 or abs(dz) > JOG_MAX_CM:

@@ -25,9 +25,9 @@ from trialrunner.clock import WallClock
 from trialrunner.devices.base import DeviceError, StreamingSensor
 from trialrunner.devices.registry import Role, backend_class
 from trialrunner.drivers._common import DriverParamsError
+from trialrunner.engine.params import SensorModel
 from trialrunner.errors import InputError, Problem
-from trialrunner.params import SensorModel
-from trialrunner.protocol.model import SensorModelSpec
+from trialrunner.inputs.protocol.model import SensorModelSpec
 from trialrunner.types import CapacitanceFrame, ForceSample
 
 TARE_SAMPLES = 50
@@ -122,7 +122,7 @@ def targets(args: argparse.Namespace) -> list[Target]:
 
 
 def _rig_targets(args: argparse.Namespace) -> list[Target]:
-    from trialrunner.protocol.loader import load_rig
+    from trialrunner.inputs.loader import load_rig
 
     loaded = load_rig(args.rig)
     rig = loaded.rig

@@ -23,13 +23,12 @@ from trialrunner.console.session import Go, LiveTap
 from trialrunner.console.status import SessionStatus
 from trialrunner.console.view import STOP_TITLES, method_text, stop_detail
 from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
-from trialrunner.params import CM
-from trialrunner.participant import Participant
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import PlannedTrial
-from trialrunner.rig import Workcell
-from trialrunner.session import Session
-from trialrunner.types import SafetyStop, StopReason
+from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import PlannedTrial
+from trialrunner.inputs.rig import Workcell
+from trialrunner.session.session import Session
+from trialrunner.types import CM, SafetyStop, StopReason
 
 NOTE_LEVEL_INFO = 2  # Foxglove Log level
 GO_KEY = "g"  # starting a trial takes this key: never Enter, never an answer key

@@ -17,12 +17,12 @@ import statistics
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from trialrunner.participant import Participant
-from trialrunner.protocol.model import Protocol
+from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.types import CapacitanceFrame, ForceSample
 
 if TYPE_CHECKING:
-    from trialrunner.runtime import Runtime
+    from trialrunner.session.assembly import Runtime
 
 CHECK_S = 1.0
 MIN_RATE_FRACTION = 0.8  # of the nominal rate; the watchdogs fault on far less

@@ -13,9 +13,9 @@ from rich.text import Text
 
 from trialrunner.console.keys import KeyReader, Kind
 from trialrunner.console.preflight import RigReport
-from trialrunner.protocol.plan import Plan
+from trialrunner.inputs.protocol.plan import Plan
 from trialrunner.recording.journal import SessionState
-from trialrunner.session import Session, needs_attempt
+from trialrunner.session.session import Session, needs_attempt
 
 
 def done_trials(plan: Plan, state: SessionState) -> int:

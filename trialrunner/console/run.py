@@ -29,7 +29,6 @@ from rich.panel import Panel
 from rich.text import Text
 
 from trialrunner.clock import Clock, WallClock
-from trialrunner.conductor import conduct
 from trialrunner.console.amendments import apply_amendments
 from trialrunner.console.app import Labels, LiveUI
 from trialrunner.console.flow import ConsoleOutcomes, ConsoleScene, OperatorFlow
@@ -49,12 +48,9 @@ from trialrunner.console.session import operator_hooks
 from trialrunner.console.status import SessionStatus
 from trialrunner.console.steps import ConsoleAnswers
 from trialrunner.devices.base import DeviceError
-from trialrunner.dryrun import SimScene, derive_seed, sim_participant, sim_world
 from trialrunner.engine.scene import NoScene
 from trialrunner.errors import InputError, SessionError
-from trialrunner.live.outputs import LiveOptions, open_live
-from trialrunner.participant import SIM_ID_PATTERN, Participant
-from trialrunner.protocol.loader import (
+from trialrunner.inputs.loader import (
     LoadedProtocol,
     LoadedRig,
     check_against_rig,
@@ -62,17 +58,22 @@ from trialrunner.protocol.loader import (
     load_registry,
     load_rig,
 )
-from trialrunner.protocol.plan import Plan, plan_session, session_count
-from trialrunner.reconnect import reconnect_between_attempts
+from trialrunner.inputs.participant import SIM_ID_PATTERN, Participant
+from trialrunner.inputs.protocol.plan import Plan, plan_session, session_count
+from trialrunner.inputs.rig import Rig
+from trialrunner.live.outputs import LiveOptions, open_live
+from trialrunner.modes.robot_rehearsal import LoopWorld, is_robot_in_the_loop, loop_world
 from trialrunner.recording.base import RecordTap
 from trialrunner.recording.journal import SessionState
 from trialrunner.recording.store import SessionStore
-from trialrunner.rig import Rig
-from trialrunner.robot_rehearsal import LoopWorld, is_robot_in_the_loop, loop_world
-from trialrunner.runtime import Runtime, build_runtime, create_store, file_metadata
-from trialrunner.session import Session
+from trialrunner.session.assembly import Runtime, build_runtime, create_store, file_metadata
+from trialrunner.session.conductor import conduct
+from trialrunner.session.reconnect import reconnect_between_attempts
+from trialrunner.session.session import Session
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.participants import SimParticipant
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import derive_seed, sim_participant
 
 EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 HALT_DETAIL = "the operator pressed the halt key"

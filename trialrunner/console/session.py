@@ -14,8 +14,8 @@ from collections.abc import Mapping
 from typing import Any, Protocol
 
 from trialrunner.engine import AttemptResult
-from trialrunner.protocol.plan import PlannedTrial
-from trialrunner.session import Go, SessionHooks
+from trialrunner.inputs.protocol.plan import PlannedTrial
+from trialrunner.session.session import Go, SessionHooks
 from trialrunner.types import SafetyStop
 
 __all__ = ["Go", "LiveTap", "OperatorHooks", "operator_hooks"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import threading
 import time
 
-from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.inputs.protocol.plan import PlannedTrial
 
 MESSAGE_S = 8.0  # how long a one-line message stays on screen
 

@@ -18,10 +18,11 @@ from collections.abc import Sequence
 from rich.console import Group, RenderableType
 from rich.text import Text
 
-from trialrunner.answers import AnswerSource, Asked, StepEnd, Value
 from trialrunner.console.keys import Key, Kind
 from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, Prompt, TextEntry
-from trialrunner.protocol.measures import Item
+from trialrunner.inputs.protocol.measures import Item
+from trialrunner.recording.measures import Asked, Value
+from trialrunner.session.answers import AnswerSource, StepEnd
 
 DONE, EARLY, QUIT = "done", "early", "quit"
 

@@ -55,7 +55,7 @@ from trialrunner.drivers.ros_msgs import (
     same_type,
 )
 from trialrunner.errors import InputError, Problem
-from trialrunner.rig import Workcell
+from trialrunner.inputs.rig import Workcell
 from trialrunner.sim.manipulator import Manipulator
 from trialrunner.types import Pose
 
@@ -460,7 +460,7 @@ def home_for(workcell: Workcell) -> Pose:
 def setup_for_rig(path: Path) -> tuple[RosbridgeSetup, str]:
     """The emulator for a rig whose robot is ``rosbridge``, and the URL the rig connects
     to (InputError naming the line if the rig has no rosbridge robot)."""
-    from trialrunner.protocol.loader import load_rig
+    from trialrunner.inputs.loader import load_rig
 
     rig = load_rig(path)
     spec = rig.rig.robot

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 import random
 
-from trialrunner.params import SensorModel
-from trialrunner.protocol.model import SensorModelSpec
+from trialrunner.engine.params import SensorModel
+from trialrunner.inputs.protocol.model import SensorModelSpec
 
 DEFAULT_MODEL = SensorModel.from_spec(SensorModelSpec())
 

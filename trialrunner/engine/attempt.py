@@ -26,20 +26,21 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from trialrunner.clock import Clock
-from trialrunner.control import make_law
 from trialrunner.devices.base import CapacitiveSensor, ForceTorqueSensor, RobotAdapter
+from trialrunner.engine.control import make_law
+from trialrunner.engine.params import ControllerParams, SensorModel
 from trialrunner.engine.result import AttemptResult
 from trialrunner.engine.scene import Answer, OutcomeSource, Scene
 from trialrunner.engine.streams import Streams
-from trialrunner.params import CM, ControllerParams, SafetyLimits, SensorModel
-from trialrunner.participant import Participant
-from trialrunner.protocol.model import SensorModelSpec, merge
-from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.protocol.model import SensorModelSpec, merge
+from trialrunner.inputs.protocol.plan import PlannedTrial
+from trialrunner.inputs.rig import Workcell
 from trialrunner.recording.base import Recorder
 from trialrunner.recording.topics import DIAGNOSTICS, device_counters, pose_in_frame
-from trialrunner.rig import Workcell
 from trialrunner.safety import SafetyMonitor
-from trialrunner.types import ContactEvent, Pose, SafetyStop, StopReason
+from trialrunner.safety.limits import SafetyLimits
+from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason
 
 SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
 TRANSIT_SPEED_M_S = 0.15  # moves between trials, near a seated person

@@ -12,7 +12,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
-from trialrunner.protocol.plan import PlannedTrial
+from trialrunner.inputs.protocol.plan import PlannedTrial
 
 
 @dataclass(frozen=True, slots=True)

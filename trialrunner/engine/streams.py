@@ -12,9 +12,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from trialrunner.control import Baseline
 from trialrunner.devices.base import SubscriberError
-from trialrunner.params import SensorModel
+from trialrunner.engine.control import Baseline
+from trialrunner.engine.params import SensorModel
 from trialrunner.recording.base import NullRecorder, Recorder, RecorderError
 from trialrunner.recording.topics import log_message
 from trialrunner.safety import SafetyMonitor

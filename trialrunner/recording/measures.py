@@ -8,16 +8,28 @@ trials' recordings.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trialrunner.answers import Asked, Value
 from trialrunner.clock import Clock
-from trialrunner.protocol.measures import Item
+from trialrunner.inputs.protocol.measures import Item
 from trialrunner.recording.base import Recorder, TappedRecorder, Taps
 from trialrunner.recording.mcap_recorder import McapRecorder
 from trialrunner.recording.store import SessionStore
 from trialrunner.recording.topics import MEASURES
+
+Value = float | str
+
+
+@dataclass(frozen=True, slots=True)
+class Asked:
+    """Where a measure is asked: the step, and the trial it follows (0 if none)."""
+
+    step: str
+    block: str = ""
+    index: int = 0
+    attempt: int = 0
 
 
 def measures_files(session_dir: Path) -> list[Path]:

@@ -81,7 +81,7 @@ class Envelope:
     @classmethod
     def from_rig(cls, rig: object) -> Envelope:
         """From a ``rig.Rig`` (typed loosely: rig imports nothing from safety)."""
-        from trialrunner.rig import Rig
+        from trialrunner.inputs.rig import Rig
 
         assert isinstance(rig, Rig)
         w, lim = rig.workcell, rig.limits

@@ -31,10 +31,10 @@ from typing import NamedTuple
 
 from trialrunner.clock import Clock
 from trialrunner.devices.base import RobotAdapter, RobotConnectionError, RobotFault
-from trialrunner.params import SafetyLimits, Workspace
 from trialrunner.safety.envelope import Envelope, angle_between
 from trialrunner.safety.frozen import FrozenRun
 from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
+from trialrunner.safety.limits import SafetyLimits, Workspace
 from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, StopReason, Vec3
 
 StopListener = Callable[[SafetyStop], None]
@@ -67,7 +67,7 @@ class WatchdogLimits:
 
     @classmethod
     def from_rig(cls, rig: object) -> WatchdogLimits:
-        from trialrunner.rig import Rig
+        from trialrunner.inputs.rig import Rig
 
         assert isinstance(rig, Rig)
         w = rig.watchdogs

@@ -53,7 +53,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from trialrunner.protocol.model import GarmentSpec
+from trialrunner.inputs.protocol.model import GarmentSpec
 from trialrunner.sim.constants import DEFAULT, Garment
 
 CM = 0.01

@@ -26,7 +26,7 @@ import itertools
 import math
 import random
 
-from trialrunner.protocol.model import MotionSpec
+from trialrunner.inputs.protocol.model import MotionSpec
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.constants import Motion as MotionConstants
 

@@ -42,7 +42,7 @@ import random
 import re
 from dataclasses import dataclass
 
-from trialrunner.participant import Consent, Participant
+from trialrunner.inputs.participant import Consent, Participant
 from trialrunner.sim.constants import DEFAULT, SimConstants
 
 SIM_ID = re.compile(r"^SIM([0-9]{2,6})$")

@@ -41,9 +41,9 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 from trialrunner.clock import Clock
-from trialrunner.protocol.model import ClothingSpec, GarmentSpec
-from trialrunner.protocol.plan import PlannedTrial
-from trialrunner.rig import Workcell
+from trialrunner.inputs.protocol.model import ClothingSpec, GarmentSpec
+from trialrunner.inputs.protocol.plan import PlannedTrial
+from trialrunner.inputs.rig import Workcell
 from trialrunner.sim import garment as gm
 from trialrunner.sim.arm import ArmSurface
 from trialrunner.sim.constants import DEFAULT, SimConstants

@@ -28,19 +28,19 @@ from typing import Any
 from pydantic import ValidationError
 
 from trialrunner.errors import InputError, Problem
-from trialrunner.protocol.loader import (
+from trialrunner.inputs.loader import (
     LoadedProtocol,
     LoadedRig,
     check_against_rig,
     protocol_from_text,
 )
-from trialrunner.protocol.model import Protocol
-from trialrunner.protocol.plan import plan_session
-from trialrunner.protocol.validate import problems_from
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import plan_session
+from trialrunner.inputs.protocol.validate import problems_from
+from trialrunner.inputs.yamlio import YamlDocument
 from trialrunner.sweep.fields import FieldPathError, get_field, index_path, set_field
 from trialrunner.sweep.model import MAX_POINTS, Axis, LoadedSweep
 from trialrunner.sweep.simconst import default_value, sim_names, sim_problem
-from trialrunner.yamlio import YamlDocument
 
 MAX_REPORTED = 10
 IDLE = (

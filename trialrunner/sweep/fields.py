@@ -21,7 +21,7 @@ from typing import Any, Union, get_args, get_origin
 
 from pydantic import BaseModel
 
-from trialrunner.protocol.model import Protocol
+from trialrunner.inputs.protocol.model import Protocol
 
 
 class FieldPathError(ValueError):

@@ -26,12 +26,13 @@ from typing import Annotated, Literal
 
 from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr, model_validator
 
-from trialrunner.bounds import Paragraph, Text
 from trialrunner.errors import InputError, Problem
-from trialrunner.protocol.files import read_text
-from trialrunner.protocol.model import FieldErrors, Slug, Strict
-from trialrunner.protocol.validate import validate_document
-from trialrunner.yamlio import YamlDocument, load_yaml
+from trialrunner.inputs.bounds import Paragraph, Text
+from trialrunner.inputs.files import read_text
+from trialrunner.inputs.protocol.model import FieldErrors, Slug
+from trialrunner.inputs.protocol.validate import validate_document
+from trialrunner.inputs.strict import Strict
+from trialrunner.inputs.yamlio import YamlDocument, load_yaml
 
 SWEEP_FORMAT = "trialrunner.sweep/1"
 RECORD_MODES = ("none", "summary", "full")

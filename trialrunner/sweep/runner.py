@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.errors import InputError, Problem
-from trialrunner.protocol.loader import LoadedRig, load_protocol, load_rig
+from trialrunner.inputs.loader import LoadedRig, load_protocol, load_rig
 from trialrunner.sweep import report, table
 from trialrunner.sweep.design import Point, build_points
 from trialrunner.sweep.executors import Executor

@@ -29,19 +29,20 @@ from trialrunner.analysis.read import Recording
 from trialrunner.analysis.streams import streams_from_recording
 from trialrunner.analysis.summary import LAZY, TOPICS, spec_fields
 from trialrunner.clock import Clock, SimClock
-from trialrunner.dryrun import WALL_ANCHOR_NS, SimScene, derive_seed, sim_participant, sim_world
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.protocol.files import parse_file
-from trialrunner.protocol.loader import LoadedProtocol, LoadedRig, protocol_from_text
-from trialrunner.protocol.plan import plan_session
+from trialrunner.inputs.files import parse_file
+from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, protocol_from_text
+from trialrunner.inputs.protocol.plan import plan_session
+from trialrunner.inputs.rig import Rig
 from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.store import SessionStore
-from trialrunner.rig import Rig
-from trialrunner.runtime import build_runtime, file_metadata, manifest
-from trialrunner.session import simulated_operator
+from trialrunner.session.assembly import build_runtime, file_metadata, manifest
+from trialrunner.session.session import simulated_operator
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.participants import sim_id
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import WALL_ANCHOR_NS, derive_seed, sim_participant
 
 ANALYSED = frozenset((*TOPICS, *LAZY))
 Entry = dict[str, Any]

@@ -1,0 +1,108 @@
+"""Study design (format ``/2``): block order, groups, sessions and stopping rules.
+
+- ``block_order``: the blocks a participant runs, in the listed order, counterbalanced
+  by a balanced Latin square row chosen by participant number, or shuffled with the
+  plan's (recorded) seed. Blocks not named keep their place around them.
+- ``groups``: between-participant groups, assigned by participant number in turn
+  ((number - 1) mod groups), so enrolment keeps them balanced. A group fixes trial
+  parameters for every trial of its members (e.g. ``side: left``).
+- ``sessions``: several sessions per participant, each naming its blocks; the session
+  number is in the plan, the journal and every recording.
+- ``stopping_rules``: end a block or the session when a count of attempts with a
+  stop reason or outcome is reached; the stop is journaled as a deviation naming the
+  rule, and the trials it skips are journaled too.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, model_validator
+
+from trialrunner.inputs.bounds import Paragraph, TextBound
+
+SlugKey = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)]
+Scalar = float | str
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class BlockOrder(_Strict):
+    mode: Literal["listed", "latin_square", "randomized"] = Field(
+        "listed",
+        description="listed: as written; latin_square: a balanced Latin square row by "
+        "participant number; randomized: shuffled with the plan's seed.",
+    )
+    blocks: list[SlugKey] = Field(
+        default_factory=list,
+        description="The blocks whose order this sets (default: every block of the session).",
+    )
+
+
+class Group(_Strict):
+    id: SlugKey = Field(description="Group name, recorded with every trial.")
+    description: Paragraph = Field("", description="What differs.")
+    sets: dict[str, Scalar] = Field(
+        default_factory=dict,
+        description="Trial parameters fixed for this group's members, e.g. {side: left}.",
+    )
+
+
+class SessionSpec(_Strict):
+    blocks: list[SlugKey] = Field(min_length=1, description="Block ids this session runs.")
+    title: Annotated[str, TextBound(0, 200)] = Field("", description="Shown at the start.")
+
+
+class Design(_Strict):
+    block_order: BlockOrder = Field(
+        default_factory=BlockOrder, description="Order of the blocks within a session."
+    )
+    groups: list[Group] = Field(
+        default_factory=list, description="Between-participant groups (balanced by number)."
+    )
+    sessions: list[SessionSpec] = Field(
+        default_factory=list,
+        description="Sessions per participant, each with its blocks (default: one session "
+        "with every block).",
+    )
+
+    @model_validator(mode="after")
+    def _unique_groups(self) -> Design:
+        ids = [g.id for g in self.groups]
+        if len(set(ids)) != len(ids):
+            raise ValueError("two groups share an id")
+        return self
+
+
+class RuleCount(_Strict):
+    stop_reason: str | None = Field(
+        None, description="Count attempts that ended with this stop reason (e.g. force_limit)."
+    )
+    outcome: list[str] = Field(
+        default_factory=list, description="Count attempts with one of these outcomes."
+    )
+    failure: StrictBool = Field(False, description="Count attempts whose outcome is not a success.")
+
+    @model_validator(mode="after")
+    def _one(self) -> RuleCount:
+        given = sum([self.stop_reason is not None, bool(self.outcome), self.failure])
+        if given != 1:
+            raise ValueError("count exactly one of: stop_reason, outcome, failure")
+        return self
+
+
+class StoppingRule(_Strict):
+    id: SlugKey = Field(description="Rule name, recorded in the deviation it causes.")
+    scope: Literal["block", "session"] = Field(
+        description="block: skip the rest of the block; session: end the session."
+    )
+    count: RuleCount = Field(description="Which attempts count.")
+    threshold: int = Field(ge=1, le=1000, description="How many counted attempts trigger it.")
+    consecutive: StrictBool = Field(
+        False, description="Only an unbroken run of counted attempts triggers it."
+    )
+    blocks: list[SlugKey] = Field(
+        default_factory=list, description="Blocks the rule watches (default: every trial block)."
+    )
