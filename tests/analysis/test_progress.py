@@ -65,3 +65,31 @@ def test_dry_run_ctrl_c_prints_the_folder_and_the_resume_command(tmp_path: Path)
     assert f"the sessions so far are in {out}/" in text
     (session,) = out.glob("smoke/SIM01/session-*")
     assert f"trialrunner resume {session}" in text
+
+
+def test_off_a_terminal_a_line_comes_on_time_while_nothing_finishes() -> None:
+    """Issue 29: a long step (one dry-run session, a slow read) still gets its periodic
+    line; nothing finished in between, so the count stays where it was."""
+    out = io.StringIO()
+    console = Console(file=out, width=100)
+    with Reporter("dry run", 2, "sessions", console=console, period_s=0.2):
+        deadline = time.monotonic() + 10
+        while out.getvalue().count("\n") < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "dry run: 0 of 2 sessions ..."
+    assert lines[1].startswith("dry run: 0 of 2 sessions (0 %), ")
+    assert lines[2].startswith("dry run: 0 of 2 sessions (0 %), ")
+    assert lines[-1].endswith("— done")
+
+
+def test_summarize_and_report_say_how_far_they_are(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    folder = write_session(tmp_path / "s", "P01", [Attempt(spec(1)), Attempt(spec(2, seed=3))])
+    main(["summarize", str(folder)])
+    err = capsys.readouterr().err
+    assert "summarize: 0 sessions read ..." in err
+    assert re.search(r"summarize: 1 of 1 sessions read \(100 %\), \d+ s — done", err)
+    main(["summarize", str(folder), "--json"])
+    assert "summarize:" not in capsys.readouterr().err  # --json is for a program

@@ -127,7 +127,7 @@ def test_plan_table(capsys: Capture) -> None:
     rows = [x.split() for x in out.splitlines() if x.strip()[:1].isdigit() and "planned" not in x]
     assert [r[0] for r in rows] == [str(i) for i in range(1, 8)]
     assert [r[3] for r in rows[1:5]] == ["capacitive", "open_loop", "capacitive", "open_loop"]
-    assert "7 planned: 1 practice trial, 4 trials, 1 demo, 1 calibration sweep; 6 recorded" in out
+    assert "7 planned: 1 practice trial, 4 trials, 1 demo, 1 calibration sweep; 6 analysed" in out
 
 
 @pytest.mark.parametrize(

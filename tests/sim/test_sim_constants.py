@@ -42,7 +42,8 @@ def test_unknown_name_is_refused_with_the_valid_names() -> None:
         DEFAULT.with_overrides({"garment.hang": 0.7})
     text = str(exc.value)
     assert "garment.hang" in text and "garment.hang_fraction" in text
-    assert "manipulator.kappa0_s" in text
+    assert "did you mean garment.hang_fraction" in text
+    assert "manipulator.kappa0_s" not in text  # the near names, not all ~90
 
 
 def test_a_value_out_of_range_is_refused_naming_the_constant() -> None:

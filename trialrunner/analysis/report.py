@@ -8,7 +8,8 @@ sensor model to them (``calibration.py``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,13 +78,20 @@ NO_DATA = "_no data: no recorded attempt gives one yet_"
 
 
 def collect(
-    paths: list[Path], calibration_csv: Sequence[Path] = (), study: str | None = None
+    paths: list[Path],
+    calibration_csv: Sequence[Path] = (),
+    study: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ReportData:
-    doc = summarize_sessions(paths, study=study)
+    """Everything the report draws; ``progress`` gets (steps done, steps): each session
+    is read twice, once for the summary and once for the figures' streams."""
+    say = progress or (lambda done, total: None)
+    doc = summarize_sessions(paths, study=study, progress=lambda d, n: say(d, 2 * n))
     entries = {(t["participant"], t["session"], t["index"], t["attempt"]): t for t in doc["trials"]}
     data = ReportData(doc=doc)
     folders, _ = select_protocol(find_sessions(paths), study)
-    for folder in folders:
+    for done, folder in enumerate(folders, start=len(folders) + 1):
+        say(done, 2 * len(folders))
         session = read_session(folder)
         for index, attempt, path in final_attempts(session):
             entry = entries.get((session.participant(), folder.name, index, attempt))
@@ -197,6 +205,12 @@ def _calibration_md(data: ReportData) -> list[str]:
     return lines or ["No calibration sweeps were recorded or given.", ""]
 
 
+def _spread_across_groups(sd_m: float, groups: int) -> str:
+    if groups < 2 or not math.isfinite(sd_m):  # one participant or file: no spread to show
+        return f"; no SD across groups ({groups} group{'s' if groups != 1 else ''})"
+    return f"; SD of distance across groups at equal ΔC {sd_m / CM:.3f} cm"
+
+
 def _sweep_set_md(one: SweepSet) -> list[str]:
     if one.fit is None or one.generalization is None:
         return [f"The {one.name} could not be fitted.", ""]
@@ -213,7 +227,7 @@ def _sweep_set_md(one: SweepSet) -> list[str]:
         f"distance {f.distance_range_m[0] / CM:.2f} … {f.distance_range_m[1] / CM:.2f} cm",
         "- the one model on each group: R² "
         + ", ".join(f"{s.group} {s.r2:.3f}" for s in g.groups)
-        + f"; SD of distance across groups at equal ΔC {g.distance_sd_m / CM:.3f} cm",
+        + _spread_across_groups(g.distance_sd_m, len(g.groups)),
         "",
     ]
     return lines
@@ -224,9 +238,10 @@ def write_report(
     outdir: Path,
     calibration_csv: Sequence[Path] = (),
     study: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Write ``report.md`` and its PNGs into ``outdir``; returns the report's path."""
-    data = collect(paths, calibration_csv, study)
+    data = collect(paths, calibration_csv, study, progress)
     if not data.doc["sessions"] and not data.sets:
         raise InputError("no sessions or calibration sweeps to report on")
     outdir.mkdir(parents=True, exist_ok=True)

@@ -27,6 +27,7 @@ acknowledgements, amendments, ending early) is in each session's ``operator``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable, Iterable
@@ -178,6 +179,10 @@ def _operator(s: SessionFolder, trials: list[Entry]) -> Entry:
             )
         elif event == "deviation" and kind in ("end_early", "interrupted"):
             ends.append({"kind": kind, "reason": e.get("reason"), "remaining": e.get("remaining")})
+    if s.journal and not ends and not any(e.get("event") == "session_end" for e in s.journal):
+        # No session_end: stopped from outside (Ctrl-C, a crash, power loss), resumable.
+        ends.append({"kind": "interrupted", "remaining": None,
+                     "reason": "the session was not ended: resume it"})  # fmt: skip
     halts = [
         {"index": t["index"], "attempt": t["attempt"], "by": t["halted_by"],
          "stop_reason": t["stop_reason"]}
@@ -471,12 +476,16 @@ def _listing(
 
 
 def summarize_sessions(
-    paths: list[Path], workers: int | None = None, study: str | None = None
+    paths: list[Path],
+    workers: int | None = None,
+    study: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """The summary document of every session at or below ``paths`` (see module doc).
 
     Sessions are read in ``workers`` processes (default: one per core when there are
-    at least two sessions per core); the document does not depend on it.
+    at least two sessions per core); the document does not depend on it. ``progress``
+    gets (sessions read, sessions) as each is read.
     """
     folders, protocol = select_protocol(find_sessions(paths), study)
     resolved = [p.resolve() for p in paths]
@@ -484,11 +493,18 @@ def summarize_sessions(
     if root in folders:
         root = root.parent  # a single session: show its own folder name
     n = _workers(len(folders)) if workers is None else max(1, workers)
-    if n > 1:
-        with ProcessPoolExecutor(max_workers=n) as pool:
-            results = list(pool.map(_summarize_session, folders, [root] * len(folders)))
-    else:
-        results = [_summarize_session(f, root) for f in folders]
+    say = progress or (lambda done, total: None)
+    say(0, len(folders))
+    results = []
+    with contextlib.ExitStack() as stack:
+        if n > 1:
+            pool = stack.enter_context(ProcessPoolExecutor(max_workers=n))
+            each = pool.map(_summarize_session, folders, [root] * len(folders))
+        else:
+            each = (_summarize_session(f, root) for f in folders)
+        for result in each:
+            results.append(result)
+            say(len(results), len(folders))
     trials = [t for mine, _ in results for t in mine]
     sessions = [s for _, s in results]
     participants = _participants(trials, sessions)

@@ -26,7 +26,12 @@ from trialrunner.errors import InputError
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    parser = subparsers.add_parser("calibrate", help="fit the capacitive sensor model")
+    parser = subparsers.add_parser(
+        "calibrate",
+        help="fit the capacitive sensor model",
+        description="Fit the capacitive distance model d(ΔC) = α/(ΔC + β) to calibration "
+        "sweeps, and optionally write it into a rig file.",
+    )
     sub = parser.add_subparsers(dest="calibrate_command", metavar="ACTION", required=True)
     fit = sub.add_parser(
         "fit",
@@ -37,7 +42,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "attempts). Reports the fit and how it scores on each participant's (recordings) "
         "or each file's (CSV) samples.",
     )
-    fit.add_argument("files", nargs="+", type=Path, metavar="FILE|DIR")
+    fit.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        metavar="FILE|DIR",
+        help="sweep CSV files, calibration recordings (.mcap) or session folders",
+    )
     fit.add_argument("--json", action="store_true", help="print the fit as JSON")
     fit.add_argument("--write-rig", type=Path, metavar="RIG", help="write the fit into this rig")
     fit.add_argument(

@@ -20,7 +20,11 @@ from rich.console import Console
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
-        "devices", help="list device backends (plugins too), serial ports and CAN interfaces"
+        "devices",
+        help="list device backends (plugins too), serial ports and CAN interfaces",
+        description="List the device backends a rig can name (the built-in ones and installed "
+        "plugins), the serial ports on this machine (with USB IDs) and the python-can "
+        "interfaces that answer. Opens no device.",
     )
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.add_argument(

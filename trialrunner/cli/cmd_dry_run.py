@@ -12,7 +12,7 @@ from typing import Any
 
 from rich.console import Console
 
-from trialrunner.cli.output import check_output_dir, print_summary
+from trialrunner.cli.output import check_output_dir, new_run_dir, print_summary
 from trialrunner.errors import InputError
 from trialrunner.inputs.simulable import sim_problems
 from trialrunner.live.outputs import add_arguments, options_from
@@ -29,7 +29,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("protocol", type=Path, help="protocol YAML file")
     who = p.add_mutually_exclusive_group()
-    who.add_argument("--participants", type=int, metavar="N", help="simulate SIM01…SIMnn")
+    who.add_argument(
+        "--participants", type=int, metavar="N", help="simulate SIM01…SIMnn (default 1)"
+    )
     who.add_argument("--participant", nargs="+", metavar="ID", help="simulated IDs (SIM03 …)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole dry run (default 0)")
     p.add_argument(
@@ -49,7 +51,8 @@ def register(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument(
         "--sim-constant", action="append", default=[], metavar="NAME=VALUE",
-        help="override one simulation constant, e.g. garment.hang_fraction=0.75 (repeatable; "
+        help="override one simulation constant, e.g. garment.hang_fraction=0.9 (fitted 0.75; "
+        "0.9 makes 15 cm open-loop starts succeed) (repeatable; "
         "the names, values and provenance are in docs/validation.md); recorded in each "
         "session's manifest",
     )  # fmt: skip
@@ -83,14 +86,6 @@ def _numbers(args: argparse.Namespace) -> list[int]:
     return list(range(1, count + 1))
 
 
-def _new_run_dir() -> Path:
-    root = Path("runs")
-    n = 1
-    while (root / f"dry-run-{n:03d}").exists():
-        n += 1
-    return root / f"dry-run-{n:03d}"
-
-
 def run(args: argparse.Namespace) -> int:
     from trialrunner.inputs.loader import check_against_rig, load_protocol, load_rig
     from trialrunner.inputs.protocol.plan import session_count
@@ -108,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
             f"{flag}: a live dry run is one participant at a watchable pace; "
             "give one --participant and --pace (e.g. --participant SIM01 --pace 1)"
         )
-    out = check_output_dir(args.out or _new_run_dir())
+    out = check_output_dir(args.out or new_run_dir("dry-run"))
     constants = _constants(args)
     # bad input fails here, before anything is written
     rig = load_rig(args.rig)

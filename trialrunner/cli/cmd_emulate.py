@@ -1,10 +1,13 @@
-"""``trialrunner emulate DEVICE``: run a sensor emulator (or a rehearsal) in the foreground.
+"""``trialrunner emulate DEVICE``: a device emulator, or a whole rehearsal, in the foreground.
 
-For demos, rehearsals (``rigs/emulated.yaml``) and bring-up without hardware. Each
-emulator speaks the device's real bytes on the real transport and prints where to
-connect. Faults are injected on demand: type a command (``help`` lists them) on
-stdin, or schedule them with ``--fault "SECONDS COMMAND"`` (repeatable), e.g.
-``--fault "5 disconnect 2"``. Runs until Ctrl-C or ``--seconds``.
+For demos, rehearsals (``rigs/emulated.yaml``) and bring-up without hardware. The
+sensor emulators (Touch Board, ATI RDT, ATI CAN, Net F/T CAN) and the rosbridge
+robot server each speak the device's real bytes on the real transport and print
+where to connect; ``emulate session`` rehearses a whole protocol against them.
+
+Faults are injected on demand: type a command (``help`` lists them) on stdin, or
+schedule them with ``--fault "SECONDS COMMAND"`` (repeatable), e.g. ``--fault "5
+disconnect 2"``. An emulator runs until Ctrl-C or ``--seconds``.
 
 The ``virtual`` python-can interface is in-process only: to reach an ``ati-can``
 emulator from another process use a shared bus, e.g. ``--interface socketcan
@@ -33,7 +36,7 @@ EXIT_OK = 0
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "emulate",
-        help="run a byte-level sensor emulator",
+        help="emulate the lab's devices or rehearse a whole session against them",
         description=plain(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -66,8 +69,7 @@ def register(subparsers: Any) -> None:
     )
     rdt.add_argument("--port", type=int, default=49152, help="UDP port (0: any free)")
     rdt.add_argument("--rate-hz", type=float, default=1000.0, help="records per second")
-    rdt.add_argument("--counts-per-force", type=float, default=1_000_000)
-    rdt.add_argument("--counts-per-torque", type=float, default=1_000_000)
+    _counts(rdt)
     _common(rdt)
 
     cn = device(
@@ -88,8 +90,7 @@ def register(subparsers: Any) -> None:
     nf.add_argument("--interface", default="virtual", help="python-can interface")
     nf.add_argument("--channel", required=True, help="bus channel (e.g. vcan0)")
     nf.add_argument("--base-id", type=lambda s: int(s, 0), default=0x1B0, help="11-bit base ID")
-    nf.add_argument("--counts-per-force", type=float, default=1_000_000)
-    nf.add_argument("--counts-per-torque", type=float, default=1_000_000)
+    _counts(nf)
     _common(nf)
 
     rb = device(
@@ -118,10 +119,14 @@ def register(subparsers: Any) -> None:
         "stderr; the session folder is printed at the end.",
     )
     se.more_help = session_fault_help
-    se.add_argument("--protocol", type=Path, required=True, help="protocol file")
+    se.add_argument("protocol", nargs="?", type=Path, metavar="PROTOCOL", help="protocol file")
+    # The form before the other commands' positional protocol; still accepted.
+    se.add_argument("--protocol", dest="protocol_option", type=Path, help=argparse.SUPPRESS)
     se.add_argument("--rig", type=Path, default=Path("rigs/emulated.yaml"), help="rehearsal rig")
-    se.add_argument("--out", type=Path, required=True, help="data folder")
-    se.add_argument("--number", type=int, default=1, help="simulated participant number")
+    se.add_argument("--out", type=Path, help="data folder (default: a new folder in runs/)")
+    who = se.add_mutually_exclusive_group()
+    who.add_argument("--participant", metavar="ID", help="the simulated participant (SIM01 …)")
+    who.add_argument("--number", type=int, help="simulated participant number (default 1)")
     se.add_argument("--seed", type=int, default=0, help="simulation seed")
     se.add_argument("--trials", type=int, help="only the first N planned trials")
     se.add_argument("--attempts", type=int, help="stop after N attempts")
@@ -129,6 +134,14 @@ def register(subparsers: Any) -> None:
                     help="e.g. '8 touchboard disconnect 1' (session s; repeatable)")  # fmt: skip
     add_arguments(se.add_argument_group("live outputs"))
     se.set_defaults(func=run_session)
+
+
+def _counts(p: argparse.ArgumentParser) -> None:
+    """The box's calibration scale, as its configuration page shows it."""
+    p.add_argument("--counts-per-force", type=float, default=1_000_000,
+                   help="counts per N the box reports (default 1000000)")  # fmt: skip
+    p.add_argument("--counts-per-torque", type=float, default=1_000_000,
+                   help="counts per N·m the box reports (default 1000000)")  # fmt: skip
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -283,6 +296,7 @@ def run_session(args: argparse.Namespace) -> int:
     from trialrunner.cli.output import check_output_dir
     from trialrunner.modes.emulated_rehearsal import RehearsalJob, run_rehearsal
 
+    _resolve_session_arguments(args)
     check_output_dir(args.out)  # before any emulator or device starts
     for name in ("number", "trials", "attempts"):
         value = getattr(args, name)
@@ -314,6 +328,27 @@ def run_session(args: argparse.Namespace) -> int:
     sys.stderr.write(f"rehearsal complete: {progress.done} of {progress.total} trials done\n")
     print(folder)
     return EXIT_OK
+
+
+def _resolve_session_arguments(args: argparse.Namespace) -> None:
+    """PROTOCOL (or the older --protocol), --participant SIMnn or --number, and the
+    default --out, as ``dry-run`` takes them."""
+    from trialrunner.cli.output import new_run_dir
+    from trialrunner.sim.participants import parse_sim_id
+
+    if args.protocol is not None and args.protocol_option is not None:
+        raise InputError("give the protocol once: PROTOCOL or --protocol, not both")
+    args.protocol = args.protocol or args.protocol_option
+    if args.protocol is None:
+        raise InputError("emulate session: a PROTOCOL file is required")
+    if args.participant is not None:
+        try:
+            args.number = parse_sim_id(args.participant)
+        except ValueError as exc:
+            raise InputError(f"--participant: {exc}") from None
+    elif args.number is None:
+        args.number = 1
+    args.out = args.out or new_run_dir("rehearsal")
 
 
 def _robot_in_the_loop(rig_path: Path) -> bool:

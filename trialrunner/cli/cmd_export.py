@@ -23,7 +23,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "(CRC mismatch) is left out and named on stderr, and the exit code is 1. Parquet needs "
         "pyarrow (in a checkout: pip install -e '.[parquet]').",
     )
-    p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    p.add_argument(
+        "dirs", nargs="+", type=Path, metavar="DIR", help="session folders, or folders above them"
+    )
     p.add_argument("--format", choices=FORMATS, default="csv", help="table format (default csv)")
     p.add_argument("--out", type=Path, metavar="OUTDIR", help="output folder (default DIR/export)")
     p.set_defaults(func=run)

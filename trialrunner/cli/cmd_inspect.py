@@ -31,7 +31,9 @@ def register(subparsers: Any) -> None:
         description=plain(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("path", type=Path, metavar="FILE.mcap|SESSION_DIR")
+    parser.add_argument(
+        "path", type=Path, metavar="FILE.mcap|SESSION_DIR", help="a recording or a session folder"
+    )
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
     parser.set_defaults(func=run)
 
@@ -112,8 +114,21 @@ def _session_report(path: Path) -> dict[str, Any]:
                 for index, attempts in sorted(state.attempts.items())
             },
         },
-        "files": [_file_report(p) for p in attempt_files(path)],
+        "files": [_file_report(p) for p in _session_files(path)],
     }
+
+
+def _session_files(folder: Path) -> list[Path]:
+    """Every recording of a session: the attempts', then each run's between-attempts
+    and measures files."""
+    runs = sorted(folder.glob("session-run*.mcap"), key=_run_number)
+    measures = sorted(folder.glob("measures-*.mcap"), key=_run_number)
+    return [*attempt_files(folder), *runs, *measures]
+
+
+def _run_number(path: Path) -> int:
+    digits = "".join(c for c in path.stem.rsplit("-", 1)[-1] if c.isdigit())
+    return int(digits or 0)
 
 
 def _file_text(info: dict[str, Any]) -> str:
@@ -180,8 +195,16 @@ def _session_text(report: dict[str, Any]) -> str:
     for info in report["files"]:
         name = Path(info["path"]).name
         torn = ("  TORN" if info["torn"] else "") + ("  DAMAGED" if info["corrupt"] else "")
-        how = ended.get(name, "in progress when the journal ends")
+        how = ended.get(name) or _other_file(name)
         lines.append(
             f"  {name}  {info['messages']:>8} messages  {info['duration_s']:8.2f} s  {how}{torn}"
         )
     return "\n".join(lines) + "\n"
+
+
+def _other_file(name: str) -> str:
+    if name.startswith("session-run"):
+        return "between attempts (this run of the session)"
+    if name.startswith("measures-"):
+        return "the participant's answers (this run)"
+    return "in progress when the journal ends"

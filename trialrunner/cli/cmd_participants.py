@@ -18,17 +18,37 @@ from rich.table import Table
 from trialrunner.inputs.loader import load_registry
 
 DEFAULT_DIR = Path("participants")
+_DIR_HELP = "the registry folder (default participants/)"
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("participants", help="check or list the participant registry")
+    parser = subparsers.add_parser(
+        "participants",
+        help="check or list the participant registry",
+        description="The participant registry: one trialrunner.participant/1 YAML file per "
+        "pseudonymous participant in a folder (default participants/).",
+    )
     sub = parser.add_subparsers(dest="participants_command", metavar="ACTION")
     sub.required = True
-    check = sub.add_parser("check", help="validate every registry file")
-    check.add_argument("dir", nargs="?", type=Path, default=DEFAULT_DIR, metavar="DIR")
+    check = sub.add_parser(
+        "check",
+        help="validate every registry file",
+        description="Validate every participant file in DIR (fields, pseudonyms, unique "
+        "numbers); exit 2 with the file, line and field of the first problem.",
+    )
+    check.add_argument(
+        "dir", nargs="?", type=Path, default=DEFAULT_DIR, metavar="DIR", help=_DIR_HELP
+    )
     check.set_defaults(func=run_check)
-    listing = sub.add_parser("list", help="a table of the registered participants")
-    listing.add_argument("dir", nargs="?", type=Path, default=DEFAULT_DIR, metavar="DIR")
+    listing = sub.add_parser(
+        "list",
+        help="a table of the registered participants",
+        description="A table of the participants registered in DIR: ID, number, arm and fist "
+        "measurements, handedness, consent and consent form.",
+    )
+    listing.add_argument(
+        "dir", nargs="?", type=Path, default=DEFAULT_DIR, metavar="DIR", help=_DIR_HELP
+    )
     listing.add_argument("--json", action="store_true", help="machine-readable output")
     listing.set_defaults(func=run_list)
 

@@ -54,18 +54,35 @@ def _counts(plan: Plan) -> str:
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("protocol", help="check a protocol, plan a session, schema")
+    parser = subparsers.add_parser(
+        "protocol",
+        help="check, plan, upgrade a protocol; print its schema",
+        description="Work with protocol files before running them: check them, print the "
+        "plan of one participant's session, upgrade an older format, or print the JSON "
+        "Schema of the file formats.",
+    )
     sub = parser.add_subparsers(dest="protocol_command", metavar="ACTION")
     sub.required = True
 
-    check = sub.add_parser("check", help="validate protocol files")
+    check = sub.add_parser(
+        "check",
+        help="validate protocol files",
+        description="Validate protocol files: every problem with its file, line and field, "
+        "exit 2 on the first file that fails; with --rig, also against that rig's hard "
+        "maxima.",
+    )
     check.add_argument(
         "files", nargs="+", type=Path, metavar="FILE", help="protocol files (a folder: its *.yaml)"
     )
     check.add_argument("--rig", type=Path, help="also check against this rig's hard maxima")
     check.set_defaults(func=run_check)
 
-    plan = sub.add_parser("plan", help="the trials of one participant's session, in order")
+    plan = sub.add_parser(
+        "plan",
+        help="the trials of one participant's session, in order",
+        description="Print the plan of one participant's session: the trials in order with "
+        "their conditions and the steps between them, as a run or dry run would do them.",
+    )
     plan.add_argument("file", type=Path, metavar="FILE", help="the protocol")
     who = plan.add_mutually_exclusive_group(required=True)
     who.add_argument("--participant", metavar="ID", help="registry ID, or SIM01… (simulated)")
@@ -102,8 +119,19 @@ def register(subparsers: Any) -> None:
     upgrade.add_argument("--write", action="store_true", help="replace FILE with the result")
     upgrade.set_defaults(func=run_upgrade)
 
-    schema = sub.add_parser("schema", help="JSON Schema of the file format, to stdout")
-    schema.add_argument("kind", nargs="?", default="protocol", choices=sorted(MODELS))
+    schema = sub.add_parser(
+        "schema",
+        help="JSON Schema of the file format, to stdout",
+        description="Print the JSON Schema of a file format (for editors that validate YAML "
+        "as you type).",
+    )
+    schema.add_argument(
+        "kind",
+        nargs="?",
+        default="protocol",
+        choices=sorted(MODELS),
+        help="which file format (default protocol)",
+    )
     schema.set_defaults(func=run_schema)
 
 
@@ -169,12 +197,16 @@ def _expand(paths: list[Path]) -> list[Path]:
 def _describe(loaded: LoadedProtocol) -> str:
     study = loaded.protocol.study
     plan = plan_session(loaded.protocol, "SIM01", 1, 0)  # counts do not depend on who
-    recorded = sum(t.recorded for t in plan.trials)
-    steps = f", {len(plan.steps)} steps" if plan.steps else ""
+    analysed = sum(t.recorded for t in plan.trials)
+    steps = f", {_plural(len(plan.steps), 'step')}" if plan.steps else ""
     return (
         f"{study.id} {study.version}, {len(plan.trials)} planned ({_counts(plan)}; "
-        f"{recorded} recorded){steps}, sha256 {loaded.sha256[:12]}"
+        f"{analysed} analysed){steps}, sha256 {loaded.sha256[:12]}"
     )
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _participant(args: argparse.Namespace) -> Participant:
@@ -266,7 +298,7 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         ("start cm", "right"),
         ("condition", "left"),  # for a calibration sweep: where along the arm
         ("rep", "right"),
-        ("recorded", "left"),
+        ("analysed", "left"),  # every attempt is recorded; practice is not analysed
     ]
     rows = [
         [
@@ -292,8 +324,8 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
     console.print(table)
     if plan.v2:
         _print_v2(console, plan)
-    recorded = sum(t.recorded for t in plan.trials)
-    console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {recorded} recorded")
+    analysed = sum(t.recorded for t in plan.trials)
+    console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {analysed} analysed")
 
 
 def _print_v2(console: Console, plan: Plan) -> None:

@@ -28,7 +28,9 @@ def register(subparsers: Any) -> None:
         description=plain(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("file", type=Path, metavar="FILE")
+    parser.add_argument(
+        "file", type=Path, metavar="FILE", help="the torn or damaged .mcap recording"
+    )
     parser.add_argument(
         "-o",
         "--output",

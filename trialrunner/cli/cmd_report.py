@@ -20,7 +20,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "data says so instead of being drawn empty. Needs matplotlib "
         "(in a checkout: pip install -e '.[figures]').",
     )
-    p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    p.add_argument(
+        "dirs", nargs="+", type=Path, metavar="DIR", help="session folders, or folders above them"
+    )
     p.add_argument("--out", type=Path, required=True, metavar="OUTDIR", help="output folder")
     p.add_argument(
         "--calibration",
@@ -41,6 +43,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out)
-    report = write_report(list(args.dirs), args.out, args.calibration, args.study)
+    from trialrunner.cli.progress import Reporter
+
+    with Reporter("report", 0, "session reads") as progress:
+        report = write_report(
+            list(args.dirs), args.out, args.calibration, args.study, progress.update_of
+        )
     Console().print(f"wrote {report} and its figures")
     return 0

@@ -22,14 +22,32 @@ EXIT_OK, EXIT_FAILED = 0, 1
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("robot", help="bring up a real arm: check it, jog it")
+    parser = subparsers.add_parser(
+        "robot",
+        help="bring up a real arm: check it, jog it",
+        description="Bring up a rig's real arm before a session: check its connection and "
+        "state without moving it, then one small move through the safety gate.",
+    )
     sub = parser.add_subparsers(dest="robot_command", metavar="ACTION")
     sub.required = True
-    ck = sub.add_parser("check", help="connect and report the arm's state; moves nothing")
+    ck = sub.add_parser(
+        "check",
+        help="connect and report the arm's state; moves nothing",
+        description="Connect to the rig's robot and report its tool pose, state rate, "
+        "frame and command interface, with every problem found. Sends no motion command. "
+        "Exit 0 if the arm is ready, 1 otherwise.",
+    )
     ck.add_argument("--rig", type=Path, required=True, help="rig file")
     ck.add_argument("--json", action="store_true", help="one JSON object on stdout")
     ck.set_defaults(func=run_check)
-    jg = sub.add_parser("jog", help="one small vertical move through the safety gate")
+    jg = sub.add_parser(
+        "jog",
+        help="one small vertical move through the safety gate",
+        description="Move the tool straight up or down by --dz-cm (at most 5 cm either way) "
+        "at 2 cm/s or the rig's speed limit if lower, every setpoint through the safety "
+        "monitor; asks to confirm the start and target poses first (--yes skips it; off a "
+        "terminal, --yes is required).",
+    )
     jg.add_argument("--rig", type=Path, required=True, help="rig file")
     jg.add_argument("--dz-cm", type=float, required=True, help="how far up (+) or down (-), cm")
     jg.add_argument("--yes", action="store_true", help="do not ask for confirmation")

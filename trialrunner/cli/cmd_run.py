@@ -61,7 +61,8 @@ def register(sub: Any) -> None:
         "--seed",
         type=int,
         metavar="S",
-        help="plan seed (default: random, recorded; 0 for simulated participants)",
+        help="plan seed (default: random, recorded); for a simulated participant SIMnn, the "
+        "simulation seed (default 0) from which its plan seed derives, as in a dry run",
     )
     p.add_argument(
         "--session",

@@ -2,7 +2,7 @@
 
 Pick the sensor from a rig file (``--rig``; both sensors unless ``--role``) or name
 one directly (``--touchboard PORT``, ``--ati-rdt HOST[:PORT]``, ``--ati-can CHANNEL``).
-``--json`` prints one object per sample: ``{"t", "raw", "delta_c", "distance_cm"}``
+``--json`` prints one object per sample: ``{"t", "raw", "delta_c", "distance_cm", "in_range"}``
 for capacitance — ΔC and the distance (rig calibration, else the paper's model)
 once a baseline of the model's ``baseline_samples`` frames exists, null before —
 and ``{"t", "fx", "fy", "fz", "tx", "ty", "tz"}`` in N and N·m for force/torque,
@@ -51,10 +51,22 @@ OPTION_OF = {
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("sensor", help="stream live samples from a sensor")
+    parser = subparsers.add_parser(
+        "sensor",
+        help="stream live samples from a sensor",
+        description="Read a real sensor (or an emulator) through its driver, for bring-up "
+        "and cabling checks; records nothing.",
+    )
     sub = parser.add_subparsers(dest="sensor_command", metavar="ACTION")
     sub.required = True
-    stream = sub.add_parser("stream", help="print live samples and the measured rate")
+    stream = sub.add_parser(
+        "stream",
+        help="print live samples and the measured rate",
+        description="Print live samples of a Touch Board, an ATI Net F/T (RDT over UDP) or "
+        "an ATI Net CAN sensor, or of a rig's sensors, with the measured sample rate; for "
+        "capacitance also the distance the rig's model reads from it (marked when out of "
+        "the sensing range). Runs until Ctrl-C or --seconds.",
+    )
     which = stream.add_mutually_exclusive_group(required=True)
     which.add_argument("--rig", metavar="RIG", help="the sensors of a rig file")
     which.add_argument("--touchboard", metavar="PORT", help="Touch Board: device or pyserial URL")
@@ -172,12 +184,19 @@ class Printer:
         if len(self._baseline) == n:
             delta_c = sum(self._baseline) / n - f.raw_counts
             distance_cm = self.model.distance_m(delta_c) * 100.0
+        range_cm = self.model.range_m * 100.0
+        in_range = None if distance_cm is None else distance_cm <= range_cm
         if self.as_json:
-            row = {"t": f.t, "raw": f.raw_counts, "delta_c": delta_c, "distance_cm": distance_cm}
+            row = {"t": f.t, "raw": f.raw_counts, "delta_c": delta_c,
+                   "distance_cm": distance_cm, "in_range": in_range}  # fmt: skip
             return json.dumps(row)
-        if delta_c is None:
+        if delta_c is None or distance_cm is None:
             return f"t={f.t:10.3f}  raw={f.raw_counts:4d}  baseline {len(self._baseline)}/{n}"
-        return f"t={f.t:10.3f}  raw={f.raw_counts:4d}  ΔC={delta_c:7.1f}  d={distance_cm:5.1f} cm"
+        # Past the sensing range the model's distance means nothing: say so, as the console does.
+        shown = (
+            f"{distance_cm:5.1f} cm" if in_range else f"> {range_cm:.0f} cm (out of sensing range)"
+        )
+        return f"t={f.t:10.3f}  raw={f.raw_counts:4d}  ΔC={delta_c:7.1f}  d={shown}"
 
     def force(self, s: ForceSample) -> str | None:
         values = (*s.force, *s.torque)

@@ -21,6 +21,7 @@ from trialrunner.analysis.render import output_console, render_summary
 from trialrunner.analysis.summary import summarize_sessions
 from trialrunner.analysis.tables import write_summary_tables
 from trialrunner.cli.output import check_output_dir
+from trialrunner.cli.progress import Reporter
 from trialrunner.errors import InputError
 
 
@@ -38,7 +39,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "stop acknowledgements, amended answers, ending early) is listed too; "
         "docs/analysis.md defines what counts.",
     )
-    p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
+    p.add_argument(
+        "dirs", nargs="+", type=Path, metavar="DIR", help="session folders, or folders above them"
+    )
     p.add_argument("--json", action="store_true", help="print the summary document as JSON")
     p.add_argument("--csv", type=Path, metavar="OUTDIR", help="write tidy CSV tables here")
     p.add_argument(
@@ -60,7 +63,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 def run(args: argparse.Namespace) -> int:
     if args.csv is not None:
         check_output_dir(args.csv, "--csv")
-    doc = summarize_sessions(list(args.dirs), study=args.study)
+    with Reporter("summarize", 0, "sessions read", quiet=args.json) as progress:
+        doc = summarize_sessions(list(args.dirs), study=args.study, progress=progress.update_of)
     if not doc["sessions"]:
         where = ", ".join(map(str, args.dirs))
         raise InputError(f"no sessions (folders with session.json or journal.jsonl) under {where}")

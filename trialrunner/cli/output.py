@@ -21,6 +21,15 @@ from trialrunner.errors import InputError, Problem
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what `cat` reports when `head` stops reading
 
 
+def new_run_dir(kind: str) -> Path:
+    """The next free ``runs/<kind>-NNN`` folder: the default ``--out`` of a run."""
+    root = Path("runs")
+    n = 1
+    while (root / f"{kind}-{n:03d}").exists():
+        n += 1
+    return root / f"{kind}-{n:03d}"
+
+
 def _refuse(path: Path, option: str, reason: str) -> InputError:
     return InputError([Problem(str(path), 0, 0, option, reason)])
 

@@ -1,9 +1,11 @@
 """Progress of a long command, on stderr: a rich progress bar on a terminal, a plain
 line every ``PERIOD_S`` otherwise (a log file or a pipe gets a record, not escape
-codes), and nothing with ``quiet`` (e.g. ``--json`` output for a program)."""
+codes) — on time, whether or not anything finished since — and nothing with
+``quiet`` (e.g. ``--json`` output for a program)."""
 
 from __future__ import annotations
 
+import threading
 import time
 from types import TracebackType
 
@@ -34,6 +36,9 @@ class Reporter:
         self._bar: Progress | None = None
         self._task: object = None
         self._started = self._said = 0.0
+        self._stop = threading.Event()
+        self._ticker: threading.Thread | None = None
+        self._lock = threading.Lock()  # one line at a time from the ticker and the caller
 
     @property
     def terminal(self) -> bool:
@@ -50,7 +55,11 @@ class Reporter:
             self._bar.start()
             self._task = self._bar.add_task(self.what, total=self.total)
         else:
-            self.console.print(f"{self.what}: 0 of {self.total} {self.unit} ...", highlight=False)
+            of = f"0 of {self.total} " if self.total else "0 "
+            self._print(f"{self.what}: {of}{self.unit} ...")
+            if self.period_s > 0:  # a line on time even while nothing finishes
+                self._ticker = threading.Thread(target=self._tick, name="progress", daemon=True)
+                self._ticker.start()
         return self
 
     def update(self, done: int, total: int | None = None) -> None:
@@ -63,15 +72,32 @@ class Reporter:
         if self._bar is not None:
             self._bar.update(self._task, completed=done, total=self.total)  # type: ignore[arg-type]
             return
+        self._print_if_due()
+
+    def update_of(self, done: int, total: int) -> None:
+        """``update`` as a ``(done, total)`` callback, for library functions."""
+        self.update(done, total)
+
+    def _tick(self) -> None:
+        while not self._stop.wait(self.period_s / 4):
+            self._print_if_due()
+
+    def _print_if_due(self) -> None:
         now = time.monotonic()
         if now - self._said >= self.period_s:
-            self._said = now
-            self.console.print(self._line(now), highlight=False)
+            self._print(self._line(now))
+
+    def _print(self, line: str) -> None:
+        with self._lock:
+            self._said = time.monotonic()
+            self.console.print(line, highlight=False, markup=False)
 
     def _line(self, now: float) -> str:
-        pct = f" ({100 * self.done / self.total:.0f} %)" if self.total else ""
         took = now - self._started
-        return f"{self.what}: {self.done} of {self.total} {self.unit}{pct}, {took:.0f} s"
+        if not self.total:
+            return f"{self.what}: {self.done} {self.unit}, {took:.0f} s"
+        pct = 100 * self.done / self.total
+        return f"{self.what}: {self.done} of {self.total} {self.unit} ({pct:.0f} %), {took:.0f} s"
 
     def __exit__(
         self,
@@ -79,7 +105,10 @@ class Reporter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        self._stop.set()
+        if self._ticker is not None:
+            self._ticker.join()
         if self._bar is not None:
             self._bar.stop()
         if not self.quiet and kind is None and self._bar is None:
-            self.console.print(self._line(time.monotonic()) + " — done", highlight=False)
+            self._print(self._line(time.monotonic()) + " — done")

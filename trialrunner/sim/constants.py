@@ -28,8 +28,9 @@ moves (``bench/validate_sim.py`` measures it).
 
 from __future__ import annotations
 
+import difflib
 import json
-from collections.abc import Iterator, Mapping
+from collections.abc import Collection, Iterator, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Annotated, Any
@@ -257,10 +258,7 @@ class SimConstants(_Group):
         valid = names()
         unknown = sorted(n for n in overrides if n not in valid)
         if unknown:
-            raise SimConstantError(
-                f"unknown simulation constant(s) {', '.join(unknown)}; valid names: "
-                + ", ".join(sorted(valid))
-            )
+            raise SimConstantError("; ".join(_unknown_name(n, valid) for n in unknown))
         data = self.model_dump()
         for name, value in overrides.items():
             group, field = name.split(".")
@@ -278,7 +276,7 @@ class SimConstants(_Group):
     def get(self, name: str) -> Any:
         """The value of one constant by dotted name."""
         if name not in names():
-            raise SimConstantError(f"unknown simulation constant {name!r}")
+            raise SimConstantError(_unknown_name(name, names()))
         group, field = name.split(".")
         return getattr(getattr(self, group), field)
 
@@ -348,3 +346,19 @@ def _dotted(loc: tuple[int | str, ...]) -> str:
 
 _NAMES = frozenset(c.name for c in constants())
 DEFAULT = SimConstants()
+
+
+def _unknown_name(name: str, valid: Collection[str]) -> str:
+    """'unknown constant' with the nearest names, or the group's names, not all ~90."""
+    close = difflib.get_close_matches(name, valid, n=3, cutoff=0.6)
+    if close:
+        return f"unknown simulation constant {name!r}; did you mean {', '.join(close)}?"
+    group = name.split(".")[0]
+    same_group = sorted(n for n in valid if n.split(".")[0] == group)
+    if same_group:
+        return f"unknown simulation constant {name!r}; {group}.* has: {', '.join(same_group)}"
+    groups = sorted({n.split(".")[0] for n in valid})
+    return (
+        f"unknown simulation constant {name!r}; names are GROUP.NAME with GROUP one of "
+        f"{', '.join(groups)} (docs/validation.md lists them all)"
+    )
