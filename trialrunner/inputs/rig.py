@@ -11,13 +11,13 @@ and the safety watchdogs' bounds.
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, StrictBool, field_validator
 
 from trialrunner.inputs.bounds import AngleDeg, AngularRateDegS, DurationS, LengthCm, PositionCm
 from trialrunner.inputs.protocol.model import SensorModelSpec
-from trialrunner.inputs.strict import Strict
+from trialrunner.inputs.strict import Listed, Strict
 
 RIG_FORMAT = "trialrunner.rig/1"
 
@@ -164,7 +164,7 @@ class Workcell(Strict):
         description="Where the floor is in the robot's command frame, z (cm); a "
         "participant's fist height is measured from the floor.",
     )
-    tool_orientation_xyzw: tuple[float, float, float, float] = Field(
+    tool_orientation_xyzw: Annotated[tuple[float, float, float, float], Listed] = Field(
         (0.0, 0.0, 0.0, 1.0),
         description="The tool's orientation in the robot's command frame as a unit "
         "quaternion [x, y, z, w]; every setpoint carries it.",

@@ -17,19 +17,18 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, model_validator
+from pydantic import Field, StrictBool, model_validator
 
+from trialrunner.inputs.strict import Strict
 from trialrunner.inputs.bounds import Paragraph, TextBound
 
 SlugKey = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)]
 Scalar = float | str
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class BlockOrder(_Strict):
+class BlockOrder(Strict):
     mode: Literal["listed", "latin_square", "randomized"] = Field(
         "listed",
         description="listed: as written; latin_square: a balanced Latin square row by "
@@ -41,7 +40,7 @@ class BlockOrder(_Strict):
     )
 
 
-class Group(_Strict):
+class Group(Strict):
     id: SlugKey = Field(description="Group name, recorded with every trial.")
     description: Paragraph = Field("", description="What differs.")
     sets: dict[str, Scalar] = Field(
@@ -50,12 +49,12 @@ class Group(_Strict):
     )
 
 
-class SessionSpec(_Strict):
+class SessionSpec(Strict):
     blocks: list[SlugKey] = Field(min_length=1, description="Block ids this session runs.")
     title: Annotated[str, TextBound(0, 200)] = Field("", description="Shown at the start.")
 
 
-class Design(_Strict):
+class Design(Strict):
     block_order: BlockOrder = Field(
         default_factory=BlockOrder, description="Order of the blocks within a session."
     )
@@ -76,7 +75,7 @@ class Design(_Strict):
         return self
 
 
-class RuleCount(_Strict):
+class RuleCount(Strict):
     stop_reason: str | None = Field(
         None, description="Count attempts that ended with this stop reason (e.g. force_limit)."
     )
@@ -93,7 +92,7 @@ class RuleCount(_Strict):
         return self
 
 
-class StoppingRule(_Strict):
+class StoppingRule(Strict):
     id: SlugKey = Field(description="Rule name, recorded in the deviation it causes.")
     scope: Literal["block", "session"] = Field(
         description="block: skip the rest of the block; session: end the session."

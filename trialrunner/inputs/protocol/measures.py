@@ -16,23 +16,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from trialrunner.inputs.strict import Strict
 from trialrunner.inputs.bounds import ShortText, Text, TextBound, check_text
 
 SlugKey = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class Anchor(_Strict):
+class Anchor(Strict):
     point: int = Field(ge=1, le=11, description="The point of the scale labelled.")
     label: ShortText = Field(description="Its label.")
 
 
-class LikertMeasure(_Strict):
+class LikertMeasure(Strict):
     type: Literal["likert"] = Field(description="A rating scale of whole points.")
     prompt: Text = Field(description="What the operator reads out.")
     points: int = Field(ge=2, le=11, description="Number of points (1 … points).")
@@ -55,13 +54,13 @@ class LikertMeasure(_Strict):
         return self
 
 
-class ChoiceOption(_Strict):
+class ChoiceOption(Strict):
     key: str = Field(min_length=1, max_length=1, description="The key the operator presses.")
     value: SlugKey = Field(description="What is recorded.")
     label: ShortText = Field(description="What is read.")
 
 
-class ChoiceMeasure(_Strict):
+class ChoiceMeasure(Strict):
     type: Literal["choice"] = Field(description="One of a few options.")
     prompt: Text = Field(description="What the operator reads out.")
     options: list[ChoiceOption] = Field(min_length=2, max_length=9, description="The options.")
@@ -75,7 +74,7 @@ class ChoiceMeasure(_Strict):
         return self
 
 
-class NumberMeasure(_Strict):
+class NumberMeasure(Strict):
     type: Literal["number"] = Field(description="A number within bounds.")
     prompt: Text = Field(description="What the operator reads out.")
     min: float = Field(ge=-1e6, le=1e6, description="Smallest allowed answer.")
@@ -90,13 +89,13 @@ class NumberMeasure(_Strict):
         return self
 
 
-class TextMeasure(_Strict):
+class TextMeasure(Strict):
     type: Literal["text"] = Field(description="Free text (no personal data).")
     prompt: Text = Field(description="What the operator reads out.")
     max_length: int = Field(200, ge=1, le=2000, description="Longest answer (characters).")
 
 
-class NasaTlxMeasure(_Strict):
+class NasaTlxMeasure(Strict):
     type: Literal["nasa_tlx"] = Field(description="Raw NASA-TLX: six subscales, 0–100.")
     prompt: Text = Field(
         "Rate the task you just did on each scale.", description="Read before the subscales."

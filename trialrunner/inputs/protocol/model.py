@@ -39,7 +39,7 @@ from trialrunner.inputs.bounds import (
 from trialrunner.inputs.protocol.design import Design, StoppingRule
 from trialrunner.inputs.protocol.factors import PARAMETERS, Level, safe_relative
 from trialrunner.inputs.protocol.measures import Measure
-from trialrunner.inputs.strict import Strict
+from trialrunner.inputs.strict import Listed, Strict
 from trialrunner.types import StopReason
 
 FORMAT = "trialrunner.protocol/1"
@@ -236,7 +236,7 @@ class MotionSpec(Strict):
     max_speed_cm_s: SpeedCmS = Field(
         5.0, ge=0.01, le=50, description="Largest vertical speed of the hand (cm/s)."
     )
-    waypoints: list[tuple[float, float]] = Field(
+    waypoints: list[Annotated[tuple[float, float], Listed]] = Field(
         default_factory=list,
         description="scripted only: (time_s, hand_offset_cm) pairs, time ascending.",
     )

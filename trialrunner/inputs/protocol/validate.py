@@ -216,6 +216,8 @@ def _describe(err: ErrorDetails, where: _Where, reason: str) -> tuple[FieldPath,
     if kind == "bool_type":
         hint = " (in YAML 1.2, yes/no/on/off are text)" if isinstance(value, str) else ""
         return path, f"expected true or false, not {_shown(value)}{hint}", False
+    if kind in ("int_type", "float_type", "int_from_float"):
+        return path, _number_message(kind, value), False
     if kind == "finite_number":
         return path, f"must be a finite number{got}", False
     if kind == "value_error":
@@ -224,6 +226,18 @@ def _describe(err: ErrorDetails, where: _Where, reason: str) -> tuple[FieldPath,
     text = text.replace("input should be", "should be").replace(" after validation", "")
     scalar = not isinstance(value, (dict, list))
     return path, text + (got if scalar else ""), False
+
+
+def _number_message(kind: str, value: Any) -> str:
+    """Numbers are never converted: say what was written and how to write a number."""
+    what = "a whole number" if kind != "float_type" else "a number"
+    if isinstance(value, bool):
+        return f"expected {what}, not {str(value).lower()} (a boolean)"
+    if isinstance(value, str):
+        return f"expected {what}, not the text {value!r}; write it without quotes"
+    if isinstance(value, float):
+        return f"expected {what}: {value:g} has a fractional part"
+    return f"expected {what} (got {_shown(value)})"
 
 
 def _tag_hint(where: _Where, value: Any) -> str:
