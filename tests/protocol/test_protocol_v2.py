@@ -131,7 +131,7 @@ def test_a_conditions_table_supplies_rows_and_its_errors_name_its_line(tmp_path:
     assert loaded.tables == {"starts.tsv": table}  # type: ignore[attr-defined]
     bad = table.replace("beside\t-5\t15", "beside\t-5\t99")
     (msg,) = _problems(body, tmp_path, {"starts.tsv": bad})
-    assert msg.startswith(f"{tmp_path / 'starts.tsv'}:4:1: lateral_offset_cm: 99 is outside")
+    assert msg.startswith(f"{tmp_path / 'starts.tsv'}:4:11: lateral_offset_cm: 99 is outside")
     msgs = _problems(body.replace("starts.tsv", "../x.csv"), tmp_path)
     want = "blocks[0].conditions_file: block 'b': must be a path relative to the protocol's"
     assert any(want in m for m in msgs)

@@ -43,7 +43,8 @@ def run_check(args: argparse.Namespace) -> int:
 def run_list(args: argparse.Namespace) -> int:
     registry = sorted(load_registry(args.dir).values(), key=lambda p: p.number)
     if args.json:
-        print(json.dumps([p.model_dump(mode="json") for p in registry], indent=2))
+        entries = [p.model_dump(mode="json", exclude_none=True) for p in registry]
+        print(json.dumps(entries, indent=2))
         return 0
     table = Table(header_style="bold")
     for name in ("id", "number", "arm cm", "fist cm", "handedness", "consent", "form"):

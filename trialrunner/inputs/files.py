@@ -14,7 +14,7 @@ from pydantic import BaseModel
 
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.participant import PARTICIPANT_FORMAT
-from trialrunner.inputs.protocol.model import FORMAT, FORMAT_2
+from trialrunner.inputs.protocol.model import FORMAT, FORMAT_2, FORMAT_21
 from trialrunner.inputs.protocol.validate import validate_document
 from trialrunner.inputs.rig import RIG_FORMAT
 from trialrunner.inputs.yamlio import YamlDocument, load_yaml, read_input_text
@@ -24,6 +24,7 @@ M = TypeVar("M", bound=BaseModel)
 KNOWN_FORMATS = {
     FORMAT: "protocol",
     FORMAT_2: "protocol",
+    FORMAT_21: "protocol",
     PARTICIPANT_FORMAT: "participant",
     RIG_FORMAT: "rig",
 }
@@ -74,6 +75,6 @@ def _check_format(doc: YamlDocument, file: str, formats: tuple[str, ...]) -> Non
         message = (
             f"this is a {other} file ({found}), not a {what} ({expected})"
             if other
-            else f"unknown format {found!r}; this trialrunner reads {' and '.join(formats)}"
+            else f"unknown format {found!r}; this trialrunner reads {', '.join(formats)}"
         )
     raise InputError([Problem(file, line, col, "format", message)])

@@ -20,7 +20,12 @@ from pydantic import BaseModel, ValidationError
 from trialrunner.devices.registry import Role, UnknownBackend, available, backend_class
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.files import load_document, parse_file, read_text
-from trialrunner.inputs.protocol.factors import TableError, parse_conditions, safe_relative
+from trialrunner.inputs.protocol.factors import (
+    TableError,
+    cell_columns,
+    parse_conditions,
+    safe_relative,
+)
 from trialrunner.inputs.protocol.model import (
     ControllerSpec,
     Protocol,
@@ -97,13 +102,14 @@ def protocol_from_text(
 
 
 _BLOCK_PATH = re.compile(r"^blocks\[(\d+)\]")
+_DUPLICATE_OF = re.compile(r"blocks\[(\d+)\](?= already has it)")
 HEIGHTS_FROM = "start heights are measured up from the top of the participant's fist, in cm"
 
 
 def _explain(p: Problem, doc: YamlDocument) -> Problem:
     """Name the block a problem is in by its id (as the rig check does), and say what
     start heights are measured from wherever one is wrong."""
-    message = p.message
+    message = _DUPLICATE_OF.sub(lambda m: _with_line(m, doc), p.message)
     heights = "start_heights_cm" in p.path or "start_height_cm" in p.path
     if heights and "measured" not in message:
         message += f" ({HEIGHTS_FROM})"
@@ -114,7 +120,27 @@ def _explain(p: Problem, doc: YamlDocument) -> Problem:
     return Problem(p.file, p.line, p.col, p.path, message)
 
 
-TableLines = dict[int, tuple[str, list[int]]]  # block index -> (table file, line of each row)
+@dataclass(frozen=True, slots=True)
+class _Table:
+    file: str  # the table's path, as reported
+    name: str  # as the protocol names it (its suffix says the delimiter)
+    text: str
+    lines: list[int]  # line of each row
+    columns: list[str]  # the header's names
+
+    def column(self, line: int, name: str) -> int:
+        """The 1-based column where cell ``name`` starts on ``line`` (1 if unknown)."""
+        starts = cell_columns(self.text, self.name, line)
+        k = self.columns.index(name) if name in self.columns else -1
+        return starts[k] if 0 <= k < len(starts) else 1
+
+
+def _with_line(m: re.Match[str], doc: YamlDocument) -> str:
+    """``blocks[3]`` with the line it starts on, so the first of two ids is found."""
+    return f"{m.group(0)} (line {doc.locate(('blocks', int(m.group(1))))[0]})"
+
+
+TableLines = dict[int, _Table]  # block index -> the table its rows came from
 
 
 def _read_tables(
@@ -154,7 +180,8 @@ def _read_tables(
             continue
         read[name] = table
         block["conditions"] = [row for _, row in rows]
-        lines[i] = (str(file), [line for line, _ in rows])
+        header = list(rows[0][1]) if rows else []
+        lines[i] = _Table(str(file), name, table, [line for line, _ in rows], header)
     if problems:
         raise InputError(problems)
     return read, lines
@@ -165,10 +192,12 @@ def _relocate(p: Problem, lines: TableLines) -> Problem:
     m = re.match(r"blocks\[(\d+)\]\.conditions\[(\d+)\](?:\.(\w+))?", p.path)
     if m is None or int(m.group(1)) not in lines:
         return p
-    file, rows = lines[int(m.group(1))]
+    table = lines[int(m.group(1))]
     row = int(m.group(2))
     column = m.group(3) or ""
-    return Problem(file, rows[row] if row < len(rows) else 0, 1, column or p.path, p.message)
+    line = table.lines[row] if row < len(table.lines) else 0
+    return Problem(table.file, line, table.column(line, column) if line else 0, column or p.path,
+                   p.message)  # fmt: skip
 
 
 # --- rigs -----------------------------------------------------------------------------

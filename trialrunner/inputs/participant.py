@@ -29,6 +29,12 @@ PARTICIPANT_PATTERN_HELP = {
 # Simulated participants span the paper's arm lengths (0.65–0.76 m), deterministically.
 SIM_ARM_LENGTHS_CM = tuple(float(cm) for cm in range(65, 77))
 SIM_FIST_HEIGHT_CM = 80.0
+# ASSUMPTION: a simulated forearm (fist to elbow) is 52 % of the fist-to-shoulder
+# length, the upper arm the rest; simulated legs are not given (the simulator has none).
+SIM_FOREARM_SHARE = 0.52
+# Registry numbers a protocol (format /2.1) may use as values: `participant.<name>`.
+PARTICIPANT_VALUES = ("arm_length_cm", "fist_height_cm", "forearm_length_cm",
+                      "upper_arm_length_cm", "leg_length_cm", "lower_leg_length_cm")  # fmt: skip
 MAX_NUMBER = 100_000
 
 
@@ -56,8 +62,28 @@ class Participant(Strict):
     fist_height_cm: PositionCm = Field(
         ge=0, le=250, description="Height of the top of the fist in the robot frame (cm)."
     )
+    forearm_length_cm: LengthCm | None = Field(
+        None,
+        gt=5,
+        le=80,
+        description="Fist to elbow along the forearm (cm), for pulls "
+        "that end at the elbow (optional).",
+    )
+    upper_arm_length_cm: LengthCm | None = Field(
+        None, gt=5, le=80, description="Elbow to shoulder (cm), optional."
+    )
+    leg_length_cm: LengthCm | None = Field(
+        None, gt=30, le=150, description="Heel to hip along the leg (cm), optional."
+    )
+    lower_leg_length_cm: LengthCm | None = Field(
+        None, gt=10, le=80, description="Heel to knee (cm), optional."
+    )
     handedness: Literal["right", "left", "ambidextrous"] = Field(description="Dominant hand.")
     consent: Consent = Field(description="Consent status and the form version signed.")
+
+    def values(self) -> dict[str, float]:
+        """The measurements a protocol may use as ``participant.<name>`` (those given)."""
+        return {n: float(v) for n in PARTICIPANT_VALUES if (v := getattr(self, n)) is not None}
 
     def consents_to(self, form_version: str) -> bool:
         return self.consent.status == "given" and self.consent.form_version == form_version
@@ -71,12 +97,15 @@ def simulated_participant(pid: str, consent_form_version: str = "1") -> Particip
     number = int(pid[3:])
     if not 1 <= number <= MAX_NUMBER:
         raise InputError(f"{pid}: simulated participant numbers run from 1 to {MAX_NUMBER}")
+    arm = SIM_ARM_LENGTHS_CM[(number - 1) % len(SIM_ARM_LENGTHS_CM)]
     return Participant(
-        format=PARTICIPANT_FORMAT,
+        format="trialrunner.participant/1",
         id=pid,
         number=number,
-        arm_length_cm=SIM_ARM_LENGTHS_CM[(number - 1) % len(SIM_ARM_LENGTHS_CM)],
+        arm_length_cm=arm,
         fist_height_cm=SIM_FIST_HEIGHT_CM,
+        forearm_length_cm=round(arm * SIM_FOREARM_SHARE, 1),
+        upper_arm_length_cm=round(arm * (1 - SIM_FOREARM_SHARE), 1),
         handedness="right",
         consent=Consent(status="given", form_version=consent_form_version),
     )

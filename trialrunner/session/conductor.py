@@ -42,7 +42,8 @@ class Conductor:
         self.answers = answers
         self.measures = measures
         self.session: Session | None = None
-        self.success = protocol.outcome_question.success_outcomes()
+        self.success = protocol.success_outcomes()  # every block's question (format /2.1)
+        answers.bind(plan)  # simulated answers vary by session and may follow the factors
 
     def install(self, session: Session) -> None:
         self.session = session

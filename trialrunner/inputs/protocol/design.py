@@ -19,13 +19,11 @@ from typing import Annotated, Literal
 
 from pydantic import Field, StrictBool, model_validator
 
-from trialrunner.inputs.strict import Strict
 from trialrunner.inputs.bounds import Paragraph, TextBound
+from trialrunner.inputs.protocol.factors import LevelValue
+from trialrunner.inputs.strict import Strict
 
 SlugKey = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)]
-Scalar = float | str
-
-
 
 
 class BlockOrder(Strict):
@@ -36,14 +34,33 @@ class BlockOrder(Strict):
     )
     blocks: list[SlugKey] = Field(
         default_factory=list,
-        description="The blocks whose order this sets (default: every block of the session).",
+        description="The blocks whose places are permuted (at least two; the others keep "
+        "their places).",
+    )
+    units: list[Annotated[list[SlugKey], Field(min_length=1)]] = Field(
+        default_factory=list,
+        description="/2.1: instead of `blocks`, groups of blocks that move as a unit (a "
+        "unit's practice, trials, rests and questionnaires stay together, in their "
+        "written order); each unit's blocks are written next to each other.",
+    )
+
+    def unit_list(self) -> list[list[str]]:
+        """What is permuted: the units, or each named block on its own."""
+        return [list(u) for u in self.units] if self.units else [[b] for b in self.blocks]
+
+
+class SessionOrder(Strict):
+    mode: Literal["listed", "latin_square"] = Field(
+        "listed",
+        description="/2.1: listed: a participant's session n runs the n-th of `sessions`; "
+        "latin_square: a balanced Latin square row by participant number says which.",
     )
 
 
 class Group(Strict):
     id: SlugKey = Field(description="Group name, recorded with every trial.")
     description: Paragraph = Field("", description="What differs.")
-    sets: dict[str, Scalar] = Field(
+    sets: dict[str, LevelValue] = Field(
         default_factory=dict,
         description="Trial parameters fixed for this group's members, e.g. {side: left}.",
     )
@@ -65,6 +82,10 @@ class Design(Strict):
         default_factory=list,
         description="Sessions per participant, each with its blocks (default: one session "
         "with every block).",
+    )
+    session_order: SessionOrder = Field(
+        default_factory=SessionOrder,
+        description="/2.1: which of `sessions` a participant runs first, second, ...",
     )
 
     @model_validator(mode="after")

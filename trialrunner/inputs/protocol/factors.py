@@ -14,9 +14,22 @@ import csv
 import io
 from dataclasses import dataclass
 from pathlib import PurePosixPath
-from typing import Literal
+from typing import Annotated, Any, Literal
+
+from pydantic import BeforeValidator
 
 Level = float | str
+
+
+def _no_boolean(value: Any) -> Any:
+    # A boolean would pass as 1.0 or be refused twice (as a number and as a name).
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number or a name, not {str(value).lower()} (a boolean)")
+    return value
+
+
+# A level, cell or fixed value as a model field: a number or a name, never a boolean.
+LevelValue = Annotated[float | str, BeforeValidator(_no_boolean)]
 
 NAMED = "name"  # a key of one of the protocol's tables
 
@@ -35,6 +48,8 @@ class Parameter:
     def check(self, value: object) -> str | None:
         """What is wrong with ``value`` for this parameter (None when it fits)."""
         if self.kind == "number":
+            if isinstance(value, str) and _number_text(value):
+                return f"must be a number, not the text {value!r}: write it without quotes"
             if isinstance(value, bool) or not isinstance(value, int | float):
                 return f"must be a number ({self.description})"
             assert self.low is not None and self.high is not None
@@ -81,6 +96,14 @@ PARAMETERS: dict[str, Parameter] = {
     "limb": Parameter("choice", "the limb the robot works along", choices=("arm", "leg")),
     "side": Parameter("choice", "which side's limb", choices=("right", "left")),
 }
+UNITS = ("_cm_s", "_cm", "_s", "_hz", "_n")  # longest first: _cm_s is not _s
+
+
+def unit_of(name: str) -> str:
+    """The unit a field or parameter name carries in its suffix ("" for none)."""
+    return next((u[1:] for u in UNITS if name.endswith(u)), "")
+
+
 # Parameters the controller takes, with the controller field each one sets.
 CONTROLLER_PARAMETERS = {"d_desired_cm": "d_desired_cm", "kp": "kp", "kd": "kd"}
 MAX_CONDITIONS = 1000
@@ -114,6 +137,7 @@ def parse_conditions(text: str, name: str) -> list[tuple[int, dict[str, Level]]]
     The first row names the factors; blank lines are skipped; a cell that parses as
     a number is one (PsychoPy does the same)."""
     delimiter = CONDITIONS_SUFFIXES[PurePosixPath(name).suffix.lower()]
+    text = text.removeprefix("\ufeff")  # Excel's "CSV UTF-8" starts with a byte-order mark
     reader = csv.reader(io.StringIO(text), delimiter=delimiter)
     rows = [(i, r) for i, r in enumerate(reader, start=1) if any(c.strip() for c in r)]
     if not rows:
@@ -134,6 +158,28 @@ def parse_conditions(text: str, name: str) -> list[tuple[int, dict[str, Level]]]
         out.append((line, {n: _cell(c.strip()) for n, c in zip(names, row, strict=True)}))
     if not out:
         raise TableError(0, "", "the table has a header row but no conditions")
+    return out
+
+
+def _number_text(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def cell_columns(text: str, name: str, line: int) -> list[int]:
+    """1-based character columns where each cell of ``line`` starts (1s when quoted)."""
+    delimiter = CONDITIONS_SUFFIXES[PurePosixPath(name).suffix.lower()]
+    lines = text.removeprefix("\ufeff").splitlines()
+    raw = lines[line - 1] if 0 < line <= len(lines) else ""
+    if '"' in raw:
+        return []
+    out, col = [], 1
+    for cell in raw.split(delimiter):
+        out.append(col + len(cell) - len(cell.lstrip()))
+        col += len(cell) + 1
     return out
 
 

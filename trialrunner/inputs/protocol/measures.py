@@ -16,19 +16,38 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, StrictBool, model_validator
 
-from trialrunner.inputs.strict import Strict
 from trialrunner.inputs.bounds import ShortText, Text, TextBound, check_text
+from trialrunner.inputs.strict import Strict
 
 SlugKey = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)]
-
-
 
 
 class Anchor(Strict):
     point: int = Field(ge=1, le=11, description="The point of the scale labelled.")
     label: ShortText = Field(description="Its label.")
+
+
+class ResponseModel(Strict):
+    """/2.1: how the simulated participant answers a rating or number, so a dry run or a
+    sweep can rehearse the analysis: mean + slope × each numeric factor's value +
+    the offset of each named level + Gaussian noise, then rounded and clipped to the
+    scale. Without one, simulated answers are uniform: they carry no signal."""
+
+    mean: float = Field(ge=-1e6, le=1e6, description="The answer where every factor adds 0.")
+    slopes: dict[SlugKey, Annotated[float, Field(ge=-1e6, le=1e6)]] = Field(
+        default_factory=dict,
+        description="Per numeric factor (or trial parameter set by one): added per unit of "
+        "its value, e.g. {d_desired_cm: -0.5} (comfort falls 0.5 per cm).",
+    )
+    levels: dict[SlugKey, dict[str, Annotated[float, Field(ge=-1e6, le=1e6)]]] = Field(
+        default_factory=dict,
+        description="Per named factor: the offset of each level, e.g. {elbow: {bent: -1}}.",
+    )
+    noise_sd: float = Field(
+        1.0, ge=0, le=1e6, description="Standard deviation of the noise added to each answer."
+    )
 
 
 class LikertMeasure(Strict):
@@ -39,6 +58,9 @@ class LikertMeasure(Strict):
         min_length=2,
         description="Labels of some points, at least both ends, e.g. "
         "[{point: 1, label: very uncomfortable}, {point: 7, label: very comfortable}].",
+    )
+    simulation: ResponseModel | None = Field(
+        None, description="/2.1: how simulated participants answer (default: uniformly)."
     )
 
     @model_validator(mode="after")
@@ -80,7 +102,10 @@ class NumberMeasure(Strict):
     min: float = Field(ge=-1e6, le=1e6, description="Smallest allowed answer.")
     max: float = Field(ge=-1e6, le=1e6, description="Largest allowed answer.")
     unit: Annotated[str, TextBound(0, 20)] = Field("", description="Unit shown and recorded.")
-    integer: bool = Field(False, description="Only whole numbers.")
+    integer: StrictBool = Field(False, description="Only whole numbers.")
+    simulation: ResponseModel | None = Field(
+        None, description="/2.1: how simulated participants answer (default: uniformly)."
+    )
 
     @model_validator(mode="after")
     def _range(self) -> NumberMeasure:
@@ -153,6 +178,7 @@ class Item:
     labels: tuple[tuple[str, str], ...] = ()  # (key or point, label)
     unit: str = ""
     max_length: int = 0
+    simulation: ResponseModel | None = None  # /2.1: how a simulated participant answers
 
     def check(self, value: float | str) -> str | None:
         """What is wrong with an answer (None when it is valid)."""
@@ -179,13 +205,15 @@ def items(name: str, m: LikertMeasure | ChoiceMeasure | NumberMeasure | TextMeas
     """The questions a measure asks, in order."""
     if isinstance(m, LikertMeasure):
         labels = tuple((str(a.point), a.label) for a in sorted(m.anchors, key=lambda a: a.point))
-        return [Item(name, name, m.prompt, "likert", 1, m.points, 1, labels)]
+        return [Item(name, name, m.prompt, "likert", 1, m.points, 1, labels,
+                     simulation=m.simulation)]  # fmt: skip
     if isinstance(m, ChoiceMeasure):
         opts = tuple((o.value, f"{o.key}: {o.label}") for o in m.options)
         return [Item(name, name, m.prompt, "choice", labels=opts)]
     if isinstance(m, NumberMeasure):
         step = 1.0 if m.integer else 0.0
-        return [Item(name, name, m.prompt, "number", m.min, m.max, step, unit=m.unit)]
+        return [Item(name, name, m.prompt, "number", m.min, m.max, step, unit=m.unit,
+                     simulation=m.simulation)]  # fmt: skip
     if isinstance(m, TextMeasure):
         return [Item(name, name, m.prompt, "text", max_length=m.max_length)]
     return [

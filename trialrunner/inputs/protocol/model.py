@@ -36,15 +36,26 @@ from trialrunner.inputs.bounds import (
     Text,
     TextBound,
 )
+from trialrunner.inputs.participant import PARTICIPANT_VALUES
 from trialrunner.inputs.protocol.design import Design, StoppingRule
-from trialrunner.inputs.protocol.factors import PARAMETERS, Level, safe_relative
+from trialrunner.inputs.protocol.factors import (
+    PARAMETERS,
+    Level,
+    LevelValue,
+    safe_relative,
+    unit_of,
+)
 from trialrunner.inputs.protocol.measures import Measure
 from trialrunner.inputs.strict import Listed, Strict
 from trialrunner.types import StopReason
 
 FORMAT = "trialrunner.protocol/1"
 FORMAT_2 = "trialrunner.protocol/2"
-FORMATS = (FORMAT, FORMAT_2)
+FORMAT_21 = "trialrunner.protocol/2.1"
+FORMATS = (FORMAT, FORMAT_2, FORMAT_21)
+# The column of a conditions table that says how often its row runs (format /2.1).
+REPETITIONS_COLUMN = "repetitions"
+PARTICIPANT_PREFIX = "participant."
 SLUG_PATTERN = r"^[a-z0-9][a-z0-9_-]*$"
 # What a pattern means, for error messages (a regex is no help to a protocol author).
 PATTERN_HELP = {
@@ -380,6 +391,10 @@ class OutcomeQuestion(Strict):
     def success_outcomes(self) -> frozenset[str]:
         return frozenset(a.outcome for a in self.answers if a.success)
 
+    def outcome_words(self) -> list[str]:
+        """Its answers' outcomes and the ones the engine assigns."""
+        return [a.outcome for a in self.answers] + sorted(RESERVED_OUTCOMES)
+
 
 def _default_question() -> OutcomeQuestion:
     return OutcomeQuestion(
@@ -445,12 +460,12 @@ class TrialBlock(BlockBase):
         description="/2: dressing pulls a garment along the limb; wiping moves a washcloth "
         "over it (bathing).",
     )
-    factors: dict[str, Annotated[list[Level], Field(min_length=1, max_length=100)]] = Field(
+    factors: dict[str, Annotated[list[LevelValue], Field(min_length=1, max_length=100)]] = Field(
         default_factory=dict,
         description="/2: factors crossed in this block, name -> levels; a name is a trial "
         "parameter or a declared variable.",
     )
-    conditions: list[dict[str, Level]] = Field(
+    conditions: list[dict[str, LevelValue]] = Field(
         default_factory=list,
         max_length=1000,
         description="/2: conditions rows (factor -> value), crossed with `factors`.",
@@ -466,6 +481,12 @@ class TrialBlock(BlockBase):
     )
     after_block: list[str] = Field(
         default_factory=list, description="/2: measures asked when the block is over."
+    )
+    # --- format /2.1 ---
+    outcome_question: OutcomeQuestion | None = Field(
+        None,
+        description="/2.1: this block's own outcome question and answers (default: the "
+        "protocol's), e.g. a bathing block's words beside a dressing block's.",
     )
 
     @model_validator(mode="after")
@@ -490,11 +511,15 @@ class TrialBlock(BlockBase):
         names += ["method"] if self.methods is not None else []
         names += list(self.factors)
         names += [k for row in self.conditions[:1] for k in row if k not in names]
-        return names
+        return [n for n in names if n != REPETITIONS_COLUMN]
 
     @property
     def is_recorded(self) -> bool:
         return self.kind != "practice" if self.recorded is None else self.recorded
+
+    def row_repetitions(self) -> bool:
+        """Whether the conditions rows say how often each runs (a repetitions column)."""
+        return any(REPETITIONS_COLUMN in row for row in self.conditions)
 
 
 class CalibrationBlock(BlockBase):
@@ -558,6 +583,20 @@ class Variable(Strict):
         description="What a dry run does: refuse (the simulator cannot model it) or ignore "
         "(every level simulated alike; the plan still records it).",
     )
+    levels: list[LevelValue] | None = Field(
+        None,
+        min_length=1,
+        max_length=100,
+        description="/2.1: the values it may take; a factor level or conditions cell "
+        "outside them is an error (default: any value).",
+    )
+
+    @model_validator(mode="after")
+    def _unique_levels(self) -> Variable:
+        levels = self.levels or []
+        _raise_if([(("levels", i), f"{levels[i]!r} is listed more than once")
+                   for i in _repeated(levels)])  # fmt: skip
+        return self
 
 
 class CapacitiveSensorSpec(Strict):
@@ -575,9 +614,9 @@ def _default_methods() -> dict[str, MethodSpec]:
 
 
 class Protocol(Strict):
-    format: Literal["trialrunner.protocol/1", "trialrunner.protocol/2"] = Field(
-        description="Format and version."
-    )
+    format: Literal[
+        "trialrunner.protocol/1", "trialrunner.protocol/2", "trialrunner.protocol/2.1"
+    ] = Field(description="Format and version.")
     study: StudyInfo = Field(description="What the study is and under which approval.")
     sensor_model: SensorModelSpec = Field(
         default_factory=SensorModelSpec,
@@ -639,15 +678,19 @@ class Protocol(Strict):
     def _references(self) -> Protocol:
         items: list[tuple[FieldPath, str]] = []
         ids = [b.id for b in self.blocks]
-        items += [(("blocks", i, "id"), f"duplicate block id {ids[i]!r}") for i in _repeated(ids)]
-        outcomes = {a.outcome for a in self.outcome_question.answers} | RESERVED_OUTCOMES
-        policies: list[tuple[FieldPath, RepeatPolicy]] = [(("repeat",), self.repeat)]
+        items += [
+            (("blocks", i, "id"), f"duplicate block id {ids[i]!r}: blocks[{ids.index(ids[i])}] "
+             "already has it")
+            for i in _repeated(ids)
+        ]  # fmt: skip
+        top = {a.outcome for a in self.outcome_question.answers} | RESERVED_OUTCOMES
+        policies: list[tuple[FieldPath, RepeatPolicy, set[str]]] = [(("repeat",), self.repeat, top)]
         policies += [
-            (("blocks", i, "repeat"), b.repeat)
+            (("blocks", i, "repeat"), b.repeat, set(self.question(b).outcome_words()))
             for i, b in enumerate(self.blocks)
             if not isinstance(b, Step) and b.repeat
         ]
-        for where, policy in policies:
+        for where, policy, outcomes in policies:
             items += [
                 (
                     (*where, "when", j),
@@ -658,9 +701,10 @@ class Protocol(Strict):
             ]
         items += [(("sensor_model", *p), m) for p, m in self.sensor_model.pole_problems()]
         if self.format == FORMAT:
-            items += _v2_fields_in_v1(self)
+            items += _v2_fields_in_v1(self) + _v21_fields_in_v2(self)
         else:
             items += _v2_problems(self)
+            items += _v21_fields_in_v2(self) if self.format == FORMAT_2 else _v21_problems(self)
         for i, b in enumerate(self.blocks):
             if isinstance(b, Step):
                 continue
@@ -676,6 +720,34 @@ class Protocol(Strict):
                 items += [(("blocks", i, *p), m) for p, m in _calibration_problems(self, b)]
         _raise_if(items)
         return self
+
+    @property
+    def level(self) -> tuple[int, ...]:
+        """The format's version as numbers: (1,), (2,) or (2, 1)."""
+        return tuple(int(x) for x in self.format.rsplit("/", 1)[1].split("."))
+
+    def question(self, block: object) -> OutcomeQuestion:
+        """The outcome question asked after ``block``'s trials (its own, or the protocol's)."""
+        own = getattr(block, "outcome_question", None)
+        return own if isinstance(own, OutcomeQuestion) else self.outcome_question
+
+    def questions(self) -> list[tuple[str, OutcomeQuestion, list[str]]]:
+        """Each outcome vocabulary in use: (its name, the question, the trial blocks
+        asking it). The protocol's own is named ``outcome_question``; a block's own,
+        after the block."""
+        out: list[tuple[str, OutcomeQuestion, list[str]]] = []
+        shared = [b.id for b in self.blocks if isinstance(b, TrialBlock)
+                  and b.outcome_question is None]  # fmt: skip
+        if shared or not any(isinstance(b, TrialBlock) for b in self.blocks):
+            out.append(("outcome_question", self.outcome_question, shared))
+        out += [(b.id, b.outcome_question, [b.id]) for b in self.blocks
+                if isinstance(b, TrialBlock) and b.outcome_question is not None]  # fmt: skip
+        return out
+
+    def success_outcomes(self) -> frozenset[str]:
+        """Every outcome that counts as a success in some block (check keeps the words
+        consistent: an outcome is a success in every question or in none)."""
+        return frozenset(o for _, q, _ in self.questions() for o in q.success_outcomes())
 
 
 def _defined(names: Iterable[str]) -> str:
@@ -783,6 +855,80 @@ _UPGRADE_HINT = "a format /2 field: write 'format: trialrunner.protocol/2' (or r
     "'trialrunner protocol upgrade FILE')"  # fmt: skip
 
 
+V21_BLOCK_FIELDS = ("outcome_question",)
+V21_VARIABLE_FIELDS = ("levels",)
+V21_DESIGN_FIELDS = ("session_order",)
+V21_ORDER_FIELDS = ("units",)
+V21_MEASURE_FIELDS = ("simulation",)
+_V21_HINT = f"a format /2.1 field: write 'format: {FORMAT_21}' (or run " \
+    "'trialrunner protocol upgrade FILE')"  # fmt: skip
+
+
+def _v21_fields_in_v2(p: Protocol) -> list[tuple[FieldPath, str]]:
+    """Format /2.1 fields written in a /2 file (a /1 file is refused its /2 ones first)."""
+    items: list[tuple[FieldPath, str]] = []
+    for i, b in enumerate(p.blocks):
+        if isinstance(b, TrialBlock):
+            items += [(("blocks", i, f), _V21_HINT) for f in V21_BLOCK_FIELDS
+                      if f in b.model_fields_set]  # fmt: skip
+    for name, var in p.variables.items():
+        items += [(("variables", name, f), _V21_HINT) for f in V21_VARIABLE_FIELDS
+                  if f in var.model_fields_set]  # fmt: skip
+    items += [(("design", f), _V21_HINT) for f in V21_DESIGN_FIELDS
+              if f in p.design.model_fields_set]  # fmt: skip
+    items += [(("design", "block_order", f), _V21_HINT) for f in V21_ORDER_FIELDS
+              if f in p.design.block_order.model_fields_set]  # fmt: skip
+    for name, m in p.measures.items():
+        items += [(("measures", name, f), _V21_HINT) for f in V21_MEASURE_FIELDS
+                  if f in m.model_fields_set]  # fmt: skip
+    return items
+
+
+def _v21_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
+    """What only format /2.1 can get wrong: units, session order, several vocabularies."""
+    items: list[tuple[FieldPath, str]] = []
+    ids = [b.id for b in p.blocks]
+    order = p.design.block_order
+    sessions = [list(s.blocks) for s in p.design.sessions] or [ids]
+    seen: dict[str, int] = {}
+    for u, unit in enumerate(order.units):
+        at: FieldPath = ("design", "block_order", "units", u)
+        for j, x in enumerate(unit):
+            if x not in ids:
+                items.append(((*at, j), f"unknown block {x!r}; {_defined(ids)}"))
+            elif x in seen:
+                items.append(((*at, j), f"{x!r} is already in unit {seen[x] + 1}"))
+            seen.setdefault(x, u)
+        homes = [s for s, listed in enumerate(sessions) if set(unit) & set(listed)]
+        for s in homes:
+            listed = sessions[s]
+            places = sorted(listed.index(x) for x in unit if x in listed)
+            if len(places) != len(unit):
+                items.append((at, "its blocks are in different sessions; a unit stays in one"))
+            elif places != list(range(places[0], places[0] + len(unit))):
+                items.append((at, "write its blocks next to each other (a unit moves as one "
+                              "piece), or make them two units"))  # fmt: skip
+    if p.design.session_order.mode != "listed" and len(p.design.sessions) < 2:
+        items.append((("design", "session_order", "mode"),
+                      "ordering sessions needs at least two design.sessions"))  # fmt: skip
+    # An outcome word means one thing everywhere: the summary counts successes by word.
+    meaning: dict[str, tuple[bool, str]] = {}
+    for name, q, _ in p.questions():
+        for a in q.answers:
+            first = meaning.setdefault(a.outcome, (a.success, name))
+            if first[0] != a.success:
+                where: FieldPath = (
+                    ("outcome_question",)
+                    if name == "outcome_question"
+                    else ("blocks", ids.index(name), "outcome_question")
+                )
+                items.append(((*where, "answers", q.answers.index(a), "success"),
+                              f"outcome {a.outcome!r} is {'' if first[0] else 'not '}a success "
+                              f"in {first[1]}; an outcome word means the same in every "
+                              "question"))  # fmt: skip
+    return items
+
+
 def _v2_fields_in_v1(p: Protocol) -> list[tuple[FieldPath, str]]:
     items: list[tuple[FieldPath, str]] = [
         ((f,), _UPGRADE_HINT) for f in V2_TOP_FIELDS if f in p.model_fields_set
@@ -827,6 +973,7 @@ def _v2_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
             measure_refs(("blocks", i, "after_block"), b.after_block)
             items += [(("blocks", i, *at), m) for at, m in _factor_problems(p, b)]
     order = p.design.block_order
+    items += _block_order_problems(p)
     items += [
         (("design", "block_order", "blocks", j), f"unknown block {x!r}; {_defined(ids)}")
         for j, x in enumerate(order.blocks)
@@ -846,7 +993,7 @@ def _v2_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
         for name, value in group.sets.items():
             at: FieldPath = ("design", "groups", g, "sets", name)
             items += [(at, m) for m in _value_problems(p, name, value)]
-    outcomes = {a.outcome for a in p.outcome_question.answers} | RESERVED_OUTCOMES
+    outcomes = {o for _, q, _ in p.questions() for o in q.outcome_words()}
     reasons = {str(r) for r in StopReason}
     for r, rule in enumerate(p.stopping_rules):
         here: FieldPath = ("stopping_rules", r)
@@ -870,12 +1017,43 @@ def _v2_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
     return items
 
 
+def _block_order_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
+    """A block order that would permute nothing, or everything, is a mistake: say so."""
+    order = p.design.block_order
+    at: FieldPath = ("design", "block_order")
+    named = order.units or order.blocks
+    if order.mode == "listed":
+        if named:
+            field = "units" if order.units else "blocks"
+            return [((*at, field), "mode listed keeps the written order; name blocks only "
+                     "with mode latin_square or randomized")]  # fmt: skip
+        return []
+    if order.units and order.blocks:
+        return [((*at, "units"), "write blocks (each moves alone) or units, not both")]
+    if not named:
+        return [((*at, "mode" if "blocks" not in order.model_fields_set else "blocks"),
+                 f"mode {order.mode} needs the blocks it orders: list at least two in "
+                 "blocks (or, in /2.1, groups of blocks in units); the others keep their "
+                 "places")]  # fmt: skip
+    if len(named) < 2:
+        field = "units" if order.units else "blocks"
+        return [((*at, field), f"mode {order.mode} over one {field[:-1]} orders nothing: "
+                 "name at least two")]  # fmt: skip
+    return []
+
+
 def _value_problems(p: Protocol, name: str, value: object) -> list[str]:
     param = PARAMETERS.get(name)
+    if isinstance(value, str) and value.startswith(PARTICIPANT_PREFIX):
+        return _participant_value_problems(p, name, value)
     if param is None:
-        if name in p.variables:
-            return []
-        return [_unknown_factor(p, name)]
+        var = p.variables.get(name)
+        if var is None:
+            return [_unknown_factor(p, name)]
+        if var.levels is not None and value not in var.levels:
+            levels = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in var.levels)
+            return [f"{value!r} is not a declared level of variable {name!r}: {levels}"]
+        return []
     problem = param.check(value)
     if problem is not None:
         return [problem]
@@ -883,6 +1061,23 @@ def _value_problems(p: Protocol, name: str, value: object) -> list[str]:
         table = getattr(p, param.table)
         if value not in table:
             return [f"unknown {name} {value!r}; {_defined(table)}"]
+    return []
+
+
+def _participant_value_problems(p: Protocol, name: str, value: str) -> list[str]:
+    """``participant.forearm_length_cm``: a number from the participant's registry entry."""
+    field = value.removeprefix(PARTICIPANT_PREFIX)
+    if p.level < (2, 1):
+        return [f"participant values are format /2.1: write 'format: {FORMAT_21}'"]
+    known = ", ".join(PARTICIPANT_PREFIX + f for f in PARTICIPANT_VALUES)
+    if field not in PARTICIPANT_VALUES:
+        return [f"the participant file has no number {field!r}; known: {known}"]
+    param = PARAMETERS.get(name)
+    if param is None or param.kind != "number":
+        return [f"{name!r} is not a numeric trial parameter; {value} cannot set it"]
+    want, have = unit_of(name), unit_of(field)
+    if want != have:
+        return [f"{value} is in {have or 'no unit'}, {name} in {want or 'no unit'}"]
     return []
 
 
@@ -905,8 +1100,20 @@ def _factor_problems(p: Protocol, b: TrialBlock) -> list[tuple[FieldPath, str]]:
             items.append((("conditions", j), f"has columns {', '.join(row)}; the first row has "
                           f"{', '.join(columns)}"))  # fmt: skip
         for name, value in row.items():
+            if name == REPETITIONS_COLUMN:
+                items += [(("conditions", j, name), m) for m in _repetitions_problems(p, b, value)]
+                continue
             items += [(("conditions", j, name), m) for m in _value_problems(p, name, value)]
     for name, levels in b.factors.items():
+        if name == REPETITIONS_COLUMN:
+            items.append(
+                (
+                    ("factors", name),
+                    "repetitions is not a factor: write the block's "
+                    "repetitions, or (in /2.1) a repetitions column of the conditions",
+                )
+            )
+            continue
         if name in columns:
             items.append((("factors", name), "also a column of the conditions: set it once"))
         for j, value in enumerate(levels):
@@ -934,6 +1141,16 @@ def _factor_problems(p: Protocol, b: TrialBlock) -> list[tuple[FieldPath, str]]:
             )
             items.append(((), f"{what} is not set: write {where} or a {name!r} factor"))
     return items
+
+
+def _repetitions_problems(p: Protocol, b: TrialBlock, value: object) -> list[str]:
+    if p.level < (2, 1):
+        return [f"per-row repetitions are format /2.1: write 'format: {FORMAT_21}'"]
+    if "repetitions" in b.model_fields_set:
+        return ["the block also sets repetitions: set it once (per row, or for the block)"]
+    if not isinstance(value, int | float) or not float(value).is_integer() or not 1 <= value <= 100:
+        return [f"how often the row runs: a whole number from 1 to 100, not {value!r}"]
+    return []
 
 
 # A start at or below the top of the fist must be this far to the side, or the pull

@@ -16,16 +16,28 @@ from __future__ import annotations
 import hashlib
 import json
 import random
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from trialrunner.errors import InputError
+from trialrunner.inputs.participant import SIM_ID_PATTERN, simulated_participant
 from trialrunner.inputs.protocol.design import Group
-from trialrunner.inputs.protocol.factors import CONTROLLER_PARAMETERS, Level
+from trialrunner.inputs.protocol.factors import CONTROLLER_PARAMETERS, PARAMETERS, Level
 from trialrunner.inputs.protocol.model import (
     FORMAT,
+    FORMAT_2,
+    PARTICIPANT_PREFIX,
+    REPETITIONS_COLUMN,
     V2_BLOCK_FIELDS,
     V2_QUESTION_FIELDS,
     V2_TOP_FIELDS,
+    V21_BLOCK_FIELDS,
+    V21_DESIGN_FIELDS,
+    V21_MEASURE_FIELDS,
+    V21_ORDER_FIELDS,
+    V21_VARIABLE_FIELDS,
     AlternateOrder,
     BreakStep,
     CalibrationBlock,
@@ -34,6 +46,7 @@ from trialrunner.inputs.protocol.model import (
     FixedOrder,
     InstructionsStep,
     MotionSpec,
+    OutcomeQuestion,
     Protocol,
     QuestionnaireStep,
     RandomizedOrder,
@@ -83,6 +96,11 @@ class PlannedTrial:
     # The protocol's answer for each physical result of a simulator (not part of the
     # spec: a fact about the protocol's words, used only where a simulator answers).
     sim_outcomes: tuple[tuple[str, str], ...] = ()
+    # --- format /2.1 ---
+    v21: bool = False
+    question: OutcomeQuestion | None = None  # the block's own (None: the protocol's)
+    vocabulary: str = "outcome_question"  # which question's words (a block id when its own)
+    from_participant: tuple[tuple[str, str], ...] = ()  # (parameter, participant field)
 
     def summary(self) -> dict[str, Any]:
         """The fields of ``protocol plan --json`` (a stable contract; /2 adds three)."""
@@ -103,6 +121,8 @@ class PlannedTrial:
     def spec(self) -> dict[str, Any]:
         """Everything about the trial, JSON-ready (stored in each recording)."""
         d = self.summary()
+        if self.v21:
+            d.update(vocabulary=self.vocabulary, from_participant=dict(self.from_participant))
         if self.v2:
             d.update(
                 lateral_offset_cm=self.lateral_offset_cm,
@@ -167,6 +187,7 @@ class Plan:
     group: str | None = None
     block_order: tuple[str, ...] = ()
     steps: tuple[PlannedStep, ...] = ()
+    design_session: int = 0  # /2.1: which of design.sessions this is (0: not ordered)
 
     def to_json(self) -> dict[str, Any]:
         d: dict[str, Any] = {
@@ -179,6 +200,8 @@ class Plan:
         if self.v2:
             d.update(session=self.session, group=self.group, block_order=list(self.block_order),
                      steps=[s.to_json() for s in self.steps])  # fmt: skip
+        if self.design_session:
+            d["design_session"] = self.design_session
         return d
 
     def steps_before(self, index: int) -> list[PlannedStep]:
@@ -195,6 +218,8 @@ def canonical_sha256(protocol: Protocol) -> str:
     what runs (including a default filled in) does.
     """
     data = protocol.model_dump(mode="json")
+    if protocol.format in (FORMAT, FORMAT_2):  # nor are /2.1's part of a /1 or /2 file
+        _drop_v21(data)
     if protocol.format == FORMAT:  # /2's fields (all defaulted) are not part of a /1 file
         for name in V2_TOP_FIELDS:
             data.pop(name, None)
@@ -205,6 +230,23 @@ def canonical_sha256(protocol: Protocol) -> str:
                 block.pop(name, None)
     text = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _drop_v21(data: dict[str, Any]) -> None:
+    for block in data["blocks"]:
+        for name in V21_BLOCK_FIELDS:
+            block.pop(name, None)
+    for var in data.get("variables", {}).values():
+        for name in V21_VARIABLE_FIELDS:
+            var.pop(name, None)
+    for m in data.get("measures", {}).values():
+        for name in V21_MEASURE_FIELDS:
+            m.pop(name, None)
+    design = data.get("design", {})
+    for name in V21_DESIGN_FIELDS:
+        design.pop(name, None)
+    for name in V21_ORDER_FIELDS:
+        design.get("block_order", {}).pop(name, None)
 
 
 def balanced_latin_square(n: int) -> list[list[int]]:
@@ -280,12 +322,25 @@ def order_cells(block: TrialBlock, number: int, rng: random.Random) -> list[Cell
 
 
 def plan_session(
-    protocol: Protocol, participant: str, number: int, seed: int, session: int = 1
+    protocol: Protocol,
+    participant: str,
+    number: int,
+    seed: int,
+    session: int = 1,
+    *,
+    measurements: Mapping[str, float] | None = None,
 ) -> Plan:
-    """Every trial of one session for this participant, in order. Pure and deterministic."""
+    """Every trial of one session for this participant, in order. Pure and deterministic.
+
+    ``measurements`` are the participant's registry numbers (``Participant.values()``),
+    for a protocol that uses ``participant.<name>`` values; a simulated participant
+    (SIMnn) without them has ``simulated_participant``'s."""
     v2 = protocol.format != FORMAT
     group = _group(protocol, number)
-    blocks = _session_blocks(protocol, session, number, seed)
+    design_session = _design_session(protocol, session, number)
+    blocks = _session_blocks(protocol, design_session, number, seed, session)
+    if measurements is None and re.fullmatch(SIM_ID_PATTERN, participant):
+        measurements = simulated_participant(participant).values()
     trials: list[PlannedTrial] = []
     steps: list[PlannedStep] = []
     for block in blocks:
@@ -302,7 +357,7 @@ def plan_session(
             steps.append(PlannedStep(block.id, block.kind, here, title=block.title,
                                      measures=tuple(block.measures)))  # fmt: skip
             continue
-        ctx = _Context(protocol, session, group, v2)
+        ctx = _Context(protocol, session, group, v2, participant, measurements)
         if isinstance(block, CalibrationBlock):
             trials += _calibration_trials(ctx, block, here)
             continue
@@ -327,11 +382,26 @@ def plan_session(
         group=None if group is None else group.id,
         block_order=tuple(b.id for b in blocks) if v2 else (),
         steps=tuple(steps),
+        design_session=design_session if protocol.design.session_order.mode != "listed" else 0,
     )
 
 
-class PlanError(ValueError):
-    """A plan that cannot be made (e.g. a session number the design does not have)."""
+class PlanError(InputError, ValueError):
+    """A plan that cannot be made (e.g. a session number the design does not have, or a
+    participant without a measurement the protocol uses): exit 2, like bad input."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+
+
+def _design_session(protocol: Protocol, session: int, number: int) -> int:
+    """Which of ``design.sessions`` is this participant's ``session``-th (1-based)."""
+    if not 1 <= session <= session_count(protocol):
+        raise PlanError(f"session {session}: the protocol has {session_count(protocol)} "
+                        "session(s)")  # fmt: skip
+    if protocol.design.session_order.mode == "latin_square":
+        return int(_latin_order(list(range(1, session_count(protocol) + 1)), number)[session - 1])
+    return session
 
 
 def session_count(protocol: Protocol) -> int:
@@ -343,26 +413,34 @@ def _group(protocol: Protocol, number: int) -> Group | None:
     return groups[(number - 1) % len(groups)] if groups else None
 
 
-def _session_blocks(protocol: Protocol, session: int, number: int, seed: int) -> list[Any]:
-    """The session's blocks and steps, in the order the design gives them."""
-    if not 1 <= session <= session_count(protocol):
-        raise PlanError(f"session {session}: the protocol has {session_count(protocol)} "
-                        "session(s)")  # fmt: skip
+def _session_blocks(
+    protocol: Protocol, design_session: int, number: int, seed: int, session: int
+) -> list[Any]:
+    """The session's blocks and steps, in the order the design gives them: the units
+    (or single blocks) named by ``block_order`` swap places; the others keep theirs."""
     by_id = {b.id: b for b in protocol.blocks}
     sessions = protocol.design.sessions
-    ids = list(sessions[session - 1].blocks) if sessions else list(by_id)
+    ids = list(sessions[design_session - 1].blocks) if sessions else list(by_id)
     order = protocol.design.block_order
-    chosen = [b for b in (order.blocks or ids) if b in ids]
-    if order.mode == "latin_square" and chosen:
-        permuted = _latin_order(chosen, number)
-    elif order.mode == "randomized" and chosen:
-        permuted = list(chosen)
+    if order.mode == "listed" or (not order.blocks and not order.units):
+        return [by_id[b] for b in ids]
+    place = {b: k for k, b in enumerate(ids)}
+    units = [sorted((b for b in u if b in place), key=place.__getitem__)
+             for u in order.unit_list() if any(b in place for b in u)]  # fmt: skip
+    if order.mode == "latin_square":
+        permuted = _latin_order(units, number)
+    else:  # the stream is the participant's session number, as it always was
+        permuted = list(units)
         random.Random(f"{seed}:block-order:{session}").shuffle(permuted)
-    else:
-        permuted = chosen
-    slots = iter(permuted)
-    ids = [next(slots) if b in chosen else b for b in ids]  # the chosen swap places
-    return [by_id[b] for b in ids]
+    first = {u[0]: k for k, u in enumerate(units)}
+    members = {b for u in units for b in u}
+    out: list[str] = []
+    for b in ids:
+        if b in first:  # a unit's slot: the unit that moves here, in its written order
+            out += permuted[first[b]]
+        elif b not in members:
+            out.append(b)
+    return [by_id[b] for b in out]
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,6 +449,8 @@ class _Context:
     session: int
     group: Group | None
     v2: bool
+    participant: str = ""
+    measurements: Mapping[str, float] | None = None
 
 
 def _calibration_trials(ctx: _Context, block: CalibrationBlock, first: int) -> list[PlannedTrial]:
@@ -414,7 +494,10 @@ def _block_trials(
     rng = random.Random(f"{seed}:{block.id}")
     cells = order_cells(block, number, rng)
     rows = condition_rows(block)
-    expanded = [(cell, row) for cell in cells for row in rows]
+    if block.row_repetitions():
+        expanded = [(cell, row) for cell in cells for row in _repeated_rows(rows)]
+    else:
+        expanded = [(cell, row) for cell in cells for row in rows]
     if len(rows) > 1 and isinstance(block.order, RandomizedOrder):
         if block.order.within == "block":
             rng.shuffle(expanded)
@@ -429,6 +512,40 @@ def _block_trials(
     return [_trial(ctx, block, first + k, cell, row) for k, (cell, row) in enumerate(expanded)]
 
 
+def _repeated_rows(rows: list[dict[str, Level]]) -> list[dict[str, Level]]:
+    """Each row as often as its repetitions column says, one round of the rows at a time
+    (as the block's repetitions interleave), the round number as the row's repetition."""
+    counts = [int(float(r.get(REPETITIONS_COLUMN, 1))) for r in rows]
+    return [{**r, REPETITIONS_COLUMN: float(k)} for k in range(1, max(counts) + 1)
+            for r, n in zip(rows, counts, strict=True) if n >= k]  # fmt: skip
+
+
+Resolved = tuple[dict[str, Level], list[tuple[str, str]]]  # values, (parameter, field) used
+
+
+def _resolve(ctx: _Context, values: dict[str, Level]) -> Resolved:
+    """``participant.<name>`` values replaced by the participant's measurement."""
+    out = dict(values)
+    used: list[tuple[str, str]] = []
+    for name, v in values.items():
+        if not (isinstance(v, str) and v.startswith(PARTICIPANT_PREFIX)):
+            continue
+        field_name = v.removeprefix(PARTICIPANT_PREFIX)
+        have = ctx.measurements or {}
+        if field_name not in have:
+            raise PlanError(f"{name}: {v}: participant {ctx.participant} has no "
+                            f"{field_name} in the registry; measure it and add it to "
+                            f"participants/{ctx.participant}.yaml")  # fmt: skip
+        value = have[field_name]
+        param = PARAMETERS[name]
+        problem = param.check(value)
+        if problem is not None:
+            raise PlanError(f"{name}: {v} of participant {ctx.participant} is {problem}")
+        out[name] = value
+        used.append((name, field_name))
+    return out, used
+
+
 def _trial(
     ctx: _Context, block: TrialBlock, index: int, cell: Cell, row: dict[str, Level]
 ) -> PlannedTrial:
@@ -440,8 +557,10 @@ def _trial(
     if block.methods is not None:
         values["method"] = method
     values.update(row)
+    if REPETITIONS_COLUMN in values:  # how often a row runs is no factor of the trial
+        rep = int(float(values.pop(REPETITIONS_COLUMN)))
     fixed = dict(ctx.group.sets) if ctx.group is not None else {}
-    every = {**values, **fixed}
+    every, from_participant = _resolve(ctx, {**values, **fixed})
     method = str(every["method"])
     spec = p.methods[method]
     controller = merge(merge(p.controller, block.controller), spec.controller)
@@ -484,11 +603,14 @@ def _trial(
         side=str(every.get("side", p.study.arm)),
         task=block.task,
         after_trial=tuple(block.after_trial),
-        sim_outcomes=_sim_outcomes(p) if ctx.v2 else (),
+        sim_outcomes=_sim_outcomes(p.question(block)) if ctx.v2 else (),
+        v21=p.level >= (2, 1),
+        question=block.outcome_question,
+        vocabulary="outcome_question" if block.outcome_question is None else block.id,
+        from_participant=tuple(from_participant),
     )
 
 
-def _sim_outcomes(p: Protocol) -> tuple[tuple[str, str], ...]:
-    q = p.outcome_question
+def _sim_outcomes(q: OutcomeQuestion) -> tuple[tuple[str, str], ...]:
     pairs = ((r, q.simulated(r)) for r in ("success", "caught", "missed"))
     return tuple((r, o) for r, o in pairs if o is not None)

@@ -233,11 +233,19 @@ def _number_message(kind: str, value: Any) -> str:
     what = "a whole number" if kind != "float_type" else "a number"
     if isinstance(value, bool):
         return f"expected {what}, not {str(value).lower()} (a boolean)"
-    if isinstance(value, str):
+    if isinstance(value, str) and _numeric(value):
         return f"expected {what}, not the text {value!r}; write it without quotes"
     if isinstance(value, float):
         return f"expected {what}: {value:g} has a fractional part"
-    return f"expected {what} (got {_shown(value)})"
+    return f"should be a valid {what.removeprefix('a ')} (got {_shown(value)})"
+
+
+def _numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _tag_hint(where: _Where, value: Any) -> str:
