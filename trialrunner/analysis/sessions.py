@@ -70,7 +70,7 @@ class SessionFolder:
         protocol = self._protocol()
         if protocol is None:
             return frozenset({"success"})
-        return frozenset(a.outcome for a in protocol.outcome_question.answers if a.success)
+        return protocol.success_outcomes()  # every block's question (format /2.1)
 
     def protocol_info(self) -> dict[str, str | None]:
         """Which protocol the session ran: study id, version, title and hash (from the

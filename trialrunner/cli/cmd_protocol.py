@@ -30,8 +30,11 @@ from trialrunner.inputs.loader import (
     resolve_participant,
 )
 from trialrunner.inputs.participant import MAX_NUMBER, Participant, simulated_participant
-from trialrunner.inputs.protocol.plan import Plan, PlanError, plan_session
+from trialrunner.inputs.protocol.design import StoppingRule
+from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.plan import Plan, PlanError, plan_session, session_count
 from trialrunner.inputs.schema import MODELS, schema_text
+from trialrunner.inputs.simulable import sim_notes
 from trialrunner.inputs.upgrade import upgrade_text
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -149,6 +152,8 @@ def run_check(args: argparse.Namespace) -> int:
         if not rig_failed:
             fits = f", fits rig {rig.rig.id}" if rig is not None else ""
             print(f"OK {path}: {_describe(loaded)}{fits}")
+            for line in sim_notes(loaded):  # not an error: the protocol is valid
+                sys.stderr.write(line + "\n")
     if problems:
         report_input_error(InputError(problems))
         return EXIT_BAD_INPUT
@@ -168,11 +173,16 @@ def _expand(paths: list[Path]) -> list[Path]:
 
 def _describe(loaded: LoadedProtocol) -> str:
     study = loaded.protocol.study
-    plan = plan_session(loaded.protocol, "SIM01", 1, 0)  # counts do not depend on who
-    recorded = sum(t.recorded for t in plan.trials)
-    steps = f", {len(plan.steps)} steps" if plan.steps else ""
+    n = session_count(loaded.protocol)
+    # Counts do not depend on who (participant values change lengths, not counts).
+    plans = [plan_session(loaded.protocol, "SIM01", 1, 0, s) for s in range(1, n + 1)]
+    merged = Plan("", 0, "", 1, tuple(t for p in plans for t in p.trials))
+    recorded = sum(t.recorded for t in merged.trials)
+    n_steps = sum(len(p.steps) for p in plans)
+    steps = f", {n_steps} step{'s' if n_steps != 1 else ''}" if n_steps else ""
+    over = f" over {n} sessions" if n > 1 else ""
     return (
-        f"{study.id} {study.version}, {len(plan.trials)} planned ({_counts(plan)}; "
+        f"{study.id} {study.version}, {len(merged.trials)} planned{over} ({_counts(merged)}; "
         f"{recorded} recorded){steps}, sha256 {loaded.sha256[:12]}"
     )
 
@@ -193,20 +203,20 @@ def run_plan(args: argparse.Namespace) -> int:
     seed: int = secrets.randbelow(2**31) if chosen else args.seed
     try:
         plan = plan_session(loaded.protocol, participant.id, participant.number, seed,
-                            args.session)  # fmt: skip
+                            args.session, measurements=participant.values())  # fmt: skip
     except PlanError as exc:
         raise InputError([Problem("--session", 0, 0, "", str(exc))]) from None
     _warn_consent(participant, loaded)
     if chosen:
         sys.stderr.write(f"seed {seed} chosen at random: pass --seed {seed} to plan the same\n")
     if args.json:
-        print(json.dumps(plan_json(plan), indent=2))
+        print(json.dumps(plan_json(plan, loaded.protocol), indent=2))
     else:
         _print_plan(plan, loaded, participant)
     return EXIT_OK
 
 
-def plan_json(plan: Plan) -> dict[str, Any]:
+def plan_json(plan: Plan, protocol: Protocol | None = None) -> dict[str, Any]:
     """Exactly the documented keys of ``protocol plan --json``."""
     d: dict[str, Any] = {
         "protocol_sha256": plan.protocol_sha256,
@@ -214,10 +224,32 @@ def plan_json(plan: Plan) -> dict[str, Any]:
         "participant": plan.participant,
         "trials": [t.summary() for t in plan.trials],
     }
-    if plan.v2:  # format /2 adds the session, group, block order and steps
+    if plan.v2:  # format /2 adds the session, group, block order, steps, and what runs
         full = plan.to_json()
         d.update({k: full[k] for k in ("session", "group", "block_order", "steps")})
+        for row, t in zip(d["trials"], plan.trials, strict=True):
+            row.update(task=t.task, after_trial=list(t.after_trial))
+            if t.v21:
+                row.update(vocabulary=t.vocabulary, pull_end_cm=t.pull_end_cm)
+        if protocol is not None:
+            d["stopping_rules"] = [
+                {**r.model_dump(mode="json"), "text": rule_text(r)} for r in protocol.stopping_rules
+            ]
+        if "design_session" in full:
+            d["design_session"] = full["design_session"]
     return d
+
+
+def rule_text(rule: StoppingRule) -> str:
+    """A stopping rule in words, as the plan and the summary print it."""
+    c = rule.count
+    what = (f"attempts with stop reason {c.stop_reason}" if c.stop_reason is not None
+            else f"attempts answered {' or '.join(c.outcome)}" if c.outcome
+            else "attempts that are not a success")  # fmt: skip
+    run = " in a row" if rule.consecutive else ""
+    watched = ", ".join(rule.blocks) if rule.blocks else "every trial block"
+    end = "skip the rest of the block" if rule.scope == "block" else "end the session"
+    return f"{rule.threshold} {what}{run} ({watched}) {end}"
 
 
 def run_upgrade(args: argparse.Namespace) -> int:
@@ -291,15 +323,28 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         table.add_row(*row, end_section=last_of_block)
     console.print(table)
     if plan.v2:
-        _print_v2(console, plan)
+        _print_v2(console, plan, loaded.protocol)
     recorded = sum(t.recorded for t in plan.trials)
     console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {recorded} recorded")
 
 
-def _print_v2(console: Console, plan: Plan) -> None:
-    """Format /2: the session, group, each trial's factors and the steps between trials."""
+def _print_v2(console: Console, plan: Plan, protocol: Protocol) -> None:
+    """Format /2: the session, group, each block's task and measures, each trial's
+    factors, the steps between trials and the stopping rules."""
     group = f", group {plan.group}" if plan.group else ""
-    console.print(f"session {plan.session}{group}; blocks in order: {', '.join(plan.block_order)}")
+    which = f" (design session {plan.design_session})" if plan.design_session else ""
+    console.print(f"session {plan.session}{which}{group}; blocks in order: "
+                  f"{', '.join(plan.block_order)}")  # fmt: skip
+    seen: set[str] = set()
+    for t in plan.trials:
+        if t.block in seen or t.kind == "calibration":
+            continue
+        seen.add(t.block)
+        asked = f"; after each trial: {', '.join(t.after_trial)}" if t.after_trial else ""
+        words = (
+            f"; outcomes: {t.vocabulary}" if t.v21 and t.vocabulary != "outcome_question" else ""
+        )
+        console.print(f"  block {t.block}: task {t.task}{asked}{words}")
     for t in plan.trials:
         if t.factors:
             values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
@@ -310,6 +355,8 @@ def _print_v2(console: Console, plan: Plan) -> None:
         if step.kind == "break":
             what = f"{step.duration_s:g} s"
         console.print(f"  before #{step.before}: {step.kind} {step.id} ({what})")
+    for rule in protocol.stopping_rules:
+        console.print(f"  stopping rule {rule.id}: {rule_text(rule)}")
 
 
 def run_schema(args: argparse.Namespace) -> int:

@@ -24,7 +24,7 @@ from trialrunner.console.status import SessionStatus
 from trialrunner.console.view import STOP_TITLES, method_text, stop_detail
 from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
 from trialrunner.inputs.participant import Participant
-from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.model import OutcomeQuestion, Protocol
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
 from trialrunner.session.session import Session
@@ -346,7 +346,7 @@ class OperatorFlow:
             return False
         given = False
         for index, done in unanswered(session.state):
-            q = self.protocol.outcome_question
+            q = self._question(index)
             options = [Option(a.key, a.outcome, a.label) for a in q.answers]
             options.append(Option(ENTER, "", "not now: run the trial again instead"))
             body = Text(
@@ -374,7 +374,7 @@ class OperatorFlow:
     def ask_outcome(
         self, trial: PlannedTrial, attempt: int, suggestion: str | None, truth: str | None
     ) -> Answer:
-        q = self.protocol.outcome_question
+        q = trial.question or self.protocol.outcome_question  # a block's own (format /2.1)
         options = [Option(a.key, a.outcome, a.label) for a in q.answers]
         marked: dict[str, str] = {}
         stop = self.engine.monitor.stopped
@@ -395,7 +395,7 @@ class OperatorFlow:
     def _confirmed(self, trial: PlannedTrial, attempt: int, answer: str) -> bool:
         """A short window to undo a mistyped answer before it is saved (saved when it
         passes, or at once with Enter; an interrupt saves it too: it was given)."""
-        label = self._label(answer)
+        label = self._label(answer, trial.index)
         body = Text(f"Trial {trial.index} attempt {attempt}: you answered {label!r}.", "bold")
         options = [
             Option(ENTER, "save", "save it now"),
@@ -409,8 +409,15 @@ class OperatorFlow:
             return False
         return True
 
-    def _label(self, outcome: str) -> str:
-        for a in self.protocol.outcome_question.answers:
+    def _question(self, index: int) -> OutcomeQuestion:
+        """The outcome question of trial ``index``: its block's own, or the protocol's."""
+        plan = self.session.plan if self.session is not None else None
+        if plan is not None and 1 <= index <= len(plan.trials):
+            return plan.trial(index).question or self.protocol.outcome_question
+        return self.protocol.outcome_question
+
+    def _label(self, outcome: str, index: int = 0) -> str:
+        for a in self._question(index).answers:
             if a.outcome == outcome:
                 return f"{a.label} ({outcome})" if a.label != outcome else outcome
         return outcome
@@ -422,10 +429,12 @@ class OperatorFlow:
             self.status.message = "no answer to change yet in this run"
             return
         index, attempt, original = self.last_answer
-        q = self.protocol.outcome_question
+        q = self._question(index)
         options = [Option(a.key, a.outcome, a.label) for a in q.answers]
         options.append(Option(ENTER, original, "keep the saved answer"))
-        body = Text(f"Trial {index} attempt {attempt} was saved as {self._label(original)!r}.")
+        body = Text(
+            f"Trial {index} attempt {attempt} was saved as {self._label(original, index)!r}."
+        )
         new = self.bridge.ask(Choice("Change the answer to", options, body))
         if new is None or new == original:
             self.status.message = "answer not changed"

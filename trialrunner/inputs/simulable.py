@@ -32,17 +32,32 @@ def sim_problems(loaded: LoadedProtocol) -> list[Problem]:
                f"the simulator has a single-electrode sensor, not {p.capacitive_sensor.electrodes}"
                " electrodes; dry runs cannot stand in for this protocol")  # fmt: skip
     # A /1 protocol cannot declare the mapping: its dry runs record the physical result
-    # as they always did; a /2 protocol must map every result onto one of its answers.
-    unmapped = [r for r in PHYSICAL_RESULTS if p.outcome_question.simulated(r) is None]
-    if unmapped and p.format != FORMAT:
-        refuse(("outcome_question",),
-               f"the simulator's result {', '.join(unmapped)} is not one of the answers; map "
-               "each of success, caught, missed to an answer in "
-               "outcome_question.from_simulation")  # fmt: skip
+    # as they always did; a /2 protocol must map every result onto one of its answers
+    # (in /2.1, of each block's own question too).
+    ids = [b.id for b in p.blocks]
+    for name, q, _ in p.questions() if p.format != FORMAT else []:
+        unmapped = [r for r in PHYSICAL_RESULTS if q.simulated(r) is None]
+        if unmapped:
+            at: FieldPath = ("outcome_question",)
+            if name != "outcome_question":
+                at = ("blocks", ids.index(name), "outcome_question")
+            refuse(at, f"the simulator's result {', '.join(unmapped)} is not one of the "
+                   f"answers ({', '.join(a.outcome for a in q.answers)}); map each of success, "
+                   f"caught, missed to an answer in {format_path(at)}.from_simulation")  # fmt: skip
     for i, b in enumerate(p.blocks):
         if isinstance(b, TrialBlock):
             _block(p.variables, i, b, refuse)
     return out
+
+
+def sim_notes(loaded: LoadedProtocol) -> list[str]:
+    """What ``protocol check`` says (a note, not an error) about a protocol the
+    simulator cannot dry-run: each refusal a dry run would give, in one line."""
+    problems = sim_problems(loaded)
+    if not problems:
+        return []
+    head = f"note: {loaded.path}: checked and plannable, but a dry run cannot simulate it:"
+    return [head, *(f"  {p.line}:{p.col}: {p.path}: {p.message}" for p in problems)]
 
 
 Refuse = Callable[[FieldPath, str], None]

@@ -176,7 +176,7 @@ def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> l
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS)
     world = sim_world(clock, loaded, rig.rig.workcell, sim, task.seed, constants)
     scene = SimScene(world, task.seed)
-    success = frozenset(a.outcome for a in loaded.protocol.outcome_question.answers if a.success)
+    success = loaded.protocol.success_outcomes()  # every block's question (format /2.1)
     entries: list[Entry] = []
 
     def analyse(index: int, attempt: int, rec: Recording) -> None:
