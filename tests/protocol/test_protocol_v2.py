@@ -50,6 +50,7 @@ def _specs(protocol: object, number: int, seed: int) -> list[dict[str, object]]:
 
 V2_KEYS = {"session", "group", "factors", "lateral_offset_cm", "pull_end_cm", "limb", "side",
            "task", "after_trial"}  # fmt: skip
+V21_KEYS = {"vocabulary", "from_participant"}
 
 
 def test_the_paper_plans_identically_as_v1_and_upgraded(tmp_path: Path) -> None:
@@ -58,11 +59,11 @@ def test_the_paper_plans_identically_as_v1_and_upgraded(tmp_path: Path) -> None:
     upgraded = tmp_path / "paper2.yaml"
     upgraded.write_text(upgrade_text(v1))
     v2 = load_protocol(upgraded)
-    assert v2.protocol.format == "trialrunner.protocol/2"
+    assert v2.protocol.format == "trialrunner.protocol/2.1"  # what upgrade now writes
     for number in (1, 2, 3, 4):
         for seed in (0, 99):
             old = _specs(v1.protocol, number, seed)
-            new = [{k: v for k, v in s.items() if k not in V2_KEYS} for s in
+            new = [{k: v for k, v in s.items() if k not in V2_KEYS | V21_KEYS} for s in
                    _specs(v2.protocol, number, seed)]  # fmt: skip
             assert new == old
             assert all(set(s) & V2_KEYS == set() for s in old)  # /1 specs as before
@@ -71,13 +72,13 @@ def test_the_paper_plans_identically_as_v1_and_upgraded(tmp_path: Path) -> None:
 def test_upgrade_keeps_comments_and_refuses_a_v2_file(tmp_path: Path, capsys: Capture) -> None:
     assert main(["protocol", "upgrade", str(PAPER)]) == 0
     out = capsys.readouterr().out
-    assert out == PAPER.read_text().replace("protocol/1", "protocol/2", 1)
+    assert out == PAPER.read_text().replace("protocol/1", "protocol/2.1", 1)
     copy = tmp_path / "p.yaml"
     copy.write_text(PAPER.read_text())
     assert main(["protocol", "upgrade", "--write", str(copy)]) == 0
     assert copy.read_text() == out and "plans unchanged" in capsys.readouterr().err
     assert main(["protocol", "upgrade", str(copy)]) == 2
-    assert f"{copy}:6:9: format: already trialrunner.protocol/2" in capsys.readouterr().err
+    assert f"{copy}:6:9: format: already trialrunner.protocol/2.1" in capsys.readouterr().err
 
 
 def test_v2_fields_in_a_v1_file_point_at_the_upgrade(tmp_path: Path) -> None:

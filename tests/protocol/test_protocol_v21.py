@@ -253,3 +253,62 @@ blocks:
 """
     found = _problems(body, tmp_path, head)
     assert any("variables.elbow.levels" in f and "format /2.1" in f for f in found), found
+
+
+V1_OWN_WORDS = """# A study in format /1 (trialrunner.protocol/1), with its own outcome words.
+format: trialrunner.protocol/1   # the first format
+study: {id: t, title: T, version: "1", approval: none, consent_form_version: "1"}
+garments: {gown: {sleeve_length_cm: 25, opening_width_cm: 20}}
+outcome_question:
+  prompt: "On?"   # not about format /1
+  answers:
+    - {key: o, outcome: "on", label: "on", success: true}
+    - {key: x, outcome: "off", label: "off"}
+blocks:
+  - {id: a, kind: trial, methods: [open_loop], start_heights_cm: [10], garment: gown}
+"""
+
+
+def test_upgrade_says_what_a_dry_run_still_needs_and_fixes_its_comments(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from trialrunner.cli import main
+
+    path = tmp_path / "old.yaml"
+    path.write_text(V1_OWN_WORDS)
+    assert main(["protocol", "upgrade", str(path)]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert (
+        lines[0]
+        == "# A study in format /2.1 (trialrunner.protocol/2.1), with its own outcome words."
+    )  # noqa: E501
+    assert lines[1] == "format: trialrunner.protocol/2.1"  # the old line's comment is gone
+    assert lines[5] == '  prompt: "On?"   # not about format /2.1'
+    assert "note: " in captured.err and "old.yaml:5:1: outcome_question" in captured.err
+    assert "outcome_question.from_simulation" in captured.err
+    # what the note asks for makes it dry-run: nothing is left to add
+    mapping = "  from_simulation: {success: 'on', caught: 'off', missed: 'off'}\n"
+    fixed = captured.out.replace("outcome_question:\n", "outcome_question:\n" + mapping)
+    path.write_text(fixed)
+    from trialrunner.inputs.simulable import sim_problems
+
+    assert sim_problems(load_protocol(path)) == []
+
+
+def test_a_v2_protocol_upgrades_to_v21_planning_the_same(tmp_path: Path) -> None:
+    from trialrunner.inputs.upgrade import upgrade
+
+    shipped = Path(__file__).resolve().parents[2] / "protocols" / "comfort-distance-speed.yaml"
+    done = upgrade(load_protocol(shipped))
+    assert "format: trialrunner.protocol/2.1" in done.text and done.notes == []
+    path = tmp_path / "comfort.yaml"
+    path.write_text(done.text)
+    new, old = load_protocol(path).protocol, load_protocol(shipped).protocol
+    for n in (1, 2, 3):
+        a, b = (
+            plan_session(new, "SIM01", n, 5).to_json(),
+            plan_session(old, "SIM01", n, 5).to_json(),
+        )
+        assert a.pop("protocol_sha256") != b.pop("protocol_sha256")  # the format is content
+        assert a == b

@@ -31,11 +31,11 @@ from trialrunner.inputs.loader import (
 )
 from trialrunner.inputs.participant import MAX_NUMBER, Participant, simulated_participant
 from trialrunner.inputs.protocol.design import StoppingRule
-from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.protocol.model import FORMAT_21, Protocol
 from trialrunner.inputs.protocol.plan import Plan, PlanError, plan_session, session_count
 from trialrunner.inputs.schema import MODELS, schema_text
 from trialrunner.inputs.simulable import sim_notes
-from trialrunner.inputs.upgrade import upgrade_text
+from trialrunner.inputs.upgrade import upgrade
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 MAX_SEED = 2**63 - 1
@@ -96,12 +96,14 @@ def register(subparsers: Any) -> None:
 
     upgrade = sub.add_parser(
         "upgrade",
-        help="rewrite a format /1 protocol as /2 (checked to plan identically)",
-        description="Print FILE as a trialrunner.protocol/2 file (comments and layout kept), "
-        "after checking that it plans exactly the same trials for participants 1-6 and "
-        "three seeds. With --write, replace FILE instead.",
+        help="rewrite a format /1 or /2 protocol as /2.1 (checked to plan identically)",
+        description="Print FILE as a trialrunner.protocol/2.1 file (comments and layout "
+        "kept; a comment on the format line is dropped, and comments naming the old format "
+        "name the new one), after checking that it plans exactly the same trials for "
+        "participants 1-6 and three seeds. Notes on stderr say what the file still needs "
+        "before a dry run can simulate it. With --write, replace FILE instead.",
     )
-    upgrade.add_argument("file", type=Path, metavar="FILE", help="a format /1 protocol")
+    upgrade.add_argument("file", type=Path, metavar="FILE", help="a format /1 or /2 protocol")
     upgrade.add_argument("--write", action="store_true", help="replace FILE with the result")
     upgrade.set_defaults(func=run_upgrade)
 
@@ -254,7 +256,10 @@ def rule_text(rule: StoppingRule) -> str:
 
 def run_upgrade(args: argparse.Namespace) -> int:
     loaded = load_protocol(args.file)
-    text = upgrade_text(loaded)
+    done = upgrade(loaded)
+    text = done.text
+    for note in done.notes:  # what the author must add before the file dry-runs
+        sys.stderr.write(f"note: {note}\n")
     if not args.write:
         sys.stdout.write(text)
         return EXIT_OK
@@ -265,7 +270,7 @@ def run_upgrade(args: argparse.Namespace) -> int:
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise InputError([Problem(str(args.file), 0, 0, "", f"cannot write: {exc}")]) from None
-    sys.stderr.write(f"upgraded {args.file} to {loaded.protocol.format[:-1]}2; plans unchanged\n")
+    sys.stderr.write(f"upgraded {args.file} to {FORMAT_21}; plans unchanged\n")
     return EXIT_OK
 
 
