@@ -220,6 +220,7 @@ def test_check_a_folder_checks_its_yaml_files(capsys: Capture) -> None:
     assert [x.split(":")[0] for x in out.splitlines()] == [
         f"OK {REPO / 'protocols' / name}"
         for name in (
+            "comfort-arms-grouped.yaml",
             "comfort-distance-speed.yaml",
             "erickson2018-dressing.yaml",
             "haptic-pulls.yaml",

@@ -282,7 +282,7 @@ def test_upgrade_says_what_a_dry_run_still_needs_and_fixes_its_comments(
     assert (
         lines[0]
         == "# A study in format /2.1 (trialrunner.protocol/2.1), with its own outcome words."
-    )  # noqa: E501
+    )
     assert lines[1] == "format: trialrunner.protocol/2.1"  # the old line's comment is gone
     assert lines[5] == '  prompt: "On?"   # not about format /2.1'
     assert "note: " in captured.err and "old.yaml:5:1: outcome_question" in captured.err

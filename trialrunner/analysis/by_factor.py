@@ -50,15 +50,22 @@ def measure_answers(session_dirs: Iterable[Path]) -> list[Entry]:
     out: list[Entry] = []
     for folder in session_dirs:
         s = read_session(folder)
+        protocol = s.protocol()
+        modelled = {name for name, m in (protocol.measures if protocol else {}).items()
+                    if getattr(m, "simulation", None) is not None}  # fmt: skip
         for e in s.journal:
             if e.get("event") != "measure":
                 continue
             value = e.get("number") if e.get("value_kind") == "number" else e.get("text")
+            simulated = e.get("answered_by") == "simulator"
             out.append({"participant": s.participant(), "session": folder.name,
                         "session_number": e.get("session", 1),
                         **{k: e.get(k) for k in ("step", "block", "index", "attempt", "measure",
                                                  "item", "item_type", "answered_by")},
-                        "value": value})  # fmt: skip
+                        "value": value,
+                        # a simulated answer follows the trial only with a response model
+                        "signal": (e.get("measure") in modelled) if simulated else None,
+                        })  # fmt: skip
     out += _raw_tlx(out)
     return out
 
@@ -94,7 +101,7 @@ def by_factors(doc: Entry, names: list[str]) -> list[Entry]:
         cells.setdefault(tuple(factor_value(t, n) for n in names), []).append(t)
     whole_blocks = _whole_blocks(cells)
     rows = []
-    for key in sorted(cells, key=lambda k: tuple(str(v) for v in k)):
+    for key in sorted(cells, key=lambda k: tuple(level_key(v) for v in k)):
         group = cells[key]
         judged = [t for t in group if t.get("success") is not None]
         row: Entry = dict(zip(names, key, strict=True))
@@ -107,10 +114,26 @@ def by_factors(doc: Entry, names: list[str]) -> list[Entry]:
             force_stops_n=sum(1 for t in group if t.get("stop_reason") == "force_limit"),
             contact_count=sum(t.get("contact_count") or 0 for t in group),
             tracking_error_mean_cm=_mean(t.get("tracking_error_mean_cm") for t in group),
+            # in the study's own words (missed / caught / good …), not success counts only
+            outcome_counts=_outcome_counts(group),
         )
         row["measures"] = _cell_measures(group, answers, whole_blocks.get(key, set()))
         rows.append(row)
     return rows
+
+
+def level_key(value: Any) -> tuple[int, float, str]:
+    """Numbers first, in numeric order (5 before 10), then names, then none."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return (0, float(value), "")
+    return (2, 0.0, "") if value is None else (1, 0.0, str(value))
+
+
+def _outcome_counts(group: list[Entry]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for t in group:
+        out[str(t.get("outcome"))] = out.get(str(t.get("outcome")), 0) + 1
+    return dict(sorted(out.items()))
 
 
 def _whole_blocks(
@@ -171,5 +194,7 @@ def measure_means(answers: list[Entry]) -> list[Entry]:
         rows.append({"measure": measure, "item": item, "answers_n": len(group),
                      "participants_n": len({a["participant"] for a in group}),
                      "mean": _mean(nums),
-                     "answered_by": sorted({str(a["answered_by"]) for a in group})})  # fmt: skip
+                     "answered_by": sorted({str(a["answered_by"]) for a in group}),
+                     # simulated answers without a response model carry no signal
+                     "no_signal": any(a.get("signal") is False for a in group)})  # fmt: skip
     return rows

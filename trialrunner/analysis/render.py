@@ -12,6 +12,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from trialrunner.analysis.by_factor import measure_means
+
 WIDE = 10_000  # off a terminal, tables take their natural width: nothing is cut
 
 
@@ -60,6 +62,9 @@ def _sessions(doc: dict[str, Any]) -> Table:
         "torn files",
     ):
         t.add_column(c)
+    rules = any(s.get("stopping_rules") for s in doc["sessions"])
+    if rules:  # what a stopping rule did: its name, where, and how many trials it skipped
+        t.add_column("stopped by rule", overflow="fold")
     for s in doc["sessions"]:
         status = s["status"] + (" (journal torn)" if s["journal_torn"] else "")
         style = "" if s["status"] == "complete" and not s["torn_files"] else "yellow"
@@ -79,9 +84,49 @@ def _sessions(doc: dict[str, Any]) -> Table:
             )
             or "–",
             ", ".join(s["torn_files"]) or "–",
+            *([_rules_text(s.get("stopping_rules") or [])] if rules else []),
             style=style,
         )
     return t
+
+
+def _rules_text(fired: list[dict[str, Any]]) -> str:
+    return "; ".join(
+        f"{r['rule']} ended the {r['scope']} after trial {r['after_trial']}, "
+        f"{r['skipped_n']} trial(s) skipped" for r in fired
+    ) or "–"  # fmt: skip
+
+
+def _outcomes(doc: dict[str, Any]) -> Table:
+    t = Table(title="Outcomes by question (final attempts of recorded trials)")
+    for c in ("question", "blocks", "n", "successes", "outcomes"):
+        t.add_column(c, justify="right" if c in ("n", "successes") else "left", overflow="fold")
+    for r in doc["outcomes"]:
+        counts = ", ".join(f"{o} {n}" for o, n in r["outcome_counts"].items())
+        t.add_row(r["vocabulary"], ", ".join(r["blocks"]), str(r["n"]), str(r["success_count"]),
+                  counts)  # fmt: skip
+    return t
+
+
+NO_SIGNAL = (
+    "Simulated answers marked * follow no response model: drawn uniformly on each scale, "
+    "they carry no signal (give the measure a `simulation` model, format /2.1, to rehearse "
+    "an analysis)."
+)
+
+
+def render_measures(rows: list[dict[str, Any]], console: Console) -> None:
+    table = Table(title="Participant measures (every answer)", header_style="bold")
+    for col in ("measure", "item", "answers", "participants", "mean", "answered by"):
+        table.add_column(col, justify="left" if col in ("measure", "item") else "right")
+    for r in rows:
+        mean = "–" if r["mean"] is None else f"{r['mean']:.2f}"
+        by = ", ".join(r["answered_by"]) + (" *" if r.get("no_signal") else "")
+        table.add_row(r["measure"], r["item"], str(r["answers_n"]), str(r["participants_n"]),
+                      mean, by)  # fmt: skip
+    console.print(table)
+    if any(r.get("no_signal") for r in rows):
+        console.print(NO_SIGNAL, highlight=False)
 
 
 def _design(doc: dict[str, Any]) -> Table:
@@ -204,11 +249,15 @@ def render_summary(doc: dict[str, Any], console: Console) -> None:
         console.print(_design(doc))
     if doc["study"]["tracking"]:
         console.print(_tracking(doc))
+    if len(doc.get("outcomes", [])) > 1:  # blocks with their own words (format /2.1)
+        console.print(_outcomes(doc))
     if doc["participants"]:
         console.print(_contacts(doc))
     if any(any(s["operator"][k] for k in s["operator"] if k != "paused_total_s")
            for s in doc["sessions"]):  # fmt: skip
         console.print(_operator(doc))
+    if doc.get("measures"):
+        render_measures(measure_means(doc["measures"]), console)
     partial = [
         s
         for s in doc["sessions"]

@@ -65,6 +65,10 @@ class SessionFolder:
         except (OSError, InputError):
             return None
 
+    def protocol(self) -> Protocol | None:
+        """The session's protocol copy, validated (None when it is missing or unreadable)."""
+        return self._protocol()
+
     def success_outcomes(self) -> frozenset[str]:
         """Outcomes the session's protocol counts as success (its copy in the folder)."""
         protocol = self._protocol()

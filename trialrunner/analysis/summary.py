@@ -116,6 +116,8 @@ def _trial_entry(
         "session_number": spec.get("session", 1),
         "group": spec.get("group"),
         "factors": spec.get("factors") or {},
+        # format /2.1: which question's words the outcome is in (a block's own, or not)
+        "vocabulary": spec.get("vocabulary") or "outcome_question",
         "file": path.name,
         "read_error": rec.error,
         **summary,
@@ -215,7 +217,38 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         ),
         "protocol_sha256": s.manifest.get("protocol_sha256"),
         "operator": _operator(s, trials),
+        "stopping_rules": _rules_fired(s),
     }
+
+
+def _rules_fired(s: SessionFolder) -> list[Entry]:
+    """Each stopping rule that ended a block or the session, and the trials it skipped."""
+    return [
+        {"rule": e.get("rule"), "scope": e.get("scope"), "after_trial": e.get("index"),
+         "skipped_n": len(e.get("skipped") or []), "reason": e.get("reason")}
+        for e in s.journal
+        if e.get("event") == "deviation" and e.get("kind") == "stopping_rule"
+    ]  # fmt: skip
+
+
+def _vocabularies(trials: list[Entry]) -> list[Entry]:
+    """Outcome counts per question's words (final attempts of recorded trials): a study
+    whose blocks ask their own questions (format /2.1) is summarized in each's words."""
+    groups: dict[str, list[Entry]] = {}
+    for t in trials:
+        if t["final"] and t["kind"] == "trial" and t["recorded"] is not False:
+            groups.setdefault(t.get("vocabulary") or "outcome_question", []).append(t)
+    out = []
+    for name, group in groups.items():
+        judged = [t for t in group if t["success"] is not None]
+        out.append({
+            "vocabulary": name,
+            "blocks": sorted({str(t["block"]) for t in group}),
+            "n": len(group),
+            "outcome_counts": _counts(str(t["outcome"]) for t in group),
+            "success_count": sum(1 for t in judged if t["success"]),
+        })  # fmt: skip
+    return out
 
 
 def _counts(values: Iterable[str]) -> dict[str, int]:
@@ -499,5 +532,6 @@ def summarize_sessions(
         "trials": trials,
         "participants": participants,
         "study": _study(participants),
+        "outcomes": _vocabularies(trials),  # per question's words (several in format /2.1)
         "measures": measure_answers(folders),  # every answered item (format /2 protocols)
     }

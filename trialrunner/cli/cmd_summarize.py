@@ -14,7 +14,6 @@ from rich.table import Table
 from trialrunner.analysis.by_factor import (
     by_factors,
     known_factors,
-    measure_means,
     write_measures_csv,
 )
 from trialrunner.analysis.render import output_console, render_summary
@@ -80,9 +79,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     else:
         console = output_console()
-        render_summary(doc, console)
-        if doc["measures"]:
-            render_measures(measure_means(doc["measures"]), console)
+        render_summary(doc, console)  # with the measures table (format /2)
         if "by" in doc:
             render_by(doc["by"], console)
         if args.csv is not None:
@@ -99,8 +96,9 @@ def render_by(by: dict[str, Any], console: Console) -> None:
     measures = sorted({m for r in by["rows"] for m in r["measures"]
                        if "." not in m or m.endswith(".raw_tlx")})  # fmt: skip
     table = Table(title=f"Final trials by {', '.join(names)}", header_style="bold")
-    for col in [*names, "n", "success", "force stops", "contacts", "tracking (cm)", *measures]:
-        table.add_column(col, justify="left" if col in names else "right")
+    columns = [*names, "n", "success", "outcomes", "force stops", "contacts", "tracking (cm)"]
+    for col in [*columns, *measures]:
+        table.add_column(col, justify="left" if col in (*names, "outcomes") else "right")
     for r in by["rows"]:
         frac = r["success_fraction"]
         track = r["tracking_error_mean_cm"]
@@ -108,22 +106,12 @@ def render_by(by: dict[str, Any], console: Console) -> None:
             *(_text(r[n]) for n in names),
             str(r["attempts_n"]),
             "–" if frac is None else f"{r['success_count']} ({100 * frac:.0f} %)",
+            ", ".join(f"{o} {n}" for o, n in r.get("outcome_counts", {}).items()) or "–",
             str(r["force_stops_n"]),
             str(r["contact_count"]),
             "–" if track is None else f"{track:.2f}",
             *("–" if r["measures"].get(m) is None else f"{r['measures'][m]:.2f}" for m in measures),
         )
-    console.print(table)
-
-
-def render_measures(rows: list[dict[str, Any]], console: Console) -> None:
-    table = Table(title="Participant measures (every answer)", header_style="bold")
-    for col in ("measure", "item", "answers", "participants", "mean", "answered by"):
-        table.add_column(col, justify="left" if col in ("measure", "item") else "right")
-    for r in rows:
-        mean = "–" if r["mean"] is None else f"{r['mean']:.2f}"
-        table.add_row(r["measure"], r["item"], str(r["answers_n"]), str(r["participants_n"]),
-                      mean, ", ".join(r["answered_by"]))  # fmt: skip
     console.print(table)
 
 
