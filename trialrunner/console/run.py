@@ -143,7 +143,8 @@ def prepare(req: RunRequest) -> Prepared:
         return Prepared(loaded, rig, participant, plan, sim, seed, from_registry=False)
     participant = _from_registry(req)
     seed = secrets.randbelow(2**31) if req.seed is None else req.seed
-    plan = plan_session(loaded.protocol, participant.id, participant.number, seed, req.session)
+    plan = plan_session(loaded.protocol, participant.id, participant.number, seed, req.session,
+                        measurements=participant.values())  # fmt: skip
     if rig.rig.simulated:
         return Prepared(loaded, rig, participant, plan, _sim_body(participant, seed, True), seed)
     return Prepared(loaded, rig, participant, plan, None, None)

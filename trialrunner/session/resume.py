@@ -123,8 +123,9 @@ def _prepare(store: SessionStore) -> Resumable:
     participant = Participant.model_validate(manifest["participant"])
     session = int(manifest.get("session_number", 1))  # format /2: the participant's session
     plan = plan_session(
-        loaded.protocol, participant.id, participant.number, int(manifest["seed"]), session
-    )
+        loaded.protocol, participant.id, participant.number, int(manifest["seed"]), session,
+        measurements=participant.values(),  # participant.<name> values (format /2.1)
+    )  # fmt: skip
     if "rehearsal_trials" in manifest:  # a rehearsal may run the first N trials only
         plan = replace(plan, trials=plan.trials[: int(manifest["rehearsal_trials"])])
     if plan.to_json()["trials"] != manifest["plan"]:

@@ -333,13 +333,14 @@ def plan_session(
     """Every trial of one session for this participant, in order. Pure and deterministic.
 
     ``measurements`` are the participant's registry numbers (``Participant.values()``),
-    for a protocol that uses ``participant.<name>`` values; a simulated participant
-    (SIMnn) without them has ``simulated_participant``'s."""
+    for a protocol that uses ``participant.<name>`` values. A simulated participant
+    (SIMnn) always has ``simulated_participant``'s, whoever plans it (a dry run, its
+    resume, ``protocol plan``), so every plan of it is the same."""
     v2 = protocol.format != FORMAT
     group = _group(protocol, number)
     design_session = _design_session(protocol, session, number)
     blocks = _session_blocks(protocol, design_session, number, seed, session)
-    if measurements is None and re.fullmatch(SIM_ID_PATTERN, participant):
+    if re.fullmatch(SIM_ID_PATTERN, participant):
         measurements = simulated_participant(participant).values()
     trials: list[PlannedTrial] = []
     steps: list[PlannedStep] = []
