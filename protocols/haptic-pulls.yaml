@@ -9,11 +9,12 @@
 #   puts the plate's underside at the height of the fist's top (start_height_cm 0),
 #   12 cm to the side (directly in front, a straight pull would run into the fist);
 #   "beside" starts 5 cm below the fist's top and 15 cm to the side (robot's left).
-# ASSUMPTION: a forearm-only pull ends 30 cm past the fist (a typical forearm); set
-#   it per participant group if the lab measures it.
+# A forearm-only pull ends at the participant's elbow: the registry entry's
+# forearm_length_cm (fist to elbow), a format /2.1 participant value; a participant
+# without it cannot be planned, and says which file to add it to.
 # ASSUMPTION: the simulator's arm is always straight; the elbow variable is recorded
 #   in every trial and dry runs simulate both levels alike (in_simulation: ignore).
-format: trialrunner.protocol/2
+format: trialrunner.protocol/2.1
 
 study:
   id: haptic-pulls
@@ -33,9 +34,11 @@ variables:
   start_position:
     description: name of the start position (above, level, beside the fist)
     in_simulation: ignore
+    levels: [above, level, beside]
   elbow:
     description: the participant's elbow, bent about 90 degrees or straight
     in_simulation: ignore
+    levels: [bent, straight]
 
 outcome_question:
   prompt: How did the sleeve go on?
@@ -83,7 +86,7 @@ blocks:
     garment: gown
     conditions_file: haptic-start-positions.csv
     factors:
-      pull_end_cm: [30, 70]
+      pull_end_cm: [participant.forearm_length_cm, 70]
       elbow: [straight, bent]
     order: {mode: randomized, within: block}
     after_trial: [felt, confidence]

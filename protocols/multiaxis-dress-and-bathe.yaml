@@ -9,7 +9,9 @@
 # ASSUMPTION: "the limb moves" is the random tilt of the paper's demos, 10 cm.
 # ASSUMPTION: a washcloth is a garment entry (its size); `task: wiping` says how it
 #   is used.
-format: trialrunner.protocol/2
+# The bathing blocks ask their own question (format /2.1), in bathing words; the
+# dressing block asks the protocol's. ASSUMPTION: the three bathing outcomes below.
+format: trialrunner.protocol/2.1
 
 study:
   id: multiaxis-dress-and-bathe
@@ -62,6 +64,13 @@ blocks:
       start_height_cm: [5, 10]
       lateral_offset_cm: [0, 5]
       motion: [moving]
+    outcome_question: &bathing
+      prompt: Is the wiped skin clean?
+      answers:
+        - {key: c, outcome: clean, label: clean along the whole pass, success: true}
+        - {key: p, outcome: partly, label: streaks or dry patches left}
+        - {key: m, outcome: untouched, label: the cloth did not touch the skin}
+      from_simulation: {success: clean, caught: partly, missed: untouched}
 
   - id: bathe-leg
     kind: trial
@@ -74,3 +83,4 @@ blocks:
       start_height_cm: [5, 10]
       lateral_offset_cm: [0, 5]
       motion: [moving]
+    outcome_question: *bathing

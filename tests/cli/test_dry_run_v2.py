@@ -110,9 +110,9 @@ def test_design_a_is_refused_with_the_fields_the_simulator_cannot_do(
     code = main(["dry-run", str(path), "--participants", "1", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert code == 2 and not (tmp_path / "o").exists()
-    assert f"{path}:23:15: capacitive_sensor.electrodes:" in err
-    assert f"{path}:56:11: blocks[1].task:" in err and "cannot simulate 'wiping'" in err
-    assert f"{path}:73:7: blocks[2].factors.limb:" in err and "not a leg" in err
+    assert f"{path}:25:15: capacitive_sensor.electrodes:" in err
+    assert f"{path}:58:11: blocks[1].task:" in err and "cannot simulate 'wiping'" in err
+    assert f"{path}:82:7: blocks[2].factors.limb:" in err and "not a leg" in err
     assert "Traceback" not in err
 
 
@@ -227,8 +227,9 @@ def test_design_c_starts_beside_the_fist_and_ends_forearm_pulls_short(haptic: Pa
         assert pulls[0]["y"] == pytest.approx(fist_y_m + spec["lateral_offset_cm"] / 100)
         fist_x_m, lead_in_m = 0.60, 0.05  # the rig's workcell
         covered = pulls[-1]["x"] - (fist_x_m - lead_in_m)
-        if spec["pull_end_cm"] == 30:
-            assert covered == pytest.approx(lead_in_m + 0.30, abs=0.006)
+        if spec.get("from_participant"):  # the participant's forearm (format /2.1)
+            assert spec["from_participant"] == {"pull_end_cm": "forearm_length_cm"}
+            assert covered == pytest.approx(lead_in_m + spec["pull_end_cm"] / 100, abs=0.006)
         else:  # 70 cm asked: the whole arm, never past the shoulder
             assert covered == pytest.approx(lead_in_m + min(0.70, arm_m), abs=0.006)
     assert seen >= 3

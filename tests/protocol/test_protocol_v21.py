@@ -312,3 +312,20 @@ def test_a_v2_protocol_upgrades_to_v21_planning_the_same(tmp_path: Path) -> None
         )
         assert a.pop("protocol_sha256") != b.pop("protocol_sha256")  # the format is content
         assert a == b
+
+
+def _v21_examples() -> list[str]:
+    guide = (Path(__file__).resolve().parents[2] / "docs" / "protocols.md").read_text()
+    section = guide.split("## Format `trialrunner.protocol/2.1`")[1].split("\n## ")[0]
+    return [block.split("```")[0] for block in section.split("```yaml\n")[1:]]
+
+
+@pytest.mark.parametrize("example", _v21_examples())
+def test_every_v21_example_in_the_guide_checks_and_plans(tmp_path: Path, example: str) -> None:
+    loaded = _load(example, tmp_path)
+    for n in (1, 2):
+        assert plan_session(loaded.protocol, "SIM01", n, 0).trials
+
+
+def test_the_guide_has_the_v21_examples() -> None:
+    assert len(_v21_examples()) == 5

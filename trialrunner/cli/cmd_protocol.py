@@ -32,7 +32,13 @@ from trialrunner.inputs.loader import (
 from trialrunner.inputs.participant import MAX_NUMBER, Participant, simulated_participant
 from trialrunner.inputs.protocol.design import StoppingRule
 from trialrunner.inputs.protocol.model import FORMAT_21, Protocol
-from trialrunner.inputs.protocol.plan import Plan, PlanError, plan_session, session_count
+from trialrunner.inputs.protocol.plan import (
+    Plan,
+    PlanError,
+    PlannedTrial,
+    plan_session,
+    session_count,
+)
 from trialrunner.inputs.schema import MODELS, schema_text
 from trialrunner.inputs.simulable import sim_notes
 from trialrunner.inputs.upgrade import upgrade
@@ -352,7 +358,9 @@ def _print_v2(console: Console, plan: Plan, protocol: Protocol) -> None:
         console.print(f"  block {t.block}: task {t.task}{asked}{words}")
     for t in plan.trials:
         if t.factors:
-            values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+            resolved = dict(t.from_participant)  # participant.<name>: show the number too
+            values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else
+                               f"{k}={v} ({_resolved(t, k):g})" if k in resolved else f"{k}={v}"
                                for k, v in t.factors.items())  # fmt: skip
             console.print(f"  #{t.index}: {values}")
     for step in plan.steps:
@@ -362,6 +370,15 @@ def _print_v2(console: Console, plan: Plan, protocol: Protocol) -> None:
         console.print(f"  before #{step.before}: {step.kind} {step.id} ({what})")
     for rule in protocol.stopping_rules:
         console.print(f"  stopping rule {rule.id}: {rule_text(rule)}")
+
+
+def _resolved(t: PlannedTrial, name: str) -> float:
+    value = getattr(t, name, None)
+    if name in ("d_desired_cm", "kp", "kd"):
+        value = getattr(t.controller, name)
+    elif name == "speed_cm_s":
+        value = t.controller.step_along_arm_cm * t.controller.rate_hz
+    return float(value) if isinstance(value, int | float) else float("nan")
 
 
 def run_schema(args: argparse.Namespace) -> int:
