@@ -31,7 +31,7 @@ from trialrunner.inputs.bounds import Paragraph, Text
 from trialrunner.inputs.files import read_text
 from trialrunner.inputs.protocol.model import FieldErrors, Slug
 from trialrunner.inputs.protocol.validate import validate_document
-from trialrunner.inputs.strict import Strict
+from trialrunner.inputs.strict import Listed, Strict
 from trialrunner.inputs.yamlio import YamlDocument, load_yaml
 
 SWEEP_FORMAT = "trialrunner.sweep/1"
@@ -63,8 +63,11 @@ class Axis(Strict):
         None, min_length=1, max_length=1000,
         description="Levels as multiples of the default value (0.75, 1.25: ±25 %).",
     )  # fmt: skip
-    range: tuple[StrictInt | StrictFloat, StrictInt | StrictFloat] | None = Field(
-        None, description="[low, high]: steps levels in a grid, uniform draws in a random design."
+    range: Annotated[tuple[StrictInt | StrictFloat, StrictInt | StrictFloat], Listed] | None = (
+        Field(
+            None,
+            description="[low, high]: steps levels in a grid, uniform draws in a random design.",
+        )
     )
     steps: int | None = Field(
         None, ge=2, le=10_000, description="Grid only: evenly spaced levels across range."
