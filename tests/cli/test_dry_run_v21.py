@@ -170,3 +170,12 @@ def test_plan_shows_the_task_measures_and_stopping_rules(tmp_path: Path, capsys:
     assert (
         rule["id"] == "three-done" and rule["threshold"] == 3 and "end the session" in rule["text"]
     )
+
+
+def test_a_participant_without_the_measurement_cannot_be_planned(capsys: Capture) -> None:
+    code = main(["protocol", "plan", str(PROTOCOLS / "haptic-pulls.yaml"), "--participant",
+                 "P01", "--participants", str(REPO / "participants"), "--seed", "0"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "participant P01 has no forearm_length_cm in the registry" in err
+    assert "P01.yaml in the registry folder" in err

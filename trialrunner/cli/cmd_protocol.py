@@ -34,7 +34,6 @@ from trialrunner.inputs.protocol.design import StoppingRule
 from trialrunner.inputs.protocol.model import FORMAT_21, Protocol
 from trialrunner.inputs.protocol.plan import (
     Plan,
-    PlanError,
     PlannedTrial,
     plan_session,
     session_count,
@@ -209,11 +208,10 @@ def run_plan(args: argparse.Namespace) -> int:
     participant = _participant(args)
     chosen = args.seed is None
     seed: int = secrets.randbelow(2**31) if chosen else args.seed
-    try:
-        plan = plan_session(loaded.protocol, participant.id, participant.number, seed,
-                            args.session, measurements=participant.values())  # fmt: skip
-    except PlanError as exc:
-        raise InputError([Problem("--session", 0, 0, "", str(exc))]) from None
+    # A session the design lacks, or a measurement the participant lacks: PlanError,
+    # an InputError (exit 2) that says which.
+    plan = plan_session(loaded.protocol, participant.id, participant.number, seed,
+                        args.session, measurements=participant.values())  # fmt: skip
     _warn_consent(participant, loaded)
     if chosen:
         sys.stderr.write(f"seed {seed} chosen at random: pass --seed {seed} to plan the same\n")

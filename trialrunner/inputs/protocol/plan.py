@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from trialrunner.errors import InputError
+from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.participant import SIM_ID_PATTERN, simulated_participant
 from trialrunner.inputs.protocol.design import Group
 from trialrunner.inputs.protocol.factors import CONTROLLER_PARAMETERS, PARAMETERS, Level
@@ -391,15 +391,15 @@ class PlanError(InputError, ValueError):
     """A plan that cannot be made (e.g. a session number the design does not have, or a
     participant without a measurement the protocol uses): exit 2, like bad input."""
 
-    def __init__(self, message: str) -> None:
-        super().__init__(message)
+    def __init__(self, message: str, where: str = "") -> None:
+        super().__init__([Problem(where, 0, 0, "", message)])
 
 
 def _design_session(protocol: Protocol, session: int, number: int) -> int:
     """Which of ``design.sessions`` is this participant's ``session``-th (1-based)."""
     if not 1 <= session <= session_count(protocol):
         raise PlanError(f"session {session}: the protocol has {session_count(protocol)} "
-                        "session(s)")  # fmt: skip
+                        "session(s)", "--session")  # fmt: skip
     if protocol.design.session_order.mode == "latin_square":
         return int(_latin_order(list(range(1, session_count(protocol) + 1)), number)[session - 1])
     return session
@@ -536,7 +536,7 @@ def _resolve(ctx: _Context, values: dict[str, Level]) -> Resolved:
         if field_name not in have:
             raise PlanError(f"{name}: {v}: participant {ctx.participant} has no "
                             f"{field_name} in the registry; measure it and add it to "
-                            f"participants/{ctx.participant}.yaml")  # fmt: skip
+                            f"{ctx.participant}.yaml in the registry folder")  # fmt: skip
         value = have[field_name]
         param = PARAMETERS[name]
         problem = param.check(value)
