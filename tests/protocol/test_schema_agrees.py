@@ -85,7 +85,26 @@ INVALID = {
     "tilt-without-amplitude": f"blocks:\n  - {BLOCK}, motion: {{profile: random_tilt}}}}\n",
     "v2-field-in-v1": f"blocks:\n  - {BLOCK}, task: wiping}}\n",
 }
-INVALID_HEADS = {"v2-field-in-v1": HEAD.replace("/2.1", "/1")}
+INVALID["v21-levels-in-v2"] = (
+    f"variables: {{e: {{description: e, levels: [a]}}}}\nblocks:\n  - {BLOCK}}}\n"
+)
+INVALID["v21-units-in-v2"] = (
+    "design: {block_order: {mode: latin_square, units: [[a], [b]]}}\n"
+    f"blocks:\n  - {BLOCK}}}\n  - {BLOCK.replace('id: a', 'id: b')}}}\n"
+)
+INVALID["v21-question-in-v2"] = (
+    f"blocks:\n  - {BLOCK}, outcome_question: {{prompt: P, answers: [{{key: a, outcome: x, "
+    "label: x, success: true}, {key: b, outcome: y, label: y}]}}\n"
+)
+INVALID["v21-model-in-v2"] = (
+    f"measures: {{c: {LIKERT}, simulation: {{mean: 3}}}}}}\nblocks:\n  - {BLOCK}}}\n"
+)
+VALID["v2-plain"] = VALID["plain"]
+INVALID_HEADS = {
+    "v2-field-in-v1": HEAD.replace("/2.1", "/1"),
+    "v2-plain": HEAD.replace("/2.1", "/2"),
+}
+INVALID_HEADS.update({k: HEAD.replace("/2.1", "/2") for k in INVALID if k.startswith("v21-")})
 
 # What check refuses and no JSON Schema can say, each with the reason.
 CHECK_ONLY = {

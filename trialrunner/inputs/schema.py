@@ -39,6 +39,7 @@ from trialrunner.inputs.participant import PARTICIPANT_FORMAT, PARTICIPANT_VALUE
 from trialrunner.inputs.protocol.factors import PARAMETERS, Parameter, unit_of
 from trialrunner.inputs.protocol.model import (
     FORMAT,
+    FORMAT_2,
     FORMAT_21,
     PARTICIPANT_PREFIX,
     REPETITIONS_COLUMN,
@@ -72,7 +73,7 @@ def json_schema(kind: Kind = "protocol") -> Schema:
     schema = _closed_keys(schema)
     if kind == "protocol":
         _protocol_rules(schema["$defs"])
-        schema["allOf"] = [_v1_rules()]
+        schema["allOf"] = [_v1_rules(), _v2_rules()]
     return {"$schema": DIALECT, "title": TITLES[kind], **_without_title(schema)}
 
 
@@ -212,6 +213,21 @@ def _v1_rules() -> Schema:
         "if": {"required": ["format"], "properties": {"format": {"const": FORMAT}}},
         "then": {"properties": {**{f: False for f in V2_TOP_FIELDS},
                                 "blocks": {"items": block}}},
+    }  # fmt: skip
+
+
+def _v2_rules() -> Schema:
+    """Format /2: none of the fields /2.1 adds."""
+    no: Schema = {"properties": {"simulation": False}}
+    return {
+        "if": {"required": ["format"], "properties": {"format": {"const": FORMAT_2}}},
+        "then": {"properties": {
+            "blocks": {"items": {"properties": {"outcome_question": False}}},
+            "variables": {"additionalProperties": {"properties": {"levels": False}}},
+            "measures": {"additionalProperties": no, "patternProperties": {".*": no}},
+            "design": {"properties": {"session_order": False,
+                                      "block_order": {"properties": {"units": False}}}},
+        }},
     }  # fmt: skip
 
 

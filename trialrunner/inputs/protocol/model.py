@@ -851,7 +851,7 @@ V2_TOP_FIELDS = ("variables", "motions", "measures", "after_session", "design",
 V2_BLOCK_FIELDS = ("task", "factors", "conditions", "conditions_file", "after_trial",
                    "after_block")  # fmt: skip
 V2_QUESTION_FIELDS = ("from_simulation",)
-_UPGRADE_HINT = "a format /2 field: write 'format: trialrunner.protocol/2' (or run " \
+_UPGRADE_HINT = "a format /2 field: write 'format: trialrunner.protocol/2.1' (or run " \
     "'trialrunner protocol upgrade FILE')"  # fmt: skip
 
 
