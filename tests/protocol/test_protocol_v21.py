@@ -329,3 +329,22 @@ def test_every_v21_example_in_the_guide_checks_and_plans(tmp_path: Path, example
 
 def test_the_guide_has_the_v21_examples() -> None:
     assert len(_v21_examples()) == 5
+
+
+def test_a_response_model_names_factors_and_levels_that_exist(tmp_path: Path) -> None:
+    body = f"""variables: {{pace: {{description: p, in_simulation: ignore, levels: [slow, fast]}}}}
+measures:
+  c:
+    type: likert
+    prompt: "C?"
+    points: 7
+    anchors: [{{point: 1, label: a}}, {{point: 7, label: b}}]
+    simulation: {{mean: 3, slopes: {{d_desird_cm: 1}}, levels: {{pace: {{fsat: -1}}}}}}
+blocks:
+  - {{id: a, {TRIAL[1:-1]}, after_trial: [c]}}
+"""
+    found = _problems(body, tmp_path)
+    assert any("measures.c.simulation.slopes.d_desird_cm" in f and "not a numeric trial "
+               "parameter" in f for f in found), found  # fmt: skip
+    assert any("measures.c.simulation.levels.pace.fsat" in f and "'fsat' is not a level of "
+               "'pace': fast, slow" in f for f in found), found  # fmt: skip

@@ -908,6 +908,7 @@ def _v21_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
             elif places != list(range(places[0], places[0] + len(unit))):
                 items.append((at, "write its blocks next to each other (a unit moves as one "
                               "piece), or make them two units"))  # fmt: skip
+    items += _response_model_problems(p)
     if p.design.session_order.mode != "listed" and len(p.design.sessions) < 2:
         items.append((("design", "session_order", "mode"),
                       "ordering sessions needs at least two design.sessions"))  # fmt: skip
@@ -926,6 +927,40 @@ def _v21_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
                               f"outcome {a.outcome!r} is {'' if first[0] else 'not '}a success "
                               f"in {first[1]}; an outcome word means the same in every "
                               "question"))  # fmt: skip
+    return items
+
+
+def _response_model_problems(p: Protocol) -> list[tuple[FieldPath, str]]:
+    """A response model names factors that exist: a misspelt one would add nothing."""
+    items: list[tuple[FieldPath, str]] = []
+    numeric = [n for n, par in PARAMETERS.items() if par.kind == "number"]
+    for name, m in p.measures.items():
+        model = getattr(m, "simulation", None)
+        if model is None:
+            continue
+        at: FieldPath = ("measures", name, "simulation")
+        for f in model.slopes:
+            if f not in numeric and f not in p.variables:
+                items.append(((*at, "slopes", f), f"{f!r} is not a numeric trial parameter "
+                              f"({', '.join(numeric)}) or a declared variable"))  # fmt: skip
+        for f, offsets in model.levels.items():
+            if f in p.variables:
+                levels = p.variables[f].levels
+                known = None if levels is None else {str(v) for v in levels}
+            elif f in PARAMETERS and PARAMETERS[f].kind != "number":
+                known = set(PARAMETERS[f].choices) or None
+            else:
+                items.append(
+                    (
+                        (*at, "levels", f),
+                        f"{f!r} is not a named factor (a declared "
+                        "variable, method, garment, clothing, motion, limb or side)",
+                    )
+                )
+                continue
+            items += [((*at, "levels", f, k), f"{k!r} is not a level of {f!r}: "
+                       f"{', '.join(sorted(known))}") for k in offsets
+                      if known is not None and k not in known]  # fmt: skip
     return items
 
 
