@@ -3,7 +3,10 @@
 The output is a contract scripts rely on (issue 2): ``check`` prints one ``OK`` line
 per valid file, and per problem ``FILE:LINE:COL: field.path: message`` on stderr with
 exit 2; ``plan --json`` prints exactly ``protocol_sha256``, ``seed``, ``participant``
-and ``trials`` (each with the keys of ``PlannedTrial.summary()``).
+and ``trials`` (each with the keys of ``PlannedTrial.summary()``); format /2 adds
+``session``, ``group``, ``block_order``, ``steps``, ``stopping_rules`` and per trial
+``task`` and ``after_trial`` (/2.1: ``vocabulary``, ``pull_end_cm``, and
+``design_session`` when sessions are ordered). Notes (not errors) go to stderr.
 """
 
 from __future__ import annotations

@@ -1,10 +1,15 @@
-"""The protocol language (formats ``trialrunner.protocol/1`` and ``/2``) as pydantic models.
+"""The protocol language (formats ``trialrunner.protocol/1``, ``/2`` and ``/2.1``).
 
 Format ``/2`` is ``/1`` plus factors and conditions over any trial parameter
 (``factors.py``), participant measures (``measures.py``), steps that are not trials
 (instructions, breaks, questionnaires), the study design and stopping rules
 (``design.py``), and the simulator's answers in the protocol's outcome vocabulary.
-A ``/1`` file is read unchanged, and ``/2`` fields are refused in it.
+Format ``/2.1`` adds groups of blocks counterbalanced as units and the order of
+sessions (``design.py``), an outcome question per block, declared levels of
+variables, a ``repetitions`` column in conditions, participant measurements as
+values (``participant.forearm_length_cm``) and response models for simulated
+answers. Older files are read unchanged (and hash as before); a newer format's
+fields are refused in them with the format to write. No value is ever coerced.
 
 A protocol says *what* is done in a study: blocks of trials, their conditions and
 order, and the controller, safety and sensor-model parameters. Lengths are in cm

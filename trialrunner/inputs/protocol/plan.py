@@ -4,8 +4,11 @@ Format ``/2`` adds, per trial block, the rows of its factors and conditions (eac
 planned cell of methods × heights × repetitions runs every row), the group's fixed
 parameters, the session's blocks in the design's block order, and the steps that are
 not trials (instructions, breaks, questionnaires, measures after a block or the
-session), each placed before the trial it precedes. A ``/1`` protocol plans exactly
-as before: no rows, no steps, the same random draws.
+session), each placed before the trial it precedes. Format ``/2.1`` adds units of
+blocks permuted together, the design session a participant's session n runs, rows
+repeated as their ``repetitions`` column says, participant measurements resolved
+into trial parameters, and each trial's outcome question. A ``/1`` protocol plans
+exactly as before: no rows, no steps, the same random draws; a ``/2`` one too.
 
 The plan carries its seed and the SHA-256 of the protocol's canonical content, so a
 session can be re-planned later (on resume, in analysis) and checked for identity.
