@@ -348,3 +348,16 @@ blocks:
                "parameter" in f for f in found), found  # fmt: skip
     assert any("measures.c.simulation.levels.pace.fsat" in f and "'fsat' is not a level of "
                "'pace': fast, slow" in f for f in found), found  # fmt: skip
+
+
+def test_check_notes_a_v1_file_whose_words_a_dry_run_cannot_give(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from trialrunner.cli import main
+
+    path = tmp_path / "old.yaml"
+    path.write_text(V1_OWN_WORDS)
+    assert main(["protocol", "check", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert "note:" in err and "success, caught, missed is no answer" in err
+    assert "outcome_question.from_simulation" in err

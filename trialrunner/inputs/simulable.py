@@ -54,10 +54,18 @@ def sim_notes(loaded: LoadedProtocol) -> list[str]:
     """What ``protocol check`` says (a note, not an error) about a protocol the
     simulator cannot dry-run: each refusal a dry run would give, in one line."""
     problems = sim_problems(loaded)
+    p = loaded.protocol
+    unmapped = [r for r in PHYSICAL_RESULTS if p.outcome_question.simulated(r) is None]
+    if p.format == FORMAT and unmapped:  # /1 cannot map: its dry runs use the simulator's words
+        return [f"note: {loaded.path}: a dry run records the simulator's results "
+                f"({', '.join(PHYSICAL_RESULTS)}), and {', '.join(unmapped)} is no answer of "
+                "this protocol's, so simulated trials do not count as they would; "
+                "'trialrunner protocol upgrade' it and map them in "
+                "outcome_question.from_simulation"]  # fmt: skip
     if not problems:
         return []
     head = f"note: {loaded.path}: checked and plannable, but a dry run cannot simulate it:"
-    return [head, *(f"  {p.line}:{p.col}: {p.path}: {p.message}" for p in problems)]
+    return [head, *(f"  {x.line}:{x.col}: {x.path}: {x.message}" for x in problems)]
 
 
 Refuse = Callable[[FieldPath, str], None]
