@@ -361,3 +361,10 @@ def test_check_notes_a_v1_file_whose_words_a_dry_run_cannot_give(
     err = capsys.readouterr().err
     assert "note:" in err and "success, caught, missed is no answer" in err
     assert "outcome_question.from_simulation" in err
+
+
+def test_a_whole_number_with_a_decimal_point_is_still_that_number(tmp_path: Path) -> None:
+    body = f"blocks:\n  - {{id: a, {TRIAL[1:-1]}, repetitions: 2.0}}\n"
+    assert len(plan_session(_load(body, tmp_path).protocol, "SIM01", 1, 0).trials) == 2
+    found = _problems(body.replace("2.0", "2.5"), tmp_path)
+    assert any("2.5 has a fractional part" in f for f in found), found

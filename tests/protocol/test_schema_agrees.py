@@ -40,6 +40,7 @@ VALID = {
     f"blocks:\n  - {BLOCK}}}\n  - {BLOCK.replace('id: a', 'id: b')}}}\n"
     f"  - {BLOCK.replace('id: a', 'id: c')}}}\n",
     "likert": f"measures: {{c: {LIKERT}}}}}\nblocks:\n  - {BLOCK}, after_trial: [c]}}\n",
+    "whole-float": f"blocks:\n  - {BLOCK}, repetitions: 2.0}}\n",
     "rule": f"stopping_rules: [{{id: r, scope: block, count: {{stop_reason: force_limit}}, "
     f"threshold: 2}}]\nblocks:\n  - {BLOCK}}}\n",
 }
