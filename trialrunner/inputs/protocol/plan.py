@@ -344,7 +344,7 @@ def plan_session(
     design_session = _design_session(protocol, session, number)
     blocks = _session_blocks(protocol, design_session, number, seed, session)
     if re.fullmatch(SIM_ID_PATTERN, participant):
-        measurements = simulated_participant(participant).values()
+        measurements = _simulated_values(participant)
     trials: list[PlannedTrial] = []
     steps: list[PlannedStep] = []
     for block in blocks:
@@ -388,6 +388,13 @@ def plan_session(
         steps=tuple(steps),
         design_session=design_session if protocol.design.session_order.mode != "listed" else 0,
     )
+
+
+def _simulated_values(pid: str) -> dict[str, float]:
+    try:
+        return simulated_participant(pid).values()
+    except InputError:  # SIM00: no such simulated participant, so no measurements
+        return {}
 
 
 class PlanError(InputError, ValueError):
