@@ -89,6 +89,9 @@ def test_by_tables_use_the_outcome_words_and_sort_numbers_as_numbers(
     assert set().union(*(r["outcome_counts"] for r in rows)) <= {"success", "caught", "missed"}
     # the response model: 1 + 0.4 per cm, no noise: 3, 5, 7
     assert [r["measures"]["comfort"] for r in rows] == [3.0, 5.0, 7.0]
+    assert main(["summarize", str(ruled), "--by", "vocabulary", "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)["by"]["rows"]
+    assert row["vocabulary"] == "outcome_question" and row["attempts_n"] == 3
     assert main(["summarize", str(ruled), "--by", "d_desired_cm"]) == 0
     out = capsys.readouterr().out
     assert "outcomes" in out and out.index("│ 5 ") < out.index("│ 10 ") < out.index("│ 15 ")

@@ -2,7 +2,8 @@
 
 ``by_factors(doc, names)`` groups the summary's final attempts (of kind ``trial``)
 by the values of the named factors (each trial's spec carries them; ``method``,
-``start_height_cm``, ``condition``, ``block``, ``group`` and ``session_number``
+``start_height_cm``, ``condition``, ``block``, ``group``, ``session_number`` and
+``vocabulary`` (which outcome question, format /2.1)
 always work) and gives, per cell: attempts, successes (the protocol's success
 answers), force stops, contacts, capacitive tracking error, and the mean of every
 numeric measure answered after those trials (and after a block whose trials all
@@ -25,7 +26,8 @@ from trialrunner.analysis.sessions import read_session
 from trialrunner.inputs.protocol.measures import NASA_TLX_SUBSCALES
 
 Entry = dict[str, Any]
-BUILT_IN = ("method", "start_height_cm", "condition", "block", "group", "session_number")
+BUILT_IN = ("method", "start_height_cm", "condition", "block", "group", "session_number",
+            "vocabulary")  # fmt: skip
 MEASURE_COLUMNS = ("participant", "session", "session_number", "step", "block", "index",
                    "attempt", "measure", "item", "item_type", "value", "answered_by")  # fmt: skip
 TLX_ITEMS = {s for s, *_ in NASA_TLX_SUBSCALES}
