@@ -65,12 +65,16 @@ class SessionFolder:
         except (OSError, InputError):
             return None
 
+    def protocol(self) -> Protocol | None:
+        """The session's protocol copy, validated (None when it is missing or unreadable)."""
+        return self._protocol()
+
     def success_outcomes(self) -> frozenset[str]:
         """Outcomes the session's protocol counts as success (its copy in the folder)."""
         protocol = self._protocol()
         if protocol is None:
             return frozenset({"success"})
-        return frozenset(a.outcome for a in protocol.outcome_question.answers if a.success)
+        return protocol.success_outcomes()  # every block's question (format /2.1)
 
     def protocol_info(self) -> dict[str, str | None]:
         """Which protocol the session ran: study id, version, title and hash (from the

@@ -3,7 +3,10 @@
 The output is a contract scripts rely on (issue 2): ``check`` prints one ``OK`` line
 per valid file, and per problem ``FILE:LINE:COL: field.path: message`` on stderr with
 exit 2; ``plan --json`` prints exactly ``protocol_sha256``, ``seed``, ``participant``
-and ``trials`` (each with the keys of ``PlannedTrial.summary()``).
+and ``trials`` (each with the keys of ``PlannedTrial.summary()``); format /2 adds
+``session``, ``group``, ``block_order``, ``steps``, ``stopping_rules`` and per trial
+``task`` and ``after_trial`` (/2.1: ``vocabulary``, ``pull_end_cm``, and
+``design_session`` when sessions are ordered). Notes (not errors) go to stderr.
 """
 
 from __future__ import annotations
@@ -30,9 +33,17 @@ from trialrunner.inputs.loader import (
     resolve_participant,
 )
 from trialrunner.inputs.participant import MAX_NUMBER, Participant, simulated_participant
-from trialrunner.inputs.protocol.plan import Plan, PlanError, plan_session
+from trialrunner.inputs.protocol.design import StoppingRule
+from trialrunner.inputs.protocol.model import FORMAT_21, Protocol
+from trialrunner.inputs.protocol.plan import (
+    Plan,
+    PlannedTrial,
+    plan_session,
+    session_count,
+)
 from trialrunner.inputs.schema import MODELS, schema_text
-from trialrunner.inputs.upgrade import upgrade_text
+from trialrunner.inputs.simulable import sim_notes
+from trialrunner.inputs.upgrade import upgrade
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 MAX_SEED = 2**63 - 1
@@ -110,12 +121,14 @@ def register(subparsers: Any) -> None:
 
     upgrade = sub.add_parser(
         "upgrade",
-        help="rewrite a format /1 protocol as /2 (checked to plan identically)",
-        description="Print FILE as a trialrunner.protocol/2 file (comments and layout kept), "
-        "after checking that it plans exactly the same trials for participants 1-6 and "
-        "three seeds. With --write, replace FILE instead.",
+        help="rewrite a format /1 or /2 protocol as /2.1 (checked to plan identically)",
+        description="Print FILE as a trialrunner.protocol/2.1 file (comments and layout "
+        "kept; a comment on the format line is dropped, and comments naming the old format "
+        "name the new one), after checking that it plans exactly the same trials for "
+        "participants 1-6 and three seeds. Notes on stderr say what the file still needs "
+        "before a dry run can simulate it. With --write, replace FILE instead.",
     )
-    upgrade.add_argument("file", type=Path, metavar="FILE", help="a format /1 protocol")
+    upgrade.add_argument("file", type=Path, metavar="FILE", help="a format /1 or /2 protocol")
     upgrade.add_argument("--write", action="store_true", help="replace FILE with the result")
     upgrade.set_defaults(func=run_upgrade)
 
@@ -177,6 +190,8 @@ def run_check(args: argparse.Namespace) -> int:
         if not rig_failed:
             fits = f", fits rig {rig.rig.id}" if rig is not None else ""
             print(f"OK {path}: {_describe(loaded)}{fits}")
+            for line in sim_notes(loaded):  # not an error: the protocol is valid
+                sys.stderr.write(line + "\n")
     if problems:
         report_input_error(InputError(problems))
         return EXIT_BAD_INPUT
@@ -196,11 +211,16 @@ def _expand(paths: list[Path]) -> list[Path]:
 
 def _describe(loaded: LoadedProtocol) -> str:
     study = loaded.protocol.study
-    plan = plan_session(loaded.protocol, "SIM01", 1, 0)  # counts do not depend on who
-    analysed = sum(t.recorded for t in plan.trials)
-    steps = f", {_plural(len(plan.steps), 'step')}" if plan.steps else ""
+    n = session_count(loaded.protocol)
+    # Counts do not depend on who (participant values change lengths, not counts).
+    plans = [plan_session(loaded.protocol, "SIM01", 1, 0, s) for s in range(1, n + 1)]
+    merged = Plan("", 0, "", 1, tuple(t for p in plans for t in p.trials))
+    analysed = sum(t.recorded for t in merged.trials)
+    n_steps = sum(len(p.steps) for p in plans)
+    steps = f", {_plural(n_steps, 'step')}" if n_steps else ""
+    over = f" over {n} sessions" if n > 1 else ""
     return (
-        f"{study.id} {study.version}, {len(plan.trials)} planned ({_counts(plan)}; "
+        f"{study.id} {study.version}, {len(merged.trials)} planned{over} ({_counts(merged)}; "
         f"{analysed} analysed){steps}, sha256 {loaded.sha256[:12]}"
     )
 
@@ -223,22 +243,21 @@ def run_plan(args: argparse.Namespace) -> int:
     participant = _participant(args)
     chosen = args.seed is None
     seed: int = secrets.randbelow(2**31) if chosen else args.seed
-    try:
-        plan = plan_session(loaded.protocol, participant.id, participant.number, seed,
-                            args.session)  # fmt: skip
-    except PlanError as exc:
-        raise InputError([Problem("--session", 0, 0, "", str(exc))]) from None
+    # A session the design lacks, or a measurement the participant lacks: PlanError,
+    # an InputError (exit 2) that says which.
+    plan = plan_session(loaded.protocol, participant.id, participant.number, seed,
+                        args.session, measurements=participant.values())  # fmt: skip
     _warn_consent(participant, loaded)
     if chosen:
         sys.stderr.write(f"seed {seed} chosen at random: pass --seed {seed} to plan the same\n")
     if args.json:
-        print(json.dumps(plan_json(plan), indent=2))
+        print(json.dumps(plan_json(plan, loaded.protocol), indent=2))
     else:
         _print_plan(plan, loaded, participant)
     return EXIT_OK
 
 
-def plan_json(plan: Plan) -> dict[str, Any]:
+def plan_json(plan: Plan, protocol: Protocol | None = None) -> dict[str, Any]:
     """Exactly the documented keys of ``protocol plan --json``."""
     d: dict[str, Any] = {
         "protocol_sha256": plan.protocol_sha256,
@@ -246,15 +265,40 @@ def plan_json(plan: Plan) -> dict[str, Any]:
         "participant": plan.participant,
         "trials": [t.summary() for t in plan.trials],
     }
-    if plan.v2:  # format /2 adds the session, group, block order and steps
+    if plan.v2:  # format /2 adds the session, group, block order, steps, and what runs
         full = plan.to_json()
         d.update({k: full[k] for k in ("session", "group", "block_order", "steps")})
+        for row, t in zip(d["trials"], plan.trials, strict=True):
+            row.update(task=t.task, after_trial=list(t.after_trial))
+            if t.v21:
+                row.update(vocabulary=t.vocabulary, pull_end_cm=t.pull_end_cm)
+        if protocol is not None:
+            d["stopping_rules"] = [
+                {**r.model_dump(mode="json"), "text": rule_text(r)} for r in protocol.stopping_rules
+            ]
+        if "design_session" in full:
+            d["design_session"] = full["design_session"]
     return d
+
+
+def rule_text(rule: StoppingRule) -> str:
+    """A stopping rule in words, as the plan and the summary print it."""
+    c = rule.count
+    what = (f"attempts with stop reason {c.stop_reason}" if c.stop_reason is not None
+            else f"attempts answered {' or '.join(c.outcome)}" if c.outcome
+            else "attempts that are not a success")  # fmt: skip
+    run = " in a row" if rule.consecutive else ""
+    watched = ", ".join(rule.blocks) if rule.blocks else "every trial block"
+    end = "skip the rest of the block" if rule.scope == "block" else "end the session"
+    return f"{rule.threshold} {what}{run} ({watched}) {end}"
 
 
 def run_upgrade(args: argparse.Namespace) -> int:
     loaded = load_protocol(args.file)
-    text = upgrade_text(loaded)
+    done = upgrade(loaded)
+    text = done.text
+    for note in done.notes:  # what the author must add before the file dry-runs
+        sys.stderr.write(f"note: {note}\n")
     if not args.write:
         sys.stdout.write(text)
         return EXIT_OK
@@ -265,7 +309,7 @@ def run_upgrade(args: argparse.Namespace) -> int:
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise InputError([Problem(str(args.file), 0, 0, "", f"cannot write: {exc}")]) from None
-    sys.stderr.write(f"upgraded {args.file} to {loaded.protocol.format[:-1]}2; plans unchanged\n")
+    sys.stderr.write(f"upgraded {args.file} to {FORMAT_21}; plans unchanged\n")
     return EXIT_OK
 
 
@@ -323,18 +367,33 @@ def _print_plan(plan: Plan, loaded: LoadedProtocol, participant: Participant) ->
         table.add_row(*row, end_section=last_of_block)
     console.print(table)
     if plan.v2:
-        _print_v2(console, plan)
+        _print_v2(console, plan, loaded.protocol)
     analysed = sum(t.recorded for t in plan.trials)
     console.print(f"{len(plan.trials)} planned: {_counts(plan)}; {analysed} analysed")
 
 
-def _print_v2(console: Console, plan: Plan) -> None:
-    """Format /2: the session, group, each trial's factors and the steps between trials."""
+def _print_v2(console: Console, plan: Plan, protocol: Protocol) -> None:
+    """Format /2: the session, group, each block's task and measures, each trial's
+    factors, the steps between trials and the stopping rules."""
     group = f", group {plan.group}" if plan.group else ""
-    console.print(f"session {plan.session}{group}; blocks in order: {', '.join(plan.block_order)}")
+    which = f" (design session {plan.design_session})" if plan.design_session else ""
+    console.print(f"session {plan.session}{which}{group}; blocks in order: "
+                  f"{', '.join(plan.block_order)}")  # fmt: skip
+    seen: set[str] = set()
+    for t in plan.trials:
+        if t.block in seen or t.kind == "calibration":
+            continue
+        seen.add(t.block)
+        asked = f"; after each trial: {', '.join(t.after_trial)}" if t.after_trial else ""
+        words = (
+            f"; outcomes: {t.vocabulary}" if t.v21 and t.vocabulary != "outcome_question" else ""
+        )
+        console.print(f"  block {t.block}: task {t.task}{asked}{words}")
     for t in plan.trials:
         if t.factors:
-            values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+            resolved = dict(t.from_participant)  # participant.<name>: show the number too
+            values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else
+                               f"{k}={v} ({_resolved(t, k):g})" if k in resolved else f"{k}={v}"
                                for k, v in t.factors.items())  # fmt: skip
             console.print(f"  #{t.index}: {values}")
     for step in plan.steps:
@@ -342,6 +401,17 @@ def _print_v2(console: Console, plan: Plan) -> None:
         if step.kind == "break":
             what = f"{step.duration_s:g} s"
         console.print(f"  before #{step.before}: {step.kind} {step.id} ({what})")
+    for rule in protocol.stopping_rules:
+        console.print(f"  stopping rule {rule.id}: {rule_text(rule)}")
+
+
+def _resolved(t: PlannedTrial, name: str) -> float:
+    value = getattr(t, name, None)
+    if name in ("d_desired_cm", "kp", "kd"):
+        value = getattr(t.controller, name)
+    elif name == "speed_cm_s":
+        value = t.controller.step_along_arm_cm * t.controller.rate_hz
+    return float(value) if isinstance(value, int | float) else float("nan")
 
 
 def run_schema(args: argparse.Namespace) -> int:

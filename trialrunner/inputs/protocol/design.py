@@ -17,19 +17,16 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, model_validator
+from pydantic import Field, StrictBool, model_validator
 
 from trialrunner.inputs.bounds import Paragraph, TextBound
+from trialrunner.inputs.protocol.factors import LevelValue
+from trialrunner.inputs.strict import Strict
 
 SlugKey = Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_-]*$", max_length=64)]
-Scalar = float | str
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class BlockOrder(_Strict):
+class BlockOrder(Strict):
     mode: Literal["listed", "latin_square", "randomized"] = Field(
         "listed",
         description="listed: as written; latin_square: a balanced Latin square row by "
@@ -37,25 +34,44 @@ class BlockOrder(_Strict):
     )
     blocks: list[SlugKey] = Field(
         default_factory=list,
-        description="The blocks whose order this sets (default: every block of the session).",
+        description="The blocks whose places are permuted (at least two; the others keep "
+        "their places).",
+    )
+    units: list[Annotated[list[SlugKey], Field(min_length=1)]] = Field(
+        default_factory=list,
+        description="/2.1: instead of `blocks`, groups of blocks that move as a unit (a "
+        "unit's practice, trials, rests and questionnaires stay together, in their "
+        "written order); each unit's blocks are written next to each other.",
+    )
+
+    def unit_list(self) -> list[list[str]]:
+        """What is permuted: the units, or each named block on its own."""
+        return [list(u) for u in self.units] if self.units else [[b] for b in self.blocks]
+
+
+class SessionOrder(Strict):
+    mode: Literal["listed", "latin_square"] = Field(
+        "listed",
+        description="/2.1: listed: a participant's session n runs the n-th of `sessions`; "
+        "latin_square: a balanced Latin square row by participant number says which.",
     )
 
 
-class Group(_Strict):
+class Group(Strict):
     id: SlugKey = Field(description="Group name, recorded with every trial.")
     description: Paragraph = Field("", description="What differs.")
-    sets: dict[str, Scalar] = Field(
+    sets: dict[str, LevelValue] = Field(
         default_factory=dict,
         description="Trial parameters fixed for this group's members, e.g. {side: left}.",
     )
 
 
-class SessionSpec(_Strict):
+class SessionSpec(Strict):
     blocks: list[SlugKey] = Field(min_length=1, description="Block ids this session runs.")
     title: Annotated[str, TextBound(0, 200)] = Field("", description="Shown at the start.")
 
 
-class Design(_Strict):
+class Design(Strict):
     block_order: BlockOrder = Field(
         default_factory=BlockOrder, description="Order of the blocks within a session."
     )
@@ -67,6 +83,10 @@ class Design(_Strict):
         description="Sessions per participant, each with its blocks (default: one session "
         "with every block).",
     )
+    session_order: SessionOrder = Field(
+        default_factory=SessionOrder,
+        description="/2.1: which of `sessions` a participant runs first, second, ...",
+    )
 
     @model_validator(mode="after")
     def _unique_groups(self) -> Design:
@@ -76,7 +96,7 @@ class Design(_Strict):
         return self
 
 
-class RuleCount(_Strict):
+class RuleCount(Strict):
     stop_reason: str | None = Field(
         None, description="Count attempts that ended with this stop reason (e.g. force_limit)."
     )
@@ -93,7 +113,7 @@ class RuleCount(_Strict):
         return self
 
 
-class StoppingRule(_Strict):
+class StoppingRule(Strict):
     id: SlugKey = Field(description="Rule name, recorded in the deviation it causes.")
     scope: Literal["block", "session"] = Field(
         description="block: skip the rest of the block; session: end the session."
