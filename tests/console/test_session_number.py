@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from trialrunner.cli import main
-from trialrunner.console.run import RunRequest, manifest_extra, prepare
+from trialrunner.modes.console import RunRequest, manifest_extra, prepare
 
 REPO = Path(__file__).resolve().parents[2]
 

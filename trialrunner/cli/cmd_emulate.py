@@ -125,6 +125,9 @@ def register(subparsers: Any) -> None:
     se.add_argument("--seed", type=int, default=0, help="simulation seed")
     se.add_argument("--trials", type=int, help="only the first N planned trials")
     se.add_argument("--attempts", type=int, help="stop after N attempts")
+    se.add_argument("--session", type=int, default=1, metavar="N",
+                    help="which of the participant's sessions (format /2 designs with "
+                    "several; default 1)")  # fmt: skip
     se.add_argument("--fault", action="append", default=[], metavar='"T DEVICE COMMAND"',
                     help="e.g. '8 touchboard disconnect 1' (session s; repeatable)")  # fmt: skip
     add_arguments(se.add_argument_group("live outputs"))
@@ -284,7 +287,7 @@ def run_session(args: argparse.Namespace) -> int:
     from trialrunner.modes.emulated_rehearsal import RehearsalJob, run_rehearsal
 
     check_output_dir(args.out)  # before any emulator or device starts
-    for name in ("number", "trials", "attempts"):
+    for name in ("number", "trials", "attempts", "session"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InputError(f"--{name} must be at least 1")
@@ -303,7 +306,7 @@ def run_session(args: argparse.Namespace) -> int:
     job = RehearsalJob(
         protocol=args.protocol, rig=args.rig, out=args.out, number=args.number, seed=args.seed,
         trials=args.trials, attempts=args.attempts, faults=tuple(faults),
-        live=options_from(args),
+        live=options_from(args), session=args.session,
     )  # fmt: skip
     from trialrunner.cli.progress import Reporter
 
@@ -335,6 +338,7 @@ def _run_robot_rehearsal(args: argparse.Namespace, faults: list[Any]) -> int:
     job = LoopJob(
         protocol=args.protocol, rig=args.rig, out=args.out, number=args.number, seed=args.seed,
         trials=args.trials, attempts=args.attempts, live=options_from(args),
+        session=args.session,
     )  # fmt: skip
     sys.stderr.write(
         "REHEARSAL (robot in the loop): the real robot moves; simulated participant and "

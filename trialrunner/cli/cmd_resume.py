@@ -32,13 +32,12 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from trialrunner.modes.resume import resume, watchable
     from trialrunner.session.resume import open_for_resume
 
     resumable = open_for_resume(args.session)
     live = options_from(args)
-    manifest = resumable.store.manifest
-    rehearsal = bool(manifest.get("robot_in_the_loop")) or "rehearsal" in manifest
-    if live.enabled and manifest.get("dry_run") and not rehearsal and args.pace is None:
+    if live.enabled and watchable(resumable) and args.pace is None:
         resumable.store.close()
         flag = "--foxglove" if live.foxglove is not None else "--lsl"
         raise InputError(f"{flag}: a live dry run runs at a watchable pace; give --pace (e.g. 1)")
@@ -47,28 +46,11 @@ def run(args: argparse.Namespace) -> int:
     if resumable.interrupted is not None:
         index, attempt = resumable.interrupted
         err.print(f"trial {index} attempt {attempt} was interrupted: its file is kept")
-    if manifest.get("robot_in_the_loop") and manifest.get("dry_run"):  # emulate session
-        from trialrunner.modes.robot_rehearsal import resume_robot_rehearsal
-
-        folder = resume_robot_rehearsal(resumable, live, announce)  # commits once the robot is back
-        print_summary([folder], as_json=args.json)
-        err.print(f"rehearsal complete: {folder}")
-        return 0
-    if "rehearsal" in resumable.store.manifest:  # emulated devices: start them again
-        from trialrunner.modes.emulated_rehearsal import resume_rehearsal
-
-        folder = resume_rehearsal(resumable, live, announce)  # no operator to confirm
-        print_summary([folder], as_json=args.json)
-        err.print(f"rehearsal complete: {folder}")
-        return 0
-    if not resumable.store.manifest.get("dry_run"):
-        from trialrunner.console.app import resume_live
-
-        code: int = resume_live(resumable, args.pace, live)
-        return code
-    from trialrunner.modes.dry_run import resume_dry_run
-
-    session = resume_dry_run(resumable, args.pace, live, announce)  # no operator to confirm
-    print_summary([session], as_json=args.json)
-    err.print(f"session complete: {session}")
+    mode = resumable.mode
+    done = resume(resumable, args.pace, live, announce)
+    if isinstance(done, int):  # the console: the operator saw the summary on screen
+        return done
+    print_summary([done], as_json=args.json)
+    what = "rehearsal" if mode in ("emulated_rehearsal", "robot_rehearsal") else "session"
+    err.print(f"{what} complete: {done}")
     return 0

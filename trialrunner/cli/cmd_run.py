@@ -76,7 +76,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from trialrunner.cli.output import check_output_dir
-    from trialrunner.console.run import RunRequest, run_session
+    from trialrunner.modes.console import RunRequest, run_session
 
     check_output_dir(args.out)  # before the rig check opens any device
     request = RunRequest(

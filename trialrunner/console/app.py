@@ -39,7 +39,6 @@ from trialrunner.console.view import (
     status_line,
 )
 from trialrunner.engine import Engine
-from trialrunner.live.outputs import LiveOptions
 
 FRAME_S = 0.1  # ≤ 10 Hz redraw
 TRACE_S = 5.0  # the |F| sparkline's window
@@ -400,11 +399,3 @@ class PlainScreen:
         elif prompt is None and ui.status.running and now - self._status_at >= self.STATUS_S:
             self._status_at = now
             ui.console.print(status_line(ui.snapshot()))
-
-
-def resume_live(resumable: Any, pace: float | None = None, live: LiveOptions | None = None) -> int:
-    """``trialrunner resume`` for a live (console) session, with the live outputs
-    ``live`` asks for."""
-    from trialrunner.console.run import resume_session
-
-    return resume_session(resumable, Console(), pace, live)

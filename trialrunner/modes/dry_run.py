@@ -15,19 +15,21 @@ from typing import Any
 
 from trialrunner.clock import SimClock
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.inputs.loader import load_protocol, load_rig
-from trialrunner.inputs.protocol.plan import plan_session
+from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
+from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.protocol.plan import Plan
 from trialrunner.inputs.simulable import require_simulable
-from trialrunner.live.outputs import LiveOptions, open_live
+from trialrunner.live.outputs import LiveOptions
+from trialrunner.modes.common import simulated
 from trialrunner.session.answers import SimulatedAnswers
-from trialrunner.session.assembly import build_runtime, create_store, file_metadata
-from trialrunner.session.conductor import conduct
+from trialrunner.session.assembly import run_spec
 from trialrunner.session.resume import Resumable
-from trialrunner.session.session import simulated_operator
+from trialrunner.session.spec import Mode, SessionSpec
 from trialrunner.sim.constants import DEFAULT, SimConstants
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene, manifest_constants, sim_world
-from trialrunner.sim.seeds import WALL_ANCHOR_NS, derive_seed, sim_participant
+from trialrunner.sim.seeds import WALL_ANCHOR_NS, sim_participant
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +45,35 @@ class DryRunJob:
     live: LiveOptions | None = None  # --foxglove / --lsl (one participant, paced)
 
 
+def sim_spec(
+    loaded: LoadedProtocol,
+    rig: LoadedRig,
+    sim: SimParticipant,
+    participant: Participant,
+    plan: Plan,
+    seed: int,
+    clock: SimClock,
+    constants: SimConstants = DEFAULT,
+    *,
+    pace: float | None = None,
+    mode: Mode = "dry_run",
+    extra: dict[str, Any] | None = None,
+    **more: Any,
+) -> SessionSpec:
+    """A session on the simulated rig and the simulated clock (a dry run, a sweep):
+    the world, the simulated answers and outcomes; ``more`` are ``SessionSpec`` fields."""
+    world = sim_world(clock, loaded, rig.rig.workcell, sim, seed, constants)
+    extra = {"sim_seed": seed, **(extra or {})}
+    if constants.overrides():  # the shipped simulation leaves the manifest as it was
+        extra["sim_constants"] = constants.overrides()
+    return SessionSpec(
+        mode, loaded, rig, participant, plan, clock, SimScene(world, seed),
+        GroundTruthOutcomes(),  # in the protocol's words: planned into each trial
+        SimulatedAnswers(seed, participant.id), context=SimContext(clock, world),
+        extra=extra, live_pace=pace, **more,
+    )  # fmt: skip
+
+
 def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = None) -> Path:
     """One simulated participant's whole session; returns the session folder.
 
@@ -50,47 +81,13 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
     loaded = load_protocol(job.protocol)
     require_simulable(loaded)  # a leg or a washcloth is refused, not simulated as a sleeve
     rig = load_rig(job.rig)
-    sim = sim_participant(job.seed, job.number, job.constants)
-    participant = sim.entry
-    plan = plan_session(
-        loaded.protocol,
-        participant.id,
-        participant.number,
-        derive_seed(job.seed, "plan", job.number),
-        job.session,
-    )
+    sim, plan = simulated(loaded, job.seed, job.number, job.session, job.constants)
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS, pace=job.pace)
-    world = sim_world(clock, loaded, rig.rig.workcell, sim, job.seed, job.constants)
-    scene = SimScene(world, job.seed)
-    ctx = SimContext(clock, world)
-    # Devices first: a rig that cannot open leaves no session folder behind.
-    outcomes = GroundTruthOutcomes()  # in the protocol's words: planned into each trial
-    with (
-        build_runtime(loaded, rig, clock, scene, outcomes, ctx) as rt,
-        open_live(
-            job.live, rt, f"{loaded.protocol.study.id}.{participant.id}", job.pace, announce
-        ) as live,
-    ):
-        extra: dict[str, Any] = {"sim_seed": job.seed}
-        if plan.v2:
-            extra["session_number"] = plan.session
-        overrides = job.constants.overrides()
-        if overrides:  # the shipped simulation leaves the manifest as it was
-            extra["sim_constants"] = overrides
-        with create_store(
-            job.out, loaded, rig, participant, plan, dry_run=True, extra=extra
-        ) as store:
-            meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
-            session = rt.session(
-                store, plan, participant, meta, acknowledge=simulated_operator, taps=live.taps
-            )
-            answers = SimulatedAnswers(job.seed, participant.id)
-            conduct(session, loaded.protocol, answers, meta)
-            number = {"session": plan.session} if plan.v2 else {}
-            session.journal("session_start", participant=participant.id, seed=plan.seed,
-                            dry_run=True, **number)  # fmt: skip
-            session.run()
-    return store.dir
+    spec = sim_spec(loaded, rig, sim, sim.entry, plan, job.seed, clock, job.constants,
+                    pace=job.pace, live=job.live)  # fmt: skip
+    ran = run_spec(spec, job.out, announce)
+    assert ran.folder is not None  # the simulated operator always starts
+    return ran.folder
 
 
 def resume_dry_run(
@@ -99,28 +96,15 @@ def resume_dry_run(
     live: LiveOptions | None = None,
     announce: Callable[[str], None] | None = None,
 ) -> Path:
-    """Continue an interrupted dry run where its journal ends (journaled once the
-    devices and the live outputs ``live`` asks for are open)."""
+    """Continue an interrupted dry run (or a sweep's recorded session) where its
+    journal ends (journaled once the devices and the live outputs are open)."""
     manifest = r.store.manifest
     seed = int(manifest["sim_seed"])
     constants = manifest_constants(manifest)
     sim = sim_participant(seed, r.participant.number, constants)
     # Anchor the new simulated clock after the journal's last entry: time stays monotonic.
     clock = SimClock(wall_anchor_ns=r.last_time_ns + 1_000_000_000, pace=pace)
-    world = sim_world(clock, r.loaded, r.rig.rig.workcell, sim, seed, constants)
-    scene = SimScene(world, seed)
-    ctx = SimContext(clock, world)
-    outcomes = GroundTruthOutcomes()
-    source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
-    with (
-        r.store,
-        build_runtime(r.loaded, r.rig, clock, scene, outcomes, ctx) as rt,
-        open_live(live, rt, source, pace, announce) as outputs,
-    ):
-        r.commit()  # a dry run has no operator to confirm
-        meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
-        session = rt.session(r.store, r.plan, r.participant, meta,
-                             acknowledge=simulated_operator, taps=outputs.taps)  # fmt: skip
-        conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
-        session.run(r.state)
+    spec = sim_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, clock, constants,
+                    pace=pace, live=live)  # fmt: skip
+    run_spec(spec, r, announce)
     return r.store.dir

@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from trialrunner.clock import WallClock
+from trialrunner.clock import Clock, WallClock
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
 from trialrunner.emulators.faults import BY_DEVICE, Emulator, apply_fault
 from trialrunner.emulators.touchboard import TouchBoardEmulator
@@ -28,21 +29,22 @@ from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.engine.streams import Streams
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
-from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
+from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.protocol.plan import Plan
 from trialrunner.inputs.simulable import require_simulable
-from trialrunner.live.outputs import LiveOptions, open_live
+from trialrunner.live.outputs import LiveOptions
+from trialrunner.modes.common import simulated
 from trialrunner.session.answers import SimulatedAnswers
-from trialrunner.session.assembly import build_runtime, create_store, file_metadata
-from trialrunner.session.conductor import conduct
+from trialrunner.session.assembly import Runtime, run_spec
 from trialrunner.session.resume import Resumable
-from trialrunner.session.session import Go, SessionHooks, simulated_operator
+from trialrunner.session.spec import SessionSpec
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.participants import SimParticipant
-from trialrunner.sim.scene import SimScene
-from trialrunner.sim.seeds import derive_seed, sim_participant
-from trialrunner.sim.world import SimWorld
+from trialrunner.sim.scene import SimScene, sim_world
+from trialrunner.sim.seeds import sim_participant
 
 LOCAL_HOSTS = frozenset({"127.0.0.1", "localhost"})
+REHEARSAL = "emulated Touch Board and ATI RDT, simulated robot, wall clock"
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,6 +58,7 @@ class RehearsalJob:
     attempts: int | None = None  # stop (resumably) after this many attempts
     faults: tuple[tuple[float, str, str], ...] = ()  # (session s, "touchboard"|"ati-rdt", command)
     live: LiveOptions | None = None  # --foxglove / --lsl
+    session: int = 1  # which of the participant's sessions (format /2)
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,6 +112,39 @@ def endpoints(rig: LoadedRig) -> Endpoints:
     )
 
 
+def emulated_spec(
+    loaded: LoadedProtocol,
+    rig: LoadedRig,
+    sim: SimParticipant,
+    participant: Participant,
+    plan: Plan,
+    seed: int,
+    **more: Any,
+) -> tuple[SessionSpec, dict[str, Emulator]]:
+    """The rehearsal's session on the wall clock, and its emulators (started first:
+    the drivers connect to them when the devices open); ``more`` are spec fields."""
+    ends = endpoints(rig)
+    clock = WallClock()
+    world = sim_world(clock, loaded, rig.rig.workcell, sim, seed)
+    ctx = SimContext(clock, world)
+    board = TouchBoardEmulator(
+        capacitance_source(ctx, ends.touchboard_rate_hz), electrode=ends.electrode,
+        rate_hz=ends.touchboard_rate_hz, link=ends.link, clock=clock.now, seed=seed,
+    )  # fmt: skip
+    box = AtiRdtEmulator(
+        wrench_source(ctx, ends.rdt_rate_hz), port=ends.rdt_port, rate_hz=ends.rdt_rate_hz,
+        counts_per_force=ends.counts_per_force, counts_per_torque=ends.counts_per_torque,
+        clock=clock.now, seed=seed,
+    )  # fmt: skip
+    extra = {"sim_seed": seed, "rehearsal": REHEARSAL, "rehearsal_trials": len(plan.trials)}
+    spec = SessionSpec(
+        "emulated_rehearsal", loaded, rig, participant, plan, clock, SimScene(world, seed),
+        GroundTruthOutcomes(), SimulatedAnswers(seed, participant.id), context=ctx,
+        extra=extra, started_first=(board, box), **more,
+    )  # fmt: skip
+    return spec, {"touchboard": board, "ati-rdt": box}
+
+
 def run_rehearsal(
     job: RehearsalJob,
     progress: Callable[[int, int], None] | None = None,
@@ -121,87 +157,20 @@ def run_rehearsal(
     require_simulable(loaded)  # the world is simulated: a leg or a washcloth is refused
     rig = load_rig(job.rig)
     endpoints(rig)  # refuse a rig that cannot be emulated before anything is written
-    sim = sim_participant(job.seed, job.number)
-    participant = sim.entry
-    plan = plan_session(
-        loaded.protocol,
-        participant.id,
-        participant.number,
-        derive_seed(job.seed, "plan", job.number),
-    )
-    if job.trials is not None:
-        plan = replace(plan, trials=plan.trials[: job.trials])
-    clock = WallClock()
-    world, board, box = _emulated_world(clock, loaded, rig, sim, job.seed)
-    ctx = SimContext(clock, world)
-    extra = {
-        "sim_seed": job.seed,
-        "rehearsal": "emulated Touch Board and ATI RDT, simulated robot, wall clock",
-        "rehearsal_trials": len(plan.trials),
-    }
-    scene = SimScene(world, job.seed)
-    outcomes = GroundTruthOutcomes()  # in the protocol's words: planned into each trial
-    source = f"{loaded.protocol.study.id}.{participant.id}"
-    # the emulators start first: the drivers connect to them when the runtime opens; the
-    # live outputs before the session folder, so a taken port leaves no folder behind
-    with (
-        board,
-        box,
-        build_runtime(loaded, rig, clock, scene, outcomes, ctx) as rt,
-        open_live(job.live, rt, source, announce=announce) as live,
-        create_store(job.out, loaded, rig, participant, plan, dry_run=True, extra=extra) as store,
-    ):
-        meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
-        hooks = SessionHooks()
-        if job.attempts is not None:
-            _limit(job.attempts, hooks)
-        session = rt.session(
-            store, plan, participant, meta, hooks=hooks, acknowledge=simulated_operator,
-            taps=live.taps,
-        )  # fmt: skip
-        if progress is not None:
-            report = progress
-            hooks.after_attempt.append(
-                lambda trial, result: report(session.done_count(), len(plan.trials))
-            )
-        conduct(session, loaded.protocol, SimulatedAnswers(job.seed, participant.id), meta)
-        session.journal("session_start", participant=participant.id, seed=plan.seed, dry_run=True)
-        with FaultSchedule(
-            clock, {"touchboard": board, "ati-rdt": box}, job.faults, rt.engine.streams
-        ):
-            session.run()
-    return store.dir
+    sim, plan = simulated(loaded, job.seed, job.number, job.session, trials=job.trials)
+    faults = job.faults
 
+    def staged(rt: Runtime) -> FaultSchedule:
+        return FaultSchedule(rt.clock, emulators, faults, rt.engine.streams)
 
-def _emulated_world(
-    clock: WallClock, loaded: LoadedProtocol, rig: LoadedRig, sim: SimParticipant, seed: int
-) -> tuple[SimWorld, TouchBoardEmulator, AtiRdtEmulator]:
-    """The world of ``dryrun.sim_world`` on the wall clock, and the emulators it feeds."""
-    ends = endpoints(rig)
-    p = loaded.protocol
-    world = SimWorld(
-        clock, sim, rig.rig.workcell, derive_seed(seed, "world", sim.entry.number),
-        garments=dict(p.garments), clothing=dict(p.clothing),
+    spec, emulators = emulated_spec(
+        loaded, rig, sim, sim.entry, plan, job.seed, live=job.live, attempts=job.attempts,
+        progress=progress, while_running=staged,
     )  # fmt: skip
-    ctx = SimContext(clock, world)
-    board = TouchBoardEmulator(
-        capacitance_source(ctx, ends.touchboard_rate_hz),
-        electrode=ends.electrode,
-        rate_hz=ends.touchboard_rate_hz,
-        link=ends.link,
-        clock=clock.now,
-        seed=seed,
-    )
-    box = AtiRdtEmulator(
-        wrench_source(ctx, ends.rdt_rate_hz),
-        port=ends.rdt_port,
-        rate_hz=ends.rdt_rate_hz,
-        counts_per_force=ends.counts_per_force,
-        counts_per_torque=ends.counts_per_torque,
-        clock=clock.now,
-        seed=seed,
-    )
-    return world, board, box
+    FaultSchedule.check(emulators, faults)  # a bad schedule is refused before anything starts
+    ran = run_spec(spec, job.out, announce)
+    assert ran.folder is not None  # the simulated operator always starts
+    return ran.folder
 
 
 def resume_rehearsal(
@@ -212,36 +181,9 @@ def resume_rehearsal(
     the live outputs ``live`` asks for; journaled once all of them are open."""
     seed = int(r.store.manifest["sim_seed"])
     sim = sim_participant(seed, r.participant.number)
-    clock = WallClock()
-    world, board, box = _emulated_world(clock, r.loaded, r.rig, sim, seed)
-    ctx = SimContext(clock, world)
-    scene = SimScene(world, seed)
-    source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
-    with (
-        r.store,
-        board,
-        box,
-        build_runtime(r.loaded, r.rig, clock, scene, GroundTruthOutcomes(), ctx) as rt,
-        open_live(live, rt, source, announce=announce) as outputs,
-    ):
-        r.commit()  # a rehearsal has no operator to confirm
-        meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
-        session = rt.session(r.store, r.plan, r.participant, meta,
-                             acknowledge=simulated_operator, taps=outputs.taps)  # fmt: skip
-        conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
-        session.run(r.state)
+    spec, _ = emulated_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live)
+    run_spec(spec, r, announce)
     return r.store.dir
-
-
-def _limit(n: int, hooks: SessionHooks) -> None:
-    """End the session (resumably) once ``n`` attempts have run."""
-    ran = [0]
-
-    def count(trial: PlannedTrial, result: object) -> None:
-        ran[0] += 1
-
-    hooks.before_attempt.append(lambda trial, attempt: Go.GO if ran[0] < n else Go.END)
-    hooks.after_attempt.append(count)
 
 
 class FaultSchedule:
@@ -250,23 +192,28 @@ class FaultSchedule:
 
     def __init__(
         self,
-        clock: WallClock,
+        clock: Clock,
         emulators: dict[str, Emulator],
         faults: tuple[tuple[float, str, str], ...],
         streams: Streams,
     ) -> None:
-        for _, device, command in faults:
-            if device not in emulators:
-                raise InputError(f"fault {command!r}: no emulator {device!r} (touchboard, ati-rdt)")
-            name = command.split()[0] if command.split() else ""
-            if name not in BY_DEVICE[device]:
-                raise InputError(f"fault {command!r}: {device} has no fault {name!r}")
+        self.check(emulators, faults)
         self._clock = clock
         self._emulators = emulators
         self._faults = sorted(faults)
         self._streams = streams
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="rehearsal-faults", daemon=True)
+
+    @staticmethod
+    def check(emulators: dict[str, Emulator], faults: tuple[tuple[float, str, str], ...]) -> None:
+        """Refuse (``InputError``) a fault no emulator here can inject."""
+        for _, device, command in faults:
+            if device not in emulators:
+                raise InputError(f"fault {command!r}: no emulator {device!r} (touchboard, ati-rdt)")
+            name = command.split()[0] if command.split() else ""
+            if name not in BY_DEVICE[device]:
+                raise InputError(f"fault {command!r}: {device} has no fault {name!r}")
 
     def __enter__(self) -> FaultSchedule:
         if self._faults:

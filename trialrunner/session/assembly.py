@@ -1,203 +1,46 @@
-"""Assembling a runnable session from its three files: protocol, rig, participant.
+"""Assembling and running a session: the one place every mode opens one.
 
-The one assembly for every kind of rig: dry runs (simulated devices, simulated
-clock), rehearsals (``emulate session``: real drivers against emulators, wall
-clock), live console sessions, resume of any of them, and the robot-in-the-loop
-rehearsal (a real robot with simulated sensors: ``contexts`` gives each device role
-its own context). All of them run the same engine, safety monitor, session and
-recorder; they differ only in the devices the rig names, the clock, the scene and
-who answers (the operator or the simulator). ``build_runtime`` opens the devices;
-``Runtime.session`` builds the ``Session`` on them with its hooks and record taps.
+Every mode (``trialrunner.modes``: dry run, emulated rehearsal, robot-in-the-loop
+rehearsal, console, sweep) describes its session as a ``SessionSpec`` and hands it
+to ``run_spec``, new or resumed; resume dispatches on the manifest's ``mode`` to the
+same recipes. All of them run the same engine, safety monitor, session, conductor
+and recorder; they differ only in the devices the rig names, the clock, the scene
+and who answers (the operator or the simulator). ``build_runtime`` opens the
+devices; ``Runtime.session`` builds the ``Session`` on them with its hooks and
+record taps.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping, Sequence
-from contextlib import ExitStack
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager, ExitStack, nullcontext
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from trialrunner.clock import Clock, SimClock
-from trialrunner.devices.base import CapacitiveSensor, DeviceError, ForceTorqueSensor, RobotAdapter
-from trialrunner.devices.registry import Role, backend_class
-from trialrunner.engine import Engine, EngineConfig, OutcomeSource, Scene
-from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, require_fits_rig
+from trialrunner.inputs.loader import LoadedProtocol, LoadedRig
 from trialrunner.inputs.participant import Participant
-from trialrunner.inputs.protocol.plan import Plan
-from trialrunner.inputs.rig import Watchdogs
+from trialrunner.inputs.protocol.plan import Plan, PlannedTrial
+from trialrunner.live.outputs import open_live
 from trialrunner.recording.base import RecordTap
 from trialrunner.recording.provenance import file_sha256, recorder_metadata
 from trialrunner.recording.store import SessionStore
-from trialrunner.safety import Envelope, SafetyMonitor, SafetyWatchdog, WatchdogLimits
-from trialrunner.safety.limits import SafetyLimits
-from trialrunner.session.session import MANIFEST_FORMAT, Acknowledge, Session, SessionHooks
-from trialrunner.types import CM, SafetyStop, StopReason
+from trialrunner.session.conductor import conduct
+from trialrunner.session.reconnect import reconnect_between_attempts
+from trialrunner.session.runtime import Runtime, build_runtime, open_device
+from trialrunner.session.session import MANIFEST_FORMAT, Go, Session, SessionHooks
+from trialrunner.session.spec import SessionSpec
+
+if TYPE_CHECKING:
+    from trialrunner.session.resume import Resumable
 
 log = logging.getLogger(__name__)
-
-
-@dataclass
-class Runtime:
-    clock: Clock
-    robot: RobotAdapter
-    capacitive: CapacitiveSensor
-    force_torque: ForceTorqueSensor
-    monitor: SafetyMonitor
-    engine: Engine
-    _stack: ExitStack = field(repr=False)
-    taps: tuple[RecordTap, ...] = ()
-    watchdog: SafetyWatchdog | None = None
-    watchdogs: Watchdogs = field(default_factory=Watchdogs)
-
-    def wait_for_recovery(self, stop: SafetyStop) -> float | None:
-        """After a device fault: wait until the faulted sensor delivers fresh data
-        (recent and not frozen) for ``watchdogs.device_recovery_s`` without a break,
-        reopening it when it stays silent; the seconds waited, or None after
-        ``watchdogs.device_wait_s``. The robot is halted and latched meanwhile."""
-        which = _faulted(stop.reason)
-        if which is None:
-            return 0.0
-        device: Any = self.force_torque if which == "ft" else self.capacitive
-        clock, monitor, wd = self.clock, self.monitor, self.watchdogs
-        started = clock.now()
-        good_since: float | None = None
-        silent_since: float | None = None
-        while (now := clock.now()) - started < wd.device_wait_s:
-            if monitor.fresh(which, now):
-                good_since = now if good_since is None else good_since
-                silent_since = None
-                if now - good_since >= wd.device_recovery_s:
-                    return now - started
-            else:
-                good_since = None
-                silent_since = now if silent_since is None else silent_since
-                if now - silent_since >= REOPEN_AFTER_S:
-                    _reopen(device)
-                    silent_since = clock.now()
-            clock.sleep_until(now + RECOVERY_POLL_S)
-        return None
-
-    def session(
-        self,
-        store: SessionStore,
-        plan: Plan,
-        participant: Participant,
-        metadata: dict[str, dict[str, str]],
-        *,
-        hooks: SessionHooks | None = None,
-        acknowledge: Acknowledge | None = None,
-        taps: Sequence[RecordTap] = (),
-    ) -> Session:
-        """The session on this runtime's engine: the runtime's taps, then ``taps``;
-        a device fault waits for the device to recover (``wait_for_recovery``)."""
-        return Session(
-            store, self.engine, plan, participant, metadata, hooks=hooks,
-            acknowledge=acknowledge, recover=self.wait_for_recovery, taps=(*self.taps, *taps),
-        )  # fmt: skip
-
-    def close(self) -> None:
-        """Halt and close every device (idempotent)."""
-        self.robot.halt()
-        self._stack.close()  # the watchdog and halter stop last: devices close halted
-
-    def __enter__(self) -> Runtime:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-REOPEN_AFTER_S = 1.0  # a sensor silent this long while recovering is closed and reopened
-RECOVERY_POLL_S = 0.05
-_FT_FAULTS = {StopReason.STALE_FT, StopReason.FROZEN_FT, StopReason.FT_FAULT}
-_CAP_FAULTS = {
-    StopReason.STALE_CAPACITANCE,
-    StopReason.FROZEN_CAPACITANCE,
-    StopReason.CAPACITANCE_FAULT,
-}
-
-
-def _faulted(reason: StopReason) -> str | None:
-    if reason in _FT_FAULTS:
-        return "ft"
-    if reason in _CAP_FAULTS:
-        return "capacitance"
-    return None
-
-
-def _reopen(device: Any) -> None:
-    """Close and open a sensor again (a pulled cable, a box that forgot the stream);
-    a failure is logged and tried again later."""
-    try:
-        device.close()
-        device.open()
-    except (DeviceError, OSError) as exc:
-        log.warning("reopening %s failed: %s", getattr(device, "name", device), exc)
-
-
-def open_device(role: Role, rig: LoadedRig, context: object | None) -> Any:
-    """Construct the rig's backend for ``role`` (opened by the caller's ``ExitStack``)."""
-    spec = getattr(rig.rig, role)
-    return backend_class(role, spec.driver)(role, dict(spec.params), context)
-
-
-def build_runtime(
-    loaded: LoadedProtocol,
-    rig: LoadedRig,
-    clock: Clock,
-    scene: Scene,
-    outcomes: OutcomeSource,
-    context: object | None = None,
-    *,
-    contexts: Mapping[Role, object] | None = None,
-    taps: Sequence[RecordTap] = (),
-) -> Runtime:
-    """Open the rig's devices and wire the monitor and engine to them.
-
-    ``context`` is what every device gets (the clock by default: real drivers stamp
-    on the session clock; a ``SimContext`` for simulated devices); ``contexts``
-    overrides it per role. ``taps`` see every message any session on this runtime
-    records. Refuses (``InputError``) a protocol that asks more than the rig's hard
-    maxima."""
-    require_fits_rig(loaded, rig)
-    context = clock if context is None else context
-    per_role = dict(contexts or {})
-
-    def device(role: Role) -> Any:
-        return stack.enter_context(open_device(role, rig, per_role.get(role, context)))
-
-    stack = ExitStack()
-    try:
-        robot = device("robot")
-        capacitive = device("capacitive")
-        force_torque = device("force_torque")
-        speed = rig.rig.limits.max_speed_cm_s * CM
-        real_time = not isinstance(clock, SimClock)
-        monitor = SafetyMonitor(
-            robot,
-            SafetyLimits.from_spec(loaded.protocol.safety),
-            clock,
-            max_speed_m_s=speed,
-            envelope=Envelope.from_rig(rig.rig),
-            watchdogs=WatchdogLimits.from_rig(rig.rig),
-            threaded_halt=real_time,  # a dry run halts inline: deterministic
-        )
-        stack.callback(monitor.close)
-        config = EngineConfig(
-            workcell=rig.rig.workcell, max_speed_m_s=speed, calibration=rig.rig.calibration
-        )
-        engine = Engine(clock, robot, capacitive, force_torque, monitor, config, scene, outcomes)
-        watchdog = stack.enter_context(SafetyWatchdog(monitor)) if real_time else None
-    except BaseException:
-        stack.close()
-        raise
-    return Runtime(
-        clock, robot, capacitive, force_torque, monitor, engine, stack, tuple(taps), watchdog,
-        rig.rig.watchdogs,
-    )  # fmt: skip
+__all__ = [
+    "Ran", "Runtime", "build_runtime", "create_store", "file_metadata", "limit_attempts",
+    "manifest", "open_device", "run_spec",
+]  # fmt: skip
 
 
 def manifest(
@@ -235,8 +78,9 @@ def create_store(
     *,
     dry_run: bool,
     extra: dict[str, Any] | None = None,
+    cls: type[SessionStore] = SessionStore,
 ) -> SessionStore:
-    store = SessionStore.create(
+    store = cls.create(
         out,
         study_id=loaded.protocol.study.id,
         participant_id=participant.id,
@@ -267,3 +111,102 @@ def file_metadata(
         "calibration": {k: json.dumps(v) for k, v in model.model_dump(mode="json").items()},
         "session": {"seed": str(seed), "dry_run": json.dumps(dry_run)},
     }  # fmt: skip
+
+
+# ---- one session, opened and run ------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class Ran:
+    """What ``run_spec`` leaves: the session folder and the session, or None for both
+    when the operator did not start it (nothing was written)."""
+
+    folder: Path | None
+    session: Session | None
+
+
+def run_spec(
+    spec: SessionSpec,
+    target: Path | Resumable,
+    announce: Callable[[str], None] | None = None,
+) -> Ran:
+    """Open and run ``spec``: a new session under the folder ``target``, or the
+    interrupted session ``target`` (a ``Resumable``), continued where its journal ends.
+
+    The order is the same in every mode, and each step leaves nothing behind when it
+    fails: emulators, then devices (a rig that cannot open leaves no folder), the
+    operator's gate, the live outputs (a taken port leaves no folder), then the
+    session folder (a resume journals its pending entries only now), the session and
+    its protocol steps, ``session_start`` (new sessions), and the run. On the way
+    out the robot is halted first, then the folder, outputs and devices close."""
+    resumed = target if not isinstance(target, Path) else None
+    state = resumed.state if resumed is not None else None
+    with ExitStack() as stack:
+        if resumed is not None:
+            stack.enter_context(resumed.store)  # closed on the way out, run or not
+        for started in spec.started_first:
+            stack.enter_context(started)
+        opened = build_runtime(spec.loaded, spec.rig, spec.clock, spec.scene, spec.outcomes,
+                               spec.context, contexts=spec.contexts)  # fmt: skip
+        rt = stack.enter_context(opened)
+        if spec.on_open is not None:
+            spec.on_open(rt)
+        spec.operator.opened(rt)
+        if not spec.operator.ready(rt, state):
+            return Ran(None, None)
+        live = stack.enter_context(open_live(spec.live, rt, spec.source, spec.live_pace, announce))
+        store = stack.enter_context(_store(spec, target))
+        stack.callback(rt.robot.halt)  # runs first on the way out: halted, then closed
+        session = _session(spec, rt, store, [*spec.operator.taps(), *live.taps])
+        if state is None:
+            session.journal("session_start", **spec.session_start())
+        running: AbstractContextManager[Any] = (
+            spec.while_running(rt) if spec.while_running is not None else nullcontext()
+        )
+        with running:
+            spec.operator.run(session, state)
+    return Ran(store.dir, session)
+
+
+def _store(spec: SessionSpec, target: Path | Resumable) -> SessionStore:
+    if not isinstance(target, Path):
+        return target.commit()  # nothing is journaled before the rig and outputs are up
+    extra = {"mode": spec.mode, **spec.extra}
+    if spec.plan.v2:  # resume re-derives the plan of this session, not the first
+        extra.setdefault("session_number", spec.plan.session)
+    store = create_store(target, spec.loaded, spec.rig, spec.participant, spec.plan,
+                         dry_run=spec.dry_run, extra=extra, cls=spec.store_class)  # fmt: skip
+    if spec.on_store is not None:
+        spec.on_store(store)
+    return store
+
+
+def _session(
+    spec: SessionSpec, rt: Runtime, store: SessionStore, taps: Sequence[RecordTap]
+) -> Session:
+    meta = file_metadata(spec.loaded, spec.rig, spec.participant, spec.plan.seed,
+                         dry_run=spec.dry_run)  # fmt: skip
+    hooks = spec.operator.hooks()
+    if spec.attempts is not None:
+        limit_attempts(spec.attempts, hooks)
+    session = rt.session(store, spec.plan, spec.participant, meta, hooks=hooks,
+                         acknowledge=spec.operator.acknowledge, taps=taps)  # fmt: skip
+    if spec.reconnect:  # after the operator's go: a robot lost in the last attempt
+        hooks.before_attempt.append(reconnect_between_attempts(
+            rt.robot, lambda text: session.journal("note", kind="robot_reconnect", text=text)
+        ))  # fmt: skip
+    if spec.progress is not None:
+        report, planned = spec.progress, len(spec.plan.trials)
+        hooks.after_attempt.append(lambda trial, result: report(session.done_count(), planned))
+    spec.operator.attach(session)
+    conduct(session, spec.loaded.protocol, spec.answers, meta)  # format /2 steps and measures
+    return session
+
+
+def limit_attempts(n: int, hooks: SessionHooks) -> None:
+    """End the session (resumably) once ``n`` attempts have run (a quick rehearsal)."""
+    ran = [0]
+
+    def count(trial: PlannedTrial, result: object) -> None:
+        ran[0] += 1
+
+    hooks.before_attempt.append(lambda trial, attempt: Go.GO if ran[0] < n else Go.END)
+    hooks.after_attempt.append(count)

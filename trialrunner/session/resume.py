@@ -28,11 +28,15 @@ from trialrunner.inputs.protocol.plan import Plan, plan_session
 from trialrunner.inputs.rig import Rig
 from trialrunner.recording.journal import SessionState, replay
 from trialrunner.recording.store import SessionStore
+from trialrunner.session.spec import MODES, Mode
 from trialrunner.types import Outcome, StopReason
 
 
 @dataclass
 class Resumable:
+    """An interrupted session, checked and ready to continue; ``mode`` says which
+    recipe (``trialrunner.modes.resume``) continues it."""
+
     store: SessionStore
     loaded: LoadedProtocol
     rig: LoadedRig
@@ -43,12 +47,37 @@ class Resumable:
     interrupted: tuple[int, int] | None  # (index, attempt) closed as interrupted on commit
     pending: list[dict[str, Any]] = field(default_factory=list)  # journaled by commit()
 
+    @property
+    def mode(self) -> Mode:
+        return mode_of(self.store.manifest, self.store.dir / "session.json")
+
     def commit(self) -> SessionStore:
         """Journal the pending entries (once) and return the store to run on."""
         while self.pending:
             entry = self.pending.pop(0)
             self.store.journal.append(**entry)
         return self.store
+
+
+def mode_of(manifest: dict[str, Any], where: Path | None = None) -> Mode:
+    """The mode a session ran in: its manifest's ``mode``, or, for a session recorded
+    before the manifest named it, inferred from the flags those modes wrote."""
+    mode = manifest.get("mode")
+    if mode is not None:
+        for known in MODES:
+            if mode == known:
+                return known
+        raise _refuse(where or Path("session.json"), f"mode {mode!r} is not one of "
+                      f"{', '.join(MODES)}; a newer trialrunner wrote it?")  # fmt: skip
+    if manifest.get("console") or not manifest.get("dry_run"):
+        return "console"  # a person (or a console rehearsal) at the rig
+    if manifest.get("robot_in_the_loop"):
+        return "robot_rehearsal"
+    if "rehearsal" in manifest:
+        return "emulated_rehearsal"
+    if "sweep_point" in manifest:
+        return "sweep"
+    return "dry_run"
 
 
 def _refuse(where: Path, message: str) -> InputError:
@@ -115,6 +144,7 @@ def open_for_resume(session_dir: Path) -> Resumable:
 
 def _prepare(store: SessionStore) -> Resumable:
     manifest = store.manifest
+    mode_of(manifest, store.dir / "session.json")  # a mode this version cannot run is refused
     loaded = _protocol(store)
     rig = load_rig(Path(manifest["rig_path"]))
     if rig.rig.id != manifest["rig"]:

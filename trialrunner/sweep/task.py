@@ -1,10 +1,11 @@
 """One point × simulated participant: an ordinary dry-run session, analysed as it runs.
 
-The session is assembled as ``dryrun.run_participant`` assembles it — the same
-simulated participant, plan seed and world seed for (sweep seed, participant
-number), the same runtime, engine, safety monitor and ``Session`` — so participant
-SIM03 is the same simulated person at every point of a sweep (common random
-numbers: points differ by their parameters, not by who was drawn).
+The session is the dry run's (``modes.dry_run.sim_spec``, opened by the one
+assembly) — the same simulated participant, plan seed and world seed for (sweep
+seed, participant number), the same runtime, engine, safety monitor, ``Session``
+and conductor (a format /2 protocol's steps, measures and stopping rules run) — so
+participant SIM03 is the same simulated person at every point of a sweep (common
+random numbers: points differ by their parameters, not by who was drawn).
 
 Each attempt's recorder tees what the engine writes into memory; when the attempt
 closes, the messages become a ``Recording`` and go through the analysis code of
@@ -29,20 +30,17 @@ from trialrunner.analysis.read import Recording
 from trialrunner.analysis.streams import streams_from_recording
 from trialrunner.analysis.summary import LAZY, TOPICS, spec_fields
 from trialrunner.clock import Clock, SimClock
-from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.inputs.files import parse_file
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, protocol_from_text
-from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.inputs.rig import Rig
+from trialrunner.modes.common import simulated
+from trialrunner.modes.dry_run import sim_spec
 from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.store import SessionStore
-from trialrunner.session.assembly import build_runtime, file_metadata, manifest
-from trialrunner.session.session import simulated_operator
+from trialrunner.session.assembly import run_spec
 from trialrunner.sim.constants import DEFAULT
-from trialrunner.sim.devices import SimContext
 from trialrunner.sim.participants import sim_id
-from trialrunner.sim.scene import SimScene, sim_world
-from trialrunner.sim.seeds import WALL_ANCHOR_NS, derive_seed, sim_participant
+from trialrunner.sim.seeds import WALL_ANCHOR_NS
 
 ANALYSED = frozenset((*TOPICS, *LAZY))
 Entry = dict[str, Any]
@@ -166,40 +164,26 @@ def _rig(task: Task) -> LoadedRig:
 
 
 def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> list[Entry]:
+    """The point's session for this participant, as a dry run builds it (steps,
+    measures and stopping rules included), its attempts analysed as they close."""
     constants = DEFAULT.with_overrides(dict(task.sim))
-    sim = sim_participant(task.seed, task.number, constants)
-    participant = sim.entry
-    plan = plan_session(
-        loaded.protocol, participant.id, participant.number,
-        derive_seed(task.seed, "plan", task.number),
-    )  # fmt: skip
-    clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS)
-    world = sim_world(clock, loaded, rig.rig.workcell, sim, task.seed, constants)
-    scene = SimScene(world, task.seed)
+    sim, plan = simulated(loaded, task.seed, task.number, constants=constants)
     success = frozenset(a.outcome for a in loaded.protocol.outcome_question.answers if a.success)
     entries: list[Entry] = []
 
     def analyse(index: int, attempt: int, rec: Recording) -> None:
         entries.append(attempt_entry(rec, success))
 
-    ctx = SimContext(clock, world)
-    with build_runtime(loaded, rig, clock, scene, GroundTruthOutcomes(), ctx) as rt:
-        extra: dict[str, Any] = {"sim_seed": task.seed, "sweep_point": task.point}
-        if task.sim:  # as a dry run records them: a resume would run the same simulation
-            extra["sim_constants"] = constants.overrides()
-        doc = manifest(loaded, rig, participant, plan, dry_run=True, extra=extra)
-        with SweepStore.create(
-            out, study_id=loaded.protocol.study.id, participant_id=participant.id,
-            manifest=doc, protocol_text=loaded.text, rig_text=rig.text,
-        ) as store:  # fmt: skip
-            assert isinstance(store, SweepStore)
-            store.keep_files = task.sessions_dir is not None
-            store.on_recording = analyse
-            meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
-            session = rt.session(store, plan, participant, meta, acknowledge=simulated_operator)
-            session.journal("session_start", participant=participant.id, seed=plan.seed,
-                            dry_run=True)  # fmt: skip
-            session.run()
+    def configure(store: SessionStore) -> None:
+        assert isinstance(store, SweepStore)
+        store.keep_files = task.sessions_dir is not None
+        store.on_recording = analyse
+
+    clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS)
+    spec = sim_spec(loaded, rig, sim, sim.entry, plan, task.seed, clock, constants,
+                    mode="sweep", extra={"sweep_point": task.point},
+                    store_class=SweepStore, on_store=configure)  # fmt: skip
+    run_spec(spec, out)
     _mark_final(entries)
     return entries
 
