@@ -66,7 +66,10 @@ def module_graph() -> dict[str, set[str]]:
     for name, path in files.items():
         targets = set()
         for imported in _imports(path, name, set(files)):
-            if imported in files and imported != name:
+            # a package's own __init__ (an ancestor: ``from trialrunner import
+            # __version__``) is imported before any of its modules anyway: no edge
+            ancestor = name.startswith(f"{imported}.")
+            if imported in files and imported != name and not ancestor:
                 targets.add(imported)
         graph[name] = targets
     return graph

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from trialrunner.errors import TrialrunnerError
+
 FloatArray = npt.NDArray[np.float64]
 CM = 0.01
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -39,7 +41,7 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _SCAN_OFFSETS = np.logspace(-4.0, 5.0, 361)
 
 
-class CalibrationError(ValueError):
+class CalibrationError(TrialrunnerError, ValueError):
     """The samples cannot determine the model (too few, no curvature, wrong sign)."""
 
 

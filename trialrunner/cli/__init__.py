@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import pkgutil
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from trialrunner import __version__
+from trialrunner.cli.logs import configure as configure_logging
 from trialrunner.cli.output import guard_broken_pipe
-from trialrunner.errors import InputError, SessionError, report_input_error
+from trialrunner.errors import InputError, SessionError, TrialrunnerError, report_input_error
 from trialrunner.recording.store import SessionStoreError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+log = logging.getLogger(__name__)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -45,6 +49,14 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 success, 1 a run that failed or was refused, 2 bad input.",
     )
     parser.add_argument("--version", action="version", version=f"trialrunner {__version__}")
+    parser.add_argument(
+        "-v", "--verbose", action="count", default=0,
+        help="log more on stderr: -v every info message, -vv debug as well",
+    )  # fmt: skip
+    parser.add_argument(
+        "--log-file", type=Path, metavar="PATH",
+        help="also write the whole log (debug and up, with times) to PATH",
+    )  # fmt: skip
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     package = importlib.import_module(__name__)
@@ -59,6 +71,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        configure_logging(args.verbose, args.log_file)
         code: int = guard_broken_pipe(lambda: args.func(args))
     except InputError as exc:
         report_input_error(exc)
@@ -68,6 +81,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_FAILED
     except SessionStoreError as exc:  # passed the output check, then the disk refused
         sys.stderr.write(f"trialrunner: {exc}; nothing was recorded\n")
+        return EXIT_FAILED
+    except TrialrunnerError as exc:  # a device that did not open, an operation that failed
+        log.debug("failed", exc_info=True)  # the traceback goes to --log-file only
+        sys.stderr.write(f"trialrunner: {exc}\n")
         return EXIT_FAILED
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")

@@ -315,7 +315,7 @@ class LiveUI:
             range_m=e.streams.model.range_m,
             delta_c=live.delta_c,
             force_n=live.force_n,
-            force_limit_n=e.monitor.limits.force_limit_n,
+            force_limit_n=e.monitor.force_limit_n,
             ee_z_m=self.tap.ee_z_m,
             along_m=self._along(),
             along_total_m=st.along[1] if st.along else None,

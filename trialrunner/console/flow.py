@@ -447,7 +447,7 @@ class OperatorFlow:
         streams = self.engine.streams
         stop = self.engine.monitor.stopped
         elapsed = self.engine.clock.now() - self.status.started_t
-        limit = self.engine.monitor.limits.force_limit_n
+        limit = self.engine.monitor.force_limit_n
         how = "ran to the end" if stop is None else f"was STOPPED: {stop_detail(stop, limit)}"
         lines: list[RenderableType] = [
             Text(f"Trial {trial.index} attempt {attempt} {how}.", style="bold"),

@@ -19,12 +19,13 @@ from collections.abc import Callable
 from types import TracebackType
 from typing import Generic, Self, TypeVar
 
+from trialrunner.errors import InitializationError, OperationError
 from trialrunner.types import CapacitanceFrame, ForceSample, Pose
 
 T = TypeVar("T")
 
 
-class DeviceError(Exception):
+class DeviceError(InitializationError):
     """A device could not be opened, lost its connection or reported a fault."""
 
 
@@ -33,12 +34,12 @@ class RobotFault(DeviceError):
     stop reason ``robot_fault``."""
 
 
-class RobotConnectionError(DeviceError):
+class RobotConnectionError(DeviceError, OperationError):
     """The connection to the robot is lost or its state stopped arriving: stop
     reason ``robot_connection``."""
 
 
-class SubscriberError(Exception):
+class SubscriberError(OperationError):
     """A subscriber raised on a sample: a software fault on the data path (stop
     reason ``sensor_error``), not the device's."""
 

@@ -31,6 +31,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
+from trialrunner.errors import OperationError
+
 OP_SG_DATA = 0x0
 OP_SG_DATA_B = 0x1
 OP_MATRIX = 0x2
@@ -66,7 +68,7 @@ _COUNTS = struct.Struct(">II")
 _FIRMWARE = struct.Struct(">BBH")
 
 
-class CanFormatError(ValueError):
+class CanFormatError(OperationError, ValueError):
     """A frame on a Net CAN OEM ID that is not a valid answer."""
 
 

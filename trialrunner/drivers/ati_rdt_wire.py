@@ -16,6 +16,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
+from trialrunner.errors import OperationError
+
 PORT = 49152
 HEADER = 0x1234
 CMD_STOP = 0x0000
@@ -29,7 +31,7 @@ REQUEST_SIZE = _REQUEST.size  # 8
 RECORD_SIZE = _RECORD.size  # 36
 
 
-class RdtFormatError(ValueError):
+class RdtFormatError(OperationError, ValueError):
     """Bytes that are not a valid RDT request or record packet."""
 
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 import struct
 from typing import Literal
 
+from trialrunner.errors import OperationError
+
 REQ_LONG = 0x01
 REQ_SHORT = 0x02
 REQ_BIAS = 0x04
@@ -26,7 +28,7 @@ _FORMAT = {"long": struct.Struct("<i"), "short": struct.Struct("<h")}
 REQUEST = {"long": REQ_LONG, "short": REQ_SHORT}
 
 
-class NetFtCanFormatError(ValueError):
+class NetFtCanFormatError(OperationError, ValueError):
     """A frame on an answer ID that is not a valid axis count."""
 
 

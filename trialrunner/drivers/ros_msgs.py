@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from trialrunner.errors import OperationError
 from trialrunner.types import Pose, Vec3
 
 RosVersion = Literal[1, 2]
@@ -29,7 +30,7 @@ TWIST_STAMPED = "TwistStamped"
 COMMAND_TYPES = (POSE_STAMPED, TWIST_STAMPED)
 
 
-class RosMessageError(ValueError):
+class RosMessageError(OperationError, ValueError):
     """A message (or type name) is not what the rig says the topic carries."""
 
 

@@ -62,6 +62,7 @@ from trialrunner.drivers.ros_msgs import (
     parse_pose_stamped,
     rotation_vector,
 )
+from trialrunner.errors import OperationError
 from trialrunner.types import Pose, Vec3
 
 log = logging.getLogger(__name__)
@@ -77,7 +78,7 @@ class RobotStateStale(RobotConnectionError):
     """The robot's measured pose is not being updated: ``robot_connection``."""
 
 
-class RobotHaltError(DeviceError):
+class RobotHaltError(DeviceError, OperationError):
     """The halt could not be delivered or confirmed (no connection, the halt service
     failed); the safety monitor retries and escalates it (``halt_failed``)."""
 
@@ -222,7 +223,7 @@ class RosbridgeRobot(RobotAdapter):
                 target=self._servo, name=f"{self.name}-servo", daemon=True
             )
             self._servo_thread.start()
-        log.info("%s: connected to %s", self.name, p.url)
+        log.info("%s: connected to %s", self.name, p.url, extra={"operator": True})
 
     def _disconnect(self) -> None:
         self._stop_servo()

@@ -100,6 +100,16 @@ class Engine:
     def run_attempt(
         self, trial: PlannedTrial, attempt: int, participant: Participant, recorder: Recorder
     ) -> AttemptResult:
+        """One attempt under the trial's safety limits; afterwards (also on an error)
+        the monitor holds the session's limits again, never this trial's."""
+        try:
+            return self._one_attempt(trial, attempt, participant, recorder)
+        finally:
+            self.monitor.release_limits()
+
+    def _one_attempt(
+        self, trial: PlannedTrial, attempt: int, participant: Participant, recorder: Recorder
+    ) -> AttemptResult:
         model = SensorModel.from_spec(merge(trial.sensor_model, self.config.calibration))
         self.monitor.configure(SafetyLimits.from_spec(trial.safety))
         self.monitor.set_origin(None)

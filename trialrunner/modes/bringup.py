@@ -236,11 +236,12 @@ def jog(rig: LoadedRig, dz_cm: float, confirm: Callable[[Pose, Pose], bool]) -> 
         target = jog_target(start, dz_cm, tool_orientation(rig))
         if not confirm(start, target):
             return None
-        limits = SafetyLimits.from_spec(SafetySpec(force_limit_n=rig.rig.limits.force_limit_n))
+        limits = SafetyLimits.from_spec(SafetySpec())  # no protocol: its defaults
         speed = min(JOG_SPEED_M_S, rig.rig.limits.max_speed_cm_s * CM)
         monitor = SafetyMonitor(
             robot, limits, clock, max_speed_m_s=speed, envelope=Envelope.from_rig(rig.rig),
             watchdogs=WatchdogLimits.from_rig(rig.rig), threaded_halt=True,
+            max_force_n=rig.rig.limits.force_limit_n,  # the rig's hard maximum, in the monitor
         )  # fmt: skip
         monitor.set_origin(start)
         ft = _open_ft(rig, clock, monitor)

@@ -19,12 +19,14 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from trialrunner.errors import OperationError
+
 log = logging.getLogger(__name__)
 
 RecordTap = Callable[[str, float, Mapping[str, Any]], None]
 
 
-class RecorderError(Exception):
+class RecorderError(OperationError):
     """The recorder cannot accept or persist messages."""
 
 

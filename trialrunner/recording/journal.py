@@ -23,6 +23,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any, Final
 
+from trialrunner.errors import OperationError
 from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.jsonenc import encode_message
 
@@ -42,7 +43,7 @@ EVENTS: Final = frozenset(
 )
 
 
-class JournalError(Exception):
+class JournalError(OperationError):
     """A journal that cannot be written, or a line that is not a journal entry."""
 
     def __init__(self, message: str, *, line: int = 0, detail: str = "") -> None:

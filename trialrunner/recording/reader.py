@@ -40,6 +40,8 @@ from mcap.records import (
 )
 from mcap.writer import CompressionType, Writer
 
+from trialrunner.errors import OperationError
+
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD_HEADER = struct.Struct("<BQ")
 _CHUNK_HEADER = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
@@ -53,15 +55,15 @@ _COMPRESSIONS = (b"zstd", b"lz4", b"")
 KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
 
 
-class ReaderError(Exception):
+class ReaderError(OperationError):
     """A file that is not an MCAP recording at all."""
 
 
-class DamagedRecord(Exception):
+class DamagedRecord(OperationError):
     """A record whose bytes fail their own checks (CRC, size, framing)."""
 
 
-class CorruptRecordingError(Exception):
+class CorruptRecordingError(OperationError):
     """A recording with damaged data: read it with ``salvage=True`` to get the rest."""
 
     def __init__(self, path: Path, damage: list[Damage]) -> None:

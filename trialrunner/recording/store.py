@@ -36,7 +36,7 @@ from types import TracebackType
 from typing import Any
 
 from trialrunner.clock import Clock, SimClock
-from trialrunner.errors import SessionError
+from trialrunner.errors import OperationError, SessionError
 from trialrunner.recording.base import Recorder
 from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.journal import (
@@ -63,7 +63,7 @@ _SAFE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
 SIM_MAX_WAIT_S = 10.0
 
 
-class SessionStoreError(Exception):
+class SessionStoreError(OperationError):
     """A session folder that cannot be created, opened or updated."""
 
 

@@ -93,10 +93,16 @@ class SafetyMonitor:
         watchdogs: WatchdogLimits | None = None,
         threaded_halt: bool = False,
         on_stop: StopListener | None = None,
+        max_force_n: float = math.inf,
     ) -> None:
+        if not max_force_n > 0:
+            raise ValueError(f"the rig's hard force maximum must be positive, not {max_force_n}")
         self._robot = robot
         self._clock = clock
+        self.max_force_n = max_force_n  # the rig's hard maximum: no limit set here exceeds it
+        self.session_limits = limits  # between attempts, whatever the last trial asked
         self.limits = limits
+        self._force_limit_n = min(limits.force_limit_n, max_force_n)
         self.max_speed_m_s = max_speed_m_s  # the rig's hard maximum
         self.envelope = envelope or Envelope()
         self.watchdogs = watchdogs or WatchdogLimits()
@@ -129,7 +135,19 @@ class SafetyMonitor:
         self._listeners.append(listener)
 
     def configure(self, limits: SafetyLimits) -> None:
+        """The limits of one attempt (a block may lower the force limit); the force
+        limit enforced is never above the rig's hard maximum, whatever was asked."""
         self.limits = limits
+        self._force_limit_n = min(limits.force_limit_n, self.max_force_n)
+
+    def release_limits(self) -> None:
+        """Back to the session's limits (after an attempt: nothing carries over)."""
+        self.configure(self.session_limits)
+
+    @property
+    def force_limit_n(self) -> float:
+        """The force limit in force now (N)."""
+        return self._force_limit_n
 
     def set_bias(self, force: Vec3, torque: Vec3) -> None:
         """The F/T tare, taken on the host (the sensor has no device bias)."""
@@ -187,11 +205,12 @@ class SafetyMonitor:
         f = (sample.force[0] - bf[0], sample.force[1] - bf[1], sample.force[2] - bf[2])
         tq = (sample.torque[0] - bt[0], sample.torque[1] - bt[1], sample.torque[2] - bt[2])
         mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
-        if mag > self.limits.force_limit_n or not math.isfinite(mag):
+        limit = self._force_limit_n
+        if mag > limit or not math.isfinite(mag):
             self.trip(
                 StopReason.FORCE_LIMIT,
                 sample.t,
-                f"|F| = {mag:.2f} N over the {self.limits.force_limit_n:g} N limit",
+                f"|F| = {mag:.2f} N over the {limit:g} N limit",
                 value=mag,
             )
         if sample.status != 0:

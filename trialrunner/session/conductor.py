@@ -43,6 +43,7 @@ class Conductor:
         self.measures = measures
         self.session: Session | None = None
         self.success = protocol.outcome_question.success_outcomes()
+        self._accounted = False
 
     def install(self, session: Session) -> None:
         self.session = session
@@ -54,6 +55,7 @@ class Conductor:
 
     # ---- hooks ----------------------------------------------------------------------
     def before_attempt(self, trial: PlannedTrial, attempt: int) -> Go:
+        self._account_for_answers()
         for step in self.plan.steps:
             if step.before <= trial.index and not self._run_step(step):
                 return Go.END
@@ -68,9 +70,37 @@ class Conductor:
                 self._stop(rule, trial)
 
     def at_end(self) -> Go:
+        self._account_for_answers()
         for step in self.plan.steps:
             self._run_step(step)  # the operator ending a step early cannot hold the end
         return Go.END
+
+    def _account_for_answers(self) -> None:
+        """Once per run: an after-trial answer that an interruption took (the attempt
+        ended, the process died or was stopped before the answer was recorded) is
+        journaled as missing, with the reason, so the record never just lacks it."""
+        if self._accounted:
+            return
+        self._accounted = True
+        session = self._session()
+        if not any(session.state.attempts.values()):
+            return  # a new session: nothing was asked yet
+        entries = session.store.entries()
+        answered = {(e.get("index"), e.get("attempt"), e.get("measure")) for e in entries
+                    if e["event"] == "measure"
+                    or (e["event"] == "note" and e.get("kind") == "measure_missing")}  # fmt: skip
+        for trial in self.plan.trials:
+            for done in session.state.attempts.get(trial.index, []):
+                if done.outcome in NOT_COUNTED or done.outcome == "interrupted":
+                    continue  # nothing was asked after a crash or a skip
+                for name in trial.after_trial:
+                    if (trial.index, done.attempt, name) in answered:
+                        continue
+                    session.journal("note", kind="measure_missing", index=trial.index,
+                                    attempt=done.attempt, measure=name,
+                                    text=f"{name!r} after trial {trial.index} attempt "
+                                    f"{done.attempt} was not answered: the session was "
+                                    "interrupted before the answer was recorded")  # fmt: skip
 
     # ---- steps and measures -----------------------------------------------------------
     def _run_step(self, step: PlannedStep) -> bool:
@@ -154,7 +184,8 @@ class Conductor:
                         index=trial.index, skipped=[t.index for t in later],
                         reason=f"stopping rule {rule.id!r} ended {where} after trial "
                         f"{trial.index}")  # fmt: skip
-        log.info("stopping rule %s ends %s after trial %d", rule.id, where, trial.index)
+        log.info("stopping rule %s ends %s after trial %d", rule.id, where, trial.index,
+                 extra={"operator": True})  # fmt: skip
         for t in later:
             session.journal("trial_skipped", index=t.index, rule=rule.id)
             state.attempts.setdefault(t.index, []).append(Attempt(0, SKIPPED, SKIPPED, None))

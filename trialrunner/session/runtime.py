@@ -177,6 +177,7 @@ def build_runtime(
             envelope=Envelope.from_rig(rig.rig),
             watchdogs=WatchdogLimits.from_rig(rig.rig),
             threaded_halt=real_time,  # a dry run halts inline: deterministic
+            max_force_n=rig.rig.limits.force_limit_n,  # enforced by the monitor itself
         )
         stack.callback(monitor.close)
         config = EngineConfig(

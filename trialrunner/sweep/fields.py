@@ -21,10 +21,11 @@ from typing import Any, Union, get_args, get_origin
 
 from pydantic import BaseModel
 
+from trialrunner.errors import TrialrunnerError
 from trialrunner.inputs.protocol.model import Protocol
 
 
-class FieldPathError(ValueError):
+class FieldPathError(TrialrunnerError, ValueError):
     """A dotted path that names no field of the protocol."""
 
 

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import PurePosixPath
 from typing import Literal
 
+from trialrunner.errors import TrialrunnerError
+
 Level = float | str
 
 NAMED = "name"  # a key of one of the protocol's tables
@@ -87,7 +89,7 @@ MAX_CONDITIONS = 1000
 CONDITIONS_SUFFIXES = {".csv": ",", ".tsv": "\t"}
 
 
-class TableError(ValueError):
+class TableError(TrialrunnerError, ValueError):
     """A conditions table that cannot be read: line (1-based, 0 = whole file) and why."""
 
     def __init__(self, line: int, column: str, message: str) -> None:

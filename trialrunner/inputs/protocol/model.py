@@ -25,6 +25,7 @@ from typing import Annotated, Literal, TypeVar
 
 from pydantic import Field, StrictBool, field_validator, model_validator
 
+from trialrunner.errors import TrialrunnerError
 from trialrunner.inputs.bounds import (
     DurationS,
     LengthCm,
@@ -68,7 +69,7 @@ FieldPath = tuple[str | int, ...]
 OptionalText = Annotated[str, TextBound(0, 200)]  # a one-line title that may be left out
 
 
-class FieldErrors(ValueError):
+class FieldErrors(TrialrunnerError, ValueError):
     """Validation problems found by a model validator, each at a path inside the model.
 
     pydantic reports a model validator's error at the model itself; the file loader

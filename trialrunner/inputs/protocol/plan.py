@@ -19,6 +19,7 @@ import random
 from dataclasses import dataclass, field
 from typing import Any
 
+from trialrunner.errors import TrialrunnerError
 from trialrunner.inputs.protocol.design import Group
 from trialrunner.inputs.protocol.factors import CONTROLLER_PARAMETERS, Level
 from trialrunner.inputs.protocol.model import (
@@ -330,7 +331,7 @@ def plan_session(
     )
 
 
-class PlanError(ValueError):
+class PlanError(TrialrunnerError, ValueError):
     """A plan that cannot be made (e.g. a session number the design does not have)."""
 
 

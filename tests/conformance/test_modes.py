@@ -1,0 +1,387 @@
+"""The conformance matrix: every mode runs the same format /2 protocol, interrupted at
+the same points where the mode allows it, then resumed; every session is held to
+the same invariants (``invariants.check_session``) and ``summarize`` gives the same
+table shape for all of them.
+
+The simulated-clock modes (dry run, sweep) are interrupted in-process at each point:
+an answer source, outcome source or clock that raises ``KeyboardInterrupt`` exactly
+where Ctrl-C would land, and real signals (SIGINT, SIGKILL) on a paced subprocess.
+The real-time modes (emulated rehearsal, robot-in-the-loop over the rosbridge
+emulator) and the console (in a pty) run on the wall clock, so each is run once,
+interrupted between trials, and resumed: each of their other points is listed below
+as a skip with the reason, and the in-process points are the same code paths
+(``run_spec``, ``Session``, ``Conductor``) they share with the dry run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from tests.conformance.invariants import check_session, journal, summary_shape
+from tests.conformance.protocol import FIRES_AFTER, PROTOCOL, REPO, RUN, fast_rig
+from trialrunner import open_for_resume, resume, run_spec, summarize_sessions
+from trialrunner.clock import SimClock
+from trialrunner.engine import OutcomeSource, Scene
+from trialrunner.inputs.loader import load_protocol, load_rig
+from trialrunner.inputs.protocol.measures import Item
+from trialrunner.modes.common import simulated
+from trialrunner.modes.dry_run import sim_spec
+from trialrunner.recording.measures import Asked
+from trialrunner.session.answers import AnswerSource, StepEnd, Value
+from trialrunner.session.spec import SessionSpec
+from trialrunner.sim.seeds import WALL_ANCHOR_NS
+
+SEED = 0
+SHAPES: dict[str, tuple[Any, ...]] = {}
+
+
+def _protocol(folder: Path, threshold: int = FIRES_AFTER) -> Path:
+    path = folder / "conformance.yaml"
+    path.write_text(PROTOCOL.replace("    threshold: 2\n", f"    threshold: {threshold}\n"))
+    return path
+
+
+def _expect(threshold: int) -> tuple[list[int], list[int]]:
+    """(trials that run, trials the rule skips) when the rule fires after trial ``threshold``."""
+    skipped = list(range(threshold + 1, 4))
+    return [*range(1, threshold + 1), 4], skipped
+
+
+def _check(folder: Path, mode: str, threshold: int = FIRES_AFTER) -> None:
+    run, skipped = _expect(threshold)
+    check_session(folder, mode, run, skipped, threshold)
+    shape = summary_shape(summarize_sessions([folder], workers=1))
+    SHAPES.setdefault("shape", shape)
+    assert shape == SHAPES["shape"]  # summarize: the same table shape in every mode
+
+
+# ---- interruptions (in-process: exactly where Ctrl-C would land) ------------------------------
+class Interrupt(KeyboardInterrupt):
+    """Ctrl-C, delivered at one chosen point."""
+
+
+@dataclasses.dataclass
+class Trap:
+    point: str
+    armed: bool = True
+
+    def spring(self, point: str) -> None:
+        if self.armed and point == self.point:
+            self.armed = False
+            raise Interrupt(point)
+
+
+class TrappedAnswers(AnswerSource):
+    def __init__(self, inner: AnswerSource, trap: Trap) -> None:
+        self.inner, self.trap = inner, trap
+        self.answered_by = inner.answered_by
+
+    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value] | None:
+        self.trap.spring("at_rating" if asked.step == "after_trial" else "in_questionnaire")
+        return self.inner.answer(items, asked)
+
+    def show(self, kind: str, title: str, text: str, duration_s: float) -> StepEnd:
+        self.trap.spring(f"in_{kind}")
+        return self.inner.show(kind, title, text, duration_s)
+
+
+class TrappedOutcomes(OutcomeSource):
+    def __init__(self, inner: OutcomeSource, trap: Trap) -> None:
+        self.inner, self.trap = inner, trap
+
+    def ask(self, trial: Any, attempt: int, suggestion: str | None, truth: str | None) -> Any:
+        self.trap.spring("at_outcome")
+        return self.inner.ask(trial, attempt, suggestion, truth)
+
+
+class TrappedClock(SimClock):
+    """Ctrl-C 3 s of session time into the first trial: the robot is moving."""
+
+    def __init__(self, trap: Trap, **kw: Any) -> None:
+        super().__init__(**kw)
+        self.trap, self.moving_from = trap, None
+
+    def sleep_until(self, t: float) -> None:
+        if self.moving_from is not None and t - self.moving_from > 3.0:
+            self.trap.spring("while_moving")
+        super().sleep_until(t)
+
+
+class MovingScene(Scene):
+    def __init__(self, inner: Scene, clock: TrappedClock) -> None:
+        self.inner, self.clock = inner, clock
+
+    def begin_trial(self, trial: Any, attempt: int) -> None:
+        self.clock.moving_from = self.clock.now()
+        self.inner.begin_trial(trial, attempt)
+
+    def end_trial(self) -> str | None:
+        self.clock.moving_from = None
+        return self.inner.end_trial()
+
+    def truth(self) -> dict[str, Any] | None:
+        return self.inner.truth()
+
+
+def _dry_spec(folder: Path, trap: Trap | None, mode: str = "dry_run") -> SessionSpec:
+    loaded = load_protocol(_protocol(folder))
+    rig = load_rig(REPO / "rigs" / "sim.yaml")
+    sim, plan = simulated(loaded, SEED, 1)
+    clock = TrappedClock(trap or Trap(""), wall_anchor_ns=WALL_ANCHOR_NS)
+    spec = sim_spec(loaded, rig, sim, sim.entry, plan, SEED, clock, mode=mode)  # type: ignore[arg-type]
+    if trap is None:
+        return spec
+    return dataclasses.replace(
+        spec, answers=TrappedAnswers(spec.answers, trap),
+        outcomes=TrappedOutcomes(spec.outcomes, trap), scene=MovingScene(spec.scene, clock),
+    )  # fmt: skip
+
+
+def _only_session(out: Path) -> Path:
+    found = sorted(out.glob("*/*/session-*"))
+    assert len(found) == 1, found
+    return found[0]
+
+
+def _resume_to_the_end(folder: Path) -> None:
+    r = open_for_resume(folder)
+    assert r.mode in ("dry_run", "sweep", "emulated_rehearsal", "robot_rehearsal")
+    done = resume(r)
+    assert done == folder
+
+
+POINTS = ["at_rating", "in_questionnaire", "in_break", "in_instructions", "at_outcome",
+          "while_moving"]  # fmt: skip
+
+
+def test_dry_run_uninterrupted(tmp_path: Path) -> None:
+    ran = run_spec(_dry_spec(tmp_path, None), tmp_path / "out")
+    assert ran.folder is not None
+    _check(ran.folder, "dry_run")
+
+
+@pytest.mark.parametrize("point", POINTS)
+def test_dry_run_interrupted_then_resumed(tmp_path: Path, point: str) -> None:
+    trap = Trap(point)
+    with pytest.raises(Interrupt):
+        run_spec(_dry_spec(tmp_path, trap), tmp_path / "out")
+    assert not trap.armed, f"the session never reached {point}"
+    folder = _only_session(tmp_path / "out")
+    assert journal(folder)[-1]["event"] != "session_end"
+    _resume_to_the_end(folder)
+    _check(folder, "dry_run")
+    entries = journal(folder)
+    if point == "while_moving":  # the attempt in progress is kept, closed as interrupted
+        assert any(e["event"] == "trial_end" and e["outcome"] == "interrupted" for e in entries)
+    if point == "at_rating":  # the answer the interruption took is journaled missing
+        notes = [e for e in entries if e.get("kind") == "measure_missing"]
+        assert [(n["index"], n["attempt"], n["measure"]) for n in notes] == [(1, 1, "comfort")]
+        assert "interrupted" in notes[0]["text"]
+
+
+def test_dry_run_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
+    spec = dataclasses.replace(_dry_spec(tmp_path, None), attempts=1)
+    ran = run_spec(spec, tmp_path / "out")
+    assert ran.folder is not None and ran.session is not None and ran.session.ended_early
+    _resume_to_the_end(ran.folder)
+    _check(ran.folder, "dry_run")
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "trialrunner", *args]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["ctrl_c", "sigkill"])
+def test_dry_run_killed_then_resumed(tmp_path: Path, sig: signal.Signals) -> None:
+    """A real signal on a paced dry run, once the first trial is moving."""
+    protocol = _protocol(tmp_path)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    err = tmp_path / "stderr.txt"
+    with err.open("w") as sink:
+        proc = subprocess.Popen(_cli("dry-run", str(protocol), "--participant", "SIM01",
+                                     "--pace", "8", "--out", str(out), "--workers", "1",
+                                     "--json"),
+                                cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                                stderr=sink)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            found = list(out.glob("*/*/session-*/trial-001-a1.mcap"))
+            if found and found[0].stat().st_size > 0:
+                break
+            time.sleep(0.05)
+        time.sleep(0.3)  # well into the motion (8 × real time)
+        proc.send_signal(sig)
+        code = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert code == (130 if sig == signal.SIGINT else -signal.SIGKILL), err.read_text()
+    folder = _only_session(out)
+    assert journal(folder)[-1]["event"] != "session_end"
+    _resume_to_the_end(folder)
+    _check(folder, "dry_run")
+
+
+# ---- the sweep ---------------------------------------------------------------------------
+def test_sweep_with_full_recording(tmp_path: Path) -> None:
+    """The sweep's session is the dry run's, conducted: steps, measures and the rule."""
+    from trialrunner.sweep.task import Task, run_task
+
+    protocol = _protocol(tmp_path)
+    rig = REPO / "rigs" / "sim.yaml"
+    task = Task(point=1, number=1, seed=SEED, protocol_text=protocol.read_text(),
+                protocol_path=str(protocol), rig_text=rig.read_text(), rig_path=str(rig),
+                sessions_dir=str(tmp_path / "sessions"))  # fmt: skip
+    result = run_task(task)
+    assert sorted({a["index"] for a in result["attempts"]}) == RUN  # analysed in memory
+    folder = _only_session(tmp_path / "sessions")
+    _check(folder, "sweep")
+
+
+def test_sweep_session_interrupted_then_resumed(tmp_path: Path) -> None:
+    """A recorded sweep session resumes as its mode says (a dry run of that point)."""
+    trap = Trap("at_rating")
+    with pytest.raises(Interrupt):
+        run_spec(_dry_spec(tmp_path, trap, mode="sweep"), tmp_path / "out")
+    folder = _only_session(tmp_path / "out")
+    r = open_for_resume(folder)
+    assert r.mode == "sweep"  # resume dispatches on it: a dry run of that point
+    done = resume(r)
+    assert done == folder
+    _check(folder, "sweep")
+
+
+@pytest.mark.skip(
+    reason="sweep: Ctrl-C/SIGKILL end the whole sweep (worker processes, no "
+    "operator); its recorded sessions resume as above, nothing else to reach"
+)
+def test_sweep_killed() -> None:  # pragma: no cover - documented, not reachable
+    raise AssertionError
+
+
+# ---- the real-time modes: emulated rehearsal, robot in the loop ------------------------------
+def _emulated(tmp_path: Path) -> Path:
+    from tests.devices.test_rehearsal import free_udp_port
+    from trialrunner.modes.emulated_rehearsal import emulated_spec
+
+    data = yaml.safe_load((REPO / "rigs" / "emulated.yaml").read_text())
+    data["capacitive"]["params"]["port"] = str(tmp_path / "touchboard")
+    data["force_torque"]["params"]["port"] = free_udp_port()
+    data["force_torque"]["params"]["silence_error_s"] = 0.4  # as the protocol's stale limit
+    rig = load_rig(fast_rig(yaml.safe_dump(data), tmp_path / "emulated.yaml"))
+    loaded = load_protocol(_protocol(tmp_path, threshold=1))
+    sim, plan = simulated(loaded, SEED, 1)
+    spec, _ = emulated_spec(loaded, rig, sim, sim.entry, plan, SEED, attempts=1)
+    ran = run_spec(spec, tmp_path / "out")
+    assert ran.folder is not None
+    return ran.folder
+
+
+def _robot(tmp_path: Path) -> Path:
+    from tests.robots.conftest import rig_for
+    from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
+    from trialrunner.modes.robot_rehearsal import loop_spec
+
+    loaded = load_protocol(_protocol(tmp_path, threshold=1))
+    sim, plan = simulated(loaded, SEED, 1)
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        path = rig_for(em, tmp_path / "robot.yaml")
+        rig = load_rig(fast_rig(path.read_text(), path))
+        spec = loop_spec(loaded, rig, sim, sim.entry, plan, SEED, attempts=1)
+        ran = run_spec(spec, tmp_path / "out")
+        assert ran.folder is not None
+        _resume_to_the_end(ran.folder)  # the robot is still there
+    return ran.folder
+
+
+@pytest.mark.slow
+def test_the_real_time_modes_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
+    """Both rehearsals at once (each mostly waits on the wall clock): one attempt, end
+    resumably, resume to the end. The stopping rule fires after trial 1 here (a
+    threshold of 1) to keep the wall-clock time short: trials 2 and 3 are skipped."""
+    (tmp_path / "emulated").mkdir()
+    (tmp_path / "robot").mkdir()
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        emulated = pool.submit(_emulated, tmp_path / "emulated")
+        robot = pool.submit(_robot, tmp_path / "robot")
+        first = emulated.result(timeout=120)
+        robot_folder = robot.result(timeout=120)
+    assert journal(first)[-1]["event"] != "session_end"  # ended resumably after 1 attempt
+    _resume_to_the_end(first)
+    _check(first, "emulated_rehearsal", threshold=1)
+    _check(robot_folder, "robot_rehearsal", threshold=1)
+
+
+REAL_TIME_NOT_REACHED = {
+    point: "real-time mode: each interruption costs a wall-clock rerun; this point is the "
+    "same run_spec/Session/Conductor path the dry run is interrupted at above"
+    for point in [*POINTS, "ctrl_c", "sigkill"]
+}
+
+
+@pytest.mark.parametrize("mode", ["emulated_rehearsal", "robot_rehearsal", "console"])
+@pytest.mark.parametrize("point", sorted(REAL_TIME_NOT_REACHED))
+def test_real_time_mode_points_not_run_here(mode: str, point: str) -> None:
+    pytest.skip(f"{mode} {point}: {REAL_TIME_NOT_REACHED[point]}")
+
+
+# ---- the console, in a pty ----------------------------------------------------------------
+def test_console_in_a_pty_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
+    from tests.console.term import Term
+
+    protocol = _protocol(tmp_path, threshold=1)
+    out = tmp_path / "out"
+    args = ["run", str(protocol), "--participant", "SIM01", "--rig",
+            str(REPO / "rigs" / "sim.yaml"), "--out", str(out), "--pace", "10"]  # fmt: skip
+    t = Term(args, cwd=tmp_path)
+    _console_start(t)
+    _console_trial(t, 1, rate="4")
+    t.send("\x03")  # Ctrl-C at the next trial's ready prompt: between trials
+    assert t.wait_exit() == 130
+    folder = _only_session(out)
+    t = Term(["resume", str(folder)], cwd=tmp_path)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"How much effort was it\?")
+    t.send("3\r")
+    t.expect(r"BREAK")
+    _console_trial(t, 4, rate="5")
+    t.expect(r"All 4 planned trials are done")
+    t.send("\r")
+    t.expect(r"Attempts this run")
+    assert t.wait_exit() == 0
+    _check(folder, "console", threshold=1)
+
+
+def _console_start(t: Any) -> None:
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Welcome")
+    t.send("\r")
+
+
+def _console_trial(t: Any, index: int, rate: str) -> None:
+    t.expect(rf"Next: trial {index} of 4")
+    t.expect(r"Ready\?")
+    t.send("g")
+    t.expect(rf"Trial {index} attempt 1 ran to the end", timeout=30)
+    t.send("s")
+    t.expect(r"Save this answer")
+    t.send("\r")
+    t.expect(r"How comfortable was it\?")
+    t.send(rate)
