@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from trialrunner.cli import main
-from trialrunner.cli.logs import configure
+from trialrunner.cli.logs import configure, remove
 
 log = logging.getLogger("trialrunner.test")
 
@@ -16,14 +16,10 @@ log = logging.getLogger("trialrunner.test")
 @pytest.fixture(autouse=True)
 def _restore() -> object:
     logger = logging.getLogger("trialrunner")
-    before = (list(logger.handlers), logger.level, logger.propagate)
+    level = logger.level
     yield None
-    for handler in list(logger.handlers):
-        if handler not in before[0]:
-            logger.removeHandler(handler)
-            handler.close()
-    logger.setLevel(before[1])
-    logger.propagate = before[2]
+    remove()
+    logger.setLevel(level)
 
 
 def test_the_screen_shows_warnings_and_operator_messages_only(

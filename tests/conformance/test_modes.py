@@ -327,17 +327,28 @@ def test_the_real_time_modes_interrupted_between_trials_then_resumed(tmp_path: P
     _check(robot_folder, "robot_rehearsal", threshold=1)
 
 
-REAL_TIME_NOT_REACHED = {
-    point: "real-time mode: each interruption costs a wall-clock rerun; this point is the "
-    "same run_spec/Session/Conductor path the dry run is interrupted at above"
-    for point in [*POINTS, "ctrl_c", "sigkill"]
+WALL_CLOCK = (
+    "wall-clock mode: every interruption is a rerun in real time (~10 s a trial); "
+    "this point is the run_spec/Session/Conductor path the dry run is interrupted "
+    "at above, and the mode is interrupted between trials and resumed here"
+)
+PTY = (
+    "console in a pty: each point needs its own key script and restart; the console is "
+    "interrupted by Ctrl-C between trials and resumed here, the other points are the "
+    "shared path the dry run covers (and tests/console/test_resume.py for the console)"
+)
+NOT_RUN = {
+    **{("emulated_rehearsal", p): WALL_CLOCK for p in [*POINTS, "ctrl_c", "sigkill"]},
+    **{("robot_rehearsal", p): WALL_CLOCK for p in [*POINTS, "ctrl_c", "sigkill"]},
+    **{("console", p): PTY for p in [*POINTS, "sigkill"]},
 }
 
 
-@pytest.mark.parametrize("mode", ["emulated_rehearsal", "robot_rehearsal", "console"])
-@pytest.mark.parametrize("point", sorted(REAL_TIME_NOT_REACHED))
-def test_real_time_mode_points_not_run_here(mode: str, point: str) -> None:
-    pytest.skip(f"{mode} {point}: {REAL_TIME_NOT_REACHED[point]}")
+@pytest.mark.parametrize(
+    ("mode", "point"), sorted(NOT_RUN), ids=[f"{m}-{p}" for m, p in sorted(NOT_RUN)]
+)
+def test_points_this_matrix_does_not_run(mode: str, point: str) -> None:
+    pytest.skip(f"{mode} {point}: {NOT_RUN[mode, point]}")
 
 
 # ---- the console, in a pty ----------------------------------------------------------------

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from trialrunner import __version__
 from trialrunner.cli.logs import configure as configure_logging
+from trialrunner.cli.logs import remove as remove_logging
 from trialrunner.cli.output import guard_broken_pipe
 from trialrunner.errors import InputError, SessionError, TrialrunnerError, report_input_error
 from trialrunner.recording.store import SessionStoreError
@@ -89,4 +90,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
+    finally:
+        remove_logging()  # the log file is closed; a caller's logging is as it was
     return code

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 from trialrunner.errors import InputError
 
@@ -33,16 +34,38 @@ class _Screen(logging.Filter):
         return record.levelno >= logging.INFO and bool(getattr(record, "operator", False))
 
 
-def configure(verbose: int = 0, log_file: Path | None = None) -> list[logging.Handler]:
-    """Install the handlers on the ``trialrunner`` logger (replacing earlier ones);
-    returns them. A log file that cannot be opened is bad input (exit 2)."""
+class _Stderr(logging.StreamHandler):  # type: ignore[type-arg]
+    """Whatever ``sys.stderr`` is when a record is written (it may be replaced)."""
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+
+    @property
+    def stream(self) -> Any:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: Any) -> None:
+        pass
+
+
+def remove() -> None:
+    """Take the CLI's handlers off again (closing the log file)."""
     logger = logging.getLogger(PACKAGE)
     for old in list(logger.handlers):
         if getattr(old, "_trialrunner_cli", False):
             logger.removeHandler(old)
             old.close()
+            logger.setLevel(logging.NOTSET)
+
+
+def configure(verbose: int = 0, log_file: Path | None = None) -> list[logging.Handler]:
+    """Install the handlers on the ``trialrunner`` logger (replacing earlier ones);
+    returns them. A log file that cannot be opened is bad input (exit 2)."""
+    remove()
+    logger = logging.getLogger(PACKAGE)
     level = logging.WARNING if verbose <= 0 else logging.INFO if verbose == 1 else logging.DEBUG
-    screen = logging.StreamHandler(sys.stderr)
+    screen = _Stderr()
     screen.setFormatter(logging.Formatter(SCREEN_FORMAT))
     screen.addFilter(_Screen(level))
     handlers: list[logging.Handler] = [screen]
@@ -56,6 +79,5 @@ def configure(verbose: int = 0, log_file: Path | None = None) -> list[logging.Ha
     for handler in handlers:
         handler._trialrunner_cli = True  # type: ignore[attr-defined]
         logger.addHandler(handler)
-    logger.setLevel(logging.DEBUG)
-    logger.propagate = False  # the CLI owns the output; no second copy via the root
+    logger.setLevel(logging.DEBUG)  # the handlers choose what they show
     return handlers
