@@ -212,7 +212,7 @@ def test_dry_run_killed_then_resumed(tmp_path: Path, sig: signal.Signals) -> Non
     err = tmp_path / "stderr.txt"
     with err.open("w") as sink:
         proc = subprocess.Popen(_cli("dry-run", str(protocol), "--participant", "SIM01",
-                                     "--pace", "8", "--out", str(out), "--workers", "1",
+                                     "--pace", "20", "--out", str(out), "--workers", "1",
                                      "--json"),
                                 cwd=REPO, env=env, stdout=subprocess.DEVNULL,
                                 stderr=sink)  # fmt: skip
@@ -223,7 +223,7 @@ def test_dry_run_killed_then_resumed(tmp_path: Path, sig: signal.Signals) -> Non
             if found and found[0].stat().st_size > 0:
                 break
             time.sleep(0.05)
-        time.sleep(0.3)  # well into the motion (8 × real time)
+        time.sleep(0.15)  # 3 s of session time: well into the motion (20 × real time)
         proc.send_signal(sig)
         code = proc.wait(timeout=30)
     finally:
@@ -232,9 +232,15 @@ def test_dry_run_killed_then_resumed(tmp_path: Path, sig: signal.Signals) -> Non
             proc.wait()
     assert code == (130 if sig == signal.SIGINT else -signal.SIGKILL), err.read_text()
     folder = _only_session(out)
-    assert journal(folder)[-1]["event"] != "session_end"
+    entries = journal(folder)
+    assert entries[-1]["event"] != "session_end"
+    if sig == signal.SIGKILL:  # killed while moving: trial 1 started, never ended
+        assert [e["event"] for e in entries if e.get("index") == 1] == ["trial_start"]
     _resume_to_the_end(folder)
     _check(folder, "dry_run")
+    if sig == signal.SIGKILL:  # the torn attempt is kept and closed as interrupted
+        assert any(e["event"] == "trial_end" and e["outcome"] == "interrupted"
+                   for e in journal(folder))  # fmt: skip
 
 
 # ---- the sweep ---------------------------------------------------------------------------
