@@ -65,7 +65,7 @@ def test_same_seed_same_bytes(tmp_path: Path, capsys: pytest.CaptureFixture[str]
         (["--participants", "0"], "at least 1"),
         (["--rig", str(REPO / "rigs/emulated.yaml")], "every device simulated"),
         (["--workers", "0"], "at least 1"),
-        (["--sim-constant", "garment.hang=0.7"], "valid names: arm."),
+        (["--sim-constant", "garment.hang=0.7"], "did you mean garment.hang_fraction"),
         (["--sim-constant", "garment.hang_fraction=-1"], "garment.hang_fraction = -1"),
         (["--sim-constant", "garment.hang_fraction"], "NAME=VALUE"),
     ],

@@ -153,7 +153,7 @@ def test_check_counts_every_session(tmp_path: Path, capsys: Capture) -> None:
     ) + "  - {id: far, kind: trial, methods: [open_loop], start_heights_cm: [10, 15],"
         " garment: gown}\n")  # fmt: skip
     assert main(["protocol", "check", str(path)]) == 0
-    assert "8 planned over 2 sessions (8 trials; 8 recorded)" in capsys.readouterr().out
+    assert "8 planned over 2 sessions (8 trials; 8 analysed)" in capsys.readouterr().out
 
 
 def test_plan_shows_the_task_measures_and_stopping_rules(tmp_path: Path, capsys: Capture) -> None:

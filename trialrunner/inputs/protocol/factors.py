@@ -18,6 +18,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BeforeValidator
 
+from trialrunner.errors import TrialrunnerError
+
 Level = float | str
 
 
@@ -110,7 +112,7 @@ MAX_CONDITIONS = 1000
 CONDITIONS_SUFFIXES = {".csv": ",", ".tsv": "\t"}
 
 
-class TableError(ValueError):
+class TableError(TrialrunnerError, ValueError):
     """A conditions table that cannot be read: line (1-based, 0 = whole file) and why."""
 
     def __init__(self, line: int, column: str, message: str) -> None:
