@@ -105,9 +105,27 @@ class SessionSide:
     def journal(self, event: str, **fields: Any) -> None:
         self.entries.append({"event": event, **fields})
 
-    def request_redo(self, index: int, reason: str) -> None:
+    ended_early: bool = False
+
+    def request_redo(self, index: int, reason: str) -> None:  # as Session.request_redo
+        if index in self.pending_redos():
+            return
         self.journal("deviation", kind="redo", index=index, reason=reason)
         self.redos.append((index, reason))
+
+    def pending_redos(self) -> list[int]:
+        return [index for index, _ in self.redos]
+
+    def cancel_redo(self, index: int, reason: str) -> bool:
+        for r in self.redos:
+            if r[0] == index:
+                self.redos.remove(r)
+                self.journal("deviation", kind="redo_cancelled", index=index, reason=reason)
+                return True
+        return False
+
+    def end_early(self) -> None:
+        self.ended_early = True
 
     def next_attempt(self, index: int) -> int:
         return 2

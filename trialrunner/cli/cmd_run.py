@@ -70,6 +70,12 @@ def register(sub: Any) -> None:
         metavar="N",
         help="which of the participant's sessions (format /2 designs with several; default 1)",
     )
+    p.add_argument(
+        "--new-session",
+        metavar="REASON",
+        help="start a new session although this participant has an unfinished one (which "
+        "run otherwise offers to resume); the reason is journaled",
+    )
     add_arguments(p.add_argument_group("live outputs"))
     p.set_defaults(func=run)
 
@@ -89,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         live=options_from(args),
         session=args.session,
+        new_session=args.new_session,
     )
     if isinstance(sys.stdout, io.TextIOWrapper):  # a terminal without UTF-8 shows '?', not a crash
         sys.stdout.reconfigure(errors="replace")

@@ -244,11 +244,14 @@ class LiveUI:
             self.prompt = self.bridge.next(timeout=0)
             if self.prompt is not None and self.prompt.shown_at is None:
                 self.prompt.shown_at = time.monotonic()  # re-stamped once drawn
-        text = self.prompt is not None and self.prompt.text_mode and not self.prompt.done
-        if text:
-            self.keys.text_mode.set()
-        else:
-            self.keys.text_mode.clear()
+        shown = self.prompt if self.prompt is not None and not self.prompt.done else None
+        modes = ((self.keys.text_mode, shown is not None and shown.text_mode),
+                 (self.keys.esc_cancels, shown is not None and shown.esc_cancels))  # fmt: skip
+        for flag, on in modes:
+            if on:
+                flag.set()
+            else:
+                flag.clear()
 
     # ---- keys -------------------------------------------------------------------------------
     def on_key(self, key: Key) -> None:
@@ -405,6 +408,15 @@ class PlainScreen:
 def resume_live(resumable: Any, pace: float | None = None, live: LiveOptions | None = None) -> int:
     """``trialrunner resume`` for a live (console) session, with the live outputs
     ``live`` asks for."""
-    from trialrunner.console.run import resume_session
+    from trialrunner.console.run import EXIT_REFUSED, resume_session
+    from trialrunner.console.unfinished import ConsoleBusyError, ParticipantLock
 
-    return resume_session(resumable, Console(), pace, live)
+    console = Console()
+    folder = resumable.store.dir.parent  # one console per participant, run or resume
+    try:
+        with ParticipantLock(folder, resumable.participant.id):
+            return resume_session(resumable, console, pace, live)
+    except ConsoleBusyError as exc:
+        resumable.store.close()
+        console.print(Text(str(exc), style="bold"))
+        return EXIT_REFUSED

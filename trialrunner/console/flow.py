@@ -11,13 +11,15 @@ recording is still open), then the protocol's outcome question is asked.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
-from rich.console import Group, RenderableType
+from rich.console import Console, ConsoleOptions, Group, RenderableType, RenderResult
 from rich.table import Table
 from rich.text import Text
 
 from trialrunner.console.amendments import AMENDMENT, apply_amendments, unanswered
+from trialrunner.console.printouts import done_trials
 from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, TextEntry
 from trialrunner.console.session import Go, LiveTap
 from trialrunner.console.status import SessionStatus
@@ -27,6 +29,7 @@ from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
+from trialrunner.recording.journal import SessionState
 from trialrunner.session.session import Session
 from trialrunner.types import CM, SafetyStop, StopReason
 
@@ -73,6 +76,18 @@ class OperatorFlow:
     def attach(self, session: Session) -> None:
         self.session = session
 
+    def resumed(self, state: SessionState) -> None:
+        """A resumed session: the last answer given before the interruption can still
+        be changed (``c``), and the progress shown is what was done before."""
+        outcomes = {a.outcome for a in self.protocol.outcome_question.answers}
+        answered = [(i, a) for i in sorted(state.attempts) for a in state.attempts[i]
+                    if a.outcome in outcomes]  # fmt: skip
+        if answered:
+            index, last = answered[-1]
+            self.last_answer = (index, last.attempt, str(last.outcome))
+        if self.session is not None:
+            self.status.done = done_trials(self.session.plan, state)
+
     def _journal(self, event: str, **fields: Any) -> None:
         assert self.session is not None, "attach() the session first"
         self.session.journal(event, **fields)
@@ -84,6 +99,11 @@ class OperatorFlow:
     def attempt_ended(self, trial: PlannedTrial, result: Any) -> None:
         self.status.running = False
         self.status.trial = trial
+        stop = self.engine.monitor.stopped
+        ack_now = stop is not None and not self.status.interrupted and self.session is not None
+        # the stop is acknowledged before anything else is asked (a rating after it)
+        if ack_now and stop is not None and self.session is not None and not self._resolve(stop):
+            self.session.end_early()
         if result.answered_by == "operator":
             self.last_answer = (trial.index, result.attempt, result.outcome)
         said = f"trial {trial.index} attempt {result.attempt}: {result.outcome}"
@@ -107,7 +127,7 @@ class OperatorFlow:
                 return Go.END
             if self.status.quit_requested:
                 self.status.quit_requested = False
-                if self._confirm_end():
+                if self.confirm_end():
                     return Go.END
             if self.status.pause_requested:
                 self.status.pause_requested = False
@@ -129,13 +149,18 @@ class OperatorFlow:
             if self.status.interrupted:
                 return Go.END
             body = Text(f"All {self.status.total} planned trials are done.", style="bold")
+            left = self._steps_left()
+            title = "Trials done" if left else "Session complete"
+            if left:
+                body.append(f"\nStill to do before the session is complete: {', '.join(left)}.")
+            finish = "go on to the last steps" if left else "end the session and show the summary"
             options = [
-                Option(ENTER, "end", "end the session and show the summary"),
+                Option(ENTER, "end", finish),
                 Option("r", "redo", "redo the last trial (a deviation; you give the reason)"),
                 Option("c", "change", "change the last answer (recorded as an amendment)"),
                 Option("n", "note", "add a note"),
             ]
-            choice = self.bridge.ask(Choice("Session complete", options, body))
+            choice = self.bridge.ask(Choice(title, options, body))
             if choice is None or choice == "end":
                 return Go.END
             if choice == "note":
@@ -144,6 +169,14 @@ class OperatorFlow:
                 self._amend_last()
             elif choice == "redo" and self._ask_redo():
                 return Go.REDO
+
+    def _steps_left(self) -> list[str]:
+        """The plan's steps (instructions, breaks, questionnaires) not yet done."""
+        session = self.session
+        if session is None:
+            return []
+        done = session.state.steps_done
+        return [step.title or step.id for step in session.plan.steps if step.id not in done]
 
     def ready_prompt(self, trial: PlannedTrial, attempt: int) -> Choice:
         """The trial's instructions and the readiness question."""
@@ -177,7 +210,7 @@ class OperatorFlow:
             elif choice == "pause":
                 if self._pause() is Go.END:
                     return Go.END
-            elif choice == "quit" and self._confirm_end():
+            elif choice == "quit" and self.confirm_end():
                 return Go.END
 
     def acknowledge(self, stop: SafetyStop) -> str | None:
@@ -215,24 +248,23 @@ class OperatorFlow:
                 return False
             if choice == "ack":
                 return True
-            if self._confirm_end():
+            if self.confirm_end():
                 return False
 
     def _pause(self) -> Go:
-        clock = self.engine.clock
-        began = clock.now()
+        began = time.monotonic()  # the wall time it lasted (a rehearsal clock stands still)
         self._journal("note", kind="pause", text="session paused between trials")
         try:
-            return self._paused()
+            return self._paused(began)
         finally:
             self._journal(
                 "note",
                 kind="pause_end",
                 text="session continued" if not self.status.interrupted else "interrupted",
-                paused_s=round(clock.now() - began, 3),
+                paused_s=round(time.monotonic() - began, 3),
             )
 
-    def _paused(self) -> Go:
+    def _paused(self, began: float) -> Go:
         while True:
             options = [
                 Option("p", "resume", "continue"),
@@ -240,7 +272,7 @@ class OperatorFlow:
                 Option("n", "note", "add a note"),
                 Option("q", "quit", "end the session"),
             ]
-            body = Text("PAUSED between trials. The robot is holding still.", style="bold")
+            body = Since("PAUSED between trials. The robot is holding still. Paused for", began)
             choice = self.bridge.ask(Choice("Paused", options, body))
             if choice is None:
                 return Go.END
@@ -248,10 +280,10 @@ class OperatorFlow:
                 return Go.GO
             if choice == "note":
                 self._note_between()
-            elif choice == "quit" and self._confirm_end():
+            elif choice == "quit" and self.confirm_end():
                 return Go.END
 
-    def _confirm_end(self) -> bool:
+    def confirm_end(self) -> bool:
         remaining = self.status.total - self.status.done
         body = Text(
             f"End the session now? {remaining} planned trial(s) have not run. The session "
@@ -288,6 +320,8 @@ class OperatorFlow:
         if index is None:
             self.status.message = "nothing to redo yet: no trial has run in this session"
             return False
+        if index in session.pending_redos():
+            return self._pending_redo(index)
         trial = session.plan.trial(index)
         attempt = session.next_attempt(index)
         reason = self.bridge.ask(
@@ -303,9 +337,29 @@ class OperatorFlow:
         self.status.message = f"redo of trial {index} next (attempt {attempt})"
         return True
 
+    def _pending_redo(self, index: int) -> bool:
+        """``r`` again: the redo is scheduled once; here it can be cancelled."""
+        session = self.session
+        assert session is not None
+        body = Text(f"A redo of trial {index} is already scheduled (it runs next).", "bold")
+        options = [Option(ENTER, "keep", "keep it (one redo)"),
+                   Option("x", "cancel", "cancel the redo (you give the reason)")]  # fmt: skip
+        if self.bridge.ask(Choice("Redo already scheduled", options, body)) != "cancel":
+            self.status.message = f"one redo of trial {index} stays scheduled"
+            return False
+        reason = self.bridge.ask(TextEntry(f"Why cancel the redo of trial {index}?"))
+        if reason is None:
+            self.status.message = "the redo stays scheduled"
+            return False
+        session.cancel_redo(index, reason)
+        self.status.message = f"redo of trial {index} cancelled"
+        return True  # the session looks again at what runs next
+
     def _note_between(self) -> None:
         text = self.bridge.ask(TextEntry("Note (journaled with the time):"))
         if text is None:
+            if not self.status.interrupted:
+                self.status.message = "note not saved (Esc)"
             return
         t = self.engine.clock.now()
         self._journal("note", text=text, t_ns=self.engine.clock.to_ns(t), during_trial=False)
@@ -382,19 +436,46 @@ class OperatorFlow:
             why = "force stop" if stop and stop.reason is StopReason.FORCE_LIMIT else "the data"
             marked[suggestion] = f"suggested by the data ({why})"
         body = self._attempt_summary(trial, attempt, truth)
+        cut = "the session was interrupted before the outcome was saved"
+        interrupted = Answer("interrupted", "engine", cut)
         while True:
             answer = self.bridge.ask(Choice(q.prompt, options, body, marked))
             if answer is None:
-                note = "the session was interrupted before the outcome was answered"
-                return Answer("interrupted", "engine", note)  # nobody answered: say so
-            if self._confirmed(trial, attempt, answer):
+                return interrupted  # nobody answered: say so (asked again on resume)
+            against = self._against_data(answer, stop)
+            if against is None:
+                continue
+            confirmed = self._confirmed(trial, attempt, answer)
+            if confirmed is None:
+                return interrupted
+            if confirmed:
                 break
         note = "" if suggestion is None else f"data suggested {suggestion}"
+        if against:
+            note = f"{note}; {against}" if note else against
         return Answer(answer, "operator", note)
 
-    def _confirmed(self, trial: PlannedTrial, attempt: int, answer: str) -> bool:
+    def _against_data(self, answer: str, stop: SafetyStop | None) -> str | None:
+        """A success answer after a stop contradicts the data: the operator confirms it
+        with a reason ("" when nothing contradicts; None: answer again)."""
+        if stop is None or answer not in self.protocol.outcome_question.success_outcomes():
+            return ""
+        limit = self.engine.monitor.limits.force_limit_n
+        said = f"STOPPED: {stop_detail(stop, limit)}"
+        body = Text(f"You answered {self._label(answer)!r}, but the robot {said}.", "bold")
+        options = [Option("y", "yes", "yes, record it anyway (you give the reason)"),
+                   Option(ENTER, "no", "no, answer again")]  # fmt: skip
+        if self.bridge.ask(Choice("The answer contradicts the data", options, body)) != "yes":
+            return None
+        reason = self.bridge.ask(TextEntry(f"Why {answer!r} although the robot {said}?"))
+        if reason is None:
+            return None
+        return f"answered {answer} although the robot {said}: {reason}"
+
+    def _confirmed(self, trial: PlannedTrial, attempt: int, answer: str) -> bool | None:
         """A short window to undo a mistyped answer before it is saved (saved when it
-        passes, or at once with Enter; an interrupt saves it too: it was given)."""
+        passes, or at once with Enter). None: interrupted in the window, nothing saved
+        (the question is asked again on resume)."""
         label = self._label(answer)
         body = Text(f"Trial {trial.index} attempt {attempt}: you answered {label!r}.", "bold")
         options = [
@@ -404,6 +485,8 @@ class OperatorFlow:
         choice = self.bridge.ask(
             Choice("Save this answer?", options, body, auto=("saved", CONFIRM_S))
         )
+        if choice is None:
+            return None
         if choice == "undo":
             self.status.message = "answer undone: answer again"
             return False
@@ -506,6 +589,18 @@ class OperatorFlow:
         if trial.instructions.strip():
             parts.append(Text(" ".join(trial.instructions.split()), style="italic"))
         return Group(*parts)
+
+
+class Since:
+    """A line that says how long since ``began`` (monotonic), as of each redraw."""
+
+    def __init__(self, text: str, began: float) -> None:
+        self.text = text
+        self.began = began
+
+    def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
+        minutes, seconds = divmod(int(time.monotonic() - self.began), 60)
+        yield Text(f"{self.text} {minutes}:{seconds:02d}", style="bold")
 
 
 class ConsoleOutcomes(OutcomeSource):

@@ -32,7 +32,8 @@ class Kind(Enum):
     CHAR = "char"  # a printable character (the command keys n, p, r, q are CHARs too)
     ENTER = "enter"
     BACKSPACE = "backspace"
-    CANCEL = "cancel"  # Esc during text entry (it halts as well)
+    CANCEL = "cancel"  # Esc during text entry or in a field Esc backs out of (it holds)
+    NAV = "nav"  # an arrow (or other cursor) key there: holds the robot, edits nothing
     EOF = "eof"  # the terminal went away (SSH dropped): treated like Ctrl-C
 
 
@@ -51,15 +52,20 @@ ENTER_BYTES = {0x0D, 0x0A}
 BACKSPACE_BYTES = {0x08, 0x7F}
 
 
-def decode(data: bytes, *, text_mode: bool, at: float | None = None) -> list[Key]:
+def decode(
+    data: bytes, *, text_mode: bool, at: float | None = None, esc_cancels: bool = False
+) -> list[Key]:
     """Bytes from the terminal → keys, stamped ``at`` (default: now). Any Esc byte
     halts: an arrow key's escape sequence (Esc [ A) therefore halts too, which errs
-    on the safe side; the rest of the sequence is dropped."""
+    on the safe side; the rest of the sequence is dropped. In text entry, or in a
+    field Esc cancels (``esc_cancels``), Esc is CANCEL and an arrow key NAV: both
+    hold the robot without latching a stop (it is still then), and an arrow key
+    never cancels what was typed."""
     stamp = time.monotonic() if at is None else at
-    return [replace(k, at=stamp) for k in _decode(data, text_mode)]
+    return [replace(k, at=stamp) for k in _decode(data, text_mode, esc_cancels)]
 
 
-def _decode(data: bytes, text_mode: bool) -> list[Key]:
+def _decode(data: bytes, text_mode: bool, esc_cancels: bool = False) -> list[Key]:
     keys: list[Key] = []
     text = data.decode("utf-8", errors="replace")
     i = 0
@@ -68,8 +74,10 @@ def _decode(data: bytes, text_mode: bool) -> list[Key]:
         code = ord(ch)
         i += 1
         if code == ESC:
-            keys.append(Key(Kind.CANCEL if text_mode else Kind.HALT))
-            if i < len(text) and text[i] in "[O":  # skip the rest of a CSI/SS3 sequence
+            soft = text_mode or esc_cancels
+            sequence = i < len(text) and text[i] in "[O"
+            keys.append(Key((Kind.NAV if sequence else Kind.CANCEL) if soft else Kind.HALT))
+            if sequence:  # skip the rest of a CSI/SS3 sequence
                 i += 1
                 while i < len(text) and not ("@" <= text[i] <= "~"):
                     i += 1
@@ -87,7 +95,7 @@ def _decode(data: bytes, text_mode: bool) -> list[Key]:
 
 def is_halt(key: Key) -> bool:
     """Keys that stop the robot: Esc always, space outside text entry."""
-    return key.kind in (Kind.HALT, Kind.CANCEL)
+    return key.kind in (Kind.HALT, Kind.CANCEL, Kind.NAV)
 
 
 class KeyReader:
@@ -108,6 +116,7 @@ class KeyReader:
         self.on_hold = on_hold
         self.keys: queue.Queue[Key] = queue.Queue()
         self.text_mode = threading.Event()
+        self.esc_cancels = threading.Event()  # the prompt on screen backs out on Esc
         self._fd = sys.stdin.fileno() if fd is None else fd
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -147,10 +156,11 @@ class KeyReader:
 
     def feed(self, data: bytes) -> None:
         """Handle bytes as if typed (the reader threads and tests call this)."""
-        for key in decode(data, text_mode=self.text_mode.is_set()):
+        soft = self.esc_cancels.is_set()
+        for key in decode(data, text_mode=self.text_mode.is_set(), esc_cancels=soft):
             if key.kind is Kind.HALT:
                 self.on_halt()  # first, before the UI hears of it
-            elif key.kind is Kind.CANCEL:
+            elif key.kind in (Kind.CANCEL, Kind.NAV):
                 (self.on_hold or self.on_halt)()
             self.keys.put(key)
 

@@ -41,6 +41,9 @@ class Prompt(ABC, Generic[T]):
     then were typed for an earlier screen (typeahead) and never answer it."""
 
     text_mode = False
+    # Esc cancels this prompt (holding the robot still, no latched stop) instead of
+    # latching a halt: a field the operator backs out of (see ``keys``)
+    esc_cancels = False
 
     def __init__(self, title: str, body: RenderableType | None = None) -> None:
         self.title = title
@@ -125,6 +128,12 @@ class Choice(Prompt[str]):
         self._now = 0.0
 
     def handle(self, key: Key) -> None:
+        if key.kind is Kind.CANCEL and self.esc_cancels:
+            self.cancel()
+            return
+        if key.kind is Kind.NAV:
+            self.error = self.hints.get("esc", "arrow keys do nothing here")
+            return
         for option in self.options:
             if (option.key == ENTER and key.kind is Kind.ENTER) or (
                 option.key != ENTER and key.is_char(option.key.lower())
@@ -204,14 +213,24 @@ class Packed:
 
 
 class TextEntry(Prompt[str]):
-    """A line of text; Enter submits, Esc cancels (and halts: see ``keys``)."""
+    """A line of text; Enter submits, Esc cancels (and holds the robot: see ``keys``).
+    Arrow keys do nothing (the typed text stays). With ``default``, Enter on an empty
+    line submits the default."""
 
     text_mode = True
+    esc_cancels = True
 
-    def __init__(self, title: str, body: RenderableType | None = None, max_len: int = 300) -> None:
+    def __init__(
+        self,
+        title: str,
+        body: RenderableType | None = None,
+        max_len: int = 300,
+        default: str | None = None,
+    ) -> None:
         super().__init__(title, body)
         self.text = ""
         self.max_len = max_len
+        self.default = default
 
     def handle(self, key: Key) -> None:
         if key.kind is Kind.CHAR and len(self.text) < self.max_len:
@@ -221,16 +240,20 @@ class TextEntry(Prompt[str]):
         elif key.kind is Kind.ENTER:
             if self.text.strip():
                 self.finish(self.text.strip())
+            elif self.default is not None:
+                self.finish(self.default)
             else:
                 self.error = "type some text first (Esc cancels)"
         elif key.kind is Kind.CANCEL:
             self.cancel()
+        elif key.kind is Kind.NAV:
+            self.error = "arrow keys do nothing here: Backspace deletes, Esc cancels"
 
     def controls(self) -> RenderableType:
         lines: list[RenderableType] = []
         lines.append(Text(self.title, style="bold"))
         lines.append(Text.assemble("  > ", self.text, ("_", "blink")))
-        lines.append(Text("  Enter saves · Esc cancels (Esc also halts the robot)", style="dim"))
+        lines.append(Text("  Enter saves · Esc cancels (and holds the robot still)", style="dim"))
         if self.error:
             lines.append(Text(self.error, style="italic"))
         return Group(*lines)

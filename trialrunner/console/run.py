@@ -47,6 +47,12 @@ from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import operator_hooks
 from trialrunner.console.status import SessionStatus
 from trialrunner.console.steps import ConsoleAnswers
+from trialrunner.console.unfinished import (
+    ConsoleBusyError,
+    ParticipantLock,
+    offer_resume,
+    unfinished_sessions,
+)
 from trialrunner.devices.base import DeviceError
 from trialrunner.engine.scene import NoScene
 from trialrunner.errors import InputError, SessionError
@@ -69,6 +75,7 @@ from trialrunner.recording.store import SessionStore
 from trialrunner.session.assembly import Runtime, build_runtime, create_store, file_metadata
 from trialrunner.session.conductor import conduct
 from trialrunner.session.reconnect import reconnect_between_attempts
+from trialrunner.session.resume import open_for_resume
 from trialrunner.session.session import Session
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.participants import SimParticipant
@@ -90,6 +97,7 @@ class RunRequest:
     seed: int | None = None
     live: LiveOptions | None = None  # --foxglove / --lsl
     session: int = 1  # which of the participant's sessions (format /2)
+    new_session: str | None = None  # --new-session REASON: despite an unfinished one
 
 
 @dataclass
@@ -101,6 +109,7 @@ class Prepared:
     sim: SimParticipant | None  # the simulated body, on a simulated rig
     sim_seed: int | None
     from_registry: bool = True  # False for SIM01 …: no person, no consent
+    new_session: dict[str, Any] | None = None  # journaled: why a new one, despite which
 
 
 def prepare(req: RunRequest) -> Prepared:
@@ -210,6 +219,25 @@ def run_session(req: RunRequest, console: Console) -> int:
         if refusal is not None:
             _refuse_consent(console, refusal)
             return EXIT_REFUSED
+    folder = req.out / prepared.loaded.protocol.study.id / prepared.participant.id
+    try:
+        with ParticipantLock(folder, prepared.participant.id):
+            found = unfinished_sessions(folder, prepared.plan.session)
+            if found and req.new_session is None:
+                command = f"trialrunner run {req.protocol} --participant {req.participant} ..."
+                keys = KeyReader(on_halt=lambda: None)
+                return offer_resume(console, keys, found, command, lambda d: resume_session(
+                    open_for_resume(d), console, req.pace, req.live))  # fmt: skip
+            if found:
+                prepared.new_session = {"reason": req.new_session,
+                                        "unfinished": [u.folder.name for u in found]}  # fmt: skip
+            return _run_new(prepared, req, console)
+    except ConsoleBusyError as exc:
+        console.print(Panel(Text(str(exc), style="bold"), title="SESSION REFUSED"))
+        return EXIT_REFUSED
+
+
+def _run_new(prepared: Prepared, req: RunRequest, console: Console) -> int:
     extra = manifest_extra(prepared, req)
 
     def new_store() -> SessionStore:
@@ -428,7 +456,8 @@ class LiveRun:
                 taps=[flow.tap, *taps],
             )
             flow.attach(session)
-            conduct(session, p.loaded.protocol, ConsoleAnswers(self.bridge), meta)  # format /2
+            answers = ConsoleAnswers(self.bridge, flow.confirm_end)
+            conduct(session, p.loaded.protocol, answers, meta)  # format /2
             self.scene.flow = flow
             self.outcomes.flow = flow
             if state is None:
@@ -440,6 +469,10 @@ class LiveRun:
                     console=True,
                     **({"session": p.plan.session} if p.plan.v2 else {}),
                 )
+                if p.new_session is not None:  # started despite an unfinished session
+                    session.journal("deviation", kind="new_session", **p.new_session)
+            else:
+                flow.resumed(state)
             labels = Labels(
                 p.loaded.protocol.study.id,
                 p.participant.id,

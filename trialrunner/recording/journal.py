@@ -8,7 +8,8 @@ it and the next writer cuts it off before appending.
 Each line is a JSON object with ``event`` and ``time_ns`` (wall time, ns since the
 epoch, unless the caller passes session-clock time). Events: ``session_start``,
 ``trial_start`` and ``trial_end`` (``index``, ``attempt``, ``outcome``,
-``stop_reason``, ``file``), ``note``, ``deviation``, ``resume``, ``session_end``.
+``stop_reason``, ``file``), ``note``, ``deviation``, ``resume``, ``session_end``,
+and for format /2 ``step``, ``measure``, ``measure_missing``, ``trial_skipped``.
 ``replay`` folds a journal into the ``SessionState`` a resume needs.
 """
 
@@ -34,6 +35,7 @@ EVENTS: Final = frozenset(
         "trial_skipped",  # a stopping rule ended the block: the trial is not run
         "step",  # a step that is not a trial (instructions, break, questionnaire) ended
         "measure",  # one answer of a participant measure
+        "measure_missing",  # an item declined or left unanswered, with the reason
         "note",
         "deviation",
         "resume",
@@ -170,6 +172,8 @@ class SessionState:
     deviations: list[dict[str, Any]] = field(default_factory=list)
     session_start: dict[str, Any] | None = None
     steps_done: set[str] = field(default_factory=set)  # ids of finished non-trial steps
+    # measure items answered, or journaled missing: (step, index, attempt, measure, item)
+    measured: set[tuple[str, int, int, str, str]] = field(default_factory=set)
 
     def next_attempt(self, index: int) -> int:
         """The attempt number the next run of trial ``index`` gets (1-based)."""
@@ -180,6 +184,13 @@ class SessionState:
 
     def finished_indices(self) -> set[int]:
         return set(self.attempts)
+
+
+def measure_key(entry: Mapping[str, Any]) -> tuple[str, int, int, str, str]:
+    """Where one measure item was asked: (step, index, attempt, measure, item)."""
+    return (str(entry.get("step", "")), int(entry.get("index", 0) or 0),
+            int(entry.get("attempt", 0) or 0), str(entry.get("measure", "")),
+            str(entry.get("item", "")))  # fmt: skip
 
 
 def replay(entries: Iterable[Mapping[str, Any]]) -> SessionState:
@@ -215,6 +226,8 @@ def replay(entries: Iterable[Mapping[str, Any]]) -> SessionState:
             state.attempts.setdefault(int(entry["index"]), []).append(skip)
         elif event == "step":
             state.steps_done.add(str(entry["step"]))
+        elif event in ("measure", "measure_missing"):
+            state.measured.add(measure_key(entry))
         elif event == "resume":
             state.resumes += 1
             state.ended = False

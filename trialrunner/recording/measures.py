@@ -30,6 +30,7 @@ class Asked:
     block: str = ""
     index: int = 0
     attempt: int = 0
+    late: bool = False  # asked after the fact (a Ctrl-C cut it off): the screen says so
 
 
 def measures_files(session_dir: Path) -> list[Path]:

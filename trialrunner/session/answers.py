@@ -10,6 +10,7 @@ import hashlib
 import random
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Literal
 
 from trialrunner.inputs.protocol.measures import Item
@@ -20,12 +21,24 @@ from trialrunner.recording.measures import Asked, Value
 StepEnd = Literal["done", "ended_early", "end_session"]
 
 
+@dataclass(frozen=True, slots=True)
+class Missing:
+    """An item the participant declined, or that was left unanswered: journaled as
+    ``measure_missing`` with the reason, never as a value."""
+
+    reason: str
+
+
 class AnswerSource(ABC):
     answered_by: str  # "participant" or "simulator"
+    # how long the last ``show`` was on screen, in s (None: it was not shown, e.g. a
+    # dry run, where a break takes its planned time without waiting)
+    shown_s: float | None = None
 
     @abstractmethod
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value] | None:
-        """One valid value per item, or None: the operator ended the session here."""
+    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value | Missing] | None:
+        """One valid value (or ``Missing``) per item, or None: the operator ended the
+        session here (resumably: nothing of this measure is saved, it is asked again)."""
 
     def show(self, kind: str, title: str, text: str, duration_s: float) -> StepEnd:
         """Instructions or a break, on screen (a dry run shows nothing and waits not)."""
@@ -41,7 +54,7 @@ class SimulatedAnswers(AnswerSource):
     def __init__(self, seed: int, participant: str) -> None:
         self.key = f"{seed}:{participant}"
 
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value]:
+    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value | Missing]:
         text = f"{self.key}:{asked.step}:{asked.index}:{asked.attempt}"
         rng = random.Random(hashlib.sha256(text.encode()).hexdigest())
         return [_draw(item, rng) for item in items]

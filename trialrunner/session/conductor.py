@@ -3,7 +3,14 @@
 - Steps (instructions, breaks, questionnaires, measures after a block or the
   session) run before the trial they precede, or at the end; each finished step is
   journaled (``step``), so a resumed session does not repeat it.
-- Measures after each attempt of a block's trials (``after_trial``).
+- Measures after each attempt of a block's trials (``after_trial``). A measure is
+  saved whole once answered; an item declined or left is journaled as
+  ``measure_missing`` with the reason. Before anything else runs (each attempt, the
+  end) every after-trial measure of an attempt already made that is neither
+  answered nor missing (a Ctrl-C cut it off) is asked, so a resumed session asks it.
+- The session is complete only after its last step: the operator ending the session
+  at a step (or at the last questionnaire) ends it resumably, and that step is
+  asked again on resume.
 - Stopping rules: after each attempt every rule counts the attempts it watches (from
   the session's state, so a resumed session counts the same); a rule that fires is
   journaled as a ``deviation`` naming it, and the trials it cuts (the rest of the
@@ -24,12 +31,13 @@ from trialrunner.inputs.protocol.measures import Item, items
 from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.inputs.protocol.plan import Plan, PlannedStep, PlannedTrial
 from trialrunner.recording.journal import Attempt
-from trialrunner.recording.measures import Asked, MeasuresLog
-from trialrunner.session.answers import AnswerSource
+from trialrunner.recording.measures import Asked, MeasuresLog, Value
+from trialrunner.session.answers import AnswerSource, Missing
 from trialrunner.session.session import Go, Session
 
 log = logging.getLogger(__name__)
 SKIPPED = "skipped"
+CRASHED = "interrupted"  # outcome and stop reason of an attempt the process died in
 NOT_COUNTED = frozenset({"interrupted", SKIPPED})  # a crash or a skip is no result
 
 
@@ -54,22 +62,34 @@ class Conductor:
 
     # ---- hooks ----------------------------------------------------------------------
     def before_attempt(self, trial: PlannedTrial, attempt: int) -> Go:
+        if not self._ask_left_over():
+            return Go.END
         for step in self.plan.steps:
             if step.before <= trial.index and not self._run_step(step):
                 return Go.END
         return Go.GO
 
     def after_attempt(self, trial: PlannedTrial, result: AttemptResult) -> None:
-        if trial.after_trial:
+        session = self._session()
+        if trial.after_trial and not session.ended_early:  # ending: asked on resume
             asked = Asked("after_trial", trial.block, trial.index, result.attempt)
-            self._ask(trial.after_trial, asked)
+            if not self._ask(trial.after_trial, asked):
+                session.end_early()
         for rule in self.protocol.stopping_rules:
             if self._fires(rule, trial):
                 self._stop(rule, trial)
 
     def at_end(self) -> Go:
+        """The steps after the last trial: the session is complete only once every one
+        has run; the operator ending at one ends the session here, resumably."""
+        session = self._session()
+        if session.ended_early or not self._ask_left_over():
+            session.end_early()
+            return Go.END
         for step in self.plan.steps:
-            self._run_step(step)  # the operator ending a step early cannot hold the end
+            if not self._run_step(step):
+                session.end_early()
+                break
         return Go.END
 
     # ---- steps and measures -----------------------------------------------------------
@@ -78,6 +98,7 @@ class Conductor:
         if step.id in session.state.steps_done:
             return True
         early = False
+        self.answers.shown_s = None
         if step.kind in ("instructions", "break"):
             end = self.answers.show(step.kind, step.title, step.text, step.duration_s)
             done, early = end != "end_session", end == "ended_early"
@@ -85,25 +106,67 @@ class Conductor:
             done = self._ask(step.measures, Asked(step.id, step.block or ""))
         if not done:
             session.journal("note", kind="step_ended", step=step.id,
-                            text=f"the operator ended the session at step {step.id!r}")  # fmt: skip
+                            text=f"the session ended at step {step.id!r}; it is asked "
+                            "again on resume")  # fmt: skip
             return False
+        # what happened: the time on screen (a dry run does not wait: the planned time)
+        shown = self.answers.shown_s
+        took = step.duration_s if shown is None else round(shown, 3)
         session.journal("step", step=step.id, kind=step.kind, answered_by=self.answers.answered_by,
-                        duration_s=step.duration_s, ended_early=early)  # fmt: skip
+                        duration_s=took, planned_s=step.duration_s,
+                        ended_early=early)  # fmt: skip
         session.state.steps_done.add(step.id)
         return True
 
+    def _ask_left_over(self) -> bool:
+        """The after-trial measures of attempts already made that were neither answered
+        nor journaled missing (a Ctrl-C cut them off): asked now, before anything else
+        runs. False: the operator ended the session here."""
+        state = self._session().state
+        for trial in self.plan.trials:
+            if not trial.after_trial:
+                continue
+            for a in state.attempts.get(trial.index, []):
+                if a.attempt == 0 or (a.outcome, a.stop_reason) == (CRASHED, CRASHED):
+                    continue  # skipped by a rule, or the process died during the motion
+                asked = Asked("after_trial", trial.block, trial.index, a.attempt, late=True)
+                if not self._ask(trial.after_trial, asked):
+                    return False
+        return True
+
     def _ask(self, names: Iterable[str], asked: Asked) -> bool:
+        state = self._session().state
         for name in names:
-            questions: list[Item] = items(name, self.protocol.measures[name])
+            questions: list[Item] = [
+                q for q in items(name, self.protocol.measures[name])
+                if _key(asked, q) not in state.measured
+            ]  # fmt: skip
+            if not questions:
+                continue  # answered (or journaled missing) before
             values = self.answers.answer(questions, asked)
             if values is None:
                 return False
             for q, v in zip(questions, values, strict=True):
-                problem = q.check(v)
+                problem = None if isinstance(v, Missing) else q.check(v)
                 if problem is not None:  # an answer source must never record a bad value
                     raise ValueError(f"measure {q.measure}.{q.item}: {v!r} is not {problem}")
-            self.measures.record(questions, values, asked, self.answers.answered_by)
+            self._record(questions, values, asked)
+            state.measured.update(_key(asked, q) for q in questions)
         return True
+
+    def _record(self, questions: list[Item], values: list[Value | Missing], asked: Asked) -> None:
+        pairs = zip(questions, values, strict=True)
+        given = [(q, v) for q, v in pairs if not isinstance(v, Missing)]
+        if given:
+            self.measures.record([q for q, _ in given], [v for _, v in given], asked,
+                                 self.answers.answered_by)  # fmt: skip
+        session = self._session()
+        for q, v in zip(questions, values, strict=True):
+            if isinstance(v, Missing):
+                session.journal("measure_missing", session=self.plan.session, block=asked.block,
+                                index=asked.index, attempt=asked.attempt, step=asked.step,
+                                measure=q.measure, item=q.item, reason=v.reason,
+                                answered_by=self.answers.answered_by)  # fmt: skip
 
     # ---- stopping rules ---------------------------------------------------------------
     def _watched(self, rule: StoppingRule, trial: PlannedTrial) -> list[PlannedTrial]:
@@ -162,6 +225,10 @@ class Conductor:
     def _session(self) -> Session:
         assert self.session is not None, "install() the conductor on a session first"
         return self.session
+
+
+def _key(asked: Asked, item: Item) -> tuple[str, int, int, str, str]:
+    return (asked.step, asked.index, asked.attempt, item.measure, item.item)
 
 
 def conduct(

@@ -21,7 +21,8 @@ console, protocol screens and live sinks use them; nothing overrides this class)
 * ``on_redo(trial, attempt, reason)``: a redo attempt is about to be asked for.
 * ``after_attempt(trial, result)``: an attempt ended and is journaled.
 * ``at_end() -> Go``: every planned trial is done; REDO (after ``request_redo``) runs
-  the redo and asks again, END lets the session end.
+  the redo and asks again, END lets the session end (complete, unless a hook called
+  ``end_early``: then it ends resumably, without ``session_end``).
 * ``on_end(completed)``: the run returns (``completed``: ``session_end`` journaled).
 
 The stop latch has one owner, the safety monitor, and one way to clear it: an
@@ -188,9 +189,30 @@ class Session:
         return sum(1 for t in self.plan.trials if not needs_attempt(t, attempts.get(t.index, [])))
 
     def request_redo(self, index: int, reason: str) -> None:
-        """The operator redoes a finished trial: a deviation, and one more attempt."""
+        """The operator redoes a finished trial: a deviation, and one more attempt.
+        Idempotent: a trial already waiting for its redo is not scheduled twice."""
+        if index in self.pending_redos():
+            return
         self.journal("deviation", kind="redo", index=index, reason=reason)
         self._redo.append((index, reason))
+
+    def pending_redos(self) -> list[int]:
+        """Trial indices whose requested redo has not run yet, in the order they run."""
+        return [index for index, _ in self._redo]
+
+    def cancel_redo(self, index: int, reason: str) -> bool:
+        """Withdraw the pending redo of ``index`` (journaled); False if none is pending."""
+        pending = [r for r in self._redo if r[0] == index]
+        if not pending:
+            return False
+        self._redo.remove(pending[0])
+        self.journal("deviation", kind="redo_cancelled", index=index, reason=reason)
+        return True
+
+    def end_early(self) -> None:
+        """A hook ends the session here, resumably: no further attempt or step runs, and
+        no ``session_end`` is journaled (the session is not complete)."""
+        self.ended_early = True
 
     def acknowledge(self, stop: SafetyStop, by: str) -> bool:
         """Clear the latched ``stop`` because ``by`` acknowledged it; journaled. The
@@ -253,7 +275,10 @@ class Session:
         while True:
             if not self._run_redos():
                 return False
-            if self.hooks.end_decision() is not Go.REDO:
+            decision = self.hooks.end_decision()
+            if self.ended_early:
+                return False  # a hook ended it before its last step: not complete
+            if decision is not Go.REDO:
                 break
         total = sum(len(v) for v in self.state.attempts.values())
         self.journal("session_end", attempts=total)
@@ -272,6 +297,8 @@ class Session:
     def _gated(self, trial: PlannedTrial, redo: str | None) -> Go:
         """Ask the hooks, then run one attempt of ``trial`` if they say go and no stop
         is latched. GO: the attempt ran; REDO: a redo was requested (run it first)."""
+        if self.ended_early:
+            return Go.END
         attempt = self.state.next_attempt(trial.index)
         if redo is not None:
             for on_redo in self.hooks.on_redo:
@@ -282,8 +309,8 @@ class Session:
                 self.ended_early = True
                 return Go.END
             if decision is Go.REDO:
-                if redo is None:
-                    return Go.REDO
+                if redo is None or trial.index not in self.pending_redos():
+                    return Go.REDO  # a redo was requested, or this one was cancelled
                 continue  # a redo was requested while this redo was offered: keep order
             if self.engine.monitor.stopped is None:
                 break
