@@ -1,0 +1,181 @@
+"""Every answer a participant gives is kept (issue 25), driven in a real pty.
+
+One session of a format /2 protocol (instructions, two trials each with a rating, a
+break, a questionnaire), the operator making every mistake the issue lists: ``q``
+at the instructions, Esc and an arrow key in a rating and an entry, a mistyped
+rating undone, a refused number retyped, ``r`` twice, a pause, a break ended
+early, a Ctrl-C in the last questionnaire. Then ``run`` again (it offers resume),
+then ``resume``, which asks only what was not answered.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from .term import REPO, SIM_RIG, Term, journal
+
+ANSWERS = REPO / "tests/console/data/answers.yaml"
+STUDY = "console-answers"
+CTRL_C, ESC, LEFT = "\x03", "\x1b", "\x1b[D"
+
+
+def run_args(out: Path, *extra: str) -> list[str]:
+    return ["run", str(ANSWERS), "--participant", "SIM01", "--rig", str(SIM_RIG),
+            "--out", str(out), "--pace", "10", *extra]  # fmt: skip
+
+
+def folders(out: Path) -> list[Path]:
+    return sorted((out / STUDY / "SIM01").glob("session-*"))
+
+
+def measures(events: list[dict[str, Any]]) -> list[tuple[Any, ...]]:
+    return [(e["step"], e["index"], e["measure"],
+             e["number"] if e["value_kind"] == "number" else e["text"])
+            for e in events if e["event"] == "measure"]  # fmt: skip
+
+
+def answer_trial(t: Term, rating: str) -> None:
+    t.expect(r"Ready\?")
+    t.send("g")
+    t.expect(r"ran to the end")
+    t.expect(r"\[s\]")
+    t.send("s")
+    t.expect(r"Save this answer")
+    t.send("\r")
+    t.expect(r"How comfortable was it\?")
+    t.send(rating)
+    t.expect(r"Save these answers")
+    t.send("\r")
+
+
+@pytest.fixture(scope="module")
+def mistakes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
+    out = tmp_path_factory.mktemp("answers")
+    t = Term(run_args(out), cwd=out, timeout=30)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"read out: continue")
+    t.send("q")  # q at the instructions: asks, never ends at once
+    t.expect(r"End the session\?")
+    t.send("n")
+    t.expect(r"read out: continue")
+    t.send("\r")
+    t.expect(r"Ready\?")
+    t.send("g")
+    t.expect(r"ran to the end")
+    t.expect(r"\[s\]")
+    t.send("s")
+    t.expect(r"Save this answer")
+    t.send("\r")
+    t.expect(r"How comfortable was it\?")
+    t.send(ESC)  # Esc in a rating cancels the field only
+    t.expect(r"the entry was cancelled; nothing is lost")
+    t.send("\r")
+    t.expect(r"How comfortable was it\?")
+    t.send("4")
+    t.expect(r"comfort: comfort: 4")
+    t.expect(r"Save these answers")
+    t.send("u")  # mistyped: back to it inside the undo window
+    t.expect(r"answered before: 4; answer again")
+    t.send("5")
+    t.expect(r"Save these answers")
+    t.send("\r")
+    t.expect(r"Ready\?")
+    t.send("r")
+    t.expect(r"Redo trial \d+ .* as attempt 2: why\?")
+    t.send("arm moved\r")
+    t.expect(r"REPEAT")
+    t.expect(r"Ready\?")
+    t.send("r")  # r again: one redo stays scheduled; here it is cancelled
+    t.expect(r"Redo already scheduled")
+    t.send("x")
+    t.expect(r"Why cancel the redo")
+    t.send("mistake\r")
+    t.expect(r"redo of trial \d+ cancelled")
+    t.expect(r"Ready\?")
+    t.send("p")
+    t.expect(r"Paused for 0:0[01]")
+    t.expect(r"Paused for 0:02", timeout=10)
+    t.send("p")
+    answer_trial(t, "3")
+    t.expect(r"Trials done")
+    t.expect(r"Still to do before the session is complete: rest, After the trials")
+    t.send("\r")
+    t.expect(r"BREAK: 0:0[23] left")
+    t.send("\r")  # ended early: the journal says how long it lasted
+    t.expect(r"Where did you feel it first\?")
+    t.send("h")
+    t.expect(r"Save these answers")
+    t.send("\r")
+    t.expect(r"How much effort was it\?")
+    t.send("15\r")
+    t.expect(r"15 is not a number from 0 to 10")
+    t.send("5\r")  # the refused text was cleared: this is 5, not 155
+    t.expect(r"effort: effort: 5")
+    t.send("\r")
+    t.expect(r"Anything else\?")
+    t.send("ok")
+    t.send(LEFT)  # an arrow key keeps what was typed
+    t.expect(r"arrow keys do nothing here")
+    t.expect(r"> ok")
+    t.send(CTRL_C)  # in the last questionnaire: resumable, not complete
+    code = t.wait_exit()
+    return out, code, t.text
+
+
+def test_nothing_pressed_by_mistake_cost_an_answer(mistakes: tuple[Path, int, str]) -> None:
+    out, code, screen = mistakes
+    assert code == 130, screen[-2000:]
+    (folder,) = folders(out)
+    events = journal(folder)
+    kinds = [e["event"] for e in events]
+    assert "session_end" not in kinds  # Ctrl-C in the last questionnaire: not complete
+    assert not [e for e in events if e.get("kind") == "end_early"]  # q was declined
+    got = measures(events)
+    assert [m[2:] for m in got] == [("comfort", 5.0), ("comfort", 3.0), ("felt", "hand"),
+                                    ("effort", 5.0)]  # fmt: skip
+    assert {m[1] for m in got[:2]} == {1, 2}  # one rating per trial, the corrected one
+    redo = [(e["kind"], e["reason"]) for e in events if e.get("kind", "").startswith("redo")]
+    assert redo == [("redo", "arm moved"), ("redo_cancelled", "mistake")]
+    assert kinds.count("trial_start") == 2  # the cancelled redo did not run
+    (pause,) = [e for e in events if e.get("kind") == "pause_end"]
+    assert pause["paused_s"] >= 2.0  # the wall time it lasted, not the rehearsal clock's
+    rest = next(e for e in events if e["event"] == "step" and e["step"] == "rest")
+    assert rest["ended_early"] and rest["planned_s"] == 3 and rest["duration_s"] < 3
+    assert rest["duration_s"] > 0
+
+
+def test_run_again_offers_resume_and_starts_nothing(mistakes: tuple[Path, int, str]) -> None:
+    out, _, _ = mistakes
+    (folder,) = folders(out)
+    before = (folder / "journal.jsonl").read_bytes()
+    t = Term(run_args(out), cwd=out)
+    t.expect(r"UNFINISHED SESSION")
+    t.expect(r"--new-session")
+    t.expect(r"\[r\] resume it now")
+    t.send("q")
+    assert t.wait_exit() == 0
+    assert folders(out) == [folder]  # no second session from trial 1
+    assert (folder / "journal.jsonl").read_bytes() == before
+
+
+def test_resume_asks_only_what_was_not_answered(mistakes: tuple[Path, int, str]) -> None:
+    out, _, _ = mistakes
+    (folder,) = folders(out)
+    t = Term(["resume", str(folder), "--pace", "10"], cwd=out, timeout=30)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Trials done")
+    t.send("\r")
+    t.expect(r"Anything else\?")  # felt and effort were saved: not asked again
+    t.send("fine\r")
+    t.expect(r"Save these answers")
+    t.send("\r")
+    assert t.wait_exit() == 0, t.text[-2000:]
+    events = journal(folder)
+    assert [m[2:] for m in measures(events)][2:] == [("felt", "hand"), ("effort", 5.0),
+                                                     ("remarks", "fine")]  # fmt: skip
+    assert events[-1]["event"] == "session_end"
