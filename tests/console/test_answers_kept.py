@@ -179,3 +179,92 @@ def test_resume_asks_only_what_was_not_answered(mistakes: tuple[Path, int, str])
     assert [m[2:] for m in measures(events)][2:] == [("felt", "hand"), ("effort", 5.0),
                                                      ("remarks", "fine")]  # fmt: skip
     assert events[-1]["event"] == "session_end"
+
+
+@pytest.fixture(scope="module")
+def cut_rating(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
+    """Ctrl-C at the first rating; then a halt during trial 2."""
+    out = tmp_path_factory.mktemp("cut-rating")
+    t = Term(run_args(out), cwd=out, timeout=30)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"read out: continue")
+    t.send("\r")
+    t.expect(r"Ready\?")
+    t.send("g")
+    t.expect(r"\[s\]")
+    t.send("s")
+    t.expect(r"Save this answer")
+    t.send("\r")
+    t.expect(r"How comfortable was it\?")
+    t.send(CTRL_C)
+    code = t.wait_exit()
+    return out, code, t.text
+
+
+def test_ctrl_c_at_a_rating_is_asked_on_resume(cut_rating: tuple[Path, int, str]) -> None:
+    out, code, screen = cut_rating
+    assert code == 130, screen[-2000:]
+    (folder,) = folders(out)
+    assert measures(journal(folder)) == []
+    # a second console for the participant is refused while one runs
+    first = Term(run_args(out), cwd=out)
+    first.expect(r"UNFINISHED SESSION")
+    second = Term(run_args(out), cwd=out)
+    second.expect(r"already has a console running")
+    assert second.wait_exit() == 1
+    first.send("r")  # resume it from run
+    first.expect(r"Start the session\?")
+    first.send("y")
+    first.expect(r"Asked now: the session was interrupted before this was answered")
+    first.expect(r"after trial \d+ attempt 1")
+    first.send("4")
+    first.expect(r"Save these answers")
+    first.send("\r")
+    first.expect(r"Ready\?")
+    first.send("g")
+    first.expect(r"RUNNING along the arm|descending|moving to the start")
+    first.send(" ")  # halt: the stop is acknowledged before the rating is asked
+    first.expect(r"Acknowledge the stop")
+    first.send("a")
+    first.expect(r"How comfortable was it\?")
+    first.send("2")
+    first.expect(r"Save these answers")
+    first.send("\r")
+    first.expect(r"Ready\?")
+    first.send("q")
+    first.expect(r"End the session\?")
+    first.send("y")
+    first.expect(r"Why end early")
+    first.send("participant tired\r")
+    assert first.wait_exit() == 0, first.text[-2000:]
+    events = journal(folder)
+    got = measures(events)
+    assert [m[3] for m in got] == [4.0, 2.0]
+    kinds = [(e["event"], e.get("kind")) for e in events]
+    ack = kinds.index(("note", "stop_acknowledged"))
+    second_rating = [i for i, e in enumerate(events) if e["event"] == "measure"][1]
+    assert ack < second_rating
+    (end,) = [e for e in events if e.get("kind") == "end_early"]
+    assert end["reason"] == "participant tired"
+    assert "session_end" not in [e["event"] for e in events]
+
+
+def test_a_new_session_needs_a_reason_and_is_journaled(
+    cut_rating: tuple[Path, int, str],
+) -> None:
+    out, _, _ = cut_rating
+    t = Term(run_args(out, "--new-session", "the first was run with the wrong garment"),
+             cwd=out)  # fmt: skip
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"read out: continue")
+    t.send(CTRL_C)
+    assert t.wait_exit() == 130
+    old, new = folders(out)
+    events = journal(new)
+    assert events[0]["event"] == "session_start"
+    dev = events[1]
+    assert (dev["event"], dev["kind"]) == ("deviation", "new_session")
+    assert dev["reason"] == "the first was run with the wrong garment"
+    assert dev["unfinished"] == [old.name]
