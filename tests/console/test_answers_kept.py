@@ -10,6 +10,10 @@ then ``resume``, which asks only what was not answered.
 
 from __future__ import annotations
 
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -116,6 +120,30 @@ def mistakes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
     t.send("5\r")  # the refused text was cleared: this is 5, not 155
     t.expect(r"effort: effort: 5")
     t.send("\r")
+    t.expect(r"How mentally demanding")
+    t.send("50\r")
+    t.expect(r"How physically demanding")
+    t.send("55\r")
+    t.expect(r"How hurried")
+    t.send(ESC)  # back inside the NASA-TLX
+    t.expect(r"\[b\] back to the previous item")
+    t.send("b")
+    t.expect(r"answered before: 55; answer again")
+    t.send("60\r")
+    t.expect(r"How hurried")
+    for n in (3, 4, 5):  # temporal demand, performance, effort
+        t.expect(rf"workload \({n} of 6\)")
+        t.expect(r"Enter saves")
+        t.send("40\r")
+    t.expect(r"workload \(6 of 6\)")
+    t.expect(r"Enter saves")
+    t.send(ESC)
+    t.expect(r"\[d\] the participant declines")
+    t.send("d")
+    t.expect(r"Why is workload 'frustration' missing\?")
+    t.send("\r")  # Enter alone: declined by the participant
+    t.expect(r"frustration:\s+missing\s+\(declined\s+by\s+the\s+participant\)")
+    t.send("\r")
     t.expect(r"Anything else\?")
     t.send("ok")
     t.send(LEFT)  # an arrow key keeps what was typed
@@ -135,6 +163,13 @@ def test_nothing_pressed_by_mistake_cost_an_answer(mistakes: tuple[Path, int, st
     assert "session_end" not in kinds  # Ctrl-C in the last questionnaire: not complete
     assert not [e for e in events if e.get("kind") == "end_early"]  # q was declined
     got = measures(events)
+    tlx = [(e["item"], e["number"]) for e in events if e.get("measure") == "workload"
+           and e["event"] == "measure"]  # fmt: skip
+    assert tlx == [("mental_demand", 50.0), ("physical_demand", 60.0), ("temporal_demand", 40.0),
+                   ("performance", 40.0), ("effort", 40.0)]  # fmt: skip
+    (declined,) = [e for e in events if e["event"] == "measure_missing"]
+    assert (declined["item"], declined["reason"]) == ("frustration", "declined by the participant")
+    got = [m for m in got if m[2] != "workload"]
     assert [m[2:] for m in got] == [("comfort", 5.0), ("comfort", 3.0), ("felt", "hand"),
                                     ("effort", 5.0)]  # fmt: skip
     assert {m[1] for m in got[:2]} == {1, 2}  # one rating per trial, the corrected one
@@ -170,15 +205,21 @@ def test_resume_asks_only_what_was_not_answered(mistakes: tuple[Path, int, str])
     t.send("y")
     t.expect(r"Trials done")
     t.send("\r")
-    t.expect(r"Anything else\?")  # felt and effort were saved: not asked again
+    t.expect(r"Anything else\?")  # felt, effort, the TLX were saved: not asked again
     t.send("fine\r")
     t.expect(r"Save these answers")
     t.send("\r")
+    t.expect(r"Participant measures")
     assert t.wait_exit() == 0, t.text[-2000:]
     events = journal(folder)
-    assert [m[2:] for m in measures(events)][2:] == [("felt", "hand"), ("effort", 5.0),
-                                                     ("remarks", "fine")]  # fmt: skip
+    got = [m[2:] for m in measures(events) if m[2] != "workload"]
+    assert got[2:] == [("felt", "hand"), ("effort", 5.0), ("remarks", "fine")]
     assert events[-1]["event"] == "session_end"
+    # the summary: answers per measure, the declined one with why
+    screen = t.text[t.text.index("Participant measures") :]
+    assert re.search(r"workload\s*│\s*5\s*│\s*1\s*│\s*after, frustration: declined by", screen), (
+        screen
+    )
 
 
 @pytest.fixture(scope="module")
@@ -207,6 +248,11 @@ def test_ctrl_c_at_a_rating_is_asked_on_resume(cut_rating: tuple[Path, int, str]
     assert code == 130, screen[-2000:]
     (folder,) = folders(out)
     assert measures(journal(folder)) == []
+    shown = subprocess.run([sys.executable, "-m", "trialrunner", "summarize", str(folder)],
+                           capture_output=True, text=True, env={**os.environ, "COLUMNS": "120"},
+                           check=True).stdout  # fmt: skip
+    assert re.search(r"comfort\s*│\s*0\s*│\s*1\s*│\s*trial \d+ a1: not answered", shown), shown
+    assert "not complete (resumable)" in shown
     # a second console for the participant is refused while one runs
     first = Term(run_args(out), cwd=out)
     first.expect(r"UNFINISHED SESSION")

@@ -172,7 +172,7 @@ def _operator(doc: dict[str, Any]) -> Table:
     t = Table(title="What the operator did (per session; details in --json and --csv)")
     t.add_column("session", no_wrap=True)
     for c in ("notes", "redos (reason)", "halts: operator / safety", "pauses", "stop acks",
-              "amended answers", "ended early"):  # fmt: skip
+              "amended answers", "interrupted / ended early"):  # fmt: skip
         t.add_column(c, overflow="fold")
     for s in doc["sessions"]:
         op = s["operator"]
@@ -182,7 +182,10 @@ def _operator(doc: dict[str, Any]) -> Table:
             f"trial {a['index']} a{a['attempt']}: {a['original']} → {a['amended']}"
             for a in op["amendments"]
         )
-        ends = "; ".join(f"{e['kind']}: {e['reason']}" for e in op["ended_early"])
+        # a completed session was resumed after each interruption: say so, not "ended"
+        resumed = " (resumed)" if s["status"] == "complete" else ""
+        ends = "; ".join(f"{e['kind']}{resumed if e['kind'] == 'interrupted' else ''}: "
+                         f"{e['reason']}" for e in op["ended_early"])  # fmt: skip
         t.add_row(
             f"{s['participant']}/{s['session']}",
             str(len(op["notes"])),
@@ -209,13 +212,38 @@ def render_summary(doc: dict[str, Any], console: Console) -> None:
     if any(any(s["operator"][k] for k in s["operator"] if k != "paused_total_s")
            for s in doc["sessions"]):  # fmt: skip
         console.print(_operator(doc))
-    partial = [
-        s
-        for s in doc["sessions"]
-        if s["status"] != "complete" or s["torn_files"] or s["missing_files"]
-    ]
-    if partial:
+    if doc.get("measures") or doc.get("measures_missing"):
+        console.print(_measures(doc))
+    unfinished = [s for s in doc["sessions"] if s["status"] != "complete"]
+    damaged = [s for s in doc["sessions"] if s["torn_files"] or s["missing_files"]]
+    if unfinished:
         console.print(
-            f"[yellow]{len(partial)} session(s) partial, with torn or missing files: "
-            "figures cover the attempts that were recorded.[/yellow]"
+            f"[yellow]{len(unfinished)} session(s) not complete (resumable): figures cover "
+            "the attempts that were recorded.[/yellow]"
         )
+    if damaged:
+        console.print(
+            f"[yellow]{len(damaged)} session(s) with torn or missing files: figures cover "
+            "the attempts that were recorded.[/yellow]"
+        )
+
+
+def _measures(doc: dict[str, Any]) -> Table:
+    """Answers per measure, and the missing ones with why (declined, left, cut off)."""
+    t = Table(title="Participant measures (answers per measure; missing ones with why)")
+    for c in ("measure", "answered", "missing", "why missing"):
+        t.add_column(c, overflow="fold")
+    answered: dict[str, int] = {}
+    for a in doc.get("measures", []):
+        if a.get("item") != "raw_tlx":
+            answered[a["measure"]] = answered.get(a["measure"], 0) + 1
+    missing: dict[str, list[str]] = {}
+    for m in doc.get("measures_missing", []):
+        item = f", {m['item']}" if m.get("item") else ""
+        where = f"trial {m['index']} a{m['attempt']}" if m.get("index") else str(m["step"])
+        missing.setdefault(m["measure"], []).append(f"{where}{item}: {m['why']}")
+    for name in sorted(set(answered) | set(missing)):
+        why = missing.get(name, [])
+        t.add_row(name, str(answered.get(name, 0)), str(len(why)), "; ".join(why) or "–",
+                  style="yellow" if why else "")  # fmt: skip
+    return t

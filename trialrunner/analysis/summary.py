@@ -36,6 +36,7 @@ from typing import Any
 
 from trialrunner.analysis.attempt import DRESSING_FAILURES, summarize_attempt
 from trialrunner.analysis.by_factor import measure_answers
+from trialrunner.analysis.missing import missing_answers
 from trialrunner.analysis.read import load_recording
 from trialrunner.analysis.render import render_summary
 from trialrunner.analysis.sessions import SessionFolder, find_sessions, read_session
@@ -500,4 +501,5 @@ def summarize_sessions(
         "participants": participants,
         "study": _study(participants),
         "measures": measure_answers(folders),  # every answered item (format /2 protocols)
+        "measures_missing": missing_answers(folders),  # declined, left, cut off (format /2)
     }

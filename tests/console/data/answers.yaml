@@ -1,5 +1,5 @@
 # A format /2 protocol for "every answer is kept": instructions, two trials with a
-# rating after each, a break, a questionnaire (a choice, a number, a text).
+# rating after each, a break, a questionnaire (a choice, a number, the NASA-TLX, a text).
 format: trialrunner.protocol/2
 
 study:
@@ -33,6 +33,8 @@ measures:
     min: 0
     max: 10
     integer: true
+  workload:
+    type: nasa_tlx
   remarks:
     type: text
     prompt: Anything else?
@@ -56,4 +58,4 @@ blocks:
   - id: after
     kind: questionnaire
     title: After the trials
-    measures: [felt, effort, remarks]
+    measures: [felt, effort, workload, remarks]
