@@ -314,3 +314,69 @@ def test_a_new_session_needs_a_reason_and_is_journaled(
     assert (dev["event"], dev["kind"]) == ("deviation", "new_session")
     assert dev["reason"] == "the first was run with the wrong garment"
     assert dev["unfinished"] == [old.name]
+
+
+def test_corrections_notes_and_the_undo_window(tmp_path: Path) -> None:
+    """``c`` changes the last rating (an amendment); an arrow key keeps a note's text;
+    a Ctrl-C inside the outcome's undo window saves nothing: resume asks it."""
+    from trialrunner.analysis.by_factor import measure_answers
+
+    t = Term(run_args(tmp_path), cwd=tmp_path, timeout=30)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"read out: continue")
+    t.send("\r")
+    answer_trial(t, "2")
+    t.expect(r"Ready\?")
+    t.send("n")
+    t.expect(r"Note \(journaled with the time\)")
+    t.send("sleeve ok")
+    t.send(LEFT)
+    t.expect(r"arrow keys do nothing here")
+    t.send("\r")
+    t.expect(r"note saved")
+    t.expect(r"Ready\?")
+    t.send("c")
+    t.expect(r"Change which answer\?")
+    t.send("m")
+    t.expect(r"answered before: 2; answer again")
+    t.send("4")
+    t.expect(r"Save these answers")
+    t.send("\r")
+    t.expect(r"Why change the answers to comfort\?")
+    t.send("participant misheard the scale\r")
+    t.expect(r"comfort: 1 answer\(s\) changed")
+    t.expect(r"Ready\?")
+    t.send("g")
+    t.expect(r"\[s\]")
+    t.send("s")
+    t.expect(r"Save this answer")
+    t.send(CTRL_C)  # inside the undo window: not saved
+    assert t.wait_exit() == 130
+    (folder,) = folders(tmp_path)
+    events = journal(folder)
+    (note,) = [e for e in events if e["event"] == "note" and e.get("text") == "sleeve ok"]
+    (amend,) = [e for e in events if e.get("kind") == "measure_amendment"]
+    assert (amend["original"], amend["amended"]) == (2.0, 4.0)
+    assert amend["reason"] == "participant misheard the scale"
+    assert [a["value"] for a in measure_answers([folder])] == [4.0]  # the summary's value
+    ends = [e for e in events if e["event"] == "trial_end"]
+    assert [e["outcome"] for e in ends] == ["success", "interrupted"]
+    # resume: the rating and the outcome the Ctrl-C cut off are asked, nothing else
+    r = Term(["resume", str(folder), "--pace", "10"], cwd=tmp_path, timeout=30)
+    r.expect(r"Start the session\?")
+    r.send("y")
+    r.expect(r"Asked now: the session was interrupted")
+    r.send("3")
+    r.expect(r"Save these answers")
+    r.send("\r")
+    r.expect(r"interrupted before its\s+outcome was answered")
+    r.send("s")
+    r.expect(r"Trials done")
+    r.send(CTRL_C)
+    assert r.wait_exit() == 130
+    events = journal(folder)
+    late = [e for e in events if e.get("kind") == "amendment"]
+    assert [(e["amended"], e["original"]) for e in late] == [("success", "interrupted")]
+    assert [m["value"] for m in measure_answers([folder])] == [4.0, 3.0]
+    assert [e["event"] for e in events].count("trial_start") == 2  # nothing repeated

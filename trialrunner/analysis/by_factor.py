@@ -50,6 +50,7 @@ def measure_answers(session_dirs: Iterable[Path]) -> list[Entry]:
     out: list[Entry] = []
     for folder in session_dirs:
         s = read_session(folder)
+        amended = _measure_amendments(s.journal)
         for e in s.journal:
             if e.get("event") != "measure":
                 continue
@@ -59,7 +60,20 @@ def measure_answers(session_dirs: Iterable[Path]) -> list[Entry]:
                         **{k: e.get(k) for k in ("step", "block", "index", "attempt", "measure",
                                                  "item", "item_type", "answered_by")},
                         "value": value})  # fmt: skip
+            where = tuple(e.get(k) for k in ("step", "index", "attempt", "measure", "item"))
+            if where in amended:  # changed by the operator (the original stays in the journal)
+                out[-1].update(value=amended[where], amended_from=value)
     out += _raw_tlx(out)
+    return out
+
+
+def _measure_amendments(journal: list[Entry]) -> dict[tuple[Any, ...], Any]:
+    """(step, index, attempt, measure, item) → the amended value (journal order: last wins)."""
+    out: dict[tuple[Any, ...], Any] = {}
+    for e in journal:
+        if e.get("event") == "deviation" and e.get("kind") == "measure_amendment":
+            key = tuple(e.get(k) for k in ("step", "index", "attempt", "measure", "item"))
+            out[key] = e.get("amended")
     return out
 
 

@@ -30,6 +30,7 @@ from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
 from trialrunner.recording.journal import SessionState
+from trialrunner.session.conductor import Conductor
 from trialrunner.session.session import Session
 from trialrunner.types import CM, SafetyStop, StopReason
 
@@ -62,6 +63,7 @@ class OperatorFlow:
         self._interrupt_logged = False
         # the operator's last saved answer (index, attempt, outcome): "change" amends it
         self.last_answer: tuple[int, int, str] | None = None
+        self.measures: Conductor | None = None  # format /2: the last rating can be changed
 
     def along(self, trial: PlannedTrial) -> tuple[float, float] | None:
         """Where a dressing trial's pull starts (robot x) and how long it is, in m:
@@ -499,6 +501,28 @@ class OperatorFlow:
         return outcome
 
     def _amend_last(self) -> None:
+        """Change the last saved outcome, or the last rating or questionnaire."""
+        label = None if self.measures is None else self.measures.last_measure_label()
+        if label is not None:
+            options = [Option("m", "measure", f"the answers to {label}")]
+            if self.last_answer is not None:
+                index, attempt, _ = self.last_answer
+                said = f"the outcome of trial {index} attempt {attempt}"
+                options.insert(0, Option("o", "outcome", said))
+            options.append(Option(ENTER, "none", "nothing: go back"))
+            which = self.bridge.ask(Choice("Change which answer?", options))
+            if which == "measure" and self.measures is not None:
+                self.status.message = self.measures.amend_last_measure(self._why)
+                return
+            if which != "outcome":
+                self.status.message = "nothing changed"
+                return
+        self._amend_outcome()
+
+    def _why(self, title: str) -> str | None:
+        return self.bridge.ask(TextEntry(title))
+
+    def _amend_outcome(self) -> None:
         """Change the last saved answer: an amendment in the journal; the original
         answer stays in the journal and the recording."""
         if self.last_answer is None:

@@ -457,7 +457,7 @@ class LiveRun:
             )
             flow.attach(session)
             answers = ConsoleAnswers(self.bridge, flow.confirm_end)
-            conduct(session, p.loaded.protocol, answers, meta)  # format /2
+            flow.measures = conduct(session, p.loaded.protocol, answers, meta)  # format /2
             self.scene.flow = flow
             self.outcomes.flow = flow
             if state is None:

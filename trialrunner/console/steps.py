@@ -153,8 +153,10 @@ class ConsoleAnswers(AnswerSource):
                 return "end_session"
 
     # ---- measures ------------------------------------------------------------------------
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value | Missing] | None:
-        got: list[Value | Missing | None] = [None] * len(items)
+    def answer(
+        self, items: Sequence[Item], asked: Asked, before: Sequence[Value | Missing] = ()
+    ) -> list[Value | Missing] | None:
+        got: list[Value | Missing | None] = [*before] if before else [None] * len(items)
         i = 0
         while True:
             if i == len(items):

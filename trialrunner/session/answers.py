@@ -36,9 +36,12 @@ class AnswerSource(ABC):
     shown_s: float | None = None
 
     @abstractmethod
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value | Missing] | None:
+    def answer(
+        self, items: Sequence[Item], asked: Asked, before: Sequence[Value | Missing] = ()
+    ) -> list[Value | Missing] | None:
         """One valid value (or ``Missing``) per item, or None: the operator ended the
-        session here (resumably: nothing of this measure is saved, it is asked again)."""
+        session here (resumably: nothing of this measure is saved, it is asked again).
+        ``before``: the answers being changed (shown with each item)."""
 
     def show(self, kind: str, title: str, text: str, duration_s: float) -> StepEnd:
         """Instructions or a break, on screen (a dry run shows nothing and waits not)."""
@@ -54,7 +57,9 @@ class SimulatedAnswers(AnswerSource):
     def __init__(self, seed: int, participant: str) -> None:
         self.key = f"{seed}:{participant}"
 
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value | Missing]:
+    def answer(
+        self, items: Sequence[Item], asked: Asked, before: Sequence[Value | Missing] = ()
+    ) -> list[Value | Missing]:
         text = f"{self.key}:{asked.step}:{asked.index}:{asked.attempt}"
         rng = random.Random(hashlib.sha256(text.encode()).hexdigest())
         return [_draw(item, rng) for item in items]

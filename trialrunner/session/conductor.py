@@ -23,7 +23,7 @@ operator) or the simulated participant in a dry run; the record says which.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from trialrunner.engine import AttemptResult
 from trialrunner.inputs.protocol.design import StoppingRule
@@ -51,6 +51,8 @@ class Conductor:
         self.measures = measures
         self.session: Session | None = None
         self.success = protocol.outcome_question.success_outcomes()
+        # the last measure saved in this run (what "change the last answer" can amend)
+        self.last_measure: tuple[list[Item], list[Value | Missing], Asked] | None = None
 
     def install(self, session: Session) -> None:
         self.session = session
@@ -160,6 +162,7 @@ class Conductor:
         if given:
             self.measures.record([q for q, _ in given], [v for _, v in given], asked,
                                  self.answers.answered_by)  # fmt: skip
+        self.last_measure = (questions, list(values), asked)
         session = self._session()
         for q, v in zip(questions, values, strict=True):
             if isinstance(v, Missing):
@@ -167,6 +170,40 @@ class Conductor:
                                 index=asked.index, attempt=asked.attempt, step=asked.step,
                                 measure=q.measure, item=q.item, reason=v.reason,
                                 answered_by=self.answers.answered_by)  # fmt: skip
+
+    def last_measure_label(self) -> str | None:
+        """What the last saved measure was, in words (None: none in this run)."""
+        if self.last_measure is None:
+            return None
+        questions, _, asked = self.last_measure
+        after = f" after trial {asked.index} attempt {asked.attempt}" if asked.index else ""
+        return f"{questions[0].measure}{after}"
+
+    def amend_last_measure(self, why: Callable[[str], str | None]) -> str:
+        """Ask the last saved measure again; each changed item is journaled as a
+        ``deviation`` of kind ``measure_amendment`` with the reason ``why``
+        gives; the original stays in the journal and ``/measures``. Returns what
+        happened, in words."""
+        if self.last_measure is None:
+            return "no rating or questionnaire answered yet in this run"
+        questions, old, asked = self.last_measure
+        new = self.answers.answer(questions, asked, before=old)
+        if new is None:
+            return "answers not changed"
+        changed = [(q, a, b) for q, a, b in zip(questions, old, new, strict=True) if a != b]
+        if not changed:
+            return "answers not changed"
+        reason = why(f"Why change the answers to {questions[0].measure}?")
+        if reason is None:
+            return "answers not changed"
+        session = self._session()
+        for q, a, b in changed:
+            session.journal("deviation", kind="measure_amendment", step=asked.step,
+                            index=asked.index, attempt=asked.attempt, measure=q.measure,
+                            item=q.item, original=_plain(a), amended=_plain(b), reason=reason,
+                            answered_by=self.answers.answered_by)  # fmt: skip
+        self.last_measure = (questions, list(new), asked)
+        return f"{questions[0].measure}: {len(changed)} answer(s) changed"
 
     # ---- stopping rules ---------------------------------------------------------------
     def _watched(self, rule: StoppingRule, trial: PlannedTrial) -> list[PlannedTrial]:
@@ -225,6 +262,11 @@ class Conductor:
     def _session(self) -> Session:
         assert self.session is not None, "install() the conductor on a session first"
         return self.session
+
+
+def _plain(value: Value | Missing) -> Value | dict[str, str]:
+    """A value for the journal: a missing one says why."""
+    return {"missing": value.reason} if isinstance(value, Missing) else value
 
 
 def _key(asked: Asked, item: Item) -> tuple[str, int, int, str, str]:
