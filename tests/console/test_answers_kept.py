@@ -355,7 +355,8 @@ def test_corrections_notes_and_the_undo_window(tmp_path: Path) -> None:
     assert t.wait_exit() == 130
     (folder,) = folders(tmp_path)
     events = journal(folder)
-    (note,) = [e for e in events if e["event"] == "note" and e.get("text") == "sleeve ok"]
+    notes = [e["text"] for e in events if e["event"] == "note" and "kind" not in e]
+    assert notes == ["sleeve ok"]  # the arrow key kept the typed text
     (amend,) = [e for e in events if e.get("kind") == "measure_amendment"]
     assert (amend["original"], amend["amended"]) == (2.0, 4.0)
     assert amend["reason"] == "participant misheard the scale"
