@@ -26,6 +26,7 @@ from rich.console import Console, RenderableType
 from rich.live import Live
 from rich.text import Text
 
+from trialrunner.console.flow import factors_text
 from trialrunner.console.keys import Key, KeyReader, Kind, is_halt
 from trialrunner.console.prompts import Bridge, Prompt, TextEntry
 from trialrunner.console.session import LiveTap
@@ -86,6 +87,8 @@ class LiveUI:
         self._pulled = False  # this attempt's pull has begun
         self._last_peak = 0.0  # the attempt's peak |F| as of the last frame
         self._resized = False  # a SIGWINCH since the last frame
+        self._began = time.monotonic()  # this run of the session (the clock line)
+        self._done_at_start: int | None = None  # trials done before this run
 
     # ---- stopping ------------------------------------------------------------------
     def interrupt(self, detail: str = INTERRUPT_DETAIL) -> None:
@@ -336,9 +339,37 @@ class LiveUI:
             force_trace=tuple(self._trace),
             trace_s=TRACE_S,
             resumed=self.labels.resumed,
+            factors=factors_text(trial.factors) if trial is not None and trial.factors else "",
+            clock=time.strftime("%H:%M:%S"),
+            run_s=time.monotonic() - self._began,
+            left_s=self._left_s(),
+            stop_at=self._stop_at(),
+            prompt_kind=self._prompt_kind(),
             width=self.console.width,
             height=None if self.plain else self.console.height,
         )
+
+    def _left_s(self) -> float | None:
+        """The remaining trials at the mean pace of the trials done in this run."""
+        st = self.status
+        if self._done_at_start is None:
+            self._done_at_start = st.done
+        done_here = st.done - self._done_at_start
+        if done_here <= 0 or st.done >= st.total:
+            return None
+        return (time.monotonic() - self._began) / done_here * (st.total - st.done)
+
+    def _stop_at(self) -> str:
+        stop = self.engine.monitor.stopped
+        if stop is None:
+            return ""
+        return time.strftime("%H:%M:%S", time.localtime(self.engine.clock.to_ns(stop.t) / 1e9))
+
+    def _prompt_kind(self) -> str:
+        prompt = self.prompt
+        if prompt is None or prompt.done:
+            return "choice"
+        return "text" if prompt.text_mode else "field" if prompt.esc_cancels else "choice"
 
     @property
     def plain(self) -> bool:

@@ -12,10 +12,10 @@ recording is still open), then the protocol's outcome question is asked.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from typing import Any
 
-from rich.console import Console, ConsoleOptions, Group, RenderableType, RenderResult
-from rich.table import Table
+from rich.console import Console, ConsoleOptions, RenderableType, RenderResult
 from rich.text import Text
 
 from trialrunner.console.amendments import AMENDMENT, apply_amendments, unanswered
@@ -23,7 +23,20 @@ from trialrunner.console.printouts import done_trials
 from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, TextEntry
 from trialrunner.console.session import Go, LiveTap
 from trialrunner.console.status import SessionStatus
-from trialrunner.console.view import STOP_TITLES, method_text, stop_detail
+from trialrunner.console.view import (
+    HIGH,
+    KEEP,
+    LOW,
+    MID,
+    SPARE,
+    STOP_TITLES,
+    Either,
+    Part,
+    Ranked,
+    method_text,
+    row,
+    stop_detail,
+)
 from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.model import Protocol
@@ -234,6 +247,8 @@ class OperatorFlow:
 
     def _ask_acknowledge(self, stop: SafetyStop) -> bool:
         title = STOP_TITLES.get(stop.reason, str(stop.reason))
+        # the devices were checked (a faulted one has recovered): say so, not "checking"
+        self.status.message = f"{title}: the robot is halted; acknowledge when all is safe"
         body = Text.assemble(
             ("The robot is halted and the stop is latched: ", "bold"),
             title,
@@ -556,63 +571,62 @@ class OperatorFlow:
         elapsed = self.engine.clock.now() - self.status.started_t
         limit = self.engine.monitor.limits.force_limit_n
         how = "ran to the end" if stop is None else f"was STOPPED: {stop_detail(stop, limit)}"
-        lines: list[RenderableType] = [
-            Text(f"Trial {trial.index} attempt {attempt} {how}.", style="bold"),
-            Text(
-                f"peak |F| {streams.peak_force_n:.1f} N · {len(streams.live.contacts)} "
-                f"contact(s) · {elapsed:.1f} s"
-            ),
-        ]
+        parts: list[Part] = [
+            (Text(f"Trial {trial.index} attempt {attempt} {how}.", style="bold"), KEEP),
+            (Text(f"peak |F| {streams.peak_force_n:.1f} N · {len(streams.live.contacts)} "
+                  f"contact(s) · {elapsed:.1f} s"), HIGH),
+        ]  # fmt: skip
         if self.simulated and truth is not None:
-            lines.append(Text(f"(simulated rig: the simulator's ground truth is {truth!r})"))
-        return Group(*lines)
+            parts.append((Text(f"(simulated rig: the simulator's ground truth is {truth!r})"), LOW))
+        return Ranked(parts)
 
     # ---- the readiness screen -----------------------------------------------------------------
-    def instructions(self, trial: PlannedTrial, attempt: int) -> RenderableType:
+    def instructions(self, trial: PlannedTrial, attempt: int) -> Ranked:
+        """What to set up, most important first: trial, method and start height are
+        never dropped on a small terminal; fist height and arm motion go last."""
         redo = attempt > 1
-        head = Text.assemble(
-            (f"Next: trial {trial.index} of {self.status.total}", "bold"),
-            f" · block {trial.block} ({trial.kind}) · attempt {attempt}",
-            (" · REPEAT" if redo else "", "bold"),
-        )
-        grid = Table.grid(padding=(0, 2))
-        grid.add_column(style="bold", no_wrap=True)
-        grid.add_column()
+        num = (f"Next: trial {trial.index} of {self.status.total}", "bold")
+        rest = (f" · attempt {attempt}", (" · REPEAT" if redo else "", "bold"))
+        long = Text.assemble(num, f" · block {trial.block} ({trial.kind})", *rest)
+        short = Text.assemble(num, *rest)  # a narrow terminal: without the block
+        parts: list[Part] = [(Either(long, short), KEEP)]
         p = self.protocol
         if trial.kind == "calibration" and trial.sweep is not None:
-            s = trial.sweep
-            grid.add_row(
-                "Sweep",
-                f"at {trial.location_cm:g} cm from the fist: descend to "
-                f"contact, rise {s.rise_cm:g} cm at {s.speed_cm_s:g} cm/s, descend",
-            )
+            sw = trial.sweep
+            sweep = (f"at {trial.location_cm:g} cm from the fist: descend to contact, rise "
+                     f"{sw.rise_cm:g} cm at {sw.speed_cm_s:g} cm/s, descend")  # fmt: skip
+            parts.append((row("Sweep", sweep), KEEP))
         else:
-            grid.add_row("Method", method_text(trial.method, trial.law))
-            grid.add_row("Start height", f"{trial.start_height_cm:g} cm above the fist")
+            parts.append((row("Method", method_text(trial.method, trial.law)), KEEP))
+            parts.append(
+                (row("Start height", f"{trial.start_height_cm:g} cm above the fist"), KEEP)
+            )
+            if trial.factors:
+                parts.append((row("Factors", factors_text(trial.factors)), HIGH))
             garment = trial.garment or "-"
             if trial.garment in p.garments and p.garments[trial.garment].description:
                 garment += f": {p.garments[trial.garment].description}"
-            grid.add_row("Garment", garment)
+            parts.append((row("Garment", garment), MID))
             if trial.clothing:
-                grid.add_row("Clothing", trial.clothing)
+                parts.append((row("Clothing", trial.clothing), MID))
             m = trial.motion
             motion = (
                 "keep still"
                 if m.profile == "static"
                 else (f"{m.profile.replace('_', ' ')} within ±{m.amplitude_cm:g} cm")
             )
-            grid.add_row("Arm motion", motion)
-        grid.add_row(
-            "Fist height",
-            Text(
-                f"show the fist at {self.participant.fist_height_cm:g} cm (top of the fist)",
-                style="bold",
-            ),
-        )
-        parts: list[RenderableType] = [head, grid]
+            parts.append((row("Arm motion", motion), HIGH))
+        fist = f"show the fist at {self.participant.fist_height_cm:g} cm (top of the fist)"
+        parts.append((row("Fist height", Text(fist, style="bold")), HIGH))
         if trial.instructions.strip():
-            parts.append(Text(" ".join(trial.instructions.split()), style="italic"))
-        return Group(*parts)
+            parts.append((Text(" ".join(trial.instructions.split()), style="italic"), SPARE))
+        return Ranked(parts)
+
+
+def factors_text(factors: Mapping[str, Any]) -> str:
+    """A format /2 trial's factor values in words: "distance 10 · speed 5 · side right"."""
+    return " · ".join(f"{name} {value:g}" if isinstance(value, float) else f"{name} {value}"
+                      for name, value in factors.items())  # fmt: skip
 
 
 class Since:
