@@ -59,6 +59,10 @@ def answer_trial(t: Term, rating: str) -> None:
 def mistakes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
     out = tmp_path_factory.mktemp("answers")
     t = Term(run_args(out), cwd=out, timeout=30)
+    t.expect(r"Steps besides trials")  # the plan printout lists them, with when
+    t.expect(r"before trial 1\s+│\s+Welcome\s+│\s+instructions")
+    t.expect(r"after the last trial\s+│\s+rest\s+│\s+break, 3 s")
+    t.expect(r"After each attempt of the rated blocks: comfort")
     t.expect(r"Start the session\?")
     t.send("y")
     t.expect(r"read out: continue")
@@ -367,6 +371,8 @@ def test_corrections_notes_and_the_undo_window(tmp_path: Path) -> None:
     r = Term(["resume", str(folder), "--pace", "10"], cwd=tmp_path, timeout=30)
     r.expect(r"Start the session\?")
     r.send("y")
+    r.expect(r"RESUMED at trial 2 · 1 of 2 done before")
+    r.expect(r"1/2 done")  # the progress agrees with the banner
     r.expect(r"Asked now: the session was interrupted")
     r.send("3")
     r.expect(r"Save these answers")

@@ -97,6 +97,9 @@ def test_an_undone_answer_is_replaced_and_a_changed_one_amended(
         1, 1, "success", "missed"
     )  # fmt: skip
     assert amend["reason"] == "sleeve stopped at the elbow"
+    _, _, screen = hurried
+    table = screen[screen.index("Attempts this run") :]
+    assert re.search(r"\n1\s+1\s+trials\s+open_loop\s+5\s+missed \(was", table), table
 
 
 def test_esc_at_why_end_early_does_not_end(hurried: tuple[Path, int, str]) -> None:

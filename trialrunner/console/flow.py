@@ -560,6 +560,10 @@ class OperatorFlow:
             "deviation", kind=AMENDMENT, index=index, attempt=attempt, field="outcome",
             original=original, amended=new, reason=reason, answered_by="operator",
         )  # fmt: skip
+        if self.session is not None:  # the end table shows it, as the summary does
+            self.session.state.deviations.append(
+                {"kind": AMENDMENT, "index": index, "attempt": attempt, "amended": new}
+            )
         self.last_answer = (index, attempt, new)
         self.status.message = f"trial {index} attempt {attempt}: answer changed to {new}"
 
