@@ -61,5 +61,5 @@ def missing_answers(session_dirs: Iterable[Path]) -> list[Entry]:
                 if (index, attempt, measure) not in asked:
                     out.append({**who, "step": "after_trial", "index": index,
                                 "attempt": attempt, "measure": measure, "item": "",
-                                "why": "not answered (the session was interrupted)"})  # fmt: skip
+                                "why": "not answered (the session ended before it was)"})  # fmt: skip
     return out
