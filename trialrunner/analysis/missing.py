@@ -59,7 +59,8 @@ def missing_answers(session_dirs: Iterable[Path]) -> list[Entry]:
             index, attempt = int(e["index"]), int(e["attempt"])
             for measure in after.get(index, []):
                 if (index, attempt, measure) not in asked:
+                    why = "not answered (the session ended before it was)"
                     out.append({**who, "step": "after_trial", "index": index,
                                 "attempt": attempt, "measure": measure, "item": "",
-                                "why": "not answered (the session ended before it was)"})  # fmt: skip
+                                "why": why})  # fmt: skip
     return out
