@@ -387,3 +387,11 @@ def test_corrections_notes_and_the_undo_window(tmp_path: Path) -> None:
     assert [(e["amended"], e["original"]) for e in late] == [("success", "interrupted")]
     assert [m["value"] for m in measure_answers([folder])] == [4.0, 3.0]
     assert [e["event"] for e in events].count("trial_start") == 2  # nothing repeated
+
+
+def test_a_new_session_without_a_reason_is_refused(tmp_path: Path) -> None:
+    argv = [sys.executable, "-m", "trialrunner", *run_args(tmp_path, "--new-session", " ")]
+    done = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert "--new-session needs a reason" in done.stdout + done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / STUDY).exists()

@@ -116,6 +116,8 @@ def prepare(req: RunRequest) -> Prepared:
     """Load and check the three files; raise ``InputError`` for the user's mistakes."""
     if req.pace is not None and req.pace <= 0:
         raise InputError("--pace must be positive")
+    if req.new_session is not None and not req.new_session.strip():
+        raise InputError("--new-session needs a reason (it is journaled in the new session)")
     loaded = load_protocol(req.protocol)
     sessions = session_count(loaded.protocol)
     if not 1 <= req.session <= sessions:
