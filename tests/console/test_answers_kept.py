@@ -166,6 +166,8 @@ def test_nothing_pressed_by_mistake_cost_an_answer(mistakes: tuple[Path, int, st
     kinds = [e["event"] for e in events]
     assert "session_end" not in kinds  # Ctrl-C in the last questionnaire: not complete
     assert not [e for e in events if e.get("kind") == "end_early"]  # q was declined
+    (cut,) = [e for e in events if e.get("kind") == "interrupted"]  # where it came, said
+    assert cut["reason"].startswith("SIGINT")
     got = measures(events)
     tlx = [(e["item"], e["number"]) for e in events if e.get("measure") == "workload"
            and e["event"] == "measure"]  # fmt: skip
@@ -219,7 +221,8 @@ def test_resume_asks_only_what_was_not_answered(mistakes: tuple[Path, int, str])
     got = [m[2:] for m in measures(events) if m[2] != "workload"]
     assert got[2:] == [("felt", "hand"), ("effort", 5.0), ("remarks", "fine")]
     assert events[-1]["event"] == "session_end"
-    # the summary: answers per measure, the declined one with why
+    operator = t.text[t.text.index("What the operator did") :]
+    assert "(resum" in operator, operator  # "interrupted (resumed)", folded at 80 columns
     screen = t.text[t.text.index("Participant measures") :]
     assert re.search(r"workload\s*│\s*5\s*│\s*1\s*│\s*after, frustration: declined by", screen), (
         screen

@@ -319,6 +319,12 @@ class OperatorFlow:
         )
         return True
 
+    def ended(self, completed: bool) -> None:
+        """The session's ``on_end`` hook: an interruption is journaled wherever it came
+        (a rating, a questionnaire, the last screen), not only at a ready prompt."""
+        if not completed and self.status.interrupted and self.session is not None:
+            self._journal_interrupted()
+
     def _journal_interrupted(self) -> None:
         if self._interrupt_logged:
             return

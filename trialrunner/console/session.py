@@ -42,10 +42,14 @@ class OperatorHooks(Protocol):
     def at_end(self) -> Go: ...
     def attempt_ended(self, trial: PlannedTrial, result: AttemptResult) -> None: ...
     def acknowledge(self, stop: SafetyStop) -> str | None: ...
+    def ended(self, completed: bool) -> None: ...
 
 
 def operator_hooks(flow: OperatorHooks) -> SessionHooks:
     """The session hooks of a console session."""
     return SessionHooks(
-        before_attempt=[flow.gate], after_attempt=[flow.attempt_ended], at_end=[flow.at_end]
+        before_attempt=[flow.gate],
+        after_attempt=[flow.attempt_ended],
+        at_end=[flow.at_end],
+        on_end=[flow.ended],
     )
