@@ -33,6 +33,25 @@ def test_an_arrow_key_halts_once_and_leaves_no_stray_characters() -> None:
     assert kinds(decode(b"\x1bOB", text_mode=False)) == [(Kind.HALT, "")]
 
 
+def test_in_a_field_an_arrow_edits_nothing_and_esc_backs_out() -> None:
+    # text entry: an arrow key is NAV (it holds the robot; the typed text stays)
+    assert kinds(decode(b"ok\x1b[D", text_mode=True)) == [
+        (Kind.CHAR, "o"), (Kind.CHAR, "k"), (Kind.NAV, "")
+    ]  # fmt: skip
+    # a one-key measure field: Esc backs out (CANCEL), space still halts and latches
+    got = kinds(decode(b"\x1b \x1b[A", text_mode=False, esc_cancels=True))
+    assert got == [(Kind.CANCEL, ""), (Kind.HALT, ""), (Kind.NAV, "")]
+
+
+def test_reader_holds_on_esc_and_arrows_in_a_field() -> None:
+    halts: list[str] = []
+    reader = KeyReader(on_halt=lambda: halts.append("latch"), on_hold=lambda: halts.append("hold"),
+                       fd=0)  # fmt: skip
+    reader.esc_cancels.set()
+    reader.feed(b"\x1b\x1b[B ")
+    assert halts == ["hold", "hold", "latch"]
+
+
 def test_enter_backspace_and_unicode() -> None:
     got = kinds(decode("\r\n\x7f\x08é".encode(), text_mode=True))
     assert got == [(Kind.ENTER, ""), (Kind.ENTER, ""), (Kind.BACKSPACE, ""),
