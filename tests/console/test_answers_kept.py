@@ -71,7 +71,9 @@ def mistakes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
     t.send("n")
     t.expect(r"read out: continue")
     t.send("\r")
+    t.expect(r"\d\d:\d\d:\d\d · session 0:00:\d\d")  # the wall clock, this run's time
     t.expect(r"Ready\?")
+    t.expect(r"Space or Esc: halt · Ctrl-C")
     t.send("g")
     t.expect(r"ran to the end")
     t.expect(r"\[s\]")
@@ -79,6 +81,7 @@ def mistakes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
     t.expect(r"Save this answer")
     t.send("\r")
     t.expect(r"How comfortable was it\?")
+    t.expect(r"Space: halt · Esc: halt, back out of this answer")
     t.send(ESC)  # Esc in a rating cancels the field only
     t.expect(r"the entry was cancelled; nothing is lost")
     t.send("\r")
@@ -91,9 +94,11 @@ def mistakes(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
     t.send("5")
     t.expect(r"Save these answers")
     t.send("\r")
+    t.expect(r"about \d+ min left at this pace")
     t.expect(r"Ready\?")
     t.send("r")
     t.expect(r"Redo trial \d+ .* as attempt 2: why\?")
+    t.expect(r"Esc: halt and cancel the entry \(Space types\)")
     t.send("arm moved\r")
     t.expect(r"REPEAT")
     t.expect(r"Ready\?")
@@ -279,6 +284,7 @@ def test_ctrl_c_at_a_rating_is_asked_on_resume(cut_rating: tuple[Path, int, str]
     first.expect(r"RUNNING along the arm|descending|moving to the start")
     first.send(" ")  # halt: the stop is acknowledged before the rating is asked
     first.expect(r"Acknowledge the stop")
+    first.expect(r"acknowledge when all is safe")  # not a stale "checking the devices"
     first.send("a")
     first.expect(r"How comfortable was it\?")
     first.send("2")

@@ -144,3 +144,17 @@ def test_a_small_terminal_is_warned_and_the_force_line_stays_whole() -> None:
     assert any("smaller than 80×24" in line for line in lines)
     (force,) = [line for line in lines if line.startswith("|F|  ")]
     assert force.rstrip().endswith("N of 10 N  OK")
+
+
+def test_between_trials_the_stop_is_timed_by_the_clock_not_the_last_attempt() -> None:
+    stop = SafetyStop(StopReason.OPERATOR, 119.3, "the operator pressed the halt key")
+    text = "\n".join(plain(prompt_screen(snap(running=False, stop=stop, stop_at="15:00:01"), "R")))
+    assert "at 15:00:01" in text and "into the attempt" not in text
+
+
+def test_factor_values_and_the_clock_are_on_the_live_screen() -> None:
+    s = snap(factors="distance 10 · speed 5 · side right", clock="15:00:01", run_s=751.0,
+             left_s=540.0)  # fmt: skip
+    text = "\n".join(plain(live_screen(s)))
+    assert "Factors" in text and "distance 10 · speed 5 · side right" in text
+    assert "15:00:01 · session 0:12:31 · about 9 min left at this pace" in text
