@@ -215,6 +215,12 @@ def test_resume_asks_only_what_was_not_answered(mistakes: tuple[Path, int, str])
     t.expect(r"Start the session\?")
     t.send("y")
     t.expect(r"Trials done")
+    t.send("c")  # what was answered before the interruption can still be changed
+    t.expect(r"Change which answer\?")
+    t.expect(r"\[o\] the outcome of trial \d attempt 1")
+    t.expect(r"\[m\] the answers to workload")
+    t.send("\r")  # nothing: go back
+    t.expect(r"Trials done")
     t.send("\r")
     t.expect(r"Anything else\?")  # felt, effort, the TLX were saved: not asked again
     t.send("fine\r")

@@ -30,7 +30,7 @@ from trialrunner.inputs.protocol.design import StoppingRule
 from trialrunner.inputs.protocol.measures import Item, items
 from trialrunner.inputs.protocol.model import Protocol
 from trialrunner.inputs.protocol.plan import Plan, PlannedStep, PlannedTrial
-from trialrunner.recording.journal import Attempt
+from trialrunner.recording.journal import Attempt, JournalError
 from trialrunner.recording.measures import Asked, MeasuresLog, Value
 from trialrunner.session.answers import AnswerSource, Missing
 from trialrunner.session.session import Go, Session
@@ -172,12 +172,46 @@ class Conductor:
                                 answered_by=self.answers.answered_by)  # fmt: skip
 
     def last_measure_label(self) -> str | None:
-        """What the last saved measure was, in words (None: none in this run)."""
+        """What the last saved measure was, in words (None: none yet). A resumed
+        session finds it in the journal, so it can be changed after a resume too."""
+        if self.last_measure is None:
+            self.last_measure = self._recalled()
         if self.last_measure is None:
             return None
         questions, _, asked = self.last_measure
         after = f" after trial {asked.index} attempt {asked.attempt}" if asked.index else ""
         return f"{questions[0].measure}{after}"
+
+    def _recalled(self) -> tuple[list[Item], list[Value | Missing], Asked] | None:
+        """The last measure the journal holds (with its amendments), or None."""
+        try:
+            entries = self._session().store.entries()
+        except (JournalError, OSError):
+            return None
+        answers = [e for e in entries if e.get("event") == "measure"]
+        if not answers:
+            return None
+        last = answers[-1]
+        where = tuple(last.get(k) for k in ("step", "index", "attempt", "measure"))
+        got: dict[str, Value] = {}
+        for e in answers:
+            if tuple(e.get(k) for k in ("step", "index", "attempt", "measure")) == where:
+                got[str(e["item"])] = e["number"] if e.get("value_kind") == "number" else e["text"]
+        for e in entries:  # changed since (journal order: the last change wins)
+            if (
+                e.get("kind") == "measure_amendment"
+                and e.get("item") in got
+                and tuple(e.get(k) for k in ("step", "index", "attempt", "measure")) == where
+                and not isinstance(e.get("amended"), dict)
+            ):
+                got[str(e["item"])] = e["amended"]
+        name = str(last["measure"])
+        if name not in self.protocol.measures:
+            return None
+        questions = [q for q in items(name, self.protocol.measures[name]) if q.item in got]
+        asked = Asked(str(last.get("step", "")), str(last.get("block", "")),
+                      int(last.get("index", 0)), int(last.get("attempt", 0)))  # fmt: skip
+        return questions, [got[q.item] for q in questions], asked
 
     def amend_last_measure(self, why: Callable[[str], str | None]) -> str:
         """Ask the last saved measure again; each changed item is journaled as a
