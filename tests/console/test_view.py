@@ -158,3 +158,23 @@ def test_factor_values_and_the_clock_are_on_the_live_screen() -> None:
     text = "\n".join(plain(live_screen(s)))
     assert "Factors" in text and "distance 10 · speed 5 · side right" in text
     assert "15:00:01 · session 0:12:31 · about 9 min left at this pace" in text
+
+
+def test_the_plan_printout_says_where_calibration_sweeps_are_as_the_screen_does() -> None:
+    import io
+    from pathlib import Path
+
+    import yaml
+    from rich.console import Console
+
+    from trialrunner.console.printouts import print_plan
+    from trialrunner.inputs.protocol.model import Protocol
+    from trialrunner.inputs.protocol.plan import plan_session
+
+    doc = Path(__file__).parents[2] / "protocols/erickson2018-dressing.yaml"
+    plan = plan_session(Protocol.model_validate(yaml.safe_load(doc.read_text())), "SIM02", 2, 1)
+    out = io.StringIO()
+    print_plan(Console(file=out, width=120, color_system=None), plan, None)
+    sweeps = sorted({t.location_cm for t in plan.trials if t.kind == "calibration"})
+    row = next(line for line in out.getvalue().splitlines() if "calibration" in line)
+    assert "sweeps at " + ", ".join(f"{x:g}" for x in sweeps) + " from the fist" in row, row
