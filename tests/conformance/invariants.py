@@ -61,8 +61,7 @@ def check_session(folder: Path, mode: str, run: list[int], skipped: list[int],
     ratings = {(e["index"], e["attempt"]) for e in entries
                if e["event"] == "measure" and e["measure"] == "comfort"}  # fmt: skip
     missing = {(e["index"], e["attempt"]) for e in entries
-               if e["event"] == "note" and e.get("kind") == "measure_missing"
-               and e.get("text")}  # fmt: skip
+               if e["event"] == "measure_missing" and e.get("reason")}  # fmt: skip
     for e in ends:
         if e["outcome"] in FINAL:
             key = (e["index"], e["attempt"])

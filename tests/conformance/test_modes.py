@@ -185,10 +185,12 @@ def test_dry_run_interrupted_then_resumed(tmp_path: Path, point: str) -> None:
     entries = journal(folder)
     if point == "while_moving":  # the attempt in progress is kept, closed as interrupted
         assert any(e["event"] == "trial_end" and e["outcome"] == "interrupted" for e in entries)
-    if point == "at_rating":  # the answer the interruption took is journaled missing
-        notes = [e for e in entries if e.get("kind") == "measure_missing"]
-        assert [(n["index"], n["attempt"], n["measure"]) for n in notes] == [(1, 1, "comfort")]
-        assert "interrupted" in notes[0]["text"]
+    if point == "at_rating":  # the answer the interruption took is asked on resume
+        late = [e for e in entries if e["event"] == "measure" and e["measure"] == "comfort"
+                and (e["index"], e["attempt"]) == (1, 1)]  # fmt: skip
+        assert len(late) == 1
+        resumed_at = next(i for i, e in enumerate(entries) if e["event"] == "resume")
+        assert entries.index(late[0]) > resumed_at
 
 
 def test_dry_run_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
@@ -411,3 +413,5 @@ def _console_trial(t: Any, index: int, rate: str) -> None:
     t.send("\r")
     t.expect(r"How comfortable was it\?")
     t.send(rate)
+    t.expect(r"Save these answers\?")
+    t.send("\r")  # saved now, not after the undo window: the next Ctrl-C is between trials

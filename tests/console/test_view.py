@@ -144,3 +144,37 @@ def test_a_small_terminal_is_warned_and_the_force_line_stays_whole() -> None:
     assert any("smaller than 80×24" in line for line in lines)
     (force,) = [line for line in lines if line.startswith("|F|  ")]
     assert force.rstrip().endswith("N of 10 N  OK")
+
+
+def test_between_trials_the_stop_is_timed_by_the_clock_not_the_last_attempt() -> None:
+    stop = SafetyStop(StopReason.OPERATOR, 119.3, "the operator pressed the halt key")
+    text = "\n".join(plain(prompt_screen(snap(running=False, stop=stop, stop_at="15:00:01"), "R")))
+    assert "at 15:00:01" in text and "into the attempt" not in text
+
+
+def test_factor_values_and_the_clock_are_on_the_live_screen() -> None:
+    s = snap(factors="distance 10 · speed 5 · side right", clock="15:00:01", run_s=751.0,
+             left_s=540.0)  # fmt: skip
+    text = "\n".join(plain(live_screen(s)))
+    assert "Factors" in text and "distance 10 · speed 5 · side right" in text
+    assert "15:00:01 · session 0:12:31 · about 9 min left at this pace" in text
+
+
+def test_the_plan_printout_says_where_calibration_sweeps_are_as_the_screen_does() -> None:
+    import io
+    from pathlib import Path
+
+    import yaml
+    from rich.console import Console
+
+    from trialrunner.console.printouts import print_plan
+    from trialrunner.inputs.protocol.model import Protocol
+    from trialrunner.inputs.protocol.plan import plan_session
+
+    doc = Path(__file__).parents[2] / "protocols/erickson2018-dressing.yaml"
+    plan = plan_session(Protocol.model_validate(yaml.safe_load(doc.read_text())), "SIM02", 2, 1)
+    out = io.StringIO()
+    print_plan(Console(file=out, width=120, color_system=None), plan, None)
+    sweeps = sorted({t.location_cm for t in plan.trials if t.kind == "calibration"})
+    row = next(line for line in out.getvalue().splitlines() if "calibration" in line)
+    assert "sweeps at " + ", ".join(f"{x:g}" for x in sweeps) + " from the fist" in row, row

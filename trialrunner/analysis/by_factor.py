@@ -55,6 +55,7 @@ def measure_answers(session_dirs: Iterable[Path]) -> list[Entry]:
         protocol = s.protocol()
         modelled = {name for name, m in (protocol.measures if protocol else {}).items()
                     if getattr(m, "simulation", None) is not None}  # fmt: skip
+        amended = _measure_amendments(s.journal)
         for e in s.journal:
             if e.get("event") != "measure":
                 continue
@@ -68,7 +69,20 @@ def measure_answers(session_dirs: Iterable[Path]) -> list[Entry]:
                         # a simulated answer follows the trial only with a response model
                         "signal": (e.get("measure") in modelled) if simulated else None,
                         })  # fmt: skip
+            where = tuple(e.get(k) for k in ("step", "index", "attempt", "measure", "item"))
+            if where in amended:  # changed by the operator (the original stays in the journal)
+                out[-1].update(value=amended[where], amended_from=value)
     out += _raw_tlx(out)
+    return out
+
+
+def _measure_amendments(journal: list[Entry]) -> dict[tuple[Any, ...], Any]:
+    """(step, index, attempt, measure, item) → the amended value (journal order: last wins)."""
+    out: dict[tuple[Any, ...], Any] = {}
+    for e in journal:
+        if e.get("event") == "deviation" and e.get("kind") == "measure_amendment":
+            key = tuple(e.get(k) for k in ("step", "index", "attempt", "measure", "item"))
+            out[key] = e.get("amended")
     return out
 
 

@@ -11,22 +11,39 @@ recording is still open), then the protocol's outcome question is asked.
 
 from __future__ import annotations
 
+import time
+from collections.abc import Mapping
 from typing import Any
 
-from rich.console import Group, RenderableType
-from rich.table import Table
+from rich.console import Console, ConsoleOptions, RenderableType, RenderResult
 from rich.text import Text
 
 from trialrunner.console.amendments import AMENDMENT, apply_amendments, unanswered
+from trialrunner.console.printouts import done_trials
 from trialrunner.console.prompts import ENTER, Bridge, Choice, Option, TextEntry
 from trialrunner.console.session import Go, LiveTap
 from trialrunner.console.status import SessionStatus
-from trialrunner.console.view import STOP_TITLES, method_text, stop_detail
+from trialrunner.console.view import (
+    HIGH,
+    KEEP,
+    LOW,
+    MID,
+    SPARE,
+    STOP_TITLES,
+    Either,
+    Part,
+    Ranked,
+    method_text,
+    row,
+    stop_detail,
+)
 from trialrunner.engine import Answer, Engine, OutcomeSource, Scene
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.model import OutcomeQuestion, Protocol
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
+from trialrunner.recording.journal import SessionState
+from trialrunner.session.conductor import Conductor
 from trialrunner.session.session import Session
 from trialrunner.types import CM, SafetyStop, StopReason
 
@@ -59,6 +76,7 @@ class OperatorFlow:
         self._interrupt_logged = False
         # the operator's last saved answer (index, attempt, outcome): "change" amends it
         self.last_answer: tuple[int, int, str] | None = None
+        self.measures: Conductor | None = None  # format /2: the last rating can be changed
 
     def along(self, trial: PlannedTrial) -> tuple[float, float] | None:
         """Where a dressing trial's pull starts (robot x) and how long it is, in m:
@@ -73,6 +91,18 @@ class OperatorFlow:
     def attach(self, session: Session) -> None:
         self.session = session
 
+    def resumed(self, state: SessionState) -> None:
+        """A resumed session: the last answer given before the interruption can still
+        be changed (``c``), and the progress shown is what was done before."""
+        outcomes = {a.outcome for a in self.protocol.outcome_question.answers}
+        answered = [(i, a) for i in sorted(state.attempts) for a in state.attempts[i]
+                    if a.outcome in outcomes]  # fmt: skip
+        if answered:
+            index, last = answered[-1]
+            self.last_answer = (index, last.attempt, str(last.outcome))
+        if self.session is not None:
+            self.status.done = done_trials(self.session.plan, state)
+
     def _journal(self, event: str, **fields: Any) -> None:
         assert self.session is not None, "attach() the session first"
         self.session.journal(event, **fields)
@@ -84,6 +114,11 @@ class OperatorFlow:
     def attempt_ended(self, trial: PlannedTrial, result: Any) -> None:
         self.status.running = False
         self.status.trial = trial
+        stop = self.engine.monitor.stopped
+        ack_now = stop is not None and not self.status.interrupted and self.session is not None
+        # the stop is acknowledged before anything else is asked (a rating after it)
+        if ack_now and stop is not None and self.session is not None and not self._resolve(stop):
+            self.session.end_early()
         if result.answered_by == "operator":
             self.last_answer = (trial.index, result.attempt, result.outcome)
         said = f"trial {trial.index} attempt {result.attempt}: {result.outcome}"
@@ -107,7 +142,7 @@ class OperatorFlow:
                 return Go.END
             if self.status.quit_requested:
                 self.status.quit_requested = False
-                if self._confirm_end():
+                if self.confirm_end():
                     return Go.END
             if self.status.pause_requested:
                 self.status.pause_requested = False
@@ -129,13 +164,18 @@ class OperatorFlow:
             if self.status.interrupted:
                 return Go.END
             body = Text(f"All {self.status.total} planned trials are done.", style="bold")
+            left = self._steps_left()
+            title = "Trials done" if left else "Session complete"
+            if left:
+                body.append(f"\nStill to do before the session is complete: {', '.join(left)}.")
+            finish = "go on to the last steps" if left else "end the session and show the summary"
             options = [
-                Option(ENTER, "end", "end the session and show the summary"),
+                Option(ENTER, "end", finish),
                 Option("r", "redo", "redo the last trial (a deviation; you give the reason)"),
                 Option("c", "change", "change the last answer (recorded as an amendment)"),
                 Option("n", "note", "add a note"),
             ]
-            choice = self.bridge.ask(Choice("Session complete", options, body))
+            choice = self.bridge.ask(Choice(title, options, body))
             if choice is None or choice == "end":
                 return Go.END
             if choice == "note":
@@ -144,6 +184,14 @@ class OperatorFlow:
                 self._amend_last()
             elif choice == "redo" and self._ask_redo():
                 return Go.REDO
+
+    def _steps_left(self) -> list[str]:
+        """The plan's steps (instructions, breaks, questionnaires) not yet done."""
+        session = self.session
+        if session is None:
+            return []
+        done = session.state.steps_done
+        return [step.title or step.id for step in session.plan.steps if step.id not in done]
 
     def ready_prompt(self, trial: PlannedTrial, attempt: int) -> Choice:
         """The trial's instructions and the readiness question."""
@@ -177,7 +225,7 @@ class OperatorFlow:
             elif choice == "pause":
                 if self._pause() is Go.END:
                     return Go.END
-            elif choice == "quit" and self._confirm_end():
+            elif choice == "quit" and self.confirm_end():
                 return Go.END
 
     def acknowledge(self, stop: SafetyStop) -> str | None:
@@ -199,6 +247,8 @@ class OperatorFlow:
 
     def _ask_acknowledge(self, stop: SafetyStop) -> bool:
         title = STOP_TITLES.get(stop.reason, str(stop.reason))
+        # the devices were checked (a faulted one has recovered): say so, not "checking"
+        self.status.message = f"{title}: the robot is halted; acknowledge when all is safe"
         body = Text.assemble(
             ("The robot is halted and the stop is latched: ", "bold"),
             title,
@@ -215,24 +265,23 @@ class OperatorFlow:
                 return False
             if choice == "ack":
                 return True
-            if self._confirm_end():
+            if self.confirm_end():
                 return False
 
     def _pause(self) -> Go:
-        clock = self.engine.clock
-        began = clock.now()
+        began = time.monotonic()  # the wall time it lasted (a rehearsal clock stands still)
         self._journal("note", kind="pause", text="session paused between trials")
         try:
-            return self._paused()
+            return self._paused(began)
         finally:
             self._journal(
                 "note",
                 kind="pause_end",
                 text="session continued" if not self.status.interrupted else "interrupted",
-                paused_s=round(clock.now() - began, 3),
+                paused_s=round(time.monotonic() - began, 3),
             )
 
-    def _paused(self) -> Go:
+    def _paused(self, began: float) -> Go:
         while True:
             options = [
                 Option("p", "resume", "continue"),
@@ -240,7 +289,7 @@ class OperatorFlow:
                 Option("n", "note", "add a note"),
                 Option("q", "quit", "end the session"),
             ]
-            body = Text("PAUSED between trials. The robot is holding still.", style="bold")
+            body = Since("PAUSED between trials. The robot is holding still. Paused for", began)
             choice = self.bridge.ask(Choice("Paused", options, body))
             if choice is None:
                 return Go.END
@@ -248,10 +297,10 @@ class OperatorFlow:
                 return Go.GO
             if choice == "note":
                 self._note_between()
-            elif choice == "quit" and self._confirm_end():
+            elif choice == "quit" and self.confirm_end():
                 return Go.END
 
-    def _confirm_end(self) -> bool:
+    def confirm_end(self) -> bool:
         remaining = self.status.total - self.status.done
         body = Text(
             f"End the session now? {remaining} planned trial(s) have not run. The session "
@@ -269,6 +318,12 @@ class OperatorFlow:
             "deviation", kind="end_early", reason=reason or "(no reason given)", remaining=remaining
         )
         return True
+
+    def ended(self, completed: bool) -> None:
+        """The session's ``on_end`` hook: an interruption is journaled wherever it came
+        (a rating, a questionnaire, the last screen), not only at a ready prompt."""
+        if not completed and self.status.interrupted and self.session is not None:
+            self._journal_interrupted()
 
     def _journal_interrupted(self) -> None:
         if self._interrupt_logged:
@@ -288,6 +343,8 @@ class OperatorFlow:
         if index is None:
             self.status.message = "nothing to redo yet: no trial has run in this session"
             return False
+        if index in session.pending_redos():
+            return self._pending_redo(index)
         trial = session.plan.trial(index)
         attempt = session.next_attempt(index)
         reason = self.bridge.ask(
@@ -303,9 +360,29 @@ class OperatorFlow:
         self.status.message = f"redo of trial {index} next (attempt {attempt})"
         return True
 
+    def _pending_redo(self, index: int) -> bool:
+        """``r`` again: the redo is scheduled once; here it can be cancelled."""
+        session = self.session
+        assert session is not None
+        body = Text(f"A redo of trial {index} is already scheduled (it runs next).", "bold")
+        options = [Option(ENTER, "keep", "keep it (one redo)"),
+                   Option("x", "cancel", "cancel the redo (you give the reason)")]  # fmt: skip
+        if self.bridge.ask(Choice("Redo already scheduled", options, body)) != "cancel":
+            self.status.message = f"one redo of trial {index} stays scheduled"
+            return False
+        reason = self.bridge.ask(TextEntry(f"Why cancel the redo of trial {index}?"))
+        if reason is None:
+            self.status.message = "the redo stays scheduled"
+            return False
+        session.cancel_redo(index, reason)
+        self.status.message = f"redo of trial {index} cancelled"
+        return True  # the session looks again at what runs next
+
     def _note_between(self) -> None:
         text = self.bridge.ask(TextEntry("Note (journaled with the time):"))
         if text is None:
+            if not self.status.interrupted:
+                self.status.message = "note not saved (Esc)"
             return
         t = self.engine.clock.now()
         self._journal("note", text=text, t_ns=self.engine.clock.to_ns(t), during_trial=False)
@@ -382,19 +459,46 @@ class OperatorFlow:
             why = "force stop" if stop and stop.reason is StopReason.FORCE_LIMIT else "the data"
             marked[suggestion] = f"suggested by the data ({why})"
         body = self._attempt_summary(trial, attempt, truth)
+        cut = "the session was interrupted before the outcome was saved"
+        interrupted = Answer("interrupted", "engine", cut)
         while True:
             answer = self.bridge.ask(Choice(q.prompt, options, body, marked))
             if answer is None:
-                note = "the session was interrupted before the outcome was answered"
-                return Answer("interrupted", "engine", note)  # nobody answered: say so
-            if self._confirmed(trial, attempt, answer):
+                return interrupted  # nobody answered: say so (asked again on resume)
+            against = self._against_data(answer, stop)
+            if against is None:
+                continue
+            confirmed = self._confirmed(trial, attempt, answer)
+            if confirmed is None:
+                return interrupted
+            if confirmed:
                 break
         note = "" if suggestion is None else f"data suggested {suggestion}"
+        if against:
+            note = f"{note}; {against}" if note else against
         return Answer(answer, "operator", note)
 
-    def _confirmed(self, trial: PlannedTrial, attempt: int, answer: str) -> bool:
+    def _against_data(self, answer: str, stop: SafetyStop | None) -> str | None:
+        """A success answer after a stop contradicts the data: the operator confirms it
+        with a reason ("" when nothing contradicts; None: answer again)."""
+        if stop is None or answer not in self.protocol.success_outcomes():
+            return ""
+        limit = self.engine.monitor.force_limit_n
+        said = f"STOPPED: {stop_detail(stop, limit)}"
+        body = Text(f"You answered {self._label(answer)!r}, but the robot {said}.", "bold")
+        options = [Option("y", "yes", "yes, record it anyway (you give the reason)"),
+                   Option(ENTER, "no", "no, answer again")]  # fmt: skip
+        if self.bridge.ask(Choice("The answer contradicts the data", options, body)) != "yes":
+            return None
+        reason = self.bridge.ask(TextEntry(f"Why {answer!r} although the robot {said}?"))
+        if reason is None:
+            return None
+        return f"answered {answer} although the robot {said}: {reason}"
+
+    def _confirmed(self, trial: PlannedTrial, attempt: int, answer: str) -> bool | None:
         """A short window to undo a mistyped answer before it is saved (saved when it
-        passes, or at once with Enter; an interrupt saves it too: it was given)."""
+        passes, or at once with Enter). None: interrupted in the window, nothing saved
+        (the question is asked again on resume)."""
         label = self._label(answer, trial.index)
         body = Text(f"Trial {trial.index} attempt {attempt}: you answered {label!r}.", "bold")
         options = [
@@ -404,6 +508,8 @@ class OperatorFlow:
         choice = self.bridge.ask(
             Choice("Save this answer?", options, body, auto=("saved", CONFIRM_S))
         )
+        if choice is None:
+            return None
         if choice == "undo":
             self.status.message = "answer undone: answer again"
             return False
@@ -423,6 +529,28 @@ class OperatorFlow:
         return outcome
 
     def _amend_last(self) -> None:
+        """Change the last saved outcome, or the last rating or questionnaire."""
+        label = None if self.measures is None else self.measures.last_measure_label()
+        if label is not None:
+            options = [Option("m", "measure", f"the answers to {label}")]
+            if self.last_answer is not None:
+                index, attempt, _ = self.last_answer
+                said = f"the outcome of trial {index} attempt {attempt}"
+                options.insert(0, Option("o", "outcome", said))
+            options.append(Option(ENTER, "none", "nothing: go back"))
+            which = self.bridge.ask(Choice("Change which answer?", options))
+            if which == "measure" and self.measures is not None:
+                self.status.message = self.measures.amend_last_measure(self._why)
+                return
+            if which != "outcome":
+                self.status.message = "nothing changed"
+                return
+        self._amend_outcome()
+
+    def _why(self, title: str) -> str | None:
+        return self.bridge.ask(TextEntry(title))
+
+    def _amend_outcome(self) -> None:
         """Change the last saved answer: an amendment in the journal; the original
         answer stays in the journal and the recording."""
         if self.last_answer is None:
@@ -447,6 +575,10 @@ class OperatorFlow:
             "deviation", kind=AMENDMENT, index=index, attempt=attempt, field="outcome",
             original=original, amended=new, reason=reason, answered_by="operator",
         )  # fmt: skip
+        if self.session is not None:  # the end table shows it, as the summary does
+            self.session.state.deviations.append(
+                {"kind": AMENDMENT, "index": index, "attempt": attempt, "amended": new}
+            )
         self.last_answer = (index, attempt, new)
         self.status.message = f"trial {index} attempt {attempt}: answer changed to {new}"
 
@@ -458,63 +590,74 @@ class OperatorFlow:
         elapsed = self.engine.clock.now() - self.status.started_t
         limit = self.engine.monitor.force_limit_n
         how = "ran to the end" if stop is None else f"was STOPPED: {stop_detail(stop, limit)}"
-        lines: list[RenderableType] = [
-            Text(f"Trial {trial.index} attempt {attempt} {how}.", style="bold"),
-            Text(
-                f"peak |F| {streams.peak_force_n:.1f} N · {len(streams.live.contacts)} "
-                f"contact(s) · {elapsed:.1f} s"
-            ),
-        ]
+        parts: list[Part] = [
+            (Text(f"Trial {trial.index} attempt {attempt} {how}.", style="bold"), KEEP),
+            (Text(f"peak |F| {streams.peak_force_n:.1f} N · {len(streams.live.contacts)} "
+                  f"contact(s) · {elapsed:.1f} s"), HIGH),
+        ]  # fmt: skip
         if self.simulated and truth is not None:
-            lines.append(Text(f"(simulated rig: the simulator's ground truth is {truth!r})"))
-        return Group(*lines)
+            parts.append((Text(f"(simulated rig: the simulator's ground truth is {truth!r})"), LOW))
+        return Ranked(parts)
 
     # ---- the readiness screen -----------------------------------------------------------------
-    def instructions(self, trial: PlannedTrial, attempt: int) -> RenderableType:
+    def instructions(self, trial: PlannedTrial, attempt: int) -> Ranked:
+        """What to set up, most important first: trial, method and start height are
+        never dropped on a small terminal; fist height and arm motion go last."""
         redo = attempt > 1
-        head = Text.assemble(
-            (f"Next: trial {trial.index} of {self.status.total}", "bold"),
-            f" · block {trial.block} ({trial.kind}) · attempt {attempt}",
-            (" · REPEAT" if redo else "", "bold"),
-        )
-        grid = Table.grid(padding=(0, 2))
-        grid.add_column(style="bold", no_wrap=True)
-        grid.add_column()
+        num = (f"Next: trial {trial.index} of {self.status.total}", "bold")
+        rest = (f" · attempt {attempt}", (" · REPEAT" if redo else "", "bold"))
+        long = Text.assemble(num, f" · block {trial.block} ({trial.kind})", *rest)
+        short = Text.assemble(num, *rest)  # a narrow terminal: without the block
+        parts: list[Part] = [(Either(long, short), KEEP)]
         p = self.protocol
         if trial.kind == "calibration" and trial.sweep is not None:
-            s = trial.sweep
-            grid.add_row(
-                "Sweep",
-                f"at {trial.location_cm:g} cm from the fist: descend to "
-                f"contact, rise {s.rise_cm:g} cm at {s.speed_cm_s:g} cm/s, descend",
-            )
+            sw = trial.sweep
+            sweep = (f"at {trial.location_cm:g} cm from the fist: descend to contact, rise "
+                     f"{sw.rise_cm:g} cm at {sw.speed_cm_s:g} cm/s, descend")  # fmt: skip
+            parts.append((row("Sweep", sweep), KEEP))
         else:
-            grid.add_row("Method", method_text(trial.method, trial.law))
-            grid.add_row("Start height", f"{trial.start_height_cm:g} cm above the fist")
+            parts.append((row("Method", method_text(trial.method, trial.law)), KEEP))
+            parts.append(
+                (row("Start height", f"{trial.start_height_cm:g} cm above the fist"), KEEP)
+            )
+            if trial.factors:
+                parts.append((row("Factors", factors_text(trial.factors)), HIGH))
             garment = trial.garment or "-"
             if trial.garment in p.garments and p.garments[trial.garment].description:
                 garment += f": {p.garments[trial.garment].description}"
-            grid.add_row("Garment", garment)
+            parts.append((row("Garment", garment), MID))
             if trial.clothing:
-                grid.add_row("Clothing", trial.clothing)
+                parts.append((row("Clothing", trial.clothing), MID))
             m = trial.motion
             motion = (
                 "keep still"
                 if m.profile == "static"
                 else (f"{m.profile.replace('_', ' ')} within ±{m.amplitude_cm:g} cm")
             )
-            grid.add_row("Arm motion", motion)
-        grid.add_row(
-            "Fist height",
-            Text(
-                f"show the fist at {self.participant.fist_height_cm:g} cm (top of the fist)",
-                style="bold",
-            ),
-        )
-        parts: list[RenderableType] = [head, grid]
+            parts.append((row("Arm motion", motion), HIGH))
+        fist = f"show the fist at {self.participant.fist_height_cm:g} cm (top of the fist)"
+        parts.append((row("Fist height", Text(fist, style="bold")), HIGH))
         if trial.instructions.strip():
-            parts.append(Text(" ".join(trial.instructions.split()), style="italic"))
-        return Group(*parts)
+            parts.append((Text(" ".join(trial.instructions.split()), style="italic"), SPARE))
+        return Ranked(parts)
+
+
+def factors_text(factors: Mapping[str, Any]) -> str:
+    """A format /2 trial's factor values in words: "distance 10 · speed 5 · side right"."""
+    return " · ".join(f"{name} {value:g}" if isinstance(value, float) else f"{name} {value}"
+                      for name, value in factors.items())  # fmt: skip
+
+
+class Since:
+    """A line that says how long since ``began`` (monotonic), as of each redraw."""
+
+    def __init__(self, text: str, began: float) -> None:
+        self.text = text
+        self.began = began
+
+    def __rich_console__(self, console: Console, options: ConsoleOptions) -> RenderResult:
+        minutes, seconds = divmod(int(time.monotonic() - self.began), 60)
+        yield Text(f"{self.text} {minutes}:{seconds:02d}", style="bold")
 
 
 class ConsoleOutcomes(OutcomeSource):

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.panel import Panel
 from rich.text import Text
 
 from trialrunner.clock import WallClock
@@ -48,6 +49,12 @@ from trialrunner.console.prompts import Bridge
 from trialrunner.console.session import operator_hooks
 from trialrunner.console.status import SessionStatus
 from trialrunner.console.steps import ConsoleAnswers
+from trialrunner.console.unfinished import (
+    ConsoleBusyError,
+    ParticipantLock,
+    offer_resume,
+    unfinished_sessions,
+)
 from trialrunner.devices.base import DeviceError
 from trialrunner.engine import Scene
 from trialrunner.engine.scene import NoScene
@@ -69,7 +76,8 @@ from trialrunner.modes.robot_rehearsal import is_robot_in_the_loop
 from trialrunner.recording.base import RecordTap
 from trialrunner.recording.journal import SessionState
 from trialrunner.session.assembly import Runtime, run_spec
-from trialrunner.session.resume import Resumable
+from trialrunner.session.conductor import Conductor
+from trialrunner.session.resume import Resumable, open_for_resume
 from trialrunner.session.session import Session, SessionHooks
 from trialrunner.session.spec import Operator, SessionSpec
 from trialrunner.sim.devices import SimContext
@@ -96,6 +104,7 @@ class RunRequest:
     seed: int | None = None
     live: LiveOptions | None = None  # --foxglove / --lsl
     session: int = 1  # which of the participant's sessions (format /2)
+    new_session: str | None = None  # --new-session REASON: despite an unfinished one
 
 
 @dataclass
@@ -107,12 +116,15 @@ class Prepared:
     sim: SimParticipant | None  # the simulated body, on a simulated rig
     sim_seed: int | None
     from_registry: bool = True  # False for SIM01 …: no person, no consent
+    new_session: dict[str, Any] | None = None  # journaled: why a new one, despite which
 
 
 def prepare(req: RunRequest) -> Prepared:
     """Load and check the three files; raise ``InputError`` for the user's mistakes."""
     if req.pace is not None and req.pace <= 0:
         raise InputError("--pace must be positive")
+    if req.new_session is not None and not req.new_session.strip():
+        raise InputError("--new-session needs a reason (it is journaled in the new session)")
     loaded = load_protocol(req.protocol)
     sessions = session_count(loaded.protocol)
     if not 1 <= req.session <= sessions:
@@ -204,7 +216,23 @@ def run_session(req: RunRequest, console: Console) -> int:
         if refusal is not None:
             refuse_consent(console, refusal)
             return EXIT_REFUSED
-    return _live(prepared, console, req.out, req.pace, req.live, manifest_extra(prepared, req))
+    folder = req.out / prepared.loaded.protocol.study.id / prepared.participant.id
+    try:
+        with ParticipantLock(folder, prepared.participant.id):  # one console per participant
+            found = unfinished_sessions(folder, prepared.plan.session)
+            if found and req.new_session is None:
+                command = f"trialrunner run {req.protocol} --participant {req.participant} ..."
+                keys = KeyReader(on_halt=lambda: None)
+                return offer_resume(console, keys, found, command, lambda d: _resume(
+                    open_for_resume(d), console, req.pace, req.live))  # fmt: skip
+            if found:
+                prepared.new_session = {"reason": req.new_session,
+                                        "unfinished": [u.folder.name for u in found]}  # fmt: skip
+            extra = manifest_extra(prepared, req)
+            return _live(prepared, console, req.out, req.pace, req.live, extra)
+    except ConsoleBusyError as exc:
+        console.print(Panel(Text(str(exc), style="bold"), title="SESSION REFUSED"))
+        return EXIT_REFUSED
 
 
 def resume_session(
@@ -214,7 +242,11 @@ def resume_session(
     again against the registry the session started with, the rig is checked again,
     and the operator confirms before anything moves (then the resume is journaled)."""
     try:
-        return _resume(r, console, pace, live)
+        with ParticipantLock(r.store.dir.parent, r.participant.id):  # one console each
+            return _resume(r, console, pace, live)
+    except ConsoleBusyError as exc:
+        console.print(Text(str(exc), style="bold"))
+        return EXIT_REFUSED
     finally:
         r.store.close()  # idempotent: a session that ran has closed it already
 
@@ -309,7 +341,7 @@ def console_spec(
     common: dict[str, Any] = dict(
         operator=operator, dry_run=False, extra=extra, live=live, reconnect=True
     )
-    answers = ConsoleAnswers(operator.bridge)
+    answers = ConsoleAnswers(operator.bridge, operator.confirm_end)
     outcomes = operator.outcomes
     if p.sim is not None and is_robot_in_the_loop(p.rig.rig):
         assert p.sim_seed is not None
@@ -412,8 +444,19 @@ class ConsoleOperator(Operator):
         self.scene.flow = flow
         self.outcomes.flow = flow
 
+    def conducted(self, conductor: Conductor | None) -> None:
+        self._flow().measures = conductor  # format /2: the last rating can be changed
+
+    def confirm_end(self) -> bool:
+        """Ending the session from a step: confirmed, with the reason (journaled)."""
+        return self._flow().confirm_end()
+
     def run(self, session: Session, state: SessionState | None) -> None:
         p, flow = self.p, self._flow()
+        if state is None and p.new_session is not None:  # despite an unfinished session
+            session.journal("deviation", kind="new_session", **p.new_session)
+        elif state is not None:
+            flow.resumed(state)
         labels = Labels(p.loaded.protocol.study.id, p.participant.id, session.store.dir.name,
                         self.simulated,
                         resumed="" if state is None else resumed_text(p.plan, state))  # fmt: skip

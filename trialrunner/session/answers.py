@@ -10,6 +10,7 @@ import hashlib
 import random
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 from trialrunner.inputs.protocol.measures import Item, ResponseModel
@@ -23,12 +24,27 @@ if TYPE_CHECKING:
 StepEnd = Literal["done", "ended_early", "end_session"]
 
 
+@dataclass(frozen=True, slots=True)
+class Missing:
+    """An item the participant declined, or that was left unanswered: journaled as
+    ``measure_missing`` with the reason, never as a value."""
+
+    reason: str
+
+
 class AnswerSource(ABC):
     answered_by: str  # "participant" or "simulator"
+    # how long the last ``show`` was on screen, in s (None: it was not shown, e.g. a
+    # dry run, where a break takes its planned time without waiting)
+    shown_s: float | None = None
 
     @abstractmethod
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value] | None:
-        """One valid value per item, or None: the operator ended the session here."""
+    def answer(
+        self, items: Sequence[Item], asked: Asked, before: Sequence[Value | Missing] = ()
+    ) -> list[Value | Missing] | None:
+        """One valid value (or ``Missing``) per item, or None: the operator ended the
+        session here (resumably: nothing of this measure is saved, it is asked again).
+        ``before``: the answers being changed (shown with each item)."""
 
     def show(self, kind: str, title: str, text: str, duration_s: float) -> StepEnd:
         """Instructions or a break, on screen (a dry run shows nothing and waits not)."""
@@ -54,7 +70,9 @@ class SimulatedAnswers(AnswerSource):
     def bind(self, plan: Plan) -> None:
         self.plan = plan
 
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value]:
+    def answer(
+        self, items: Sequence[Item], asked: Asked, before: Sequence[Value | Missing] = ()
+    ) -> list[Value | Missing]:
         text = f"{self.key}:{asked.step}:{asked.index}:{asked.attempt}"
         if self.plan is not None and self.plan.session != 1:  # session 1 draws as before
             text += f":session{self.plan.session}"

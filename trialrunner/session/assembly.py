@@ -197,7 +197,8 @@ def _session(
         report, planned = spec.progress, len(spec.plan.trials)
         hooks.after_attempt.append(lambda trial, result: report(session.done_count(), planned))
     spec.operator.attach(session)
-    conduct(session, spec.loaded.protocol, spec.answers, meta)  # format /2 steps and measures
+    # format /2 steps and measures
+    spec.operator.conducted(conduct(session, spec.loaded.protocol, spec.answers, meta))
     return session
 
 

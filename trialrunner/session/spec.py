@@ -31,6 +31,7 @@ from trialrunner.session.session import SIMULATED_OPERATOR, Session, SessionHook
 from trialrunner.types import SafetyStop
 
 if TYPE_CHECKING:
+    from trialrunner.session.conductor import Conductor
     from trialrunner.session.runtime import Runtime
 
 Mode = Literal["dry_run", "emulated_rehearsal", "robot_rehearsal", "console", "sweep"]
@@ -63,6 +64,10 @@ class Operator:
 
     def attach(self, session: Session) -> None:
         """The session exists (the console's flow is pointed at it)."""
+
+    def conducted(self, conductor: Conductor | None) -> None:
+        """The protocol's conductor on this session (None: a format /1 plan), e.g. for
+        the console to change the last answer."""
 
     def run(self, session: Session, state: SessionState | None) -> None:
         session.run(state)
