@@ -85,8 +85,9 @@ def test_reads_what_the_project_recorder_writes(tmp_path: Path) -> None:
     }
 
 
-def test_an_empty_file_is_torn_and_empty(tmp_path: Path) -> None:
+def test_an_empty_file_is_empty_not_torn(tmp_path: Path) -> None:
     path = tmp_path / "trial-001-a1.mcap"
-    path.write_bytes(b"")  # killed before the header was written
+    path.write_bytes(b"")  # nothing was ever written (e.g. the disk was full)
     rec = load_recording(path)
-    assert rec.torn and rec.topics == {}
+    assert rec.empty and not rec.torn and rec.topics == {}
+    assert rec.error is not None and "empty (0 bytes)" in rec.error

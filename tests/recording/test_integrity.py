@@ -155,7 +155,7 @@ def test_a_broken_chunk_length_is_skipped_to_the_next_chunk(good: Path, tmp_path
     assert len(rec.messages(topics.FT)) == info["messages"] - 1  # all but /recorder
 
 
-def test_a_damaged_metadata_record_fails_the_data_section_crc(tmp_path: Path) -> None:
+def test_a_damaged_metadata_record_is_located_by_its_own_crc(tmp_path: Path) -> None:
     clock = SimClock()
     path = tmp_path / "m.mcap"
     with McapRecorder(path, to_ns=clock.to_ns, metadata={"trial": {"index": "1"}}) as rec:
@@ -164,8 +164,10 @@ def test_a_damaged_metadata_record_fails_the_data_section_crc(tmp_path: Path) ->
     data = path.read_bytes()
     at = data.index(b'"index"') if b'"index"' in data else data.index(b"index")
     bad = _damaged(path, tmp_path / "bad.mcap", at + 1, 0x02)
-    (damage,) = file_info(bad)["damage"]
-    assert "data section CRC" in damage["reason"]
+    info = file_info(bad)
+    (damage,) = info["damage"]
+    assert damage["reason"].startswith("metadata record 'trial': CRC mismatch")
+    assert "trial" not in info["metadata"] and "recorder" in info["metadata"]
 
 
 def test_a_session_with_a_damaged_file_fails_inspect_summarize_and_export(
@@ -191,20 +193,27 @@ def test_a_session_with_a_damaged_file_fails_inspect_summarize_and_export(
 
 
 def test_stock_readers_on_a_torn_file(good: Path, tmp_path: Path) -> None:
-    """What docs/recording.md says about the stock Python readers and a torn file."""
-    from mcap.exceptions import McapError
+    """What docs/recording.md says about the stock Python readers and a torn file: cut
+    at 1/3 the stream reader raises ``struct.error`` (not an McapError), at 2/3
+    ``EndOfFile``; either way it yielded what a stream read recovers."""
+    from mcap.exceptions import EndOfFile, McapError
     from mcap.stream_reader import StreamReader
 
     data = good.read_bytes()
     torn = tmp_path / "torn.mcap"
-    torn.write_bytes(data[: len(data) * 2 // 3])
-    with open(torn, "rb") as f, pytest.raises(McapError):
-        list(make_reader(f).iter_messages())
-    seen = 0
-    with open(torn, "rb") as f, pytest.raises(McapError):
-        for record in StreamReader(f).records:
-            seen += type(record).__name__ == "Message"
-    assert seen == len(list(read_messages(torn))) > 0  # what a stream read recovers
+    raised = []
+    for third in (1, 2):
+        torn.write_bytes(data[: len(data) * third // 3])
+        with open(torn, "rb") as f, pytest.raises(McapError):
+            list(make_reader(f).iter_messages())
+        seen = 0
+        with open(torn, "rb") as f, pytest.raises((McapError, struct.error)) as exc:
+            for record in StreamReader(f).records:
+                seen += type(record).__name__ == "Message"
+        raised.append(exc.type)
+        assert seen == len(list(read_messages(torn))) > 0  # what a stream read recovers
+    assert raised == [struct.error, EndOfFile]
+    assert not issubclass(struct.error, McapError)  # `except McapError` misses it
 
 
 def test_a_damaged_attachment_fails_its_crc_and_is_not_recovered(tmp_path: Path) -> None:
@@ -227,6 +236,8 @@ def test_a_damaged_attachment_fails_its_crc_and_is_not_recovered(tmp_path: Path)
 def test_a_flipped_chunk_opcode_is_damage_in_both_readers(good: Path, tmp_path: Path) -> None:
     offset, length, *_ = _chunks(good.read_bytes())[4]
     bad = _damaged(good, tmp_path / "op.mcap", offset, 0x40)  # 0x06 → 0x46: unknown
-    assert [d["offset"] for d in file_info(bad)["damage"]] == [offset]
+    damage = file_info(bad)["damage"]
+    assert [d["offset"] for d in damage] == [offset]
+    assert damage[0]["length"] >= length  # up to the next chunk whose framing adds up
     rec = load_recording(bad, [topics.FT])
-    assert [(d.offset, d.length) for d in rec.damage] == [(offset, length)]
+    assert [(d.offset, d.length) for d in rec.damage] == [(offset, damage[0]["length"])]

@@ -11,7 +11,14 @@ from mcap.reader import make_reader
 
 from trialrunner.recording import topics
 from trialrunner.recording.mcap_recorder import McapRecorder
-from trialrunner.recording.reader import MAGIC, ReaderError, file_info, read_messages, recover
+from trialrunner.recording.reader import (
+    MAGIC,
+    EmptyRecordingError,
+    ReaderError,
+    file_info,
+    read_messages,
+    recover,
+)
 
 
 def _recording(path: Path, seconds: int = 6) -> list[tuple[str, int, dict[str, Any]]]:
@@ -34,7 +41,7 @@ def test_a_file_cut_anywhere_reads_as_a_prefix(tmp_path: Path) -> None:
     written = _recording(full)
     data = full.read_bytes()
     cut = tmp_path / "cut.mcap"
-    lengths = sorted({*range(0, len(data), max(1, len(data) // 60)), 7, 8, 9, len(data) - 1})
+    lengths = sorted({*range(1, len(data), max(1, len(data) // 60)), 7, 8, 9, len(data) - 1})
     counts = []
     for length in lengths:
         cut.write_bytes(data[:length])
@@ -45,6 +52,9 @@ def test_a_file_cut_anywhere_reads_as_a_prefix(tmp_path: Path) -> None:
         counts.append(len(messages))
     assert counts == sorted(counts)  # more bytes never read fewer messages
     assert counts[0] == 0 and counts[-1] >= len(written) - 1  # only the /recorder stats lost
+    cut.write_bytes(b"")  # 0 bytes: not a torn recording, an empty file
+    with pytest.raises(EmptyRecordingError, match="empty"):
+        file_info(cut)
     # What a cut loses is the open chunk, and no chunk spans more than a second.
     with open(full, "rb") as f:
         summary = make_reader(f).get_summary()

@@ -10,7 +10,7 @@ import pytest
 
 from trialrunner.cli import main
 from trialrunner.recording.journal import read_journal, replay
-from trialrunner.recording.reader import file_info
+from trialrunner.recording.reader import EmptyRecordingError, file_info
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -29,9 +29,12 @@ def test_a_full_disk_stops_the_session_cleanly(
     ends = [a for attempts in state.attempts.values() for a in attempts]
     assert ends and ends[-1].outcome == "fault" and ends[-1].stop_reason == "recorder_error"
     assert not state.ended
-    files = sorted(session.glob("trial-*.mcap"))
+    files = sorted(f for f in session.glob("trial-*.mcap") if f.stat().st_size)
     assert files  # the trial that filled the disk kept its (partial) recording …
     assert sum(file_info(f)["messages"] for f in files) > 100  # … and it reads
+    for empty in (f for f in session.glob("trial-*.mcap") if not f.stat().st_size):
+        with pytest.raises(EmptyRecordingError):  # a retry that could not write a byte
+            file_info(empty)
     assert (session / "session.json").is_file() and (session / "protocol.yaml").is_file()
 
 

@@ -39,8 +39,13 @@ from trialrunner.recording.reader import (
     KNOWN_OPCODES,
     Damage,
     DamagedRecord,
+    EmptyRecordingError,
+    ReaderError,
+    crcs_hold,
+    locate_damage,
     next_chunk,
     open_chunk,
+    read_recording_bytes,
 )
 
 Msg = tuple[int, dict[str, Any]]  # (log_time_ns, decoded message)
@@ -62,6 +67,7 @@ class Recording:
     torn: bool = False
     error: str | None = None  # why reading stopped early or skipped damaged data
     damage: list[Damage] = field(default_factory=list)  # skipped, never used
+    empty: bool = False  # 0 bytes: nothing was recorded (not a torn recording)
     # Lazy topics: log times and undecoded payloads, decoded on demand by ``decode_at``.
     raw: dict[str, tuple[list[int], list[bytes]]] = field(default_factory=dict)
 
@@ -182,13 +188,18 @@ def load_recording(
     rec = Recording(path=path, torn=True)
     reader = _Reader(rec, None if topics is None else frozenset(topics), frozenset(lazy))
     try:
-        data = path.read_bytes()
+        data = read_recording_bytes(path)  # the magic first: a huge wrong file is not read
     except OSError as exc:  # unreadable (permissions, I/O error): say so, read the rest
         rec.error = f"cannot read: {exc}"
         return rec
-    if not data.startswith(MAGIC):
-        rec.error = "not an MCAP file (bad magic)" if len(data) >= len(MAGIC) else "empty file"
+    except EmptyRecordingError:
+        rec.error, rec.empty, rec.torn = "empty (0 bytes): nothing was recorded in it", True, False
         return rec
+    except ReaderError:
+        rec.error = "not an MCAP file (bad magic)"
+        return rec
+    if not data.startswith(MAGIC):
+        return rec  # killed while writing the magic: torn, nothing in it
     try:
         reader.records(data[len(MAGIC) :], True)
     except (McapError, struct.error, ValueError, EOFError, zstandard.ZstdError) as exc:
@@ -197,6 +208,10 @@ def load_recording(
         rec.torn = True
     reader.decode()
     rec.topics = {t: m for t, m in rec.topics.items() if m}
+    if not crcs_hold(data):  # torn, or a CRC fails: find every damaged record
+        rec.damage, dropped = locate_damage(data)
+        for name in dropped:
+            rec.metadata.pop(name, None)
     if rec.damage and rec.error is None:
         rec.error = "; ".join(d.describe() for d in rec.damage)
     return rec

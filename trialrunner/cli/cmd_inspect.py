@@ -18,9 +18,10 @@ from typing import Any
 from trialrunner.cli.helptext import plain
 from trialrunner.errors import InputError, Problem
 from trialrunner.recording.journal import JournalError, read_journal, replay
-from trialrunner.recording.reader import Damage, ReaderError, file_info
+from trialrunner.recording.reader import Damage, EmptyRecordingError, ReaderError, file_info
 from trialrunner.recording.store import JOURNAL, MANIFEST, attempt_files
 
+EMPTY = "empty (0 bytes): nothing was recorded in it; not an MCAP recording"
 _MAX_VALUE = 100  # characters of a metadata value shown in text output
 
 
@@ -64,6 +65,8 @@ def _problem(path: Path, message: str) -> InputError:
 def _file_report(path: Path) -> dict[str, Any]:
     try:
         return file_info(path)
+    except EmptyRecordingError as exc:
+        raise _problem(path, EMPTY) from exc
     except ReaderError as exc:
         raise _problem(path, "not an MCAP file") from exc
 

@@ -18,7 +18,11 @@ from typing import Any
 from trialrunner.cli.helptext import plain
 from trialrunner.cli.output import check_output_file
 from trialrunner.errors import InputError, Problem
-from trialrunner.recording.reader import ReaderError, recover
+from trialrunner.recording.reader import (
+    EmptyRecordingError,
+    ReaderError,
+    recover,
+)
 
 
 def register(subparsers: Any) -> None:
@@ -52,7 +56,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError([Problem(str(src), 0, 0, "", why)])
     check_output_file(dst)
     try:
-        result = recover(src, dst)
+        result = recover(src, dst)  # an empty or wrong file is refused before OUT exists
+    except EmptyRecordingError as exc:
+        why = "empty (0 bytes): nothing was recorded in it, nothing to recover"
+        raise InputError([Problem(str(src), 0, 0, "", why)]) from exc
     except ReaderError as exc:
         raise InputError([Problem(str(src), 0, 0, "", "not an MCAP file")]) from exc
     state = "torn" if result["torn"] else "complete (not torn; rewritten anyway)"

@@ -47,6 +47,7 @@ from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.jsonenc import encode_message
 from trialrunner.recording.mcap_writer import ChunkWriter
 from trialrunner.recording.provenance import recorder_metadata
+from trialrunner.recording.reader import METADATA_CRCS, crc32_of_metadata
 from trialrunner.recording.topics import RECORDER, WELL_KNOWN, known_values, topic_spec
 
 _COMPRESSION = {
@@ -340,11 +341,8 @@ class McapRecorder(Recorder):
             enable_data_crcs=True,  # DataEnd's CRC also covers metadata and indexes
         )
         writer.start(profile="", library=f"trialrunner/{__version__}")
-        for name, record in self._metadata.items():
-            writer.add_metadata(name, record)
-        writer.add_metadata(
-            "recorder",
-            {
+        records = dict(self._metadata)
+        records["recorder"] = {
                 **recorder_metadata(),
                 "compression": self._compression,
                 **({"compression_level": str(self._level)} if self._compression == "zstd" else {}),
@@ -353,7 +351,12 @@ class McapRecorder(Recorder):
                 "chunks_close_on": "session and wall time"
                 if self._wall_clock_chunks
                 else "session time",
-            },
+        }  # fmt: skip
+        for name, record in records.items():
+            writer.add_metadata(name, record)
+        # each record's own CRC: a damaged one is found and named, even in a torn file
+        writer.add_metadata(
+            METADATA_CRCS, {name: crc32_of_metadata(name, r) for name, r in records.items()}
         )
         log_time = self._to_ns(self._start_t)
         for name, media_type, data in self._attachments:

@@ -9,8 +9,20 @@ its framing. A chunk that fails is reported as :class:`Damage` (its byte offset 
 the time range it held) and skipped; the walk goes on with the next chunk, found by
 its framing even when the damage hit a length field. Nothing from a damaged chunk is
 ever passed on, and ``recover`` records what was lost instead of rewriting it with
-fresh CRCs. An attachment's CRC and the data section's CRC (which also covers
-metadata and indexes) are checked the same way.
+fresh CRCs.
+
+Every other record is checked too, and damage is located per record, all of it, not
+the first: an attachment by its own CRC; a message index against the chunk it
+indexes (rebuilt from the chunk's verified records); a metadata record against its
+CRC in the ``metadata_crc32`` record (``crc32_of_metadata``). The data section's CRC
+in DataEnd covers all of them: when it fails and no located damage explains it, the
+records that carry no check of their own (the header, metadata without a CRC) are
+the only ones that can hold the damage, so each is reported and left out. The
+summary section's CRC (in the footer) is checked as well; the summary is never used
+(every read scans), so a damaged one costs nothing but is reported.
+
+The magic is checked before a file is read (a huge file that is not an MCAP is never
+read whole), and a 0-byte file is empty, not a torn recording (``EmptyRecordingError``).
 """
 
 from __future__ import annotations
@@ -19,7 +31,7 @@ import io
 import json
 import struct
 import zlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +67,35 @@ KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
 
 class ReaderError(Exception):
     """A file that is not an MCAP recording at all."""
+
+
+class EmptyRecordingError(ReaderError):
+    """A 0-byte file: nothing was ever written to it (not even the magic)."""
+
+
+METADATA_CRCS = "metadata_crc32"  # the metadata record holding the others' CRCs
+
+
+def crc32_of_metadata(name: str, record: Mapping[str, str]) -> str:
+    """The CRC-32 (8 hex digits) a ``metadata_crc32`` record keeps for metadata record
+    ``name``: of its canonical JSON ``[name, {key: value, ...}]`` (keys sorted, no
+    spaces, UTF-8), so it does not depend on how a writer lays out the bytes."""
+    text = json.dumps([name, dict(record)], sort_keys=True, separators=(",", ":"),
+                      ensure_ascii=False)  # fmt: skip
+    return f"{zlib.crc32(text.encode()):08x}"
+
+
+def read_recording_bytes(path: Path) -> bytes:
+    """The bytes of ``path`` once its first bytes are an MCAP magic (or the start of
+    one: a file killed while writing it); ``ReaderError`` otherwise, before the rest
+    is read, and ``EmptyRecordingError`` for a 0-byte file."""
+    with open(path, "rb") as f:
+        head = f.read(len(MAGIC))
+        if not head:
+            raise EmptyRecordingError(f"{path}: empty (0 bytes): nothing was recorded in it")
+        if head != MAGIC and (len(head) == len(MAGIC) or not MAGIC.startswith(head)):
+            raise ReaderError(f"{path}: not an MCAP file (bad magic)")
+        return head + f.read()
 
 
 class DamagedRecord(Exception):
@@ -186,21 +227,29 @@ class _Walk:
     valid: int = 0  # bytes read as complete records, from the start of the file
     has_footer: bool = False
     data_end: int | None = None  # offset of the DataEnd record
+    # records no check of their own covers: (offset, length, what, record)
+    unchecked: list[tuple[int, int, str, Any]] = field(default_factory=list)
+    metadata: list[tuple[int, int, Metadata]] = field(default_factory=list)
+    # the message index each channel of the last good chunk should have
+    expected_index: dict[int, list[tuple[int, int]]] | None = None
 
     @property
     def torn(self) -> bool:
         return not self.has_footer
 
+    def drop(self, record: Any) -> None:
+        """Leave a damaged record out of what is read and recovered."""
+        self.records = [r for r in self.records if r is not record]
+
 
 def _walk(path: Path) -> _Walk:
-    data = Path(path).read_bytes()
+    return _walk_bytes(read_recording_bytes(path))
+
+
+def _walk_bytes(data: bytes) -> _Walk:
     walk = _Walk(data)
     if len(data) < len(MAGIC):
-        if MAGIC.startswith(data):
-            return walk  # killed before the header was written
-        raise ReaderError(f"{path}: not an MCAP file")
-    if data[: len(MAGIC)] != MAGIC:
-        raise ReaderError(f"{path}: not an MCAP file (bad magic)")
+        return walk  # killed while the magic was written (read_recording_bytes checked it)
     walk.has_footer = _has_footer(data)
     end = len(data) - _FOOTER_BYTES if walk.has_footer else len(data)
     offset = walk.valid = len(MAGIC)
@@ -214,50 +263,102 @@ def _walk(path: Path) -> _Walk:
                 break  # the record a kill cut off: a tear, not damage
             skip_to = resume if resume is not None else end
             walk.damage.append(Damage(offset, skip_to - offset, "record framing is broken"))
+            walk.expected_index = None
             offset = skip_to
             continue
         if opcode == Opcode.DATA_END:
             walk.data_end = offset
-            _check_data_crc(walk, DataEnd.read(_stream(data, body, length)), offset)
             offset = walk.valid = body + length
+            _check_metadata_crcs(walk)
+            _check_data_crc(walk, DataEnd.read(_stream(data, body, length)), walk.data_end)
             break
         try:
-            _read_record(walk, opcode, data, body, length, good_ends)
+            _read_record(walk, opcode, offset, length, good_ends)
         except DamagedRecord as exc:
             walk.damage.append(_damage_of(data, offset, opcode, length, str(exc)))
+            if opcode == Opcode.CHUNK:
+                walk.expected_index = None  # its message indexes cannot be checked
         except (McapError, struct.error, ValueError, EOFError, IndexError) as exc:
             walk.damage.append(_damage_of(data, offset, opcode, length, f"unreadable: {exc}"))
         offset = walk.valid = body + length
+    if walk.data_end is None:
+        _check_metadata_crcs(walk)  # a torn file: no DataEnd, the metadata CRCs still count
     if walk.has_footer:
+        _check_summary(walk, offset)
         walk.valid = len(data)
     _fill_times(walk, good_ends)
     return walk
 
 
 def _read_record(
-    walk: _Walk,
-    opcode: int,
-    data: bytes,
-    body: int,
-    length: int,
-    good_ends: list[tuple[int, int]],
+    walk: _Walk, opcode: int, offset: int, length: int, good_ends: list[tuple[int, int]]
 ) -> None:
+    data = walk.data
+    body = offset + _RECORD_HEADER.size
     if opcode == Opcode.CHUNK:
         _, end_ns, records = open_chunk(data, body, length)
         walk.records.extend(list(_inner_records(records)))  # all or nothing
+        walk.expected_index = _message_index_of(records)
         good_ends.append((body, end_ns))
-    elif opcode == Opcode.ATTACHMENT:
+        return
+    if opcode == Opcode.MESSAGE_INDEX:
+        _check_message_index(walk, body, length)
+        return
+    walk.expected_index = None  # message indexes follow their chunk directly
+    if opcode == Opcode.ATTACHMENT:
         (crc,) = _U32.unpack_from(data, body + length - 4)
         if crc != 0 and zlib.crc32(data[body : body + length - 4]) != crc:
             raise DamagedRecord("attachment CRC mismatch")
         walk.records.append(Attachment.read(_stream(data, body, length)))
     elif opcode == Opcode.HEADER:
-        walk.records.append(Header.read(_stream(data, body, length)))
+        header = Header.read(_stream(data, body, length))
+        walk.records.append(header)
+        walk.unchecked.append((offset, _RECORD_HEADER.size + length, "header", header))
     elif opcode == Opcode.METADATA:
-        walk.records.append(Metadata.read(_stream(data, body, length)))
+        metadata = Metadata.read(_stream(data, body, length))
+        walk.records.append(metadata)
+        walk.metadata.append((offset, _RECORD_HEADER.size + length, metadata))
     elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
-        walk.records.extend(_inner_records(data[body - _RECORD_HEADER.size : body + length]))
-    # message indexes and the like only index what the chunks hold
+        inner = list(_inner_records(data[offset : body + length]))
+        walk.records.extend(inner)
+        what = f"record (opcode 0x{opcode:02x}) outside the chunks"
+        walk.unchecked.extend((offset, _RECORD_HEADER.size + length, what, r) for r in inner)
+    # chunk and metadata indexes and the like only index what the data section holds
+
+
+def _message_index_of(records: bytes) -> dict[int, list[tuple[int, int]]]:
+    """What each channel's MessageIndex after this chunk must hold: (log_time, offset
+    in the chunk's records) of every message, sorted."""
+    index: dict[int, list[tuple[int, int]]] = {}
+    offset = 0
+    while offset + _RECORD_HEADER.size <= len(records):
+        opcode, length = _RECORD_HEADER.unpack_from(records, offset)
+        if opcode == Opcode.MESSAGE:
+            body = offset + _RECORD_HEADER.size
+            (channel_id,) = struct.unpack_from("<H", records, body)
+            (log_time,) = _U64.unpack_from(records, body + 6)
+            index.setdefault(channel_id, []).append((log_time, offset))
+        offset += _RECORD_HEADER.size + length
+    return {c: sorted(v) for c, v in index.items()}
+
+
+def _check_message_index(walk: _Walk, body: int, length: int) -> None:
+    """A MessageIndex must list exactly its channel's messages in the chunk before it."""
+    expected = walk.expected_index
+    if expected is None:
+        return  # after a damaged chunk (already reported) or not after a chunk
+    data = walk.data
+    if length < 6:
+        raise DamagedRecord("message index too short")
+    channel_id, n = struct.unpack_from("<HI", data, body)
+    if 6 + n != length or n % 16:
+        raise DamagedRecord("message index length does not add up")
+    flat = struct.unpack_from(f"<{n // 8}Q", data, body + 6)
+    entries = sorted(zip(flat[0::2], flat[1::2], strict=True))
+    if expected.pop(channel_id, None) != entries:
+        raise DamagedRecord(
+            f"message index of channel {channel_id} does not match the chunk it indexes"
+        )
 
 
 def _inner_records(data: bytes) -> Iterator[Any]:
@@ -278,9 +379,18 @@ def _inner_records(data: bytes) -> Iterator[Any]:
         offset = body + length
 
 
+_WHAT: dict[int, str] = {
+    Opcode.CHUNK: "chunk",
+    Opcode.ATTACHMENT: "attachment",
+    Opcode.METADATA: "metadata record",
+    Opcode.MESSAGE_INDEX: "message index",
+    Opcode.HEADER: "header",
+}
+
+
 def _damage_of(data: bytes, offset: int, opcode: int, length: int, reason: str) -> Damage:
     """A Damage for the record at ``offset``, with its chunk's time range if readable."""
-    what = "chunk" if opcode == Opcode.CHUNK else f"record (opcode 0x{opcode:02x})"
+    what = _WHAT.get(opcode, f"record (opcode 0x{opcode:02x})")
     start_ns = end_ns = None
     if opcode == Opcode.CHUNK and length >= _CHUNK_HEADER.size:
         start_ns, end_ns, _, _ = _CHUNK_HEADER.unpack_from(data, offset + _RECORD_HEADER.size)
@@ -289,22 +399,84 @@ def _damage_of(data: bytes, offset: int, opcode: int, length: int, reason: str) 
     return Damage(offset, _RECORD_HEADER.size + length, f"{what}: {reason}", start_ns, end_ns)
 
 
+def _check_metadata_crcs(walk: _Walk) -> None:
+    """Each metadata record named in ``metadata_crc32`` must match its CRC there; a
+    record that does not is damage, located, and left out. Records it does not name
+    stay unchecked (the data-section CRC is their only check)."""
+    crcs = [m for _, _, m in walk.metadata if m.name == METADATA_CRCS]
+    listed = dict(crcs[0].metadata) if len(crcs) == 1 else {}
+    seen: set[str] = set()
+    for offset, length, record in walk.metadata:
+        if record.name == METADATA_CRCS:
+            continue
+        recorded = listed.get(record.name)
+        if recorded is None or record.name in seen:
+            walk.unchecked.append((offset, length, f"metadata record {record.name!r}", record))
+            continue
+        seen.add(record.name)
+        computed = crc32_of_metadata(record.name, record.metadata)
+        if computed != recorded:
+            why = (
+                f"metadata record {record.name!r}: CRC mismatch (recorded {recorded}, computed "
+                f"{computed} in {METADATA_CRCS!r}): its content is damaged, never used"
+            )
+            walk.damage.append(Damage(offset, length, why))
+            walk.drop(record)
+    for name in sorted(set(listed) - seen):
+        walk.damage.append(Damage(0, 0, (
+            f"metadata record {name!r}: listed in {METADATA_CRCS!r} but not in the file "
+            "(lost, or its name is damaged)")))  # fmt: skip
+
+
 def _check_data_crc(walk: _Walk, data_end: DataEnd, offset: int) -> None:
-    """The data section CRC covers everything before DataEnd, metadata included: it
-    catches damage no chunk or attachment CRC sees (reported once, if nothing else was)."""
+    """The data section CRC covers everything before DataEnd. When it fails and no
+    damage found so far explains it, the damage is in a record that has no check of
+    its own: each such record is reported and left out (none is trusted)."""
     recorded = data_end.data_section_crc
-    if recorded == 0 or walk.damage:
+    if recorded == 0:
         return
     computed = zlib.crc32(walk.data[:offset])
-    if computed != recorded:
-        walk.damage.append(
-            Damage(
-                0,
-                offset,
-                f"data section CRC mismatch (recorded {recorded:08x}, computed {computed:08x}): "
-                "a record outside the chunks (metadata, schema, index) is damaged",
-            )
-        )
+    if computed == recorded or walk.damage:
+        return  # intact, or the damage already located accounts for the mismatch
+    why = (
+        f"the data section CRC fails (recorded {recorded:08x}, computed {computed:08x}) "
+        "and no record with a check of its own is damaged, so this one, which has none, "
+        "may be: not trusted"
+    )
+    if not walk.unchecked:
+        walk.damage.append(Damage(offset, _RECORD_HEADER.size + 4, (
+            f"data end: {why.replace('this one, which has none, may be', 'the CRC itself is')}"
+        )))  # fmt: skip
+        return
+    for at, length, what, record in walk.unchecked:
+        walk.damage.append(Damage(at, length, f"{what}: {why}"))
+        walk.drop(record)
+
+
+def _check_summary(walk: _Walk, summary_start: int) -> None:
+    """The footer's summary CRC covers the summary section and the footer's own
+    offsets; ``summary_start`` must point just after DataEnd. Nothing here reads the
+    summary (every read scans), so a damaged one is reported and ignored."""
+    data = walk.data
+    footer = len(data) - _FOOTER_BYTES
+    start, offset_start, recorded = struct.unpack_from("<QQI", data, footer + _RECORD_HEADER.size)
+    where = "read by scanning the records instead (the summary is not used)"
+    problems = []
+    if walk.data_end is None:
+        return  # no DataEnd: the framing damage before the footer is reported already
+    if start not in (0, summary_start) or (start == 0 and footer > summary_start):
+        problems.append(f"the footer's summary_start is {start}, but the summary starts at "
+                        f"byte {summary_start}")  # fmt: skip
+    if recorded != 0:
+        computed = zlib.crc32(data[summary_start : footer + _RECORD_HEADER.size + 16])
+        if computed != recorded:
+            problems.append(f"summary CRC mismatch (recorded {recorded:08x}, computed "
+                            f"{computed:08x})")  # fmt: skip
+    del offset_start  # covered by the CRC
+    if problems:
+        walk.damage.append(Damage(summary_start, len(data) - summary_start, (
+            f"summary section: {'; '.join(problems)}: its indexes and statistics are damaged "
+            f"(a seeking reader would misread the file); {where}")))  # fmt: skip
 
 
 def _fill_times(walk: _Walk, good_ends: list[tuple[int, int]]) -> None:
@@ -335,6 +507,37 @@ def _next_chunk_start(data: bytes, good: list[tuple[int, int]], offset: int) -> 
             (start_ns,) = _U64.unpack_from(data, body)
             return int(start_ns)
     return None
+
+
+def crcs_hold(data: bytes) -> bool:
+    """Whether ``data`` is a finished file whose data-section CRC and summary CRC are
+    both recorded and both hold: then no byte of it is damaged (two CRC passes, no
+    parsing). False means: walk it with ``locate_damage`` to find out."""
+    if not _has_footer(data):
+        return False
+    footer = len(data) - _FOOTER_BYTES
+    start, _, summary_crc = struct.unpack_from("<QQI", data, footer + _RECORD_HEADER.size)
+    data_end = (start or footer) - _RECORD_HEADER.size - 4
+    if summary_crc == 0 or data_end < len(MAGIC) or start > footer:
+        return False
+    opcode, length = _RECORD_HEADER.unpack_from(data, data_end)
+    if opcode != Opcode.DATA_END or length != 4:
+        return False
+    (data_crc,) = _U32.unpack_from(data, data_end + _RECORD_HEADER.size)
+    summary = zlib.crc32(
+        data[data_end + _RECORD_HEADER.size + 4 : footer + _RECORD_HEADER.size + 16]
+    )
+    return bool(
+        data_crc != 0 and zlib.crc32(data[:data_end]) == data_crc and summary == summary_crc
+    )
+
+
+def locate_damage(data: bytes) -> tuple[list[Damage], set[str]]:
+    """Every damaged record of the file ``data`` (see the module doc) and the names of
+    the metadata records that are left out because of it."""
+    walk = _walk_bytes(data)
+    kept = {r.name for r in walk.records if isinstance(r, Metadata)}
+    return walk.damage, {m.name for _, _, m in walk.metadata} - kept
 
 
 def read_messages(
@@ -475,6 +678,8 @@ def recover(src: Path, dst: Path) -> dict[str, Any]:
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
         counts = {"messages": 0, "metadata": 0, "attachments": 0}
+        crcs: dict[str, str] = {}
+        kept: list[str] = []
         for record in scan.records:
             if isinstance(record, Header):
                 writer.start(profile=record.profile, library=record.library)
@@ -503,8 +708,11 @@ def recover(src: Path, dst: Path) -> dict[str, Any]:
                     record.sequence,
                 )
                 counts["messages"] += 1
+            elif isinstance(record, Metadata) and record.name == METADATA_CRCS:
+                crcs = dict(record.metadata)  # rewritten below, for what is kept
             elif isinstance(record, Metadata):
                 writer.add_metadata(record.name, dict(record.metadata))
+                kept.append(record.name)
                 counts["metadata"] += 1
             elif isinstance(record, Attachment):
                 writer.add_attachment(
@@ -513,16 +721,19 @@ def recover(src: Path, dst: Path) -> dict[str, Any]:
                 counts["attachments"] += 1
         if not header_done:
             writer.start()
-        writer.add_metadata(
-            "recovery",
-            {
-                "source": src_name,
-                "source_torn": str(scan.torn).lower(),
-                "source_bytes": str(len(scan.data)),
-                "source_bytes_readable": str(scan.valid),
-                "messages": str(counts["messages"]),
-                "source_damage": json.dumps([d.to_dict() for d in scan.damage]),
-            },
-        )
+        recovery = {
+            "source": src_name,
+            "source_torn": str(scan.torn).lower(),
+            "source_bytes": str(len(scan.data)),
+            "source_bytes_readable": str(scan.valid),
+            "messages": str(counts["messages"]),
+            "source_damage": json.dumps([d.to_dict() for d in scan.damage]),
+        }
+        writer.add_metadata("recovery", recovery)
+        # the source's CRCs of the records kept (they were checked against them), so
+        # only what was verified is vouched for again; plus the recovery record's own
+        verified = {name: crcs[name] for name in kept if name in crcs}
+        verified["recovery"] = crc32_of_metadata("recovery", recovery)
+        writer.add_metadata(METADATA_CRCS, verified)
         writer.finish()  # type: ignore[no-untyped-call]
     return {"torn": scan.torn, "damage": scan.damage, **counts}
