@@ -19,6 +19,7 @@ from typing import Any
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import protocol_from_text
 from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.recording.journal import JournalError, contradictions, read_journal_and_tail
 
 ATTEMPT_FILE = re.compile(r"^trial-(?P<index>\d{3,})-a(?P<attempt>\d+)\.mcap$")
 MARKERS = ("session.json", "journal.jsonl")
@@ -30,6 +31,7 @@ class SessionFolder:
     manifest: dict[str, Any] = field(default_factory=dict)
     journal: list[dict[str, Any]] = field(default_factory=list)
     journal_torn: bool = False  # last line cut off (a kill during a write)
+    journal_problems: list[str] = field(default_factory=list)  # missing, or not the files'
     attempts: list[tuple[int, int, Path]] = field(default_factory=list)  # index, attempt, file
 
     @property
@@ -108,26 +110,21 @@ def find_sessions(paths: list[Path]) -> list[Path]:
 
 
 def _read_journal(path: Path) -> tuple[list[dict[str, Any]], bool]:
-    entries: list[dict[str, Any]] = []
-    if not path.is_file():
-        return entries, False
-    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    torn = False
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            entry = json.loads(line)
-        except ValueError:
-            if i == len(lines) - 1:
-                torn = True  # the line being written when the process died
-                continue
-            raise InputError(
-                [Problem(str(path), i + 1, 1, "", "not a JSON object (journal corrupt)")]
-            ) from None
-        if isinstance(entry, dict):
-            entries.append(entry)
-    return entries, torn
+    """The journal's entries, each checked, and whether its last line is torn; a
+    damaged journal is a located ``InputError`` (what resume and inspect say too)."""
+    try:
+        entries, tail = read_journal_and_tail(path)
+    except JournalError as exc:
+        raise exc.as_input_error() from exc
+    return entries, bool(tail.strip())
+
+
+def _journal_problems(path: Path, entries: list[dict[str, Any]]) -> list[str]:
+    journal = path / "journal.jsonl"
+    if not journal.exists() and not journal.is_symlink():
+        return ["the session's journal is missing: without it the attempts cannot be told "
+                "apart or resumed; restore journal.jsonl from a backup"]  # fmt: skip
+    return contradictions(path, entries)
 
 
 def read_session(path: Path) -> SessionFolder:
@@ -139,7 +136,10 @@ def read_session(path: Path) -> SessionFolder:
             s.manifest = data if isinstance(data, dict) else {}
         except ValueError:
             s.manifest = {}  # torn manifest: the journal and files still tell the story
-    s.journal, s.journal_torn = _read_journal(path / "journal.jsonl")
+    journal = path / "journal.jsonl"
+    if journal.exists() or journal.is_symlink():
+        s.journal, s.journal_torn = _read_journal(journal)
+    s.journal_problems = _journal_problems(path, s.journal)
     for f in path.iterdir():
         m = ATTEMPT_FILE.match(f.name)
         if m and f.is_file():

@@ -204,6 +204,7 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         "planned_n": s.planned_n,
         "finished_n": _done_n(trials),
         "journal_torn": s.journal_torn,
+        "journal_problems": s.journal_problems,
         "attempts_n": len(trials),
         "repeated_n": sum(1 for t in trials if not t["final"]),
         "attempt_outcomes": _counts(t["outcome"] for t in trials),

@@ -17,7 +17,7 @@ from typing import Any
 
 from trialrunner.cli.helptext import plain
 from trialrunner.errors import InputError, Problem
-from trialrunner.recording.journal import JournalError, read_journal, replay
+from trialrunner.recording.journal import JournalError, contradictions, read_journal, replay
 from trialrunner.recording.reader import Damage, EmptyRecordingError, ReaderError, file_info
 from trialrunner.recording.store import JOURNAL, MANIFEST, attempt_files
 
@@ -55,7 +55,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(text)
     files = report["files"] if path.is_dir() else [report]
-    return 1 if any(f["corrupt"] for f in files) else 0  # damaged data: not "fine"
+    problems = report["journal"]["problems"] if path.is_dir() else []
+    for problem in problems:
+        sys.stderr.write(f"{path / JOURNAL}: {problem}\n")
+    # damaged data, or a journal that cannot account for the files: not "fine"
+    return 1 if problems or any(f["corrupt"] for f in files) else 0
 
 
 def _problem(path: Path, message: str) -> InputError:
@@ -80,11 +84,17 @@ def _session_report(path: Path) -> dict[str, Any]:
     except ValueError as exc:
         raise _problem(manifest_path, f"not valid JSON: {exc}") from exc
     journal_path = path / JOURNAL
-    try:
-        entries = read_journal(journal_path) if journal_path.is_file() else []
-    except JournalError as exc:
-        problem = Problem(str(journal_path), exc.line, 1 if exc.line else 0, "", exc.detail)
-        raise InputError([problem]) from exc
+    problems: list[str] = []
+    if not journal_path.exists() and not journal_path.is_symlink():
+        entries: list[dict[str, Any]] = []
+        problems.append("the session's journal is missing: without it the attempts cannot be "
+                        "told apart or resumed; restore journal.jsonl from a backup")  # fmt: skip
+    else:
+        try:
+            entries = read_journal(journal_path)
+        except JournalError as exc:
+            raise exc.as_input_error() from exc
+        problems += contradictions(path, entries)
     state = replay(entries)
     events: dict[str, int] = {}
     for entry in entries:
@@ -99,6 +109,7 @@ def _session_report(path: Path) -> dict[str, Any]:
             "started": state.started,
             "ended": state.ended,
             "resumes": state.resumes,
+            "problems": problems,
             "in_progress": None
             if in_progress is None
             else {"index": in_progress.index, "attempt": in_progress.attempt},
@@ -115,8 +126,19 @@ def _session_report(path: Path) -> dict[str, Any]:
                 for index, attempts in sorted(state.attempts.items())
             },
         },
-        "files": [_file_report(p) for p in attempt_files(path)],
+        "files": [_attempt_report(p) for p in attempt_files(path)],
     }
+
+
+def _attempt_report(path: Path) -> dict[str, Any]:
+    """An attempt file's report; a 0-byte one is an attempt that recorded nothing."""
+    try:
+        return file_info(path)
+    except EmptyRecordingError:
+        return {"path": str(path), "empty": True, "torn": False, "corrupt": False,
+                "damage": [], "messages": 0, "duration_s": 0.0}  # fmt: skip
+    except ReaderError as exc:
+        raise _problem(path, "not an MCAP file") from exc
 
 
 def _file_text(info: dict[str, Any]) -> str:
@@ -167,6 +189,8 @@ def _session_text(report: dict[str, Any]) -> str:
         lines.append(f"  {key}: {shown}")
     state = "ended" if journal["ended"] else "not ended (resume it with `trialrunner resume`)"
     lines.append(f"journal: {journal['entries']} entries, {state}, {journal['resumes']} resumes")
+    for problem in journal["problems"]:
+        lines.append(f"  JOURNAL PROBLEM: {problem}")
     if journal["in_progress"] is not None:
         current = journal["in_progress"]
         lines.append(f"  interrupted: trial {current['index']} attempt {current['attempt']}")
@@ -183,6 +207,7 @@ def _session_text(report: dict[str, Any]) -> str:
     for info in report["files"]:
         name = Path(info["path"]).name
         torn = ("  TORN" if info["torn"] else "") + ("  DAMAGED" if info["corrupt"] else "")
+        torn += "  EMPTY (0 bytes: nothing was recorded)" if info.get("empty") else ""
         how = ended.get(name, "in progress when the journal ends")
         lines.append(
             f"  {name}  {info['messages']:>8} messages  {info['duration_s']:8.2f} s  {how}{torn}"

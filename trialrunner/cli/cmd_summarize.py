@@ -87,10 +87,20 @@ def run(args: argparse.Namespace) -> int:
             render_by(doc["by"], console)
         if args.csv is not None:
             console.print(f"wrote {len(written)} tables to {args.csv}")
+    return report_damage(doc)
+
+
+def report_damage(doc: dict[str, Any]) -> int:
+    """Name on stderr every file that could not be read in full and every session whose
+    journal is missing or contradicts its files; 1 if there is any (data left out or
+    not accounted for), else 0."""
     unread = [t for t in doc["trials"] if t.get("read_error")]
     for t in unread:
         sys.stderr.write(f"{t['session']}/{t['file']}: {t['read_error']}\n")
-    return 1 if unread else 0  # damaged data was left out of the summary: say so
+    journals = [(s["path"], p) for s in doc["sessions"] for p in s.get("journal_problems", [])]
+    for path, problem in journals:
+        sys.stderr.write(f"{path}/journal.jsonl: {problem}\n")
+    return 1 if unread or journals else 0
 
 
 def render_by(by: dict[str, Any], console: Console) -> None:

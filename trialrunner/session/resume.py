@@ -26,7 +26,7 @@ from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, 
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.plan import Plan, plan_session
 from trialrunner.inputs.rig import Rig
-from trialrunner.recording.journal import SessionState, replay
+from trialrunner.recording.journal import SessionState, check_resumable, replay
 from trialrunner.recording.store import SessionStore
 from trialrunner.types import Outcome, StopReason
 
@@ -105,6 +105,7 @@ def _diff(a: Any, b: Any, path: str, out: list[str]) -> None:
 def open_for_resume(session_dir: Path) -> Resumable:
     if not (session_dir / "session.json").is_file():
         raise _refuse(session_dir, "not a session folder (no session.json)")
+    check_resumable(session_dir)  # journal missing, damaged or not the files': exit 2
     store = SessionStore.open(session_dir)
     try:
         return _prepare(store)

@@ -332,6 +332,11 @@ class Session:
 
     def _attempt(self, trial: PlannedTrial, attempt: int) -> tuple[AttemptResult, str]:
         file = self.store.attempt_path(trial.index, attempt).name
+        if self.store.attempt_path(trial.index, attempt).exists():  # never a fault for it
+            raise SessionError(
+                f"{file} already exists, but the journal does not know it: nothing was "
+                "journaled; check the session folder's journal"
+            )
         meta = dict(self.metadata)
         meta["trial"] = {"spec": json.dumps(trial.spec(), sort_keys=True),
                          "attempt": str(attempt)}  # fmt: skip
