@@ -198,3 +198,48 @@ def test_a_fault_is_never_journaled_for_a_recording_that_exists(
     events = [json.loads(line) for line in _lines(session)]
     assert not [e for e in events if e.get("file") == "trial-007-a2.mcap"]
     assert existing.read_bytes() == (session / "trial-001-a1.mcap").read_bytes()
+
+
+def _append(session: Path, *entries: dict[str, object]) -> None:
+    with open(session / "journal.jsonl", "a") as f:
+        for e in entries:
+            f.write(json.dumps(e) + "\n")
+
+
+def test_an_empty_retry_after_a_full_disk_is_reported_as_what_it_is(
+    session: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Trial 7: attempt 1 interrupted, attempt 2's file got 0 bytes on a full disk
+    (fault), attempt 3 completed after the resume: the summary says what attempt 2
+    is and does not fail forever on it."""
+    fault = {"outcome": "fault", "stop_reason": "recorder_error", "answered_by": "engine"}
+    a2, a3 = "trial-007-a2.mcap", "trial-007-a3.mcap"
+    (session / a2).write_bytes(b"")
+    (session / a3).write_bytes((session / "trial-007-a1.mcap").read_bytes())
+    _append(
+        session,
+        {"event": "resume", "time_ns": 2, "interrupted": [7, 1]},
+        {"event": "trial_end", "time_ns": 2, "index": 7, "attempt": 1, "outcome": "interrupted",
+         "stop_reason": "interrupted", "file": "trial-007-a1.mcap"},
+        {"event": "trial_start", "time_ns": 3, "index": 7, "attempt": 2, "file": a2},
+    )  # fmt: skip
+    data = str(session.parents[2])
+    assert main(["summarize", data, "--json"]) == 1  # a2 not ended yet: unexplained, 0 bytes
+    assert f"{a2}: empty (0 bytes)" in capsys.readouterr().err
+    _append(
+        session,
+        {"event": "trial_end", "time_ns": 4, "index": 7, "attempt": 2, "file": a2, **fault},
+        {"event": "resume", "time_ns": 5, "interrupted": None},
+        {"event": "trial_start", "time_ns": 6, "index": 7, "attempt": 3, "file": a3},
+        {"event": "trial_end", "time_ns": 7, "index": 7, "attempt": 3, "file": a3,
+         "outcome": "completed", "stop_reason": "completed", "answered_by": "engine"},
+        {"event": "session_end", "time_ns": 8, "attempts": 9},
+    )  # fmt: skip
+    assert main(["summarize", data, "--json"]) == 0
+    captured = capsys.readouterr()
+    assert (f"{a2}: empty (0 bytes): nothing was recorded; the journal ends this attempt as "
+            "fault (recorder_error)") in captured.err  # fmt: skip
+    doc = json.loads(captured.out)
+    assert doc["sessions"][0]["empty_files"] == [a2]
+    assert main(["inspect", str(session)]) == 0
+    assert "trial-007-a2.mcap" in capsys.readouterr().out

@@ -88,6 +88,9 @@ def _trial_entry(
     streams = streams_from_recording(rec)
     summary = summarize_attempt(streams)
     journal = session.journal_ends().get((index, attempt))
+    read_error = rec.error
+    if rec.empty and journal is not None:  # e.g. a retry on a full disk: nothing to read
+        read_error = None  # the journal says how it ended; listed in ``empty_files``
     if not summary["ended"] and journal is not None:
         # The file was cut before its end marker; the journal knows how it ended.
         summary["outcome"] = journal.get("outcome") or summary["outcome"]
@@ -117,7 +120,8 @@ def _trial_entry(
         "group": spec.get("group"),
         "factors": spec.get("factors") or {},
         "file": path.name,
-        "read_error": rec.error,
+        "read_error": read_error,
+        "empty_file": rec.empty,
         **summary,
         "success": (summary["outcome"] in success) if dressing else None,
     }
@@ -209,6 +213,8 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         "repeated_n": sum(1 for t in trials if not t["final"]),
         "attempt_outcomes": _counts(t["outcome"] for t in trials),
         "torn_files": [t["file"] for t in trials if t["torn"]],
+        # 0 bytes, ended in the journal (e.g. a fault on a full disk): nothing recorded
+        "empty_files": [t["file"] for t in trials if t["empty_file"] and not t["read_error"]],
         "missing_files": sorted(
             str(e["file"])
             for e in s.journal_ends().values()

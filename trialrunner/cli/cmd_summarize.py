@@ -97,6 +97,13 @@ def report_damage(doc: dict[str, Any]) -> int:
     unread = [t for t in doc["trials"] if t.get("read_error")]
     for t in unread:
         sys.stderr.write(f"{t['session']}/{t['file']}: {t['read_error']}\n")
+    for session in doc["sessions"]:  # what they are, not damage: no exit 1 for them
+        ends = {(t["session"], t["file"]): t for t in doc["trials"]}
+        for name in session.get("empty_files", []):
+            t = ends.get((session["session"], name), {})
+            sys.stderr.write(f"{session['path']}/{name}: empty (0 bytes): nothing was recorded; "
+                             f"the journal ends this attempt as {t.get('outcome')} "
+                             f"({t.get('stop_reason')})\n")  # fmt: skip
     journals = [(s["path"], p) for s in doc["sessions"] for p in s.get("journal_problems", [])]
     for path, problem in journals:
         sys.stderr.write(f"{path}/journal.jsonl: {problem}\n")
