@@ -55,11 +55,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _run(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
+    args = parser.parse_args(argv)
+    code: int = args.func(args)
+    return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        code: int = guard_broken_pipe(lambda: args.func(args))
+        # the arguments are parsed inside the guard too: --help into a closed pipe is 141
+        code: int = guard_broken_pipe(lambda: _run(parser, argv))
     except InputError as exc:
         report_input_error(exc)
         return EXIT_BAD_INPUT

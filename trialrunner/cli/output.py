@@ -16,6 +16,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from rich.console import Console
+
 from trialrunner.errors import InputError, Problem
 
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what `cat` reports when `head` stops reading
@@ -82,12 +84,25 @@ def check_output_file(path: Path, option: str = "-o") -> Path:
     return path
 
 
+def _pipe_closed(console: Console) -> None:
+    """rich's hook for a closed pipe (its default exits with code 1): raise, so that
+    ``guard_broken_pipe`` ends the command like any other write to a closed pipe."""
+    console.quiet = True
+    raise BrokenPipeError(errno.EPIPE, "the reader of the output went away")
+
+
 def guard_broken_pipe(run: Callable[[], int]) -> int:
-    """``run()``, but a reader that stops early (``inspect --json X | head``) ends the
-    command quietly with exit code 141 instead of a BrokenPipeError traceback."""
+    """``run()``, but a reader that stops early (``protocol plan … | head``, ``inspect
+    --json X | head``) ends the command quietly with exit code 141 instead of a
+    BrokenPipeError traceback or rich's exit code 1. The one place every command's
+    output goes through: plain writes raise BrokenPipeError themselves, and rich's
+    consoles are told to (``Console.on_broken_pipe``, the hook rich provides)."""
+    Console.on_broken_pipe = _pipe_closed  # type: ignore[method-assign]
     try:
-        code = run()
-        sys.stdout.flush()  # inside the guard: a late failure would otherwise print at exit
+        try:
+            code = run()
+        finally:  # also on SystemExit (--help): a late failure would print at exit
+            sys.stdout.flush()
         return code
     except BrokenPipeError:
         # Python's advice: point stdout at devnull so the flush at exit cannot fail again.
