@@ -97,7 +97,7 @@ def guard_broken_pipe(run: Callable[[], int]) -> int:
     BrokenPipeError traceback or rich's exit code 1. The one place every command's
     output goes through: plain writes raise BrokenPipeError themselves, and rich's
     consoles are told to (``Console.on_broken_pipe``, the hook rich provides)."""
-    Console.on_broken_pipe = _pipe_closed  # type: ignore[method-assign]
+    Console.on_broken_pipe = _pipe_closed  # type: ignore[method-assign,assignment]
     try:
         try:
             code = run()
