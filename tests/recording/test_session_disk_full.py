@@ -13,6 +13,8 @@ from trialrunner.recording.journal import read_journal, replay
 from trialrunner.recording.reader import EmptyRecordingError, file_info
 
 REPO = Path(__file__).resolve().parents[2]
+SMOKE = REPO / "protocols/smoke.yaml"
+SIM_RIG = REPO / "rigs/sim.yaml"
 
 
 def test_a_full_disk_stops_the_session_cleanly(
@@ -41,8 +43,9 @@ def test_a_full_disk_stops_the_session_cleanly(
 def test_a_disk_full_before_the_session_starts_is_one_line(
     tiny_fs: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The output check passes (files can be created), then the disk refuses the
-    session's first bytes: a message and exit 1, no SessionStoreError traceback."""
+    """A full disk still lets a file be created, but not a byte written: the output
+    check writes one, so the path is refused as unusable (exit 2, as documented for
+    --out), before anything starts; nothing is created (issue 27)."""
     fd = os.open(tiny_fs / "filler", os.O_WRONLY | os.O_CREAT)
     try:
         while os.write(fd, b"x" * 4096):
@@ -54,5 +57,25 @@ def test_a_disk_full_before_the_session_starts_is_one_line(
     code = main(["dry-run", str(REPO / "protocols/smoke.yaml"), "--participants", "1",
                  "--out", str(tiny_fs / "runs"), "--json", "--workers", "1"])  # fmt: skip
     err = capsys.readouterr().err
-    assert code == 1 and "Traceback" not in err
-    assert "No space left on device" in err and "nothing was recorded" in err
+    assert code == 2 and "Traceback" not in err
+    assert f"{tiny_fs / 'runs'}: --out: it cannot be written in {tiny_fs}: the disk is full" in err
+    assert sorted(p.name for p in tiny_fs.iterdir()) == ["filler"]  # nothing created
+
+
+def test_a_full_disk_is_an_unusable_output_path_for_run(
+    tiny_fs: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fd = os.open(tiny_fs / "filler", os.O_WRONLY | os.O_CREAT)
+    try:
+        while os.write(fd, b"x" * 4096):
+            pass
+    except OSError:  # ENOSPC: the disk is full
+        pass
+    finally:
+        os.close(fd)
+    argv = ["run", str(SMOKE), "--rig", str(SIM_RIG), "--participant", "P01",
+            "--out", str(tiny_fs / "runs")]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "the disk is full" in err and "Traceback" not in err
+    assert sorted(p.name for p in tiny_fs.iterdir()) == ["filler"]

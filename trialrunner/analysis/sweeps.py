@@ -21,6 +21,8 @@ Session folders: the final attempt of each trial the manifest's plan marks
 from __future__ import annotations
 
 import csv
+import os
+import stat
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -186,6 +188,20 @@ def session_sweeps(folders: Sequence[Path]) -> tuple[list[Sweep], list[str]]:
     return sweeps, skipped
 
 
+def _not_a_file(path: Path) -> str | None:
+    """Why ``path`` is not a sweep file that can be read, or None (never opens it)."""
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        return "no such file"
+    except OSError as exc:  # ELOOP: a symlink loop
+        return f"cannot be read ({exc.strerror}); give a .csv sweep or a .mcap recording"
+    if not stat.S_ISREG(info.st_mode):
+        return "is not a regular file (a device, FIFO or socket); give a .csv sweep or a .mcap "\
+            "recording"  # fmt: skip
+    return None
+
+
 def load_sweeps(paths: Sequence[Path]) -> tuple[list[Sweep], list[str]]:
     """CSV and MCAP sweeps, and session folders' recorded sweeps (with those left out);
     the CSV ones share one dz shift (the lab's procedure)."""
@@ -199,9 +215,9 @@ def load_sweeps(paths: Sequence[Path]) -> tuple[list[Sweep], list[str]]:
             ]
         )
     paths = [p for p in paths if not p.is_dir()]
-    missing = [p for p in paths if not p.is_file()]
-    if missing:
-        raise InputError([Problem(str(p), 0, 0, "", "no such file") for p in missing])
+    unreadable = [(p, why) for p in paths if (why := _not_a_file(p)) is not None]
+    if unreadable:
+        raise InputError([Problem(str(p), 0, 0, "", why) for p, why in unreadable])
     csvs = [p for p in paths if p.suffix.lower() == ".csv"]
     mcaps = [p for p in paths if p.suffix.lower() == ".mcap"]
     other = [p for p in paths if p not in csvs and p not in mcaps]

@@ -75,13 +75,13 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trialrunner.cli.output import check_output_dir
+    from trialrunner.cli.output import absolute_input, check_output_dir
     from trialrunner.console.run import RunRequest, run_session
 
     check_output_dir(args.out)  # before the rig check opens any device
     request = RunRequest(
-        protocol=args.protocol.resolve(),  # absolute: resume may run from elsewhere
-        rig=args.rig.resolve(),
+        protocol=absolute_input(args.protocol, "protocol"),  # resume may run from elsewhere
+        rig=absolute_input(args.rig, "--rig"),
         participant=args.participant,
         participants_dir=args.participants,
         out=args.out,

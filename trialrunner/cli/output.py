@@ -41,7 +41,10 @@ def _probe_writable(folder: Path) -> str | None:
     nothing when running as root, on a read-only mount or in a pseudo-filesystem.
     """
     try:
-        with tempfile.TemporaryFile(dir=folder):
+        with tempfile.TemporaryFile(dir=folder) as probe:
+            probe.write(b"\0")  # a byte too: a full disk still lets a file be created
+            probe.flush()
+            os.fsync(probe.fileno())
             return None
     except OSError as exc:
         if exc.errno in (errno.ENOENT, errno.EACCES, errno.EPERM):
@@ -75,13 +78,27 @@ def check_output_dir(path: Path, option: str = "--out") -> Path:
 
 
 def check_output_file(path: Path, option: str = "-o") -> Path:
-    """``path`` if it does not exist yet and its folder can take it, else InputError."""
+    """``path`` if it does not exist yet and its (existing) folder can take it, else
+    InputError."""
     if path.exists() or path.is_symlink():
         raise _refuse(path, option, "already exists (nothing is overwritten); pick another name")
     why = _why_not_a_folder(path.parent, f"its folder {path.parent}")
     if why is not None:
         raise _refuse(path, option, why)
+    if not path.parent.is_dir():  # a file's folder is not made (unlike --out's)
+        raise _refuse(path, option, f"its folder {path.parent} does not exist; create it first "
+                      "or pick another path")  # fmt: skip
     return path
+
+
+def absolute_input(path: Path, option: str) -> Path:
+    """``path`` made absolute with its links resolved, or an InputError if they loop
+    (``resolve`` raises RuntimeError for a loop before Python 3.13, OSError after)."""
+    try:
+        return path.resolve()
+    except (RuntimeError, OSError):
+        raise _refuse(path, option, "is a symlink loop (the link leads back to itself); give "
+                      "the file itself") from None  # fmt: skip
 
 
 def _pipe_closed(console: Console) -> None:

@@ -421,13 +421,23 @@ class _Builder:
             if node.tag == FLOAT:
                 return _to_float(value)
         except ValueError as exc:
-            self._problem(node, path, f"cannot read {value!r} as {_short_tag(node.tag)}: {exc}")
+            shown = (
+                repr(value) if len(value) <= 40 else f"{value[:20]!r}… ({len(value)} characters)"
+            )
+            self._problem(node, path, f"cannot read {shown} as {_short_tag(node.tag)}: {exc}")
             return None
         self._problem(node, path, f"unsupported YAML tag {_short_tag(node.tag)}")
         return None
 
 
+MAX_INT_DIGITS = 30  # no value in these files comes near (an int64 has 19 digits)
+
+
 def _to_int(text: str) -> int:
+    digits = sum(c.isalnum() for c in text)
+    if digits > MAX_INT_DIGITS:  # before int(), whose own message is about Python
+        raise ValueError(f"a whole number of {digits} digits; none here needs more than "
+                         f"{MAX_INT_DIGITS}")  # fmt: skip
     if text.startswith(("0o", "0x")):
         return int(text[2:], 8 if text[1] == "o" else 16)
     return int(text, 10)

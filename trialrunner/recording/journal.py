@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -182,7 +183,10 @@ def _parse_line(path: Path, number: int, raw: bytes) -> dict[str, Any]:
     try:
         entry = json.loads(text)
     except ValueError as exc:
-        raise _error(path, number, f"not a JSON line: {exc}; {REPAIR}") from None
+        why = str(exc)
+        if "int_max_str_digits" in why:  # Python's own advice is not the user's to take
+            why = f"a number of more than {sys.get_int_max_str_digits()} digits"
+        raise _error(path, number, f"not a JSON line: {why}; {REPAIR}") from None
     if not isinstance(entry, dict) or "event" not in entry or "time_ns" not in entry:
         raise _error(path, number, f"a journal entry needs 'event' and 'time_ns'; {REPAIR}")
     problem = check_entry(entry)
