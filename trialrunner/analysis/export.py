@@ -169,7 +169,8 @@ def export_streams(
             folder = session.path
             for index, attempt, path in session.attempts:
                 rec = load_recording(path)
-                if rec.error is not None and read_errors is not None:
+                ended = (index, attempt) in session.journal_ends()  # an empty one: nothing lost
+                if rec.error is not None and read_errors is not None and not (rec.empty and ended):
                     read_errors.append(f"{path}: {rec.error}")
                 start = next(
                     (t for t, m in rec.messages("/trial") if m.get("marker") == "start"), None

@@ -2,9 +2,13 @@
 
 For a file: streams (schema, count, rate), duration, metadata, attachments,
 whether it is torn (read linearly up to the last complete chunk) and every damaged
-chunk (CRC mismatch: its offset and the time range lost; exit code 1). For a session
-folder: the manifest, a journal summary (attempts per trial, the attempt a crash
-interrupted, whether the session ended) and one line per attempt file.
+record (a chunk, a metadata record, an attachment, a message index, the summary:
+where it is, why, and the time range lost; exit code 1). An empty (0-byte) file or
+one that is not an MCAP is refused (exit code 2). For a session folder: the
+manifest, a journal summary (attempts per trial, the attempt a crash interrupted,
+whether the session ended), one line per attempt file, and whether the journal is
+missing or contradicts the files (exit code 1); a damaged journal line is an error
+naming its line (exit code 2).
 """
 
 from __future__ import annotations

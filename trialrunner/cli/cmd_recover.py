@@ -2,10 +2,12 @@
 
 The output holds the same schemas, channels, messages, metadata and attachments
 as the readable part of FILE, plus a ``recovery`` metadata record, and opens with
-any MCAP reader. A damaged chunk (CRC mismatch, undecodable) is left out, never
-rewritten with fresh CRCs: its offset and time range are printed and kept in the
-``recovery`` record, and the exit code is 1. FILE itself is never modified; OUT is
-never overwritten.
+any MCAP reader. Every damaged record (a chunk, a metadata record, an attachment,
+an unchecked record when the data-section CRC fails) is left out, never rewritten
+with fresh CRCs: where it was and why are printed and kept in the ``recovery``
+record, and the exit code is 1 (also for a damaged summary, which OUT gets fresh
+from the records). FILE itself is never modified; OUT is never overwritten; an
+empty (0-byte) FILE is refused (exit code 2).
 """
 
 from __future__ import annotations

@@ -31,11 +31,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description="Summarize every session at or below DIR from its recordings: per attempt, "
         "per participant (success by height × method, contacts, tracking error by condition) "
         "and over the study (mean ± SD over participants). Partial sessions and torn files "
-        "are read as far as they go and marked. A damaged chunk (CRC mismatch) is left out "
-        "and named on stderr, and the exit code is 1. One protocol per summary (study id "
-        "and protocol hash, named at the top): a folder holding several is refused unless "
-        "--study picks one. What the operator did (notes, redos, halts and by whom, pauses, "
-        "stop acknowledgements, amended answers, ending early) is listed too; "
+        "are read as far as they go and marked. A damaged record (a chunk, a metadata record, "
+        "an attachment, a message index, the summary: any CRC that fails) is left out and "
+        "named on stderr, as is a journal that is missing or contradicts the files, and the "
+        "exit code is 1; a damaged journal line is an error (exit 2). One protocol per "
+        "summary (study id and protocol hash, named at the top): a folder holding several is "
+        "refused unless --study picks one. What the operator did (notes, redos, halts and by "
+        "whom, pauses, stop acknowledgements, amended answers, ending early) is listed too; "
         "docs/analysis.md defines what counts.",
     )
     p.add_argument("dirs", nargs="+", type=Path, metavar="DIR")
