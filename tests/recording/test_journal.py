@@ -147,3 +147,35 @@ def test_non_finite_numbers_are_journaled_as_null(tmp_path: Path) -> None:
     assert read_journal(path) == [
         {"event": "note", "time_ns": 1, "text": "x", "peak_force_n": None}
     ]
+
+
+def test_entries_are_checked_but_what_the_console_writes_passes(tmp_path: Path) -> None:
+    """A note between trials has index and attempt null; a trial entry needs numbers,
+    and its file must be its own (issue 27)."""
+    path = tmp_path / "journal.jsonl"
+    good = [
+        {"event": "session_start", "time_ns": 1},
+        {"event": "note", "time_ns": 2, "text": "x", "index": None, "attempt": None},
+        {"event": "measure", "time_ns": 3, "index": 2, "attempt": 0},
+        {"event": "resume", "time_ns": 4, "interrupted": [3, 1]},
+        {"event": "trial_skipped", "time_ns": 5, "index": 4},
+        {"event": "deviation", "time_ns": 6, "kind": "amendment", "index": 1, "attempt": 1,
+         "amended": "success"},
+    ]  # fmt: skip
+    path.write_text("".join(json.dumps(e) + "\n" for e in good))
+    assert read_journal(path) == good
+    for bad, why in [
+        ({"event": "note", "time_ns": 1, "index": "2"}, "'index' must be a whole number or null"),
+        ({"event": "trial_start", "time_ns": 1, "index": 1, "attempt": True}, "'attempt' must be"),
+        ({"event": "trial_end", "time_ns": 1, "index": 1, "attempt": 2,
+          "file": "trial-001-a1.mcap"}, "names the file 'trial-001-a1.mcap'"),
+        ({"event": "resume", "time_ns": 1, "interrupted": [1]}, "'interrupted' must be null"),
+        ({"event": "trial_begin", "time_ns": 1}, "unknown event 'trial_begin'"),
+        ({"event": "note", "time_ns": -1}, "time_ns must be a whole number of ns ≥ 0"),
+        ({"event": "deviation", "time_ns": 1, "kind": "amendment", "index": 1},
+         "an amendment has no 'attempt', 'amended'"),
+    ]:  # fmt: skip
+        path.write_text(json.dumps(good[0]) + "\n" + json.dumps(bad) + "\n")
+        with pytest.raises(JournalError, match=r"journal.jsonl:2: ") as raised:
+            read_journal(path)
+        assert why in raised.value.detail and "nothing was changed" in raised.value.detail

@@ -219,11 +219,11 @@ def check_entry(entry: Mapping[str, Any]) -> str | None:
             return f"{event} has no {name!r}"
         if not _is_int(entry[name], least):
             return f"{event}: {name!r} must be a whole number ≥ {least}, not {entry[name]!r}"
-    for name in ("index", "attempt"):  # where other events carry them, as numbers too
-        if name in entry and not _is_int(entry[name], 0):
-            return f"{event}: {name!r} must be a whole number, not {entry[name]!r}"
+    for name in ("index", "attempt"):  # where other events carry them (a note may not)
+        if entry.get(name) is not None and not _is_int(entry[name], 0):
+            return f"{event}: {name!r} must be a whole number or null, not {entry[name]!r}"
     if event == "deviation" and entry.get("kind") == "amendment":
-        missing = [k for k in ("index", "attempt", "amended") if k not in entry]
+        missing = [k for k in ("index", "attempt", "amended") if entry.get(k) is None]
         if missing:
             return f"an amendment has no {', '.join(map(repr, missing))}"
     if event == "step" and not isinstance(entry.get("step"), str):

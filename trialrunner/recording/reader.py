@@ -355,7 +355,7 @@ def _check_message_index(walk: _Walk, body: int, length: int) -> None:
         raise DamagedRecord("message index length does not add up")
     flat = struct.unpack_from(f"<{n // 8}Q", data, body + 6)
     entries = sorted(zip(flat[0::2], flat[1::2], strict=True))
-    if expected.pop(channel_id, None) != entries:
+    if expected.pop(channel_id, []) != entries:  # an empty index of an absent channel is fine
         raise DamagedRecord(
             f"message index of channel {channel_id} does not match the chunk it indexes"
         )
