@@ -264,3 +264,24 @@ def test_a_huge_file_that_is_not_mcap_is_refused_from_its_magic(tmp_path: Path) 
     assert "not an MCAP file" in done.stderr and "Traceback" not in done.stderr
     with pytest.raises(ReaderError, match="bad magic"):
         file_info(huge)
+
+
+def test_recorder_stats_is_checked_against_the_recorder_message_and_the_header_alone_suspect(
+    good: Path, tmp_path: Path
+) -> None:
+    """recorder_stats (written at close) repeats the /recorder message; a changed count
+    there is located. Then only the header has no check of its own: a flip in it is
+    located too, by elimination."""
+    data = good.read_bytes()
+    stats = data.index(b"recorder_stats")
+    written = data.index(b"written", stats)
+    value = data.index(str(N).encode(), written)
+    bad = _flip(good, tmp_path / "stats.mcap", (value, 0x01))  # "2000" → "3000"
+    (damage,) = file_info(bad)["damage"]
+    assert damage["reason"].startswith("metadata record 'recorder_stats': does not match")
+    assert "recorder_stats" not in file_info(bad)["metadata"]
+
+    library = data.index(b"trialrunner/")
+    bad = _flip(good, tmp_path / "header.mcap", (library + 2, 0x01))
+    (damage,) = file_info(bad)["damage"]
+    assert damage["offset"] == 8 and damage["reason"].startswith("header: the data section CRC")

@@ -74,6 +74,7 @@ class EmptyRecordingError(ReaderError):
 
 
 METADATA_CRCS = "metadata_crc32"  # the metadata record holding the others' CRCs
+RECORDER_STATS = "recorder_stats"  # written at close: checked against /recorder instead
 
 
 def crc32_of_metadata(name: str, record: Mapping[str, str]) -> str:
@@ -410,6 +411,9 @@ def _check_metadata_crcs(walk: _Walk) -> None:
         if record.name == METADATA_CRCS:
             continue
         recorded = listed.get(record.name)
+        if record.name == RECORDER_STATS and recorded is None:
+            _check_recorder_stats(walk, offset, length, record)
+            continue
         if recorded is None or record.name in seen:
             walk.unchecked.append((offset, length, f"metadata record {record.name!r}", record))
             continue
@@ -426,6 +430,26 @@ def _check_metadata_crcs(walk: _Walk) -> None:
         walk.damage.append(Damage(0, 0, (
             f"metadata record {name!r}: listed in {METADATA_CRCS!r} but not in the file "
             "(lost, or its name is damaged)")))  # fmt: skip
+
+
+def _check_recorder_stats(walk: _Walk, offset: int, length: int, record: Metadata) -> None:
+    """``recorder_stats`` (written at close, after ``metadata_crc32``) repeats the
+    ``/recorder`` message, which a chunk's CRC vouches for: it must match it."""
+    topics = {r.id: r.topic for r in walk.records if isinstance(r, Channel)}
+    stats = [r for r in walk.records if isinstance(r, Message)
+             and topics.get(r.channel_id) == "/recorder"]  # fmt: skip
+    what = f"metadata record {record.name!r}"
+    try:
+        message = json.loads(stats[-1].data) if stats else None
+    except ValueError:
+        message = None
+    if not isinstance(message, dict):
+        walk.unchecked.append((offset, length, what, record))  # nothing to check it against
+        return
+    if {k: str(v) for k, v in message.items()} != dict(record.metadata):
+        why = f"{what}: does not match the /recorder message it repeats: damaged, never used"
+        walk.damage.append(Damage(offset, length, why))
+        walk.drop(record)
 
 
 def _check_data_crc(walk: _Walk, data_end: DataEnd, offset: int) -> None:
