@@ -186,6 +186,8 @@ def test_a_damaged_summary_is_reported_and_the_file_read_by_scanning(
     assert "read by scanning" in damage["reason"]
     assert info["messages"] == N + 1 and not info["torn"]
     assert main(["inspect", str(bad)]) == 1
+    shown = capsys.readouterr().out
+    assert "summary section" in shown and "lost" not in shown  # no message was lost
     rec = load_recording(bad, [topics.FT])
     assert len(rec.messages(topics.FT)) == N and rec.error is not None
     assert main(["summarize", str(_session_with(tmp_path, bad)), "--json"]) == 1

@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError([Problem(str(src), 0, 0, "", "not an MCAP file")]) from exc
     state = "torn" if result["torn"] else "complete (not torn; rewritten anyway)"
     if result["damage"]:
-        state += f", DAMAGED in {len(result['damage'])} place(s), left out"
+        state += f", DAMAGED in {len(result['damage'])} place(s), left out (OUT's summary is new)"
     sys.stdout.write(
         f"{src}: {state}\n"
         f"wrote {dst}: {result['messages']} messages, {result['metadata']} metadata records, "

@@ -123,6 +123,9 @@ class Damage:
     end_ns: int | None = None
 
     def describe(self) -> str:
+        if not self.reason.startswith(("chunk", "record", "unknown opcode")):
+            # metadata, an attachment, an index, the header, the summary: no message
+            return f"damaged at byte {self.offset} ({self.length} bytes): {self.reason}"
         if self.start_ns is None or self.end_ns is None:
             lost = "the messages it held are lost"
         else:
