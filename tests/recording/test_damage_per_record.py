@@ -287,3 +287,24 @@ def test_recorder_stats_is_checked_against_the_recorder_message_and_the_header_a
     bad = _flip(good, tmp_path / "header.mcap", (library + 2, 0x01))
     (damage,) = file_info(bad)["damage"]
     assert damage["offset"] == 8 and damage["reason"].startswith("header: the data section CRC")
+
+
+def test_a_flip_anywhere_in_the_footer_or_summary_is_damage_not_a_tear(
+    good: Path, tmp_path: Path
+) -> None:
+    """A finished file whose footer or closing magic was hit is complete: it is
+    damaged, not torn, and every reader says so."""
+    data = good.read_bytes()
+    bad = tmp_path / "bad.mcap"
+    for back in range(1, 160):
+        flipped = bytearray(data)
+        flipped[len(data) - back] ^= 0x04
+        bad.write_bytes(bytes(flipped))
+        info = file_info(bad)
+        assert info["corrupt"] and not info["torn"], back
+        assert load_recording(bad, [topics.FT]).error is not None, back
+    flipped = bytearray(data)
+    flipped[-3] ^= 0x01
+    bad.write_bytes(bytes(flipped))
+    (damage,) = file_info(bad)["damage"]
+    assert damage["reason"].startswith("footer: the closing magic is damaged")

@@ -217,6 +217,22 @@ def _has_footer(data: bytes) -> bool:
     return bool(opcode == Opcode.FOOTER and length == 20)
 
 
+def _footer_damage(data: bytes) -> str | None:
+    """What is wrong with a footer that is there but damaged: two of its three marks
+    (opcode, length 20, closing magic) in place and one not. A tear leaves no such
+    thing (a kill cuts the file short: neither the magic nor the footer is at the end)."""
+    if len(data) < len(MAGIC) * 2 + _FOOTER_BYTES:
+        return None
+    opcode, length = _RECORD_HEADER.unpack_from(data, len(data) - _FOOTER_BYTES)
+    marks = {
+        "its opcode": opcode == Opcode.FOOTER,
+        "its length": length == 20,
+        "the closing magic": data.endswith(MAGIC),
+    }
+    wrong = [name for name, ok in marks.items() if not ok]
+    return f"footer: {wrong[0]} is damaged" if len(wrong) == 1 else None
+
+
 def _stream(data: bytes, body: int, length: int) -> ReadDataStream:
     return ReadDataStream(io.BytesIO(data[body : body + length]))
 
@@ -255,6 +271,8 @@ def _walk_bytes(data: bytes) -> _Walk:
     if len(data) < len(MAGIC):
         return walk  # killed while the magic was written (read_recording_bytes checked it)
     walk.has_footer = _has_footer(data)
+    footer_damage = None if walk.has_footer else _footer_damage(data)
+    walk.has_footer = walk.has_footer or footer_damage is not None  # finished, then hit
     end = len(data) - _FOOTER_BYTES if walk.has_footer else len(data)
     offset = walk.valid = len(MAGIC)
     good_ends: list[tuple[int, int]] = []  # (offset, message_end_time) of good chunks
@@ -290,6 +308,9 @@ def _walk_bytes(data: bytes) -> _Walk:
     if walk.has_footer:
         _check_summary(walk, offset)
         walk.valid = len(data)
+    if footer_damage is not None:
+        why = f"{footer_damage}; the file is complete up to it, read by scanning the records"
+        walk.damage.append(Damage(len(data) - _FOOTER_BYTES, _FOOTER_BYTES, why))
     _fill_times(walk, good_ends)
     return walk
 
