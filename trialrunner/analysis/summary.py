@@ -90,6 +90,9 @@ def _trial_entry(
     streams = streams_from_recording(rec)
     summary = summarize_attempt(streams)
     journal = session.journal_ends().get((index, attempt))
+    read_error = rec.error
+    if rec.empty and journal is not None:  # e.g. a retry on a full disk: nothing to read
+        read_error = None  # the journal says how it ended; listed in ``empty_files``
     if not summary["ended"] and journal is not None:
         # The file was cut before its end marker; the journal knows how it ended.
         summary["outcome"] = journal.get("outcome") or summary["outcome"]
@@ -121,7 +124,8 @@ def _trial_entry(
         # format /2.1: which question's words the outcome is in (a block's own, or not)
         "vocabulary": spec.get("vocabulary") or "outcome_question",
         "file": path.name,
-        "read_error": rec.error,
+        "read_error": read_error,
+        "empty_file": rec.empty,
         **summary,
         "success": (summary["outcome"] in success) if dressing else None,
     }
@@ -212,10 +216,13 @@ def _session_entry(s: SessionFolder, trials: list[Entry], root: Path) -> Entry:
         "planned_n": s.planned_n,
         "finished_n": _done_n(trials),
         "journal_torn": s.journal_torn,
+        "journal_problems": s.journal_problems,
         "attempts_n": len(trials),
         "repeated_n": sum(1 for t in trials if not t["final"]),
         "attempt_outcomes": _counts(t["outcome"] for t in trials),
         "torn_files": [t["file"] for t in trials if t["torn"]],
+        # 0 bytes, ended in the journal (e.g. a fault on a full disk): nothing recorded
+        "empty_files": [t["file"] for t in trials if t["empty_file"] and not t["read_error"]],
         "missing_files": sorted(
             str(e["file"])
             for e in s.journal_ends().values()

@@ -2,9 +2,13 @@
 
 For a file: streams (schema, count, rate), duration, metadata, attachments,
 whether it is torn (read linearly up to the last complete chunk) and every damaged
-chunk (CRC mismatch: its offset and the time range lost; exit code 1). For a session
-folder: the manifest, a journal summary (attempts per trial, the attempt a crash
-interrupted, whether the session ended) and one line per attempt file.
+record (a chunk, a metadata record, an attachment, a message index, the summary:
+where it is, why, and the time range lost; exit code 1). An empty (0-byte) file or
+one that is not an MCAP is refused (exit code 2). For a session folder: the
+manifest, a journal summary (attempts per trial, the attempt a crash interrupted,
+whether the session ended), one line per attempt file, and whether the journal is
+missing or contradicts the files (exit code 1); a damaged journal line is an error
+naming its line (exit code 2).
 """
 
 from __future__ import annotations
@@ -17,10 +21,11 @@ from typing import Any
 
 from trialrunner.cli.helptext import plain
 from trialrunner.errors import InputError, Problem
-from trialrunner.recording.journal import JournalError, read_journal, replay
-from trialrunner.recording.reader import Damage, ReaderError, file_info
+from trialrunner.recording.journal import JournalError, contradictions, read_journal, replay
+from trialrunner.recording.reader import Damage, EmptyRecordingError, ReaderError, file_info
 from trialrunner.recording.store import JOURNAL, MANIFEST, attempt_files
 
+EMPTY = "empty (0 bytes): nothing was recorded in it; not an MCAP recording"
 _MAX_VALUE = 100  # characters of a metadata value shown in text output
 
 
@@ -56,7 +61,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(text)
     files = report["files"] if path.is_dir() else [report]
-    return 1 if any(f["corrupt"] for f in files) else 0  # damaged data: not "fine"
+    problems = report["journal"]["problems"] if path.is_dir() else []
+    for problem in problems:
+        sys.stderr.write(f"{path / JOURNAL}: {problem}\n")
+    # damaged data, or a journal that cannot account for the files: not "fine"
+    return 1 if problems or any(f["corrupt"] for f in files) else 0
 
 
 def _problem(path: Path, message: str) -> InputError:
@@ -66,6 +75,8 @@ def _problem(path: Path, message: str) -> InputError:
 def _file_report(path: Path) -> dict[str, Any]:
     try:
         return file_info(path)
+    except EmptyRecordingError as exc:
+        raise _problem(path, EMPTY) from exc
     except ReaderError as exc:
         raise _problem(path, "not an MCAP file") from exc
 
@@ -79,11 +90,17 @@ def _session_report(path: Path) -> dict[str, Any]:
     except ValueError as exc:
         raise _problem(manifest_path, f"not valid JSON: {exc}") from exc
     journal_path = path / JOURNAL
-    try:
-        entries = read_journal(journal_path) if journal_path.is_file() else []
-    except JournalError as exc:
-        problem = Problem(str(journal_path), exc.line, 1 if exc.line else 0, "", exc.detail)
-        raise InputError([problem]) from exc
+    problems: list[str] = []
+    if not journal_path.exists() and not journal_path.is_symlink():
+        entries: list[dict[str, Any]] = []
+        problems.append("the session's journal is missing: without it the attempts cannot be "
+                        "told apart or resumed; restore journal.jsonl from a backup")  # fmt: skip
+    else:
+        try:
+            entries = read_journal(journal_path)
+        except JournalError as exc:
+            raise exc.as_input_error() from exc
+        problems += contradictions(path, entries)
     state = replay(entries)
     events: dict[str, int] = {}
     for entry in entries:
@@ -98,6 +115,7 @@ def _session_report(path: Path) -> dict[str, Any]:
             "started": state.started,
             "ended": state.ended,
             "resumes": state.resumes,
+            "problems": problems,
             "in_progress": None
             if in_progress is None
             else {"index": in_progress.index, "attempt": in_progress.attempt},
@@ -114,7 +132,7 @@ def _session_report(path: Path) -> dict[str, Any]:
                 for index, attempts in sorted(state.attempts.items())
             },
         },
-        "files": [_file_report(p) for p in _session_files(path)],
+        "files": [_attempt_report(p) for p in _session_files(path)],
     }
 
 
@@ -129,6 +147,17 @@ def _session_files(folder: Path) -> list[Path]:
 def _run_number(path: Path) -> int:
     digits = "".join(c for c in path.stem.rsplit("-", 1)[-1] if c.isdigit())
     return int(digits or 0)
+
+
+def _attempt_report(path: Path) -> dict[str, Any]:
+    """An attempt file's report; a 0-byte one is an attempt that recorded nothing."""
+    try:
+        return file_info(path)
+    except EmptyRecordingError:
+        return {"path": str(path), "empty": True, "torn": False, "corrupt": False,
+                "damage": [], "messages": 0, "duration_s": 0.0}  # fmt: skip
+    except ReaderError as exc:
+        raise _problem(path, "not an MCAP file") from exc
 
 
 def _file_text(info: dict[str, Any]) -> str:
@@ -179,6 +208,8 @@ def _session_text(report: dict[str, Any]) -> str:
         lines.append(f"  {key}: {shown}")
     state = "ended" if journal["ended"] else "not ended (resume it with `trialrunner resume`)"
     lines.append(f"journal: {journal['entries']} entries, {state}, {journal['resumes']} resumes")
+    for problem in journal["problems"]:
+        lines.append(f"  JOURNAL PROBLEM: {problem}")
     if journal["in_progress"] is not None:
         current = journal["in_progress"]
         lines.append(f"  interrupted: trial {current['index']} attempt {current['attempt']}")
@@ -195,6 +226,7 @@ def _session_text(report: dict[str, Any]) -> str:
     for info in report["files"]:
         name = Path(info["path"]).name
         torn = ("  TORN" if info["torn"] else "") + ("  DAMAGED" if info["corrupt"] else "")
+        torn += "  EMPTY (0 bytes: nothing was recorded)" if info.get("empty") else ""
         how = ended.get(name) or _other_file(name)
         lines.append(
             f"  {name}  {info['messages']:>8} messages  {info['duration_s']:8.2f} s  {how}{torn}"

@@ -2,10 +2,12 @@
 
 The output holds the same schemas, channels, messages, metadata and attachments
 as the readable part of FILE, plus a ``recovery`` metadata record, and opens with
-any MCAP reader. A damaged chunk (CRC mismatch, undecodable) is left out, never
-rewritten with fresh CRCs: its offset and time range are printed and kept in the
-``recovery`` record, and the exit code is 1. FILE itself is never modified; OUT is
-never overwritten.
+any MCAP reader. Every damaged record (a chunk, a metadata record, an attachment,
+an unchecked record when the data-section CRC fails) is left out, never rewritten
+with fresh CRCs: where it was and why are printed and kept in the ``recovery``
+record, and the exit code is 1 (also for a damaged summary, which OUT gets fresh
+from the records). FILE itself is never modified; OUT is never overwritten; an
+empty (0-byte) FILE is refused (exit code 2).
 """
 
 from __future__ import annotations
@@ -18,7 +20,11 @@ from typing import Any
 from trialrunner.cli.helptext import plain
 from trialrunner.cli.output import check_output_file
 from trialrunner.errors import InputError, Problem
-from trialrunner.recording.reader import ReaderError, recover
+from trialrunner.recording.reader import (
+    EmptyRecordingError,
+    ReaderError,
+    recover,
+)
 
 
 def register(subparsers: Any) -> None:
@@ -54,12 +60,15 @@ def run(args: argparse.Namespace) -> int:
         raise InputError([Problem(str(src), 0, 0, "", why)])
     check_output_file(dst)
     try:
-        result = recover(src, dst)
+        result = recover(src, dst)  # an empty or wrong file is refused before OUT exists
+    except EmptyRecordingError as exc:
+        why = "empty (0 bytes): nothing was recorded in it, nothing to recover"
+        raise InputError([Problem(str(src), 0, 0, "", why)]) from exc
     except ReaderError as exc:
         raise InputError([Problem(str(src), 0, 0, "", "not an MCAP file")]) from exc
     state = "torn" if result["torn"] else "complete (not torn; rewritten anyway)"
     if result["damage"]:
-        state += f", DAMAGED in {len(result['damage'])} place(s), left out"
+        state += f", DAMAGED in {len(result['damage'])} place(s), left out (OUT's summary is new)"
     sys.stdout.write(
         f"{src}: {state}\n"
         f"wrote {dst}: {result['messages']} messages, {result['metadata']} metadata records, "

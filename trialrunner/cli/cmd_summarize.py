@@ -31,11 +31,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description="Summarize every session at or below DIR from its recordings: per attempt, "
         "per participant (success by height × method, contacts, tracking error by condition) "
         "and over the study (mean ± SD over participants). Partial sessions and torn files "
-        "are read as far as they go and marked. A damaged chunk (CRC mismatch) is left out "
-        "and named on stderr, and the exit code is 1. One protocol per summary (study id "
-        "and protocol hash, named at the top): a folder holding several is refused unless "
-        "--study picks one. What the operator did (notes, redos, halts and by whom, pauses, "
-        "stop acknowledgements, amended answers, ending early) is listed too; "
+        "are read as far as they go and marked. A damaged record (a chunk, a metadata record, "
+        "an attachment, a message index, the summary: any CRC that fails) is left out and "
+        "named on stderr, as is a journal that is missing or contradicts the files, and the "
+        "exit code is 1; a damaged journal line is an error (exit 2). One protocol per "
+        "summary (study id and protocol hash, named at the top): a folder holding several is "
+        "refused unless --study picks one. What the operator did (notes, redos, halts and by "
+        "whom, pauses, stop acknowledgements, amended answers, ending early) is listed too; "
         "docs/analysis.md defines what counts.",
     )
     p.add_argument(
@@ -88,10 +90,27 @@ def run(args: argparse.Namespace) -> int:
             render_by(doc["by"], console)
         if args.csv is not None:
             console.print(f"wrote {len(written)} tables to {args.csv}")
+    return report_damage(doc)
+
+
+def report_damage(doc: dict[str, Any]) -> int:
+    """Name on stderr every file that could not be read in full and every session whose
+    journal is missing or contradicts its files; 1 if there is any (data left out or
+    not accounted for), else 0."""
     unread = [t for t in doc["trials"] if t.get("read_error")]
     for t in unread:
         sys.stderr.write(f"{t['session']}/{t['file']}: {t['read_error']}\n")
-    return 1 if unread else 0  # damaged data was left out of the summary: say so
+    for session in doc["sessions"]:  # what they are, not damage: no exit 1 for them
+        ends = {(t["session"], t["file"]): t for t in doc["trials"]}
+        for name in session.get("empty_files", []):
+            t = ends.get((session["session"], name), {})
+            sys.stderr.write(f"{session['path']}/{name}: empty (0 bytes): nothing was recorded; "
+                             f"the journal ends this attempt as {t.get('outcome')} "
+                             f"({t.get('stop_reason')})\n")  # fmt: skip
+    journals = [(s["path"], p) for s in doc["sessions"] for p in s.get("journal_problems", [])]
+    for path, problem in journals:
+        sys.stderr.write(f"{path}/journal.jsonl: {problem}\n")
+    return 1 if unread or journals else 0
 
 
 def render_by(by: dict[str, Any], console: Console) -> None:

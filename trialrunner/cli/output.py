@@ -16,6 +16,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from rich.console import Console
+
 from trialrunner.errors import InputError, Problem
 
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what `cat` reports when `head` stops reading
@@ -48,7 +50,10 @@ def _probe_writable(folder: Path) -> str | None:
     nothing when running as root, on a read-only mount or in a pseudo-filesystem.
     """
     try:
-        with tempfile.TemporaryFile(dir=folder):
+        with tempfile.TemporaryFile(dir=folder) as probe:
+            probe.write(b"\0")  # a byte too: a full disk still lets a file be created
+            probe.flush()
+            os.fsync(probe.fileno())
             return None
     except OSError as exc:
         if exc.errno in (errno.ENOENT, errno.EACCES, errno.EPERM):
@@ -82,21 +87,48 @@ def check_output_dir(path: Path, option: str = "--out") -> Path:
 
 
 def check_output_file(path: Path, option: str = "-o") -> Path:
-    """``path`` if it does not exist yet and its folder can take it, else InputError."""
+    """``path`` if it does not exist yet and its (existing) folder can take it, else
+    InputError."""
     if path.exists() or path.is_symlink():
         raise _refuse(path, option, "already exists (nothing is overwritten); pick another name")
     why = _why_not_a_folder(path.parent, f"its folder {path.parent}")
     if why is not None:
         raise _refuse(path, option, why)
+    if not path.parent.is_dir():  # a file's folder is not made (unlike --out's)
+        raise _refuse(path, option, f"its folder {path.parent} does not exist; create it first "
+                      "or pick another path")  # fmt: skip
     return path
 
 
-def guard_broken_pipe(run: Callable[[], int]) -> int:
-    """``run()``, but a reader that stops early (``inspect --json X | head``) ends the
-    command quietly with exit code 141 instead of a BrokenPipeError traceback."""
+def absolute_input(path: Path, option: str) -> Path:
+    """``path`` made absolute with its links resolved, or an InputError if they loop
+    (``resolve`` raises RuntimeError for a loop before Python 3.13, OSError after)."""
     try:
-        code = run()
-        sys.stdout.flush()  # inside the guard: a late failure would otherwise print at exit
+        return path.resolve()
+    except (RuntimeError, OSError):
+        raise _refuse(path, option, "is a symlink loop (the link leads back to itself); give "
+                      "the file itself") from None  # fmt: skip
+
+
+def _pipe_closed(console: Console) -> None:
+    """rich's hook for a closed pipe (its default exits with code 1): raise, so that
+    ``guard_broken_pipe`` ends the command like any other write to a closed pipe."""
+    console.quiet = True
+    raise BrokenPipeError(errno.EPIPE, "the reader of the output went away")
+
+
+def guard_broken_pipe(run: Callable[[], int]) -> int:
+    """``run()``, but a reader that stops early (``protocol plan … | head``, ``inspect
+    --json X | head``) ends the command quietly with exit code 141 instead of a
+    BrokenPipeError traceback or rich's exit code 1. The one place every command's
+    output goes through: plain writes raise BrokenPipeError themselves, and rich's
+    consoles are told to (``Console.on_broken_pipe``, the hook rich provides)."""
+    Console.on_broken_pipe = _pipe_closed  # type: ignore[method-assign,assignment]
+    try:
+        try:
+            code = run()
+        finally:  # also on SystemExit (--help): a late failure would print at exit
+            sys.stdout.flush()
         return code
     except BrokenPipeError:
         # Python's advice: point stdout at devnull so the flush at exit cannot fail again.
