@@ -288,16 +288,14 @@ def run_session(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InputError(f"--{name} must be at least 1")
+    from trialrunner.emulators.faults import parse_timed
+
     faults = []
     for item in args.fault:
-        words = item.split(maxsplit=2)
         try:
-            t = float(words[0])
-        except (ValueError, IndexError):
-            raise InputError(f"--fault {item!r}: expected 'SECONDS DEVICE COMMAND'") from None
-        if len(words) < 3 or t < 0:
-            raise InputError(f"--fault {item!r}: expected 'SECONDS DEVICE COMMAND'")
-        faults.append((t, words[1], words[2]))
+            faults.append(parse_timed(item))
+        except ValueError as exc:
+            raise InputError(f"--fault {exc}") from None
     if _robot_in_the_loop(args.rig):
         return _run_robot_rehearsal(args, faults)
     job = RehearsalJob(

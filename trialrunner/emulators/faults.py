@@ -124,6 +124,20 @@ def usage(emulator: Emulator) -> str:
     return "\n".join(f"  {name} {text}" for name, (text, _) in faults_for(emulator).items())
 
 
+def parse_timed(item: str) -> tuple[float, str, str]:
+    """A scheduled fault, ``"SECONDS DEVICE COMMAND [ARGS]"`` (``emulate session
+    --fault``, ``dry-run --fault``) → (seconds, device, command with its arguments);
+    ``ValueError`` on anything else."""
+    words = item.split(maxsplit=2)
+    try:
+        t = float(words[0])
+    except (ValueError, IndexError):
+        raise ValueError(f"{item!r}: expected 'SECONDS DEVICE COMMAND'") from None
+    if len(words) < 3 or not t >= 0:
+        raise ValueError(f"{item!r}: expected 'SECONDS DEVICE COMMAND'")
+    return t, words[1], words[2]
+
+
 def apply_fault(emulator: Emulator, command: str) -> str:
     """Inject the fault ``command`` describes; returns it normalised for the log."""
     words = command.split()

@@ -4,6 +4,10 @@ The same session, engine, safety monitor and recorder as a live session; only th
 devices (the rig's ``sim`` backends) and the clock (discrete-event, as fast as the
 CPU allows, or ``pace`` × real time) differ. Deterministic for a seed: the plan
 seed and the simulated participant derive from (seed, participant number).
+
+With ``faults`` (``dry-run --fault``, a campaign's sessions) the session runs under
+those faults on the simulated clock (``modes/faults.py``); they are recorded in the
+manifest (``sim_faults``) and what the rig did is in the folder's probe file.
 """
 
 from __future__ import annotations
@@ -19,6 +23,8 @@ from trialrunner.inputs.loader import load_protocol, load_rig
 from trialrunner.inputs.protocol.plan import plan_session
 from trialrunner.inputs.simulable import require_simulable
 from trialrunner.live.outputs import LiveOptions, open_live
+from trialrunner.modes.faults import FaultInjector
+from trialrunner.recording.store import SessionStore
 from trialrunner.session.answers import SimulatedAnswers
 from trialrunner.session.assembly import build_runtime, create_store, file_metadata
 from trialrunner.session.conductor import conduct
@@ -26,6 +32,7 @@ from trialrunner.session.resume import Resumable
 from trialrunner.session.session import simulated_operator
 from trialrunner.sim.constants import DEFAULT, SimConstants
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.faults import parse_faults
 from trialrunner.sim.scene import SimScene, manifest_constants, sim_world
 from trialrunner.sim.seeds import WALL_ANCHOR_NS, derive_seed, sim_participant
 
@@ -41,6 +48,8 @@ class DryRunJob:
     constants: SimConstants = DEFAULT  # the simulation (``sim/constants.py``)
     session: int = 1  # which of the participant's sessions (format /2)
     live: LiveOptions | None = None  # --foxglove / --lsl (one participant, paced)
+    faults: tuple[str, ...] | None = None  # "SECONDS DEVICE COMMAND" (sim/faults.py)
+    journal_only: bool = False  # with faults: no attempt MCAP files (campaign sessions)
 
 
 def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = None) -> Path:
@@ -62,7 +71,10 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS, pace=job.pace)
     world = sim_world(clock, loaded, rig.rig.workcell, sim, job.seed, job.constants)
     scene = SimScene(world, job.seed)
-    ctx = SimContext(clock, world)
+    faults = None
+    if job.faults is not None:
+        faults = FaultInjector(parse_faults(job.faults), clock, journal_only=job.journal_only)
+    ctx = SimContext(clock, world) if faults is None else faults.context(world)
     # Devices first: a rig that cannot open leaves no session folder behind.
     outcomes = GroundTruthOutcomes()  # in the protocol's words: planned into each trial
     with (
@@ -77,19 +89,32 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
         overrides = job.constants.overrides()
         if overrides:  # the shipped simulation leaves the manifest as it was
             extra["sim_constants"] = overrides
+        if faults is not None:
+            faults.attach_runtime(rt)
+            extra["sim_faults"] = faults.plan.texts
+        store_class = SessionStore if faults is None else faults.store_class
         with create_store(
-            job.out, loaded, rig, participant, plan, dry_run=True, extra=extra
-        ) as store:
+            job.out, loaded, rig, participant, plan, dry_run=True, extra=extra,
+            store_class=store_class,
+        ) as store:  # fmt: skip
+            acknowledge = simulated_operator
+            if faults is not None:
+                faults.attach_store(store)
+                acknowledge = faults.acknowledge(simulated_operator)
             meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
             session = rt.session(
-                store, plan, participant, meta, acknowledge=simulated_operator, taps=live.taps
+                store, plan, participant, meta, acknowledge=acknowledge, taps=live.taps
             )
             answers = SimulatedAnswers(job.seed, participant.id)
             conduct(session, loaded.protocol, answers, meta)
             number = {"session": plan.session} if plan.v2 else {}
             session.journal("session_start", participant=participant.id, seed=plan.seed,
                             dry_run=True, **number)  # fmt: skip
-            session.run()
+            try:
+                session.run()
+            finally:
+                if faults is not None:
+                    faults.close()
     return store.dir
 
 
@@ -109,7 +134,9 @@ def resume_dry_run(
     clock = SimClock(wall_anchor_ns=r.last_time_ns + 1_000_000_000, pace=pace)
     world = sim_world(clock, r.loaded, r.rig.rig.workcell, sim, seed, constants)
     scene = SimScene(world, seed)
-    ctx = SimContext(clock, world)
+    # a session that ran under faults goes on without them, still probed and watched
+    faults = FaultInjector((), clock) if "sim_faults" in manifest else None
+    ctx = SimContext(clock, world) if faults is None else faults.context(world)
     outcomes = GroundTruthOutcomes()
     source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
     with (
@@ -118,9 +145,18 @@ def resume_dry_run(
         open_live(live, rt, source, pace, announce) as outputs,
     ):
         r.commit()  # a dry run has no operator to confirm
+        acknowledge = simulated_operator
+        if faults is not None:
+            faults.attach_runtime(rt)
+            faults.attach_store(r.store)
+            acknowledge = faults.acknowledge(simulated_operator)
         meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
         session = rt.session(r.store, r.plan, r.participant, meta,
-                             acknowledge=simulated_operator, taps=outputs.taps)  # fmt: skip
+                             acknowledge=acknowledge, taps=outputs.taps)  # fmt: skip
         conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
-        session.run(r.state)
+        try:
+            session.run(r.state)
+        finally:
+            if faults is not None:
+                faults.close()
     return r.store.dir

@@ -123,6 +123,7 @@ class SafetyMonitor:
         self._frozen_cap = FrozenRun(wd.frozen_capacitance_frames)
         self._error_since: float | None = None  # following error over the bound since
         self._beat: float | None = None  # monotonic time of the control loop's last tick
+        self._liveness_clock: Callable[[], float] = time.monotonic
 
     # ---- configuration -------------------------------------------------
     def add_listener(self, listener: StopListener) -> None:
@@ -237,7 +238,13 @@ class SafetyMonitor:
     # ---- the control loop's liveness and the robot's state ---------------------
     def heartbeat(self) -> None:
         """The control loop ticked (the engine, every tick of an attempt)."""
-        self._beat = time.monotonic()
+        self._beat = self._liveness_clock()
+
+    def set_liveness_clock(self, now: Callable[[], float]) -> None:
+        """What ``heartbeat`` and ``check_liveness(now_mono)`` measure the loop's
+        silence on: real time by default; the session clock where the simulated rig's
+        watchdog calls ``check_liveness`` on the simulated clock (``sim/injector.py``)."""
+        self._liveness_clock = now
 
     def idle(self) -> None:
         """The control loop is between attempts: its silence is not an overrun."""

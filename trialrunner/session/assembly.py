@@ -235,8 +235,9 @@ def create_store(
     *,
     dry_run: bool,
     extra: dict[str, Any] | None = None,
+    store_class: type[SessionStore] = SessionStore,
 ) -> SessionStore:
-    store = SessionStore.create(
+    store = store_class.create(
         out,
         study_id=loaded.protocol.study.id,
         participant_id=participant.id,

@@ -25,7 +25,11 @@ advances once for both).
 Fault injection for stop-path tests (times on the session clock):
 ``SimForceTorqueSensor.inject("stop" | "spike" | "error", at_t, value)``,
 ``SimCapacitiveSensor.inject("stop" | "error" | "freeze", at_t)``,
-``SimRobot.inject("error", at_t)``.
+``SimRobot.inject("error", at_t)``. Scheduled faults of a dry run (``--fault``, a
+campaign) come in the context (``SimContext.faults``, ``sim/faults.py``): each
+device applies its own as a window on the session clock (``fault_effects.py``) and
+tells the probe (``sim/probe.py``) when the effect switches on and off, and the
+robot tells it every command and halt it received.
 """
 
 from __future__ import annotations
@@ -45,10 +49,15 @@ from trialrunner.devices.base import (
     DeviceError,
     ForceTorqueSensor,
     RobotAdapter,
+    RobotConnectionError,
+    RobotFault,
 )
 from trialrunner.errors import InputError
 from trialrunner.sim import sensing
+from trialrunner.sim.fault_effects import CapacitanceWire, Effects, RdtWire
+from trialrunner.sim.faults import FaultPlan
 from trialrunner.sim.noise import Ar1Noise, GaussianStream
+from trialrunner.sim.probe import Probe
 from trialrunner.sim.world import SimWorld
 from trialrunner.types import CapacitanceFrame, ForceSample, Pose
 
@@ -57,6 +66,13 @@ from trialrunner.types import CapacitanceFrame, ForceSample, Pose
 class SimContext:
     clock: SimClock | Clock
     world: SimWorld
+    faults: FaultPlan | None = None  # scheduled faults (dry-run --fault, campaigns)
+    probe: Probe | None = None  # where the devices report what really happened
+
+
+def _effects(ctx: SimContext, device: str, rate_hz: float) -> Effects:
+    plan = ctx.faults.of(device) if ctx.faults is not None else []
+    return Effects(plan, rate_hz, ctx.probe, device)
 
 
 class _Params(BaseModel):
@@ -208,6 +224,9 @@ class SimCapacitiveSensor(CapacitiveSensor):
         self._frozen: int | None = None
         self._last = int(self._baseline)
         self._faults = _Faults()
+        self._fx = _effects(ctx, "touchboard", p.rate_hz)
+        self._wire: CapacitanceWire | None = None  # the DataStream codec, once garbage comes
+        self._unplugged = False
         self._sampler = _Sampler(self.clock, self.params.rate_hz, self._sample)
 
     @property
@@ -219,8 +238,17 @@ class SimCapacitiveSensor(CapacitiveSensor):
             raise ValueError(f"capacitive fault must be one of {self.FAULTS}, not {kind!r}")
         self._faults.add(kind, at_t, 0.0)
 
+    def counters(self) -> dict[str, int]:
+        return {} if self._wire is None else self._wire.counters()
+
     def _open_device(self) -> None:
-        self._dc = self.model.delta_c(self.world.sensing_gap(self.clock.now()))
+        now = self.clock.now()
+        if self._unplugged:  # a board unplugged by a fault comes back only when plugged in
+            if self._fx.is_on("disconnect", now):
+                raise DeviceError(f"{self.name}: cannot open the serial port (unplugged)")
+            self._unplugged = False
+            self._fx.mark("disconnect", "reopened")
+        self._dc = self.model.delta_c(self.world.sensing_gap(now))
         self._sampler.start()
 
     def _close_device(self) -> None:
@@ -252,9 +280,42 @@ class SimCapacitiveSensor(CapacitiveSensor):
                     self._publish_error(DeviceError(f"{self.name}: serial port lost (injected)"))
                     return False
                 self._frozen = self._last
+        fx = self._fx
+        if fx.next_t <= t:
+            fx.update(t)
+        if fx.on or self._unplugged or self._wire is not None and self._wire.dirty:
+            return self._faulty(t)
         counts = self.read_counts(t) if self._frozen is None else self._frozen
         self._last = counts
         self._publish(CapacitanceFrame(t, counts))
+        return True
+
+    def _faulty(self, t: float) -> bool:
+        """One frame while a scheduled fault is on (``sim/faults.py``)."""
+        fx = self._fx
+        counts = self.read_counts(t)  # the board keeps sampling whatever it sends
+        if fx.starts("disconnect"):
+            self._unplugged = True
+            self._publish_error(DeviceError(f"{self.name}: serial port lost (unplugged)"))
+        if self._unplugged or "pause" in fx.on:
+            return True  # nothing on the wire (the driver reads nothing)
+        if "freeze" in fx.on:
+            counts = self._last
+        spike = fx.take("spike")
+        if spike is not None:
+            counts = max(0, counts - int(spike.arg(0)))
+        if self._frozen is not None:
+            counts = self._frozen
+        self._last = counts
+        garbage = fx.take("garbage")
+        if garbage is None and (self._wire is None or not self._wire.dirty):
+            self._publish(CapacitanceFrame(t, counts))
+            return True
+        if self._wire is None:
+            self._wire = CapacitanceWire(self.world.rng_key, self.name, int(self._baseline))
+        extra = int(garbage.arg(0)) if garbage is not None else 0
+        for value in self._wire.send(counts, extra):  # the real parser: what survives
+            self._publish(CapacitanceFrame(t, value))
         return True
 
 
@@ -282,11 +343,17 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._qf, self._qt = 10.0**c.force_decimals, 10.0**c.torque_decimals
         self._seq = 0
         self._faults = _Faults()
+        self._fx = _effects(ctx, "ati-rdt", p.rate_hz)
+        self._wire: RdtWire | None = None
+        self._last: ForceSample | None = None
         self._sampler = _Sampler(self.clock, self.params.rate_hz, self._sample)
 
     @property
     def nominal_rate_hz(self) -> float:
         return self.params.rate_hz
+
+    def counters(self) -> dict[str, int]:
+        return {} if self._wire is None else self._wire.counters()
 
     def inject(self, kind: str, at_t: float, value: float = 0.0) -> None:
         if kind not in self.FAULTS:
@@ -311,6 +378,38 @@ class SimForceTorqueSensor(ForceTorqueSensor):
                     )
                     return False
                 spike += value
+        effects = self._fx
+        if effects.next_t <= t:
+            effects.update(t)
+        if effects.on:
+            return self._faulty(t, spike)
+        self._publish(self._make(t, spike))
+        return True
+
+    def _faulty(self, t: float, spike: float) -> bool:
+        """One sample while a scheduled fault is on (``sim/faults.py``)."""
+        fx = self._fx
+        if "disconnect" in fx.on:
+            return True  # the box sends nothing
+        jump = fx.take("spike")
+        last = self._last
+        sample = self._make(t, spike + (float(jump.arg(0)) if jump is not None else 0.0))
+        if "freeze" in fx.on and last is not None:  # the last values again
+            sample = ForceSample(t, last.force, last.torque, 0, sample.sequence)
+        status = fx.take("status")
+        if status is not None:
+            sample = ForceSample(t, sample.force, sample.torque, int(status.arg(0)), sample.sequence)
+        if fx.take("garbage") is not None:
+            if self._wire is None:
+                self._wire = RdtWire(self.world.rng_key, self.name)
+            for s in self._wire.send(sample):  # the real decoder: what survives
+                self._publish(s)
+            return True
+        self._last = sample
+        self._publish(sample)
+        return True
+
+    def _make(self, t: float, spike: float) -> ForceSample:
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
         b = self.bias
         nf, nt = self.noise_n, self.noise_nm
@@ -326,8 +425,9 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             torque = (
                 round(torque[0] * qt) / qt, round(torque[1] * qt) / qt, round(torque[2] * qt) / qt
             )  # fmt: skip
-        self._publish(ForceSample(t, force, torque, 0, self._seq))
-        return True
+        sample = ForceSample(t, force, torque, 0, self._seq)
+        self._last = sample
+        return sample
 
 
 class ReceivedCommand(NamedTuple):
@@ -351,6 +451,10 @@ class SimRobot(RobotAdapter):
         self.halts: list[float] = []
         self._error_at = math.inf
         self._q = 10.0**self.world.constants.manipulator.position_decimals
+        self._fx = _effects(ctx, "rosbridge", 100.0)
+        self._probe = ctx.probe
+        self._scheduled = ctx.faults is not None  # a dry run with --fault: state is stamped
+        self._stale: tuple[float, Pose] | None = None  # (state time, pose) while silent
 
     def inject(self, kind: str, at_t: float) -> None:
         if kind != "error":
@@ -368,15 +472,93 @@ class SimRobot(RobotAdapter):
         self.commands.append(ReceivedCommand(t, target))
         if t >= self._error_at:
             raise DeviceError(f"{self.name}: controller rejected the command (injected)")
+        fx = self._fx
+        if fx.next_t <= t:
+            fx.update(t)
+        if fx.on or self._probe is not None:
+            self._faulty_move(t, target)
+            return
         x, y, z = target.position
         self.world.command(t, x, y, z)
+
+    def _faulty_move(self, t: float, target: Pose) -> None:
+        fx, probe = self._fx, self._probe
+        state = self.state_time()
+        age = 0.0 if state is None else round(t - state, 6)
+        if "drop" in fx.on:
+            self._tell("cmd", target, ok=False, state_age_s=age, error="link dropped")
+            raise RobotConnectionError(f"{self.name}: connection lost (injected link drop)")
+        if "fault" in fx.on:
+            self._tell("cmd", target, ok=False, state_age_s=age, error="robot fault")
+            raise RobotFault(f"{self.name}: protective stop (injected robot fault)")
+        if probe is not None:  # sent now; a blocked call delivers it when it returns
+            self._tell("cmd", target, ok=True, state_age_s=age, ignored="ignore" in fx.on)
+        block = fx.window("block")
+        if block is not None and isinstance(self.clock, SimClock):
+            self.clock.sleep_until(block)  # the call returns when the block ends
+            t = self.clock.now()
+        if "ignore" in fx.on:
+            return  # the controller drops it: the arm stops following
+        x, y, z = target.position
+        self.world.command(t, x, y, z)
+
+    def _tell(self, ev: str, target: Pose | None = None, **fields: object) -> None:
+        if self._probe is not None:
+            if target is not None:
+                fields["pos"] = [round(v, 6) for v in target.position]
+            self._probe.event(ev, **fields)
 
     def _halt(self) -> None:
         t = self.clock.now()
         self.halts.append(t)
+        fx = self._fx
+        if fx.next_t <= t:
+            fx.update(t)
+        if "refuse" in fx.on:
+            self._tell("halt", ok=False, error="refused")
+            raise DeviceError(f"{self.name}: halt service answered success: false (injected)")
+        hang = fx.window("hang")
+        if hang is not None and isinstance(self.clock, SimClock):
+            self._tell("halt_hang", until_ns=self.clock.to_ns(hang))
+            self.clock.sleep_until(hang)  # the service answers when the hang ends
+            t = self.clock.now()
         self.world.halt(t)
+        self._tell("halt", ok=True)
+
+    def state_time(self) -> float | None:
+        """The state's time: now, or when the state went silent (a scheduled fault);
+        None (asked each time) in a dry run without scheduled faults."""
+        if not self._scheduled:
+            return None
+        t = self.clock.now()
+        fx = self._fx
+        if fx.next_t <= t:
+            fx.update(t)
+        if "silence" in fx.on or "drop" in fx.on:
+            return self._stale_state(t)[0]
+        if "freeze" not in fx.on:  # a frozen state still arrives (the same message again)
+            self._stale = None
+        return t
+
+    def _stale_state(self, t: float) -> tuple[float, Pose]:
+        if self._stale is None:
+            self._stale = (t, self._measured(t))
+        return self._stale
 
     def pose(self) -> Pose:
-        x, y, z = self.world.ee_position(self.clock.now())
+        t = self.clock.now()
+        fx = self._fx
+        if fx.next_t <= t:
+            fx.update(t)
+        if fx.on:
+            if "drop" in fx.on:
+                raise RobotConnectionError(f"{self.name}: connection lost (injected link drop)")
+            if "silence" in fx.on or "freeze" in fx.on:
+                return self._stale_state(t)[1]  # the last state that arrived
+        self._stale = None
+        return self._measured(t)
+
+    def _measured(self, t: float) -> Pose:
+        x, y, z = self.world.ee_position(t)
         q = self._q  # forward kinematics reported to its resolution (see the F/T's)
         return Pose((round(x * q) / q, round(y * q) / q, round(z * q) / q))
