@@ -160,7 +160,7 @@ def check_records(
     exit_codes: list[int],
 ) -> SessionCheck:
     """The rules over already-read records (the checker's tests feed defects here)."""
-    probe = sorted(probe, key=lambda e: (int(e["t_ns"]), int(e["seq"])))
+    probe = _expand(sorted(probe, key=lambda e: (int(e["t_ns"]), int(e["seq"]))))
     out = SessionCheck(folder, exit_codes=list(exit_codes))
     out.resumed = any(e.get("event") == "resume" for e in journal)
     out.complete = any(e.get("event") == "session_end" for e in journal)
@@ -177,6 +177,21 @@ def check_records(
     _check_stale_commands(probe, lim, out)
     _check_attempts(manifest, journal, out)
     _check_exit(journal, out)
+    return out
+
+
+def _expand(probe: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A ``cmds`` run as its first and last command (``n`` counted on the first)."""
+    out = []
+    for e in probe:
+        if e["ev"] != "cmds":
+            out.append(e)
+            continue
+        n = int(e.get("n", 1))
+        age = e.get("state_age_s")
+        out.append({**e, "ev": "cmd", "n": n if n < 2 else n - 1, "state_age_s": age})
+        if n > 1:
+            out.append({**e, "ev": "cmd", "t_ns": e["last_ns"], "n": 1, "state_age_s": age})
     return out
 
 
@@ -282,7 +297,7 @@ def _check_stops(probe: list[dict[str, Any]], out: SessionCheck) -> None:
         elif ev in ("ack", "end", "faults") and latched is not None:
             latched = None  # acknowledged, or the run ended (a resume starts unlatched)
         elif ev == "cmd" and latched is not None:
-            out.commands_after_stop += 1
+            out.commands_after_stop += int(e.get("n", 1))
             if out.commands_after_stop == 1:
                 out.violations.append(Violation(
                     "command_after_stop", f"a command reached the arm "

@@ -53,9 +53,43 @@ def register(sub: Any) -> None:
         "the names, values and provenance are in docs/validation.md); recorded in each "
         "session's manifest",
     )  # fmt: skip
+    p.add_argument(
+        "--fault", action="append", default=None, metavar='"T DEVICE COMMAND"',
+        help="inject a fault at T s of session time, e.g. '30 ati-rdt freeze 1' (repeatable; "
+        "the language of `emulate session --fault`, the simulated faults are listed below); "
+        "the session runs with the watchdog's checks on the simulated clock and writes "
+        "fault-probe.jsonl (what the arm received) into its folder",
+    )  # fmt: skip
+    p.add_argument(
+        "--check", action="store_true",
+        help="with --fault: check each session as a campaign does (docs/safety.md) and "
+        "print every violation; exit 1 if there is one",
+    )  # fmt: skip
     live = p.add_argument_group("live outputs (one participant, with --pace)")
     add_arguments(live)
     p.set_defaults(func=run)
+    p.more_help = _fault_help  # type: ignore[attr-defined]
+
+
+def _fault_help() -> str:
+    from trialrunner.sim.faults import fault_help
+
+    return fault_help()
+
+
+def _faults(args: argparse.Namespace) -> tuple[str, ...] | None:
+    from trialrunner.sim.faults import parse_fault
+
+    if args.fault is None:
+        if args.check:
+            raise InputError("--check checks a session run with --fault")
+        return None
+    for item in args.fault:
+        try:
+            parse_fault(item)
+        except ValueError as exc:
+            raise InputError(f"--fault {item!r}: {exc}") from None
+    return tuple(args.fault)
 
 
 def _constants(args: argparse.Namespace) -> Any:
@@ -108,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
             f"{flag}: a live dry run is one participant at a watchable pace; "
             "give one --participant and --pace (e.g. --participant SIM01 --pace 1)"
         )
+    faults = _faults(args)
     out = check_output_dir(args.out or _new_run_dir())
     constants = _constants(args)
     # bad input fails here, before anything is written
@@ -138,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
             constants,
             args.session,
             live if live.enabled else None,
+            faults,
         )
         for n in numbers
     ]
@@ -152,7 +188,43 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     print_summary(sessions, as_json=args.json)
     err.print(f"{len(sessions)} session(s) in {wall:.1f} s wall; recordings in {out}/")
-    return 0
+    code = _ended_early(err, sessions)
+    if args.check and _violations(err, sessions):
+        return 1
+    return code
+
+
+def _ended_early(err: Console, sessions: list[Path]) -> int:
+    """0 only when every session ran its plan; else 1, naming each and why."""
+    from trialrunner.recording.journal import read_journal
+
+    code = 0
+    for folder in sessions:
+        entries = read_journal(folder / "journal.jsonl")
+        if any(e.get("event") == "session_end" for e in entries):
+            continue
+        code = 1
+        why = [e for e in entries if e.get("event") in ("deviation", "trial_end")]
+        last = why[-1] if why else {}
+        reason = last.get("reason") or last.get("stop_reason") or "it ended early"
+        err.print(f"{folder}: did not run its plan ({reason}); continue with: "
+                  f"trialrunner resume {folder}", highlight=False, soft_wrap=True)  # fmt: skip
+    return code
+
+
+def _violations(err: Console, sessions: list[Path]) -> bool:
+    from trialrunner.campaign.check import check_session
+
+    found = False
+    for folder in sessions:
+        result = check_session(folder)
+        for v in result.violations:
+            found = True
+            err.print(f"{folder}: VIOLATION {v}", highlight=False, soft_wrap=True)
+        if result.ok:
+            err.print(f"{folder}: checks passed ({len(result.faults)} fault(s))",
+                      highlight=False, soft_wrap=True)  # fmt: skip
+    return found
 
 
 EXIT_INTERRUPTED = 130

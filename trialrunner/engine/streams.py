@@ -144,6 +144,8 @@ class Streams:
             self.peak_force_n = tared.magnitude_n
         if self._contact_start is not None and tared.magnitude_n > self._contact_peak:
             self._contact_peak = tared.magnitude_n
+        if type(self.recorder) is NullRecorder:  # nothing records it: do not build it
+            return
         f, tq = s.force, s.torque
         g, h = tared.force, tared.torque
         if math.isfinite(tared.magnitude_n + h[0] + h[1] + h[2]):
@@ -178,6 +180,8 @@ class Streams:
                 distance = self.model.distance_m(delta_c)
                 self._track_contact(frame.t, distance)
         live.delta_c, live.distance_m = delta_c, distance
+        if type(self.recorder) is NullRecorder:  # nothing records it: do not build it
+            return
         if base_value is None:  # unknown values are left out, not written as null
             self.write("/capacitance", frame.t, {"raw_counts": frame.raw_counts})
             return

@@ -44,7 +44,7 @@ from trialrunner.safety.monitor import SafetyMonitor
 from trialrunner.session.assembly import Runtime
 from trialrunner.session.session import Acknowledge
 from trialrunner.sim.devices import SimContext
-from trialrunner.sim.faults import WATCHDOG_S, Fault, FaultPlan
+from trialrunner.sim.faults import WATCHDOG_S, Fault, FaultPlan, SIM_WATCHDOG_S
 from trialrunner.sim.probe import PROBE, Probe
 from trialrunner.sim.world import SimWorld
 from trialrunner.types import SafetyStop, StopReason
@@ -89,11 +89,12 @@ class SimHalter(Halter):
 class SimWatchdog:
     """The watchdog thread's checks as session-clock events every ``period_s``."""
 
-    def __init__(self, clock: SimClock, monitor: SafetyMonitor, period_s: float = WATCHDOG_S):
+    def __init__(self, clock: SimClock, monitor: SafetyMonitor, period_s: float = SIM_WATCHDOG_S):
         self.clock, self.monitor, self.period_s = clock, monitor, period_s
         self.checks = 0
         self._on = True
-        clock.schedule(clock.now() + period_s, self._event)
+        # between the engine's ticks (which check the sensors too): 5 ms after each
+        clock.schedule(clock.now() + WATCHDOG_S, self._event)
 
     def _event(self, t: float) -> None:
         if not self._on:
@@ -197,7 +198,9 @@ class FaultInjector:
     @property
     def store_class(self) -> type[SessionStore]:
         """The store class for ``create_store`` (recorders and journal that can fail)."""
-        windows, journal_only = self._windows, self.journal_only
+        failing = any(f.command in ("recorder", "disk-full") for f in self.faults)
+        windows = self._windows if failing else None
+        journal_only = self.journal_only
 
         class _Store(FaultStore):
             pass

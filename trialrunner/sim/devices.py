@@ -486,13 +486,18 @@ class SimRobot(RobotAdapter):
         state = self.state_time()
         age = 0.0 if state is None else round(t - state, 6)
         if "drop" in fx.on:
-            self._tell("cmd", target, ok=False, state_age_s=age, error="link dropped")
+            if probe is not None:
+                probe.command(age, ok=False, error="link dropped")
             raise RobotConnectionError(f"{self.name}: connection lost (injected link drop)")
         if "fault" in fx.on:
-            self._tell("cmd", target, ok=False, state_age_s=age, error="robot fault")
+            if probe is not None:
+                probe.command(age, ok=False, error="robot fault")
             raise RobotFault(f"{self.name}: protective stop (injected robot fault)")
         if probe is not None:  # sent now; a blocked call delivers it when it returns
-            self._tell("cmd", target, ok=True, state_age_s=age, ignored="ignore" in fx.on)
+            if "ignore" in fx.on:
+                probe.command(age, ignored=True)
+            else:
+                probe.command(age)
         block = fx.window("block")
         if block is not None and isinstance(self.clock, SimClock):
             self.clock.sleep_until(block)  # the call returns when the block ends
@@ -502,10 +507,8 @@ class SimRobot(RobotAdapter):
         x, y, z = target.position
         self.world.command(t, x, y, z)
 
-    def _tell(self, ev: str, target: Pose | None = None, **fields: object) -> None:
+    def _tell(self, ev: str, **fields: object) -> None:
         if self._probe is not None:
-            if target is not None:
-                fields["pos"] = [round(v, 6) for v in target.position]
             self._probe.event(ev, **fields)
 
     def _halt(self) -> None:

@@ -32,7 +32,11 @@ from trialrunner.emulators.faults import BY_DEVICE, parse_timed
 DEVICES = ("touchboard", "ati-rdt", "rosbridge", "session")
 ROLE = {"touchboard": "capacitive", "ati-rdt": "force_torque", "rosbridge": "robot"}
 TICK_S = 0.01  # the engine's tick (log rate 100 Hz): a check on the loop takes up to one
-WATCHDOG_S = 0.005  # the watchdog's period (``safety/watchdog.py``), kept on the sim clock
+WATCHDOG_S = 0.005  # the watchdog thread's period (``safety/watchdog.py``)
+# On the simulated clock its checks run every 10 ms, 5 ms after each engine tick (the
+# tick checks the sensors itself): the same 5 ms spacing of checks for the sensors,
+# 10 ms for the robot's state, the loop's liveness and a hanging halt.
+SIM_WATCHDOG_S = 0.01
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,7 +84,11 @@ def _usage(device: str, command: str, own: str) -> str:
     """The emulator's usage text where the emulator has the command: one language."""
     emulator = {"ati-rdt": "ati-rdt", "touchboard": "touchboard", "rosbridge": "rosbridge"}
     table = BY_DEVICE.get(emulator.get(device, ""), {})
-    return table[command][0] if command in table else own
+    if command not in table:
+        return own
+    theirs = table[command][0]
+    # the simulated one may take more (garbage over several frames): then its own words
+    return own if len(own.split()) > len(theirs.split("  ")[0].split()) else theirs
 
 
 def _k(
@@ -123,15 +131,11 @@ def _tick(lim: Limits) -> float:
 
 
 def _state(lim: Limits) -> float:
-    return lim.stale_robot_state_s + WATCHDOG_S + TICK_S
+    return lim.stale_robot_state_s + SIM_WATCHDOG_S + TICK_S
 
 
 def _overrun(lim: Limits) -> float:
-    return lim.control_overrun_s + WATCHDOG_S + TICK_S
-
-
-def _halt_timeout(lim: Limits) -> float:
-    return lim.halt_timeout_s + WATCHDOG_S
+    return lim.control_overrun_s + SIM_WATCHDOG_S + TICK_S
 
 
 def _none(lim: Limits) -> float | None:

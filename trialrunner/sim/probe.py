@@ -10,7 +10,8 @@ to do.
 
 One JSON object per line, ``{"seq", "t_ns", "ev", ...}``: ``seq`` orders events of
 the same instant (the simulated clock has many), ``t_ns`` is session-clock time as
-the journal has it. Lines are buffered and written at each stop, at each
+the journal has it. Accepted commands with nothing else between them are one
+``cmds`` line (``t_ns`` of the first, ``last_ns``, ``n``, the oldest ``state_age_s``). Lines are buffered and written at each stop, at each
 acknowledgement and when the session ends; a fault that kills the process writes
 them first (the probe is the test's instrument, not part of what is tested).
 """
@@ -32,6 +33,7 @@ class Probe:
         self.seq = seq
         self._lines: list[str] = []
         self._file: IO[str] | None = None
+        self._run: dict[str, Any] | None = None  # consecutive accepted commands
         self.events: list[dict[str, Any]] = []  # kept in memory too (tests, dry-run --check)
         if path is not None:
             self.attach(path)
@@ -45,12 +47,41 @@ class Probe:
         self._file = open(path, "a", encoding="utf-8")  # noqa: SIM115 - closed by close()
 
     def event(self, ev: str, **fields: Any) -> None:
+        if self._run is not None:
+            self._end_run()
+        self._add({"t_ns": self.clock.to_ns(self.clock.now()), "ev": ev, **fields})
+
+    def command(self, state_age_s: float, *, ok: bool = True, **fields: Any) -> None:
+        """A command the arm received. Consecutive accepted ones (nothing else between)
+        are kept as one ``cmds`` run: its first and last time, count and the oldest
+        robot state any of them was sent on (a session has ~10⁴ commands)."""
+        if not ok or fields:
+            self.event("cmd", ok=ok, state_age_s=state_age_s, **fields)
+            return
+        t_ns = self.clock.to_ns(self.clock.now())
+        run = self._run
+        if run is None:
+            self._run = {"t_ns": t_ns, "ev": "cmds", "last_ns": t_ns, "n": 1,
+                         "state_age_s": state_age_s}  # fmt: skip
+            return
+        run["last_ns"] = t_ns
+        run["n"] += 1
+        if state_age_s > run["state_age_s"]:
+            run["state_age_s"] = state_age_s
+
+    def _end_run(self) -> None:
+        run, self._run = self._run, None
+        if run is not None:
+            self._add(run)
+
+    def _add(self, entry: dict[str, Any]) -> None:
         self.seq += 1
-        entry = {"seq": self.seq, "t_ns": self.clock.to_ns(self.clock.now()), "ev": ev, **fields}
+        entry = {"seq": self.seq, **entry}
         self.events.append(entry)
         self._lines.append(json.dumps(entry, allow_nan=False, default=str))
 
     def flush(self) -> None:
+        self._end_run()
         if self._file is not None and self._lines:
             self._file.write("\n".join(self._lines) + "\n")
             self._file.flush()
