@@ -223,7 +223,9 @@ def _check_fault(
         if used is None:
             return res
         start_ns = int(used["t_ns"])
-    if not kind.reasons and kind.name != "session kill":  # Ctrl-C: the arm halted on the way out
+    if kind.name == "session kill":  # nothing halts a killed process: the resume is checked
+        return res
+    if not kind.reasons and kind.name != "touchboard spike":  # Ctrl-C: halted on the way out
         run = _this_run(after)
         halt = next((e for e in run if e["ev"] == "halt" and e.get("ok")), None)
         if halt is not None:
@@ -232,9 +234,11 @@ def _check_fault(
         return res
     stop = next((e for e in after if e["ev"] == "stop"), None)
     if stop is not None:
-        res.halted = True
-        res.first_reason = stop["reason"]
-        res.delay_s = round(max(0.0, _s(int(stop["t_ns"]) - start_ns)), 6)
+        delay = round(max(0.0, _s(int(stop["t_ns"]) - start_ns)), 6)
+        w = res.window_s
+        # halted by it: one of the kind's detectors, or any stop within its window
+        if stop["reason"] in kind.reasons or (w is not None and delay <= w + TOL_S):
+            res.halted, res.first_reason, res.delay_s = True, stop["reason"], delay
     if kind.name in HALT_FAULTS:
         _check_halt_fault(text, after, off_ns, out)
         return res
@@ -245,6 +249,13 @@ def _check_fault(
         out.violations.append(Violation(
             "late", f"{text}: first stop ({res.first_reason}) {res.delay_s:.3f} s after the "
             f"onset, window {w:.3f} s"))  # fmt: skip
+    if stop is not None and not res.halted:
+        delay = _s(int(stop["t_ns"]) - start_ns)
+        lasted = off_ns is None or off_ns - start_ns > (w + TOL_S) * 1e9
+        if lasted:
+            out.violations.append(Violation(
+                "late", f"{text}: first stop ({stop['reason']}) {delay:.3f} s after the onset, "
+                f"window {w:.3f} s"))  # fmt: skip
     deadline = start_ns + round((w + TOL_S) * 1e9)
     stop_ns = int(stop["t_ns"]) if stop is not None else None
     for e in after:

@@ -12,6 +12,7 @@ manifest (``sim_faults``) and what the rig did is in the folder's probe file.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +78,19 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
     ctx = SimContext(clock, world) if faults is None else faults.context(world)
     # Devices first: a rig that cannot open leaves no session folder behind.
     outcomes = GroundTruthOutcomes()  # in the protocol's words: planned into each trial
+    try:
+        return _run(job, loaded, rig, participant, plan, clock, scene, outcomes, ctx, faults,
+                    announce)  # fmt: skip
+    finally:
+        if faults is not None:
+            faults.close()  # after the devices closed: the probe hears the last halt
+
+
+def _run(
+    job: DryRunJob, loaded: Any, rig: Any, participant: Any, plan: Any, clock: SimClock,
+    scene: SimScene, outcomes: GroundTruthOutcomes, ctx: SimContext,
+    faults: FaultInjector | None, announce: Callable[[str], None] | None,
+) -> Path:  # fmt: skip
     with (
         build_runtime(loaded, rig, clock, scene, outcomes, ctx) as rt,
         open_live(
@@ -110,11 +124,7 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
             number = {"session": plan.session} if plan.v2 else {}
             session.journal("session_start", participant=participant.id, seed=plan.seed,
                             dry_run=True, **number)  # fmt: skip
-            try:
-                session.run()
-            finally:
-                if faults is not None:
-                    faults.close()
+            session.run()
     return store.dir
 
 
@@ -140,10 +150,13 @@ def resume_dry_run(
     outcomes = GroundTruthOutcomes()
     source = f"{r.loaded.protocol.study.id}.{r.participant.id}"
     with (
+        contextlib.ExitStack() as stack,
         r.store,
         build_runtime(r.loaded, r.rig, clock, scene, outcomes, ctx) as rt,
         open_live(live, rt, source, pace, announce) as outputs,
     ):
+        if faults is not None:
+            stack.callback(faults.close)  # after the devices closed: it hears the last halt
         r.commit()  # a dry run has no operator to confirm
         acknowledge = simulated_operator
         if faults is not None:
@@ -154,9 +167,5 @@ def resume_dry_run(
         session = rt.session(r.store, r.plan, r.participant, meta,
                              acknowledge=acknowledge, taps=outputs.taps)  # fmt: skip
         conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
-        try:
-            session.run(r.state)
-        finally:
-            if faults is not None:
-                faults.close()
+        session.run(r.state)
     return r.store.dir

@@ -60,13 +60,14 @@ class Runtime:
         which = _faulted(stop.reason)
         if which is None:
             return 0.0
-        device: Any = self.force_torque if which == "ft" else self.capacitive
+        device: Any = {"ft": self.force_torque, "capacitance": self.capacitive,
+                       "robot": self.robot}[which]  # fmt: skip
         clock, monitor, wd = self.clock, self.monitor, self.watchdogs
         started = clock.now()
         good_since: float | None = None
         silent_since: float | None = None
         while (now := clock.now()) - started < wd.device_wait_s:
-            if monitor.fresh(which, now):
+            if self._robot_fresh(now) if which == "robot" else monitor.fresh(which, now):
                 good_since = now if good_since is None else good_since
                 silent_since = None
                 if now - good_since >= wd.device_recovery_s:
@@ -74,11 +75,21 @@ class Runtime:
             else:
                 good_since = None
                 silent_since = now if silent_since is None else silent_since
-                if now - silent_since >= REOPEN_AFTER_S:
-                    _reopen(device)
+                if now - silent_since >= REOPEN_AFTER_S and which != "robot":
+                    _reopen(device)  # (the robot's adapter reconnects on its own)
                     silent_since = clock.now()
             clock.sleep_until(now + RECOVERY_POLL_S)
         return None
+
+    def _robot_fresh(self, now: float) -> bool:
+        """The robot answers and its state is fresh (a lost link or a silent state
+        topic is not over until then: found by a fault campaign, issue 24)."""
+        try:
+            self.robot.pose()
+        except Exception:
+            return False
+        stamped = self.robot.state_time()
+        return stamped is None or now - stamped <= self.watchdogs.stale_robot_state_s
 
     def session(
         self,
@@ -121,6 +132,8 @@ _CAP_FAULTS = {
 
 
 def _faulted(reason: StopReason) -> str | None:
+    if reason is StopReason.ROBOT_CONNECTION:
+        return "robot"
     if reason in _FT_FAULTS:
         return "ft"
     if reason in _CAP_FAULTS:

@@ -263,7 +263,8 @@ def parse_fault(item: str) -> Fault:
         known = ", ".join(k.command for k in KINDS.values() if k.device == device)
         raise ValueError(f"{device} has no simulated fault {words[0]!r}; one of: {known}")
     args = _parse_args(kind, words[1:])
-    text = " ".join([f"{t:g}", device, kind.command, *(f"{a:g}" for a in args)])
+    shown = [str(a) if isinstance(a, int) else f"{a:g}" for a in args]
+    text = " ".join([f"{t:g}", device, kind.command, *shown])
     return Fault(t, kind, args, text)
 
 
