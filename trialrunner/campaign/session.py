@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -66,6 +67,8 @@ def _run_forked(spec: SessionSpec) -> int:
     pid = os.fork()
     if pid == 0:  # the child: run, and leave without running the parent's cleanup
         code = 1
+        # Ctrl-C as at a terminal (a background job starts with SIGINT ignored)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
             code = _run(spec)
         finally:
