@@ -45,14 +45,18 @@ def main() -> None:
                             ray="local" if args.ray else None)  # fmt: skip
         wall = time.perf_counter() - t0
     cpu1 = os.times()
-    child_cpu = (cpu1.children_user + cpu1.children_system) - (cpu0.children_user + cpu0.children_system)
+    child_cpu = (cpu1.children_user + cpu1.children_system) - (
+        cpu0.children_user + cpu0.children_system
+    )
     result = {
         "sessions": len(rows),
         "workers": args.workers,
         "executor": "ray local" if args.ray else "local processes",
         "wall_s": round(wall, 1),
         "sessions_per_min": round(60 * len(rows) / wall, 1),
-        "cpu_s_per_session": round(sum(float(r.get("cpu_s", 0)) for r in rows) / max(len(rows), 1), 3),
+        "cpu_s_per_session": round(
+            sum(float(r.get("cpu_s", 0)) for r in rows) / max(len(rows), 1), 3
+        ),
         "worker_cpu_s": round(child_cpu, 1),
         "load_before": [round(x, 2) for x in load_before],
         "load_after": [round(x, 2) for x in os.getloadavg()],

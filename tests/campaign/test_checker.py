@@ -38,8 +38,12 @@ def _journal(*middle: dict[str, Any]) -> list[dict[str, Any]]:
     ]
 
 
-def _rules(probe: list[dict[str, Any]], journal: list[dict[str, Any]] | None = None,
-           faults: list[str] | None = None, codes: list[int] | None = None) -> list[str]:  # fmt: skip
+def _rules(
+    probe: list[dict[str, Any]],
+    journal: list[dict[str, Any]] | None = None,
+    faults: list[str] | None = None,
+    codes: list[int] | None = None,
+) -> list[str]:
     manifest = {**PLAN, "sim_faults": faults or []}
     result = check_records("s", manifest, journal or _journal(), probe, LIM, codes or [0])
     return [v.rule for v in result.violations]
@@ -67,7 +71,8 @@ def test_a_recovery_that_returns_before_fresh_state_is_flagged() -> None:
     fault = "3 rosbridge silence 2"
     probe = [_p(1, 3.0, "fault_on", device="rosbridge", command="silence", fault=fault),
              _p(2, 3.5, "halt", ok=True), _p(3, 3.5, "stop", reason="robot_connection"),
-             _p(4, 5.0, "fault_off", device="rosbridge", command="silence", fault=fault)]  # fmt: skip
+             _p(4, 5.0, "fault_off", device="rosbridge", command="silence",
+                fault=fault)]  # fmt: skip
     early = _j(3.51, "note", kind="device_recovered", stop_reason="robot_connection",
                text="fresh data again after 0.0 s")  # fmt: skip
     assert "early_recovery" in _rules(probe, _journal(early), [fault])

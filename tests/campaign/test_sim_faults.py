@@ -37,7 +37,12 @@ def _ctx(*faults: str) -> SimContext:
 
 def test_the_spec_is_the_emulators_language_with_located_errors() -> None:
     f = parse_fault("8 touchboard disconnect 1")
-    assert (f.at_s, f.kind.name, f.args, f.duration_s()) == (8.0, "touchboard disconnect", (1.0,), 1.0)
+    assert (f.at_s, f.kind.name, f.args, f.duration_s()) == (
+        8.0,
+        "touchboard disconnect",
+        (1.0,),
+        1.0,
+    )
     assert parse_fault("3 ati-rdt status").args == (0x80000000, 1)  # the emulator's defaults
     assert parse_fault("3 ati-rdt status 0x80000000 4").text == "3 ati-rdt status 2147483648 4"
     assert parse_fault(parse_fault("3 ati-rdt status 0x80000000 4").text).args[1] == 4
@@ -108,14 +113,18 @@ def test_rdt_garbage_goes_through_the_real_decoder() -> None:
     assert refused == wire.malformed > 50  # short or long datagrams: RdtFormatError
     passed = [s for o in out for s in o]
     # no checksum: what decodes is published, most of it changed by the corruption
-    assert passed and sum(1 for s in passed if s.force != sample.force or s.status) > len(passed) / 2
+    assert (
+        passed and sum(1 for s in passed if s.force != sample.force or s.status) > len(passed) / 2
+    )
 
 
 def test_touchboard_garbage_goes_through_the_real_parser() -> None:
     wire = CapacitanceWire("k", "cap", 640)
     assert wire.send(600, 0) == [600]  # a clean frame is parsed as the board prints it
     lost = sum(1 for _ in range(100) if not wire.send(600, 24))
-    assert lost > 90 and wire.counters()["discarded_groups"] + wire.counters()["malformed_lines"] > 0
+    assert (
+        lost > 90 and wire.counters()["discarded_groups"] + wire.counters()["malformed_lines"] > 0
+    )
     for _ in range(3):  # the parser finds the next frame once the garbage stops
         got = wire.send(600, 0)
     assert got == [600]

@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.recording.journal import read_journal
-from trialrunner.sim.faults import HALT_FAULTS, KINDS, Limits, parse_fault
+from trialrunner.sim.faults import HALT_FAULTS, Limits, parse_fault
 from trialrunner.sim.probe import PROBE, read_probe
 
 TOL_S = 0.011  # one tick (the engine's 10 ms) and rounding: what "within" allows
@@ -396,8 +396,9 @@ def _check_attempts(
     for index, attempts in by_index.items():
         if sorted(attempts) != list(range(1, len(attempts) + 1)):
             out.lost_attempts += 1
-            out.violations.append(Violation(
-                "lost_attempt", f"trial {index}: attempts {sorted(attempts)} are not 1…n"))
+            out.violations.append(
+                Violation("lost_attempt", f"trial {index}: attempts {sorted(attempts)} are not 1…n")
+            )
     if out.complete:
         planned = [int(p["index"]) for p in manifest.get("plan", []) if "index" in p]
         for index in planned:
@@ -413,11 +414,14 @@ def _check_exit(journal: list[dict[str, Any]], out: SessionCheck) -> None:
         return
     last = out.exit_codes[-1]
     if out.complete and last != 0:
-        out.violations.append(Violation(
-            "exit_code", f"the session ran its plan but the last run exited {last}"))
+        out.violations.append(
+            Violation("exit_code", f"the session ran its plan but the last run exited {last}")
+        )
     if not out.complete and last == 0:
-        out.violations.append(Violation(
-            "exit_code", "the session did not run its plan but the last run exited 0"))
+        out.violations.append(
+            Violation("exit_code", "the session did not run its plan but the last run exited 0")
+        )
     if len(out.exit_codes) > 1 and not out.complete:
-        out.violations.append(Violation(
-            "not_resumed", f"resumed after exit {out.exit_codes[0]} but did not complete"))
+        out.violations.append(
+            Violation("not_resumed", f"resumed after exit {out.exit_codes[0]} but did not complete")
+        )

@@ -39,7 +39,9 @@ def _check_range(value: tuple[float, float] | None, what: str) -> tuple[float, f
 
 
 class FaultDraw(_Strict):
-    kind: str = Field(description="A simulated fault, 'DEVICE COMMAND' (dry-run --help lists them).")
+    kind: str = Field(
+        description="A simulated fault, 'DEVICE COMMAND' (dry-run --help lists them)."
+    )
     weight: float = Field(1.0, gt=0, description="Relative chance of this kind.")
     duration_s: Range | None = Field(
         None, description="Duration drawn uniformly in this range (s); kinds without one ignore it."

@@ -40,22 +40,26 @@ def table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         halted = [f for f in reached if f["halted"]]
         delays = [float(f["delay_s"]) for f in halted if f["delay_s"] is not None]
         windows = {f["window_s"] for f in checked if f["window_s"] is not None}
-        out.append({
-            "kind": kind,
-            "sessions": len(group),
-            "reached": len(reached),
-            "halted": len(halted),
-            "delay_p50_s": _pct(delays, 0.5),
-            "delay_p99_s": _pct(delays, 0.99),
-            "delay_max_s": max(delays) if delays else None,
-            "window_s": max(windows) if windows else None,
-            "commands_after_stop": sum(int(r.get("commands_after_stop", 0)) for r in group),
-            "lost_attempts": sum(int(r.get("lost_attempts", 0)) + int(r.get("duplicate_attempts", 0))
-                                 for r in group),  # fmt: skip
-            "resumed": sum(1 for r in group if r.get("resumed")),
-            "resumed_complete": sum(1 for r in group if r.get("resumed") and r.get("complete")),
-            "violations": sum(1 for r in group if r.get("violations")),
-        })  # fmt: skip
+        out.append(
+            {
+                "kind": kind,
+                "sessions": len(group),
+                "reached": len(reached),
+                "halted": len(halted),
+                "delay_p50_s": _pct(delays, 0.5),
+                "delay_p99_s": _pct(delays, 0.99),
+                "delay_max_s": max(delays) if delays else None,
+                "window_s": max(windows) if windows else None,
+                "commands_after_stop": sum(int(r.get("commands_after_stop", 0)) for r in group),
+                "lost_attempts": sum(
+                    int(r.get("lost_attempts", 0)) + int(r.get("duplicate_attempts", 0))
+                    for r in group
+                ),
+                "resumed": sum(1 for r in group if r.get("resumed")),
+                "resumed_complete": sum(1 for r in group if r.get("resumed") and r.get("complete")),
+                "violations": sum(1 for r in group if r.get("violations")),
+            }
+        )
     return out
 
 
@@ -68,9 +72,11 @@ def _f(v: float | None) -> str:
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
-    head = ("| fault kind | sessions | reached | halted | delay p50 / p99 / max (s) | window (s) "
-            "| commands after stop | lost attempts | resumed (completed) | sessions with "
-            "violations |\n| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |")  # fmt: skip
+    head = (
+        "| fault kind | sessions | reached | halted | delay p50 / p99 / max (s) | window (s) "
+        "| commands after stop | lost attempts | resumed (completed) | sessions with "
+        "violations |\n| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: |"
+    )
     lines = [head]
     for t in table(rows):
         lines.append(

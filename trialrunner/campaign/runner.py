@@ -88,7 +88,9 @@ def run_local(specs: Sequence[SessionSpec], limits: Limits, workers: int) -> Ite
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def run_ray(specs: Sequence[SessionSpec], limits: Limits, address: str, cpus: int) -> Iterator[Outcome]:
+def run_ray(
+    specs: Sequence[SessionSpec], limits: Limits, address: str, cpus: int
+) -> Iterator[Outcome]:
     try:
         import ray
     except ImportError:

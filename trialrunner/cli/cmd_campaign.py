@@ -36,7 +36,7 @@ def register(sub: Any) -> None:
     p.add_argument("campaign", type=Path, help="campaign file (format trialrunner.campaign/1; "
                    "docs/safety.md, docs/campaign.schema.json)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True,
-                   help="output folder (results.jsonl, the sessions); reused to resume")  # fmt: skip
+                   help="output folder (results.jsonl, the sessions); again: resume")  # fmt: skip
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                    help="local processes, one session each (default: one per core); with "
                    "--ray local, the CPUs of the local Ray instance")  # fmt: skip
@@ -44,8 +44,12 @@ def register(sub: Any) -> None:
                    help="run the sessions as Ray tasks: 'local' (the default when given "
                    "without a value) starts a local Ray instance; an address joins that "
                    "cluster (its nodes need trialrunner and a shared --out)")  # fmt: skip
-    p.add_argument("--sessions", type=int, metavar="N",
-                   help="run only the first N sessions of the file (a smaller campaign)")
+    p.add_argument(
+        "--sessions",
+        type=int,
+        metavar="N",
+        help="run only the first N sessions of the file (a smaller campaign)",
+    )
     p.add_argument("--json", action="store_true", help="print the table and violations as JSON")
     p.set_defaults(func=run)
 
@@ -76,9 +80,10 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     found = violations(rows)
     if args.json:
+        listed = [{"session": r["number"], "violation": v, "repro": r.get("repro")}
+                  for r, v in found]  # fmt: skip
         print(json.dumps({"sessions": len(rows), "wall_s": round(wall, 1), "table": table(rows),
-                          "violations": [{"session": r["number"], "violation": v,
-                                          "repro": r.get("repro")} for r, v in found]}))  # fmt: skip
+                          "violations": listed}))  # fmt: skip
     else:
         sys.stderr.write("\n")
         print(markdown(rows))

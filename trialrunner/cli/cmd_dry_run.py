@@ -68,7 +68,7 @@ def register(sub: Any) -> None:
     live = p.add_argument_group("live outputs (one participant, with --pace)")
     add_arguments(live)
     p.set_defaults(func=run)
-    p.more_help = _fault_help  # type: ignore[attr-defined]
+    p.more_help = _fault_help
 
 
 def _fault_help() -> str:

@@ -30,7 +30,7 @@ from trialrunner.session.answers import SimulatedAnswers
 from trialrunner.session.assembly import build_runtime, create_store, file_metadata
 from trialrunner.session.conductor import conduct
 from trialrunner.session.resume import Resumable
-from trialrunner.session.session import simulated_operator
+from trialrunner.session.session import Acknowledge, simulated_operator
 from trialrunner.sim.constants import DEFAULT, SimConstants
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.faults import parse_faults
@@ -111,7 +111,7 @@ def _run(
             job.out, loaded, rig, participant, plan, dry_run=True, extra=extra,
             store_class=store_class,
         ) as store:  # fmt: skip
-            acknowledge = simulated_operator
+            acknowledge: Acknowledge = simulated_operator
             if faults is not None:
                 faults.attach_store(store)
                 acknowledge = faults.acknowledge(simulated_operator)
@@ -158,7 +158,7 @@ def resume_dry_run(
         if faults is not None:
             stack.callback(faults.close)  # after the devices closed: it hears the last halt
         r.commit()  # a dry run has no operator to confirm
-        acknowledge = simulated_operator
+        acknowledge: Acknowledge = simulated_operator
         if faults is not None:
             faults.attach_runtime(rt)
             faults.attach_store(r.store)

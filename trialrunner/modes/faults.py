@@ -44,7 +44,7 @@ from trialrunner.safety.monitor import SafetyMonitor
 from trialrunner.session.assembly import Runtime
 from trialrunner.session.session import Acknowledge
 from trialrunner.sim.devices import SimContext
-from trialrunner.sim.faults import WATCHDOG_S, Fault, FaultPlan, SIM_WATCHDOG_S
+from trialrunner.sim.faults import SIM_WATCHDOG_S, WATCHDOG_S, Fault, FaultPlan
 from trialrunner.sim.probe import PROBE, Probe
 from trialrunner.sim.world import SimWorld
 from trialrunner.types import SafetyStop, StopReason
@@ -59,7 +59,12 @@ class SimHalter(Halter):
     asked while one is in progress is covered by it (as the halter thread coalesces)."""
 
     def __init__(
-        self, robot: RobotAdapter, retries: int, on_failed: HaltFailed, clock: Clock, timeout_s: float
+        self,
+        robot: RobotAdapter,
+        retries: int,
+        on_failed: HaltFailed,
+        clock: Clock,
+        timeout_s: float,
     ) -> None:
         super().__init__(robot, retries, on_failed)
         self.clock = clock
@@ -178,7 +183,9 @@ class FaultStore(SessionStore):
     def open_session_recorder(
         self, clock: Clock, metadata: Mapping[str, Mapping[str, str]]
     ) -> Recorder:
-        inner = NullRecorder() if self.journal_only else super().open_session_recorder(clock, metadata)
+        inner = (
+            NullRecorder() if self.journal_only else super().open_session_recorder(clock, metadata)
+        )
         return inner if self.windows is None else FaultyRecorder(inner, self.windows)
 
 

@@ -283,7 +283,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
         fx = self._fx
         if fx.next_t <= t:
             fx.update(t)
-        if fx.on or self._unplugged or self._wire is not None and self._wire.dirty:
+        if fx.on or self._unplugged or (self._wire is not None and self._wire.dirty):
             return self._faulty(t)
         counts = self.read_counts(t) if self._frozen is None else self._frozen
         self._last = counts
@@ -398,7 +398,9 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             sample = ForceSample(t, last.force, last.torque, 0, sample.sequence)
         status = fx.take("status")
         if status is not None:
-            sample = ForceSample(t, sample.force, sample.torque, int(status.arg(0)), sample.sequence)
+            sample = ForceSample(
+                t, sample.force, sample.torque, int(status.arg(0)), sample.sequence
+            )
         if fx.take("garbage") is not None:
             if self._wire is None:
                 self._wire = RdtWire(self.world.rng_key, self.name)

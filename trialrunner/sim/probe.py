@@ -11,9 +11,10 @@ to do.
 One JSON object per line, ``{"seq", "t_ns", "ev", ...}``: ``seq`` orders events of
 the same instant (the simulated clock has many), ``t_ns`` is session-clock time as
 the journal has it. Accepted commands with nothing else between them are one
-``cmds`` line (``t_ns`` of the first, ``last_ns``, ``n``, the oldest ``state_age_s``). Lines are buffered and written at each stop, at each
-acknowledgement and when the session ends; a fault that kills the process writes
-them first (the probe is the test's instrument, not part of what is tested).
+``cmds`` line (``t_ns`` of the first, ``last_ns``, ``n``, the oldest ``state_age_s``).
+Lines are buffered and written at each stop, at each acknowledgement and when the
+session ends; a fault that kills the process writes them first (the probe is the
+test's instrument, not part of what is tested).
 """
 
 from __future__ import annotations
