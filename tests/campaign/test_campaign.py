@@ -72,7 +72,8 @@ def test_a_session_whose_halt_fails_ends_resumably_and_is_not_acknowledged_by_so
     row = run_session(spec)
     assert row["exit_codes"] == [1, 0]  # ended at halt_failed; a person resumed it
     assert row["violations"] == []
-    entries = [json.loads(line) for line in (tmp_path / row["folder"] / "journal.jsonl").open()]
+    text = (tmp_path / row["folder"] / "journal.jsonl").read_text()
+    entries = [json.loads(line) for line in text.splitlines()]
     assert any(e.get("stop_reason") == "halt_failed" for e in entries)
     acks = [e for e in entries if e.get("kind") == "stop_acknowledged"]
     assert acks and all(e["stop_reason"] != "halt_failed" for e in acks)
@@ -87,3 +88,15 @@ def test_a_bad_campaign_file_is_located_and_nothing_runs(
     err = capsys.readouterr().err
     assert f"{bad}:9:" in err and "unknown fault kind 'ati-rdt melt'" in err
     assert not out.exists()
+
+
+def test_the_shipped_campaign_loads_and_its_schema_is_current(tmp_path: Path) -> None:
+    from trialrunner.campaign.model import load_campaign, write_schema
+
+    campaign = load_campaign(REPO / "campaigns/smoke-faults.yaml")
+    assert campaign.protocol.samefile(SMOKE)
+    assert campaign.sessions == 1000
+    write_schema(tmp_path / "schema.json")
+    assert (tmp_path / "schema.json").read_text() == (
+        REPO / "docs/campaign.schema.json"
+    ).read_text()
