@@ -100,3 +100,25 @@ def test_the_shipped_campaign_loads_and_its_schema_is_current(tmp_path: Path) ->
     assert (tmp_path / "schema.json").read_text() == (
         REPO / "docs/campaign.schema.json"
     ).read_text()
+
+
+def test_robot_recovery_waits_for_fresh_state_after_a_silent_state_topic(tmp_path: Path) -> None:
+    # found by the first campaign: the recovery returned at once and the next attempt
+    # started from a pose 0.52 s old (issue 22, item 4)
+    row = run_session(SessionSpec(1, 2, 7, ("40 rosbridge silence 2",), SMOKE, SIM, tmp_path))
+    assert row["violations"] == [] and row["complete"]
+    text = (tmp_path / row["folder"] / "journal.jsonl").read_text()
+    waited = [json.loads(line)["waited_s"] for line in text.splitlines()
+              if '"device_recovered"' in line]  # fmt: skip
+    assert waited and min(waited) >= 3.0  # the 1.5 s of silence left, then 2 s of fresh state
+
+
+def test_a_dry_run_that_ends_early_exits_1_and_says_how_to_resume(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "runs"
+    code = main(["dry-run", str(SMOKE), "--participant", "SIM02", "--out", str(out), "--json",
+                 "--fault", "20 touchboard disconnect 100"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "did not run its plan" in err and "trialrunner resume" in err
