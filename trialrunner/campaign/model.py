@@ -111,8 +111,9 @@ def load_campaign(path: Path) -> Campaign:
             line, col = doc.locate((name,))
             raise InputError([Problem(file, line, col, name, f"no such file: {target}")])
     return campaign.model_copy(
-        update={"protocol": base / campaign.protocol, "rig": base / campaign.rig}
-    )
+        update={"protocol": (base / campaign.protocol).resolve(),
+                "rig": (base / campaign.rig).resolve()}
+    )  # fmt: skip
 
 
 def write_schema(path: Path) -> None:

@@ -36,7 +36,8 @@ def register(sub: Any) -> None:
     p.add_argument("campaign", type=Path, help="campaign file (format trialrunner.campaign/1; "
                    "docs/safety.md, docs/campaign.schema.json)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True,
-                   help="output folder (results.jsonl, the sessions); again: resume")  # fmt: skip
+                   help="output folder (results.jsonl, the sessions); the same --out "
+                   "again resumes the campaign")  # fmt: skip
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                    help="local processes, one session each (default: one per core); with "
                    "--ray local, the CPUs of the local Ray instance")  # fmt: skip
