@@ -29,7 +29,7 @@ DEFAULT_DURATION: dict[str, tuple[float, float]] = {
     "rosbridge refuse": (0.5, 3.0), "rosbridge hang": (0.3, 2.0),
     "session recorder": (0.05, 1.0), "session disk-full": (0.05, 1.0),
 }  # fmt: skip
-DEFAULT_MAGNITUDE = {"ati-rdt spike": (12.0, 200.0), "touchboard spike": (20.0, 300.0)}
+DEFAULT_MAGNITUDE = {"ati-rdt spike": (20.0, 200.0), "touchboard spike": (20.0, 300.0)}
 RATE_HZ = 100.0  # counted faults (samples) are drawn as durations at the sim rig's rate
 
 
