@@ -243,7 +243,7 @@ class SafetyMonitor:
     def set_liveness_clock(self, now: Callable[[], float]) -> None:
         """What ``heartbeat`` and ``check_liveness(now_mono)`` measure the loop's
         silence on: real time by default; the session clock where the simulated rig's
-        watchdog calls ``check_liveness`` on the simulated clock (``sim/injector.py``)."""
+        watchdog calls ``check_liveness`` on the simulated clock (``modes/faults.py``)."""
         self._liveness_clock = now
 
     def idle(self) -> None:
