@@ -14,7 +14,7 @@ Every fault is injected where the real one happens: in the simulated device's da
 in ``drivers/*_wire.py``), in the robot adapter's calls (a rejected command, a lost
 link, a halt that raises or hangs), in the recorder or the journal (a failing
 recorder, a full disk), or at the process (SIGKILL, SIGINT). The session, engine,
-safety monitor and recorder are the ones a live session runs; ``injector.py`` adds
+safety monitor and recorder are the ones a live session runs; ``modes/faults.py`` adds
 what the wall clock has and the simulated clock lacks (the watchdog thread's checks,
 a halter whose timeout runs on the session clock).
 
