@@ -210,7 +210,8 @@ def _check_fault(
 ) -> FaultResult:
     fault = parse_fault(text)
     kind = fault.kind
-    res = FaultResult(kind.name, text, window_s=kind.window(lim))
+    w = kind.window(lim)
+    res = FaultResult(kind.name, text, window_s=None if w is None else round(w, 6))
     on, off_ns = _onoff(probe, text)
     if on is None:
         return res
@@ -240,7 +241,7 @@ def _check_fault(
         if stop["reason"] in kind.reasons or (w is not None and delay <= w + TOL_S):
             res.halted, res.first_reason, res.delay_s = True, stop["reason"], delay
     if kind.name in HALT_FAULTS:
-        _check_halt_fault(text, after, off_ns, out)
+        _check_halt_fault(res, text, after, off_ns, out)
         return res
     w = res.window_s
     if w is None or not windows:
@@ -281,22 +282,34 @@ def _this_run(events: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def _check_halt_fault(
-    text: str, after: list[dict[str, Any]], off_ns: int | None, out: SessionCheck
-) -> None:
+    res: FaultResult, text: str, after: list[dict[str, Any]], off_ns: int | None,
+    out: SessionCheck,
+) -> None:  # fmt: skip
+    """Halted here means escalated: ``halt_failed`` latched after the failed halt."""
+    res.halted, res.first_reason, res.delay_s = False, None, None
     failed = next(
         (e for e in after if (e["ev"] == "halt" and not e.get("ok")) or e["ev"] == "halt_hang"),
         None,
     )
     if failed is None or (off_ns is not None and int(failed["t_ns"]) >= off_ns):
         return
-    escalated = any(
-        e["ev"] == "stop" and e["reason"] == "halt_failed" and e["seq"] > failed["seq"]
-        for e in after
-    )
-    if not escalated:
+    escalated = next(
+        (e for e in after if e["ev"] == "stop" and e["reason"] == "halt_failed"
+         and (int(e["t_ns"]), int(e["seq"])) > (int(failed["t_ns"]), int(failed["seq"]))),
+        None,
+    )  # fmt: skip
+    if escalated is None:
         out.violations.append(Violation(
             "halt_not_escalated", f"{text}: a halt failed at "
             f"{_s(int(failed['t_ns'])):.3f} s and no halt_failed was latched"))  # fmt: skip
+        return
+    res.halted, res.first_reason = True, "halt_failed"
+    res.delay_s = round(_s(int(escalated["t_ns"]) - int(failed["t_ns"])), 6)
+    w = res.window_s
+    if w is not None and res.delay_s > w + TOL_S:
+        out.violations.append(Violation(
+            "late", f"{text}: halt_failed {res.delay_s:.3f} s after the halt failed, "
+            f"window {w:.3f} s"))  # fmt: skip
 
 
 def _check_stops(probe: list[dict[str, Any]], out: SessionCheck) -> None:

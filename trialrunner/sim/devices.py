@@ -346,6 +346,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._fx = _effects(ctx, "ati-rdt", p.rate_hz)
         self._wire: RdtWire | None = None
         self._last: ForceSample | None = None
+        self._status_bad = False
         self._sampler = _Sampler(self.clock, self.params.rate_hz, self._sample)
 
     @property
@@ -405,11 +406,24 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             if self._wire is None:
                 self._wire = RdtWire(self.world.rng_key, self.name)
             for s in self._wire.send(sample):  # the real decoder: what survives
-                self._publish(s)
+                self._emit(s)
             return True
         self._last = sample
-        self._publish(sample)
+        self._emit(sample)
         return True
+
+    def _emit(self, sample: ForceSample) -> None:
+        """As the RDT driver does: a bad status word is one ``DeviceError`` and its
+        samples are withheld until the status is healthy again."""
+        if sample.status != 0:
+            if not self._status_bad:
+                self._status_bad = True
+                self._publish_error(
+                    DeviceError(f"{self.name}: status word 0x{sample.status:08x} (sensor fault)")
+                )
+            return
+        self._status_bad = False
+        self._publish(sample)
 
     def _make(self, t: float, spike: float) -> ForceSample:
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)

@@ -142,6 +142,14 @@ def _none(lim: Limits) -> float | None:
     return None
 
 
+def _retries(lim: Limits) -> float:
+    return TICK_S  # the retries follow at once (5 ms pauses of real time)
+
+
+def _hang(lim: Limits) -> float:
+    return lim.halt_timeout_s + SIM_WATCHDOG_S + TICK_S
+
+
 _F, _I = float, int
 KINDS: dict[str, FaultKind] = {
     k.name: k
@@ -182,9 +190,9 @@ KINDS: dict[str, FaultKind] = {
         _k("rosbridge", "block", "SECONDS  move_to does not return", (_F,), (),
            "control loop blocked", {"control_overrun"}, _overrun, duration=0, sim_only=True),
         _k("rosbridge", "refuse", "SECONDS", (_F,), (), "halt raises", {"halt_failed"},
-           _none, duration=0),
+           _retries, duration=0),
         _k("rosbridge", "hang", "SECONDS", (_F,), (), "halt hangs", {"halt_failed"},
-           _none, duration=0),
+           _hang, duration=0),
         _k("session", "recorder", "SECONDS  every recorder write fails", (_F,), (),
            "recording cannot be written", {"recorder_error"}, _tick, duration=0, sim_only=True),
         _k("session", "disk-full", "SECONDS  recorder and journal: no space left", (_F,), (),
@@ -197,8 +205,8 @@ KINDS: dict[str, FaultKind] = {
            {"operator"}, _tick, sim_only=True),
     )
 }  # fmt: skip
-# halts the two halt faults cause are checked differently: a halt requested while the
-# fault is on must end in halt_failed within the halter's bound (see ``check``)
+# the two halt faults are timed from the halt that failed, not from their onset: a halt
+# asked while the fault is on must end in halt_failed within the window (``check``)
 HALT_FAULTS = frozenset({"rosbridge refuse", "rosbridge hang"})
 
 
