@@ -98,10 +98,14 @@ def test_status_word_and_spike_are_counted_in_samples() -> None:
     ctx = _ctx("0.2 ati-rdt status 0x80000000 3", "0.5 ati-rdt spike 50 2")
     ft = SimForceTorqueSensor("ft", {"rate_hz": 100}, ctx)
     got = _collect(ft)
+    errors: list[BaseException] = []
+    ft.subscribe_errors(errors.append)
     with ft:
         ctx.clock.sleep_until(1.0)  # type: ignore[union-attr]
     samples = [s for s in got if isinstance(s, ForceSample)]
-    assert [s.status for s in samples].count(0x80000000) == 3
+    # as the RDT driver: one error for the bad status, its samples withheld
+    assert len(errors) == 1 and "status word 0x80000000" in str(errors[0])
+    assert not [s for s in samples if 0.2 <= s.t < 0.23] and len(samples) == 97
     assert sum(1 for s in samples if s.force[2] > 40) == 2
 
 

@@ -10,6 +10,7 @@ campaign file it ran; a different campaign into the same folder is refused.
 from __future__ import annotations
 
 import json
+import logging
 import shutil
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -20,9 +21,10 @@ from trialrunner.campaign.check import limits_from
 from trialrunner.campaign.draw import SessionSpec, draw_session
 from trialrunner.campaign.model import Campaign
 from trialrunner.campaign.session import run_session
-from trialrunner.errors import InputError
+from trialrunner.errors import InputError, SessionError
 from trialrunner.sim.faults import Limits
 
+log = logging.getLogger(__name__)
 RESULTS = "results.jsonl"
 COPY = "campaign.yaml"
 
@@ -106,6 +108,7 @@ def run_ray(
             except (ConnectionError, ValueError, RuntimeError) as exc:
                 raise InputError(f"--ray {address}: cannot join the cluster: {exc}") from None
     pending: dict[Any, SessionSpec] = {}
+    lost: list[int] = []
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_task)
         pending = {remote.remote(s, limits): s for s in specs}
@@ -115,15 +118,19 @@ def run_ray(
                 spec = pending.pop(ref)
                 try:
                     yield spec, ray.get(ref)
-                except ray.exceptions.RayError as exc:
-                    yield spec, {"number": spec.number, "faults": list(spec.faults),
-                                 "repro": spec.repro(), "error": repr(exc),
-                                 "violations": [f"crash: {exc!r}"]}  # fmt: skip
+                except ray.exceptions.RayError as exc:  # Ray's failure, not the session's:
+                    log.warning("session %d not run: %r", spec.number, exc)  # run it again
+                    lost.append(spec.number)
     finally:
         for ref in pending:
             ray.cancel(ref)
         if started:
             ray.shutdown()
+    if lost:
+        raise SessionError(
+            f"Ray lost {len(lost)} session(s) (e.g. {lost[0]}); the others are kept: run the "
+            "same command again to run the rest"
+        )
 
 
 def run_campaign(
