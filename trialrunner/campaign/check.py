@@ -177,7 +177,21 @@ def check_records(
     _check_stale_commands(probe, lim, out)
     _check_attempts(manifest, journal, out)
     _check_exit(journal, out)
+    _check_process_faults(out)
     return out
+
+
+def _check_process_faults(out: SessionCheck) -> None:
+    """A kill or a Ctrl-C that reached the session ended its first run so."""
+    expected = {"session kill": -9, "session interrupt": 130}
+    for f in out.faults:
+        code = expected.get(f.kind)
+        if code is not None and f.reached and out.exit_codes and out.exit_codes[0] != code:
+            out.violations.append(
+                Violation(
+                    "exit_code", f"{f.text}: the first run exited {out.exit_codes[0]}, not {code}"
+                )
+            )
 
 
 def _expand(probe: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -67,8 +67,10 @@ def _run_forked(spec: SessionSpec) -> int:
     pid = os.fork()
     if pid == 0:  # the child: run, and leave without running the parent's cleanup
         code = 1
-        # Ctrl-C as at a terminal (a background job starts with SIGINT ignored)
+        # Ctrl-C as at a terminal (a background job starts with SIGINT ignored, a Ray
+        # worker with it blocked)
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         try:
             code = _run(spec)
         finally:
