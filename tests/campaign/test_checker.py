@@ -118,3 +118,10 @@ def test_lost_and_duplicated_attempts_and_the_exit_code() -> None:
     unfinished = [e for e in _journal() if e["event"] != "session_end"]
     assert _rules([], unfinished, codes=[0]) == ["exit_code"]
     assert _rules([], unfinished, codes=[-9, 1]) == ["not_resumed"]  # killed, resume failed
+
+
+def test_a_kill_or_ctrl_c_that_did_not_end_the_run_is_flagged() -> None:
+    fault = "3 session interrupt"
+    probe = [_p(1, 3.0, "fault_on", device="session", command="interrupt", fault=fault)]
+    assert _rules(probe, faults=[fault], codes=[130, 0]) == []
+    assert _rules(probe, faults=[fault], codes=[0]) == ["exit_code"]  # the SIGINT was lost
