@@ -20,7 +20,8 @@ Rules:
 - ``software_ack_of_halt_failed``: ``halt_failed`` is never acknowledged by
   software (only by a person who used the hardware stop: ``by: operator``).
 - ``early_recovery``: a device recovered (journal ``device_recovered``) no sooner
-  than ``device_recovery_s`` of fresh data after its fault ended.
+  than ``device_recovery_s`` of fresh data after its fault ended (less the device's
+  stale bound: "fresh" allows gaps that short).
 - ``stale_state_command``: no command is sent while the robot's measured state is
   older than ``stale_robot_state_s`` (a hold or a move from a stale pose).
 - ``lost_attempt`` / ``duplicate_attempt``: every ``trial_start`` has exactly one
@@ -366,7 +367,9 @@ def _check_recovery(
             continue
         device, commands = STALE_DATA.get(str(e.get("stop_reason")), ("", set()))
         t = int(e["time_ns"])
-        need = round((lim.device_recovery_s - TOL_S) * 1e9)
+        # "fresh" allows gaps up to the device's stale bound: that is its resolution
+        stale = {"ati-rdt": lim.stale_ft_s, "touchboard": lim.stale_capacitance_s}.get(device, 0.0)
+        need = round((lim.device_recovery_s - stale - TOL_S) * 1e9)
         for on, off, command in windows.get(device, []):
             if command not in commands or on > t:
                 continue
