@@ -4,6 +4,10 @@ The same session, engine, safety monitor and recorder as a live session; only th
 devices (the rig's ``sim`` backends) and the clock (discrete-event, as fast as the
 CPU allows, or ``pace`` × real time) differ. Deterministic for a seed: the plan
 seed and the simulated participant derive from (seed, participant number).
+
+With ``faults`` (``dry-run --fault``, a campaign's sessions) the session runs under
+those faults on the simulated clock (``modes/faults.py``); they are recorded in the
+manifest (``sim_faults``) and what the rig did is in the folder's probe file.
 """
 
 from __future__ import annotations
@@ -21,15 +25,19 @@ from trialrunner.inputs.protocol.plan import Plan
 from trialrunner.inputs.simulable import require_simulable
 from trialrunner.live.outputs import LiveOptions
 from trialrunner.modes.common import simulated
+from trialrunner.modes.faults import FaultInjector
 from trialrunner.session.answers import SimulatedAnswers
 from trialrunner.session.assembly import run_spec
 from trialrunner.session.resume import Resumable
-from trialrunner.session.spec import Mode, SessionSpec
+from trialrunner.session.session import simulated_operator
+from trialrunner.session.spec import Mode, Operator, SessionSpec
 from trialrunner.sim.constants import DEFAULT, SimConstants
 from trialrunner.sim.devices import SimContext
+from trialrunner.sim.faults import parse_faults
 from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene, manifest_constants, sim_world
 from trialrunner.sim.seeds import WALL_ANCHOR_NS, sim_participant
+from trialrunner.types import SafetyStop
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +51,8 @@ class DryRunJob:
     constants: SimConstants = DEFAULT  # the simulation (``sim/constants.py``)
     session: int = 1  # which of the participant's sessions (format /2)
     live: LiveOptions | None = None  # --foxglove / --lsl (one participant, paced)
+    faults: tuple[str, ...] | None = None  # "SECONDS DEVICE COMMAND" (sim/faults.py)
+    journal_only: bool = False  # with faults: no attempt MCAP files (campaign sessions)
 
 
 def sim_spec(
@@ -58,20 +68,41 @@ def sim_spec(
     pace: float | None = None,
     mode: Mode = "dry_run",
     extra: dict[str, Any] | None = None,
+    faults: FaultInjector | None = None,
     **more: Any,
 ) -> SessionSpec:
     """A session on the simulated rig and the simulated clock (a dry run, a sweep):
-    the world, the simulated answers and outcomes; ``more`` are ``SessionSpec`` fields."""
+    the world, the simulated answers and outcomes, and ``faults`` if any (the devices,
+    the watchdog on session time, the store and the acknowledgement under them);
+    ``more`` are ``SessionSpec`` fields."""
     world = sim_world(clock, loaded, rig.rig.workcell, sim, seed, constants)
     extra = {"sim_seed": seed, **(extra or {})}
     if constants.overrides():  # the shipped simulation leaves the manifest as it was
         extra["sim_constants"] = constants.overrides()
+    if faults is None:
+        more.setdefault("context", SimContext(clock, world))
+    else:
+        if faults.faults:
+            extra["sim_faults"] = faults.plan.texts
+        more.update(context=faults.context(world), on_open=faults.attach_runtime,
+                    store_class=faults.store_class, on_store=faults.attach_store,
+                    operator=FaultedOperator(faults))  # fmt: skip
     return SessionSpec(
         mode, loaded, rig, participant, plan, clock, SimScene(world, seed),
         GroundTruthOutcomes(),  # in the protocol's words: planned into each trial
-        SimulatedAnswers(seed, participant.id), context=SimContext(clock, world),
-        extra=extra, live_pace=pace, **more,
+        SimulatedAnswers(seed, participant.id), extra=extra, live_pace=pace, **more,
     )  # fmt: skip
+
+
+class FaultedOperator(Operator):
+    """The simulated operator under faults: never clears a stop only a person may
+    clear (``halt_failed``: the session ends there, resumably)."""
+
+    def __init__(self, faults: FaultInjector) -> None:
+        self._acknowledge = faults.acknowledge(simulated_operator)
+
+    def acknowledge(self, stop: SafetyStop) -> str | None:
+        return self._acknowledge(stop)
 
 
 def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = None) -> Path:
@@ -83,9 +114,16 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
     rig = load_rig(job.rig)
     sim, plan = simulated(loaded, job.seed, job.number, job.session, job.constants)
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS, pace=job.pace)
+    faults = None
+    if job.faults is not None:
+        faults = FaultInjector(parse_faults(job.faults), clock, journal_only=job.journal_only)
     spec = sim_spec(loaded, rig, sim, sim.entry, plan, job.seed, clock, job.constants,
-                    pace=job.pace, live=job.live)  # fmt: skip
-    ran = run_spec(spec, job.out, announce)
+                    pace=job.pace, live=job.live, faults=faults)  # fmt: skip
+    try:
+        ran = run_spec(spec, job.out, announce)
+    finally:
+        if faults is not None:
+            faults.close()  # after the devices closed: the probe hears the last halt
     assert ran.folder is not None  # the simulated operator always starts
     return ran.folder
 
@@ -104,7 +142,13 @@ def resume_dry_run(
     sim = sim_participant(seed, r.participant.number, constants)
     # Anchor the new simulated clock after the journal's last entry: time stays monotonic.
     clock = SimClock(wall_anchor_ns=r.last_time_ns + 1_000_000_000, pace=pace)
+    # a session that ran under faults goes on without them, still probed and watched
+    faults = FaultInjector((), clock) if "sim_faults" in manifest else None
     spec = sim_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, clock, constants,
-                    pace=pace, live=live)  # fmt: skip
-    run_spec(spec, r, announce)
+                    pace=pace, live=live, faults=faults)  # fmt: skip
+    try:
+        run_spec(spec, r, announce)
+    finally:
+        if faults is not None:
+            faults.close()
     return r.store.dir
