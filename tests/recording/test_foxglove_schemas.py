@@ -104,7 +104,8 @@ def _walk(node: Any) -> list[Any]:
 @pytest.mark.parametrize("topic", sorted(TOPICS))
 def test_no_schema_has_a_type_array_or_a_null_type(topic: str) -> None:
     for node in _walk(TOPICS[topic].json_schema):
-        if isinstance(node, dict) and "type" in node:
+        # (a properties map may name a field "type": SceneUpdate's line type)
+        if isinstance(node, dict) and "type" in node and not isinstance(node["type"], dict):
             assert isinstance(node["type"], str) and node["type"] != "null", (topic, node)
 
 

@@ -36,8 +36,9 @@ from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.model import SensorModelSpec, merge
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
+from trialrunner.live.scene import SceneRecorder, safety_message
 from trialrunner.recording.base import Recorder
-from trialrunner.recording.topics import DIAGNOSTICS, device_counters, pose_in_frame
+from trialrunner.recording.topics import DIAGNOSTICS, SAFETY, device_counters, pose_in_frame
 from trialrunner.safety import SafetyMonitor
 from trialrunner.safety.limits import SafetyLimits
 from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason
@@ -96,6 +97,10 @@ class Engine:
         """Halt now (from any thread); the attempt ends as aborted."""
         self.monitor.trip(StopReason.OPERATOR, self.clock.now(), detail)
 
+    def publish_safety(self, state: str = "idle") -> None:
+        """Record the safety state now (between attempts: after a stop is cleared)."""
+        self.streams.write(SAFETY, self.clock.now(), safety_message(self.monitor, state))
+
     # ---- one attempt --------------------------------------------------------------------
     def run_attempt(
         self, trial: PlannedTrial, attempt: int, participant: Participant, recorder: Recorder
@@ -103,6 +108,10 @@ class Engine:
         model = SensorModel.from_spec(merge(trial.sensor_model, self.config.calibration))
         self.monitor.configure(SafetyLimits.from_spec(trial.safety))
         self.monitor.set_origin(None)
+        # the 3D scene and the /safety state, derived from what the attempt records
+        recorder = SceneRecorder(
+            recorder, self.monitor, self.config.workcell, participant, self.clock.to_ns
+        )
         self.streams.begin(recorder, model)
         self._t = self.clock.now()
         started = self._t

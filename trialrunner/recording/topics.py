@@ -23,6 +23,7 @@ a Foxglove topic with an unknown value is not written at all (an unknown pose is
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from collections.abc import Mapping
@@ -30,6 +31,8 @@ from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
 from typing import Any
+
+from trialrunner.recording.schema_of import model_schema
 
 CAPACITANCE = "/capacitance"
 FT = "/ft"
@@ -42,8 +45,14 @@ SIM_TRUTH = "/sim/truth"
 RECORDER = "/recorder"  # written by the recorder itself when it closes
 MEASURES = "/measures"  # participant measures (measures.mcap in the session folder)
 DIAGNOSTICS = "/diagnostics"  # the devices' link counters at an attempt's start and end
+SAFETY = "/safety"  # the safety state and the limits in force (trial start, stops, end)
+TF = "/tf"  # foxglove.FrameTransform: world → base → tool, base → participant
+SCENE = "/scene"  # foxglove.SceneUpdate: arm, fist, tool, sleeve, workspace, contacts
+LSL_CLOCK = "/lsl_clock"  # session time ↔ LSL clock, written when --lsl is on
 SIM_PREFIX = "/sim/"  # any /sim/<name> topic carries simulator ground truth
-WELL_KNOWN = frozenset({EE_POSE, EVENTS})  # Foxglove's own schemas: no field may be missing
+WELL_KNOWN = frozenset(
+    {EE_POSE, EVENTS, TF, SCENE}
+)  # Foxglove's own schemas: no field may be missing
 LOG_NODE = "trialrunner"  # foxglove.Log.name: the node that logged
 
 JSON_SCHEMA_DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -178,6 +187,158 @@ _SIM_TRUTH = {
     "additionalProperties": {"description": "a number, text or boolean (unknown: left out)"},
 }
 
+_SCHEMA_DIR = Path(__file__).resolve().parent / "foxglove_schemas"
+
+
+def _foxglove_schema(name: str) -> dict[str, Any]:
+    """One of Foxglove's own JSON Schemas, as foxglove-sdk ships it (MIT licence,
+    ``schemas/jsonschema/<name>.json`` of commit ca8a1ce, kept in ``foxglove_schemas/``)."""
+    schema: dict[str, Any] = json.loads((_SCHEMA_DIR / f"{name}.json").read_text("utf-8"))
+    return schema
+
+
+def _trial_spec_schema() -> dict[str, Any]:
+    """The resolved trial (``PlannedTrial.spec()``): its plan fields, then the nested
+    protocol sections typed from their pydantic models. A field Foxglove cannot type
+    (motion waypoints: pairs; a /2 trial's factors: free keys) is not declared, but
+    stays in the message."""
+    from trialrunner.inputs.protocol.model import (
+        CalibrationBlock,
+        ControllerSpec,
+        MotionSpec,
+        RepeatPolicy,
+        SafetySpec,
+        SensorModelSpec,
+    )
+
+    def text(description: str) -> dict[str, Any]:
+        return {"type": "string", "description": description}
+
+    properties: dict[str, Any] = {
+        "index": {"type": "integer", "description": "1-based position in the session"},
+        "block": text("the protocol block"),
+        "kind": text("practice, trial, demo or calibration"),
+        "method": text("the method (left out for a calibration sweep)"),
+        "law": text("fixed_height or capacitive_pd (left out for a sweep)"),
+        "start_height_cm": _number("start height above the fist (cm)"),
+        "condition": text("the condition"),
+        "repetition": {"type": "integer", "description": "1-based repetition"},
+        "recorded": {"type": "boolean", "description": "counts toward the analysis"},
+        "garment": text("the garment"),
+        "clothing": text("what is worn under it"),
+        "location_cm": _number("calibration: where along the arm (cm)"),
+        "instructions": text("what the participant is told"),
+        "session": {"type": "integer", "description": "format /2: the session number"},
+        "group": text("format /2: the participant's group"),
+        "lateral_offset_cm": _number("format /2: sideways start offset (cm)"),
+        "pull_end_cm": _number("format /2: where the pull ends along the limb (cm)"),
+        "limb": text("format /2: the limb"),
+        "side": text("format /2: the side"),
+        "task": text("format /2: the task"),
+        "after_trial": {
+            "type": "array",
+            "items": {"type": "string"},
+            "description": "format /2: measures asked after the trial",
+        },
+        "motion": model_schema(MotionSpec, "trialrunner.MotionSpec"),
+        "controller": model_schema(ControllerSpec, "trialrunner.ControllerSpec"),
+        "safety": model_schema(SafetySpec, "trialrunner.SafetySpec"),
+        "sensor_model": model_schema(SensorModelSpec, "trialrunner.SensorModelSpec"),
+        "repeat": model_schema(RepeatPolicy, "trialrunner.RepeatPolicy"),
+        "sweep": model_schema(CalibrationBlock, "trialrunner.CalibrationBlock"),
+    }
+    return {
+        "type": "object",
+        "title": "trialrunner.TrialSpec",
+        "description": "the resolved trial",
+        "properties": properties,
+        "additionalProperties": True,
+    }
+
+
+_RESULT = {
+    "type": "object",
+    "title": "trialrunner.AttemptResult",
+    "description": "the attempt's result (end marker)",
+    "properties": {
+        "index": {"type": "integer", "minimum": 1},
+        "attempt": {"type": "integer", "minimum": 1},
+        "outcome": {"type": "string"},
+        "stop_reason": {"type": "string"},
+        "answered_by": {"type": "string"},
+        "duration_s": _number("start marker to end (s)"),
+        "x_covered_m": _number("distance covered along the arm (m)"),
+        "peak_force_n": _number("largest tared |F| (N)"),
+        "contact_count": {"type": "integer", "minimum": 0},
+        "tracking_error_mean_m": _optional_number("mean |distance error| after settling (m)"),
+        "stop_detail": {"type": "string", "description": "what stopped it; left out if none"},
+        "truth_outcome": {"type": "string", "description": "dry runs: the simulator's result"},
+    },
+    "additionalProperties": False,
+}
+
+_CONTACT = {
+    "type": "object",
+    "title": "trialrunner.Contact",
+    "properties": {
+        "start_t": _number("session time the contact began (s)"),
+        "end_t": _number("session time it ended (s)"),
+        "duration_s": _number("how long it lasted (s)"),
+        "peak_force_n": _number("largest tared |F| during it (N)"),
+    },
+    "additionalProperties": False,
+}
+
+_TRIAL_MARKER = _object(
+    "trialrunner.TrialMarker",
+    {
+        "marker": {"type": "string", "enum": ["start", "end"]},
+        "index": {"type": "integer", "minimum": 1},
+        "attempt": {"type": "integer", "minimum": 1},
+        "spec": _trial_spec_schema(),
+        "outcome": {"type": "string", "description": "end marker"},
+        "stop_reason": {"type": "string", "description": "end marker"},
+        "answered_by": {"type": "string", "description": "end marker"},
+        "result": _RESULT,
+        "contacts": {"type": "array", "items": _CONTACT, "description": "end marker"},
+    },
+    additional=True,
+    optional=frozenset({"spec", "outcome", "stop_reason", "answered_by", "result", "contacts"}),
+)
+
+_WORKSPACE = {
+    "type": "object",
+    "title": "trialrunner.WorkspaceBox",
+    "description": "the trial's workspace in the base frame (m); left out until the start "
+    "pose it is relative to is known",
+    "properties": {
+        k: _number(f"{k} (m, base frame)")
+        for k in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+    },
+}
+
+_SAFETY_STATE = _object(
+    "trialrunner.SafetyState",
+    {
+        "state": {
+            "type": "string",
+            "enum": ["armed", "stopped", "idle"],
+            "description": "armed: an attempt runs under these limits; stopped: a stop is "
+            "latched (until acknowledged); idle: between attempts, nothing latched",
+        },
+        "index": {"type": "integer", "minimum": 0, "description": "the trial (0: none yet)"},
+        "attempt": {"type": "integer", "minimum": 0, "description": "its attempt (0: none)"},
+        "stop_reason": {"type": "string", "description": "the latched stop ('' if none)"},
+        "stop_detail": {"type": "string", "description": "what tripped it ('' if none)"},
+        "force_limit_n": _number("tared |F| that stops the robot (N)"),
+        "stale_ft_s": _number("F/T silence that stops it (s)"),
+        "stale_capacitance_s": _number("capacitive silence that stops it (s)"),
+        "max_z_step_m": _number("largest vertical step per command (m)"),
+        "workspace": _WORKSPACE,
+    },
+    optional=frozenset({"workspace"}),
+)
+
 TOPICS: dict[str, TopicSpec] = {
     CAPACITANCE: TopicSpec(
         "trialrunner.Capacitance",
@@ -241,28 +402,7 @@ TOPICS: dict[str, TopicSpec] = {
         ),
     ),
     EVENTS: TopicSpec("foxglove.Log", _LOG),
-    TRIAL: TopicSpec(
-        "trialrunner.TrialMarker",
-        _object(
-            "trialrunner.TrialMarker",
-            {
-                "marker": {"type": "string", "enum": ["start", "end"]},
-                "index": {"type": "integer", "minimum": 1},
-                "attempt": {"type": "integer", "minimum": 1},
-                "spec": {
-                    "type": "object",
-                    "description": "the resolved trial (start marker)",
-                    "properties": {},
-                    "additionalProperties": True,
-                },
-                "outcome": {"type": "string", "description": "end marker"},
-                "stop_reason": {"type": "string", "description": "end marker"},
-                "answered_by": {"type": "string", "description": "end marker"},
-            },
-            additional=True,
-            optional=frozenset({"spec", "outcome", "stop_reason", "answered_by"}),
-        ),
-    ),
+    TRIAL: TopicSpec("trialrunner.TrialMarker", _TRIAL_MARKER),
     DIAGNOSTICS: TopicSpec(
         "trialrunner.DeviceCounters",
         _object(
@@ -311,6 +451,24 @@ TOPICS: dict[str, TopicSpec] = {
                 "number": {"type": "number", "description": "the answer if numeric, else 0"},
                 "text": {"type": "string", "description": "the answer if text, else ''"},
                 "answered_by": {"type": "string", "enum": ["participant", "simulator"]},
+            },
+        ),
+    ),
+    SAFETY: TopicSpec("trialrunner.SafetyState", _SAFETY_STATE),
+    TF: TopicSpec("foxglove.FrameTransform", _foxglove_schema("FrameTransform")),
+    SCENE: TopicSpec("foxglove.SceneUpdate", _foxglove_schema("SceneUpdate")),
+    LSL_CLOCK: TopicSpec(
+        "trialrunner.LslClock",
+        _object(
+            "trialrunner.LslClock",
+            {
+                "session_t_s": _number("session time (s): the log time's clock"),
+                "lsl_t_s": _number("the LSL clock (pylsl.local_clock(), s) at session_t_s"),
+                "pace": _number("session seconds per LSL second (1 live; a paced dry run's X)"),
+                "log_time_ns": {
+                    "type": "integer",
+                    "description": "session_t_s as an MCAP log time (ns)",
+                },
             },
         ),
     ),

@@ -161,6 +161,11 @@ class SafetyMonitor:
         return self._stop
 
     @property
+    def origin(self) -> Pose | None:
+        """The start pose the trial's workspace is relative to (None until set)."""
+        return self._origin
+
+    @property
     def halt_errors(self) -> list[Exception]:
         return self.halter.errors
 

@@ -197,6 +197,7 @@ class Session:
         only place a stop is cleared. False if ``stop`` is no longer the latched one."""
         if not self.engine.monitor.acknowledge(stop):
             return False
+        self.engine.publish_safety()  # /safety: nothing latched any more
         self.journal(
             "note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
             text=f"stop acknowledged by the {by}: {stop.detail}",
