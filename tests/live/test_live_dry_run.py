@@ -44,6 +44,7 @@ class LiveRun:
     client: FoxgloveClient
     markers: list[tuple[dict[str, Any], float]] = field(default_factory=list)
     capacitance: list[tuple[list[float], float]] = field(default_factory=list)
+    ft: list[tuple[list[float], float]] = field(default_factory=list)
     capacitance_info: Any = None
     returncode: int | None = None
 
@@ -99,22 +100,28 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
             # a second viewer subscribes to everything and then never reads again
             assert stalled.wait_for(lambda: len(stalled.topics()) >= len(TOPICS), DEADLINE_S)
             stalled.subscribe(*TOPICS)
+            # the order the issue lost F/T samples in: the run waits for every outlet
+            marker_inlet = _inlet("trialrunner.events")
             cap_inlet = _inlet("trialrunner.capacitance")
-            marker_inlet = _inlet("trialrunner.events")  # last: the run waits for it
+            ft_inlet = _inlet("trialrunner.ft")
             markers: list[tuple[Any, float]] = []
             capacitance: list[tuple[Any, float]] = []
+            ft: list[tuple[Any, float]] = []
             deadline = time.monotonic() + DEADLINE_S
             while proc.poll() is None and time.monotonic() < deadline and not client.closed:
                 client.pump(0.2)
                 _pull(marker_inlet, markers)
                 _pull(cap_inlet, capacitance)
+                _pull(ft_inlet, ft)
             client.pump(0.5)  # what the server still had queued
             _pull(marker_inlet, markers)
             _pull(cap_inlet, capacitance)
+            _pull(ft_inlet, ft)
             run = LiveRun(next(out.glob("*/*/session-*")), lines, client)
             run.returncode = proc.wait(timeout=10)
             run.markers = [(json.loads(s[0]), t) for s, t in markers]
             run.capacitance = capacitance
+            run.ft = ft
             run.capacitance_info = cap_inlet.info(timeout=10)
             yield run
     finally:
@@ -123,7 +130,7 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
 
 def test_the_dry_run_finished_and_a_recorder_was_waited_for(live_run: LiveRun) -> None:
     assert live_run.returncode == 0, "\n".join(live_run.stderr)
-    assert any("LSL: a recorder is connected" in line for line in live_run.stderr)
+    assert any("LSL: a recorder is connected to every outlet" in line for line in live_run.stderr)
 
 
 def test_a_stalled_viewer_held_nothing_up(live_run: LiveRun) -> None:
@@ -200,3 +207,14 @@ def test_the_lsl_capacitance_outlet_runs_at_its_rate(live_run: LiveRun) -> None:
     intervals = [b - a for (_, a), (_, b) in itertools.pairwise(samples)]
     measured = 1.0 / statistics.median(intervals)
     assert abs(measured - nominal) / nominal < 0.25, measured
+
+
+def test_lsl_lost_no_sample_at_the_start_or_the_end(live_run: LiveRun) -> None:
+    """Every recorded F/T sample and capacitive frame, in order, the first and the
+    last included (inlets opened events → capacitance → ft, as the issue lost them)."""
+    recorded_ft = [m["fx"] for m in live_run.recorded("/ft")]
+    assert [s[0][0] for s in live_run.ft] == recorded_ft
+    recorded_cap = [float(m["raw_counts"]) for m in live_run.recorded("/capacitance")]
+    assert [s[0][0] for s in live_run.capacitance] == recorded_cap
+    ends = [m for m, _ in live_run.markers if m["event"] == "trial_end"]
+    assert len(ends) == 2  # the last marker too

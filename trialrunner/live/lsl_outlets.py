@@ -20,19 +20,35 @@ Timestamps are on the LSL clock: session time mapped onto ``local_clock()`` once
 when the session starts (``anchor``), so each sample keeps the time the session
 clock gave it when it arrived, not the time this output's thread got to it. Live,
 the session clock is monotonic time like LSL's, so the mapping does not drift; in a
-paced dry run, session time runs ``pace`` times faster and is scaled back.
+paced dry run, session time runs ``pace`` times faster and is scaled back. The
+mapping is recorded: every recording opened while the outlets are up starts with a
+``/lsl_clock`` message (``opening_records``), so an XDF file and the MCAP files can
+be put on one time line (``examples/align_xdf.py``).
+
+Nothing is lost at either end. Before the first trial the session waits (bounded)
+until a recorder is connected to *every* outlet, not only the markers: a sample
+pushed before an inlet is connected never reaches it. At the end the outlets stay
+open until the consumers have had time to take the last samples (``LINGER_S``
+after the last push, only while a consumer is connected): liblsl sends from the
+outlet's own buffer, and an outlet destroyed right after its last ``push_sample``
+takes what it had not sent with it (with LabRecorder's ``recover=True`` the inlet
+also reconnects and waits for more, so it never learns of the end).
 """
 
 from __future__ import annotations
 
+import logging
 import math
-from collections.abc import Mapping
+import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from trialrunner.live.errors import LiveError, require
 from trialrunner.recording.jsonenc import encode_message
-from trialrunner.recording.topics import CAPACITANCE, EVENTS, FT, TRIAL, event_kind
+from trialrunner.recording.topics import CAPACITANCE, EVENTS, FT, LSL_CLOCK, TRIAL, event_kind
+
+log = logging.getLogger(__name__)
 
 FLAG = "--lsl"
 MARKERS_NAME = "trialrunner.events"
@@ -40,6 +56,7 @@ CAPACITANCE_NAME = "trialrunner.capacitance"
 FT_NAME = "trialrunner.ft"
 MEASURES = "/measures"  # the measures topic (its contract is the protocol's)
 STOP_PREFIX = "safety."
+LINGER_S = 1.0  # after the last push, while a consumer is connected (liblsl sends within ms)
 
 _CAP_CHANNELS = (
     ("raw_counts", "counts"),
@@ -97,10 +114,20 @@ class LslOutlets:
     ``source`` makes the outlets' source IDs (``<source>.events`` …), so a recorder
     that loses them finds them again; use the study and participant pseudonym."""
 
-    def __init__(self, source: str, rates: StreamRates) -> None:
+    def __init__(
+        self,
+        source: str,
+        rates: StreamRates,
+        to_ns: Callable[[float], int] | None = None,
+        *,
+        linger_s: float = LINGER_S,
+    ) -> None:
         pylsl = require("pylsl", "lsl", FLAG)
         self._pylsl = pylsl
+        self._to_ns = to_ns or (lambda t: round(t * 1e9))
+        self._linger_s = linger_s
         self._anchor: tuple[float, float, float] | None = None
+        self._last_push = time.monotonic()
         try:
             self.markers = self._outlet(MARKERS_NAME, "Markers", source, (("marker", ""),), 0.0)
             self.capacitance = self._outlet(
@@ -134,12 +161,37 @@ class LslOutlets:
         info.desc().append_child_value("manufacturer", "trialrunner")
         return pylsl.StreamOutlet(info)
 
+    def outlets(self) -> dict[str, Any]:
+        return {MARKERS_NAME: self.markers, CAPACITANCE_NAME: self.capacitance,
+                FT_NAME: self.ft}  # fmt: skip
+
     def wait_for_consumer(self, timeout: float) -> bool:
-        """Whether a recorder connects to the marker stream within ``timeout`` s."""
-        return bool(self.markers.wait_for_consumers(timeout))
+        """Whether a recorder is connected to every outlet within ``timeout`` s in all
+        (markers first: a recorder subscribes to its streams one after another)."""
+        return not self.wait_for_consumers(timeout)
+
+    def wait_for_consumers(self, timeout: float) -> list[str]:
+        """Wait up to ``timeout`` s in all for a consumer on each outlet; the names of
+        those still without one."""
+        deadline = time.monotonic() + timeout
+        missing = []
+        for name, outlet in self.outlets().items():
+            left = max(0.0, deadline - time.monotonic())
+            if outlet is None or not outlet.wait_for_consumers(left):
+                missing.append(name)
+        return missing
+
+    def opening_records(self) -> list[tuple[str, dict[str, Any]]]:
+        """What a recording opened now starts with: the LSL clock mapping (once anchored)."""
+        if self._anchor is None:
+            return []
+        t0, lsl0, pace = self._anchor
+        return [(LSL_CLOCK, {"session_t_s": t0, "lsl_t_s": lsl0, "pace": pace,
+                             "log_time_ns": self._to_ns(t0)})]  # fmt: skip
 
     # ---- LiveOutput ----------------------------------------------------------------
     def handle(self, topic: str, t: float, message: Mapping[str, Any]) -> None:
+        self._last_push = time.monotonic()
         if topic == CAPACITANCE:
             self.capacitance.push_sample(_values(message, _CAP_CHANNELS), self._lsl_time(t))
         elif topic == FT:
@@ -163,7 +215,13 @@ class LslOutlets:
         return lsl0 + (t - t0) / scale
 
     def close(self) -> None:
-        # pylsl destroys an outlet when it is collected: drop ours now (idempotent)
+        """Let connected consumers take the last samples, then destroy the outlets
+        (pylsl destroys an outlet when it is collected: drop ours; idempotent)."""
+        outlets = [o for o in self.outlets().values() if o is not None]
+        if any(o.have_consumers() for o in outlets):
+            left = self._last_push + self._linger_s - time.monotonic()
+            if left > 0:
+                time.sleep(left)
         self.markers = self.capacitance = self.ft = None
 
 

@@ -129,9 +129,17 @@ def _start(
     for line in outputs.describe():
         say(line)
     if outputs.lsl is not None:
-        say(f"LSL: waiting up to {RECORDER_WAIT_S:g} s for a recorder on trialrunner.events …")
-        connected = outputs.wait_for_recorder()
-        say("LSL: a recorder is connected" if connected else "LSL: no recorder yet; going on")
+        say(f"LSL: waiting up to {RECORDER_WAIT_S:g} s for a recorder on every outlet …")
+        missing = outputs.lsl.wait_for_consumers(RECORDER_WAIT_S)
+        if not missing:
+            say("LSL: a recorder is connected to every outlet")
+        elif len(missing) == len(outputs.lsl.outlets()):
+            say("LSL: no recorder yet; going on")
+        else:
+            say(
+                f"LSL: no recorder on {', '.join(missing)} yet; going on (its samples until "
+                "one connects are not recorded by LSL; the MCAP files have them)"
+            )
     if isinstance(clock, SimClock):
         clock.repace()
     if outputs.lsl is not None:
@@ -164,7 +172,7 @@ class LiveOutputs:
                 out.foxglove = FoxgloveServer(host, port, to_ns)
                 out.taps.append(QueuedTap("foxglove", out.foxglove, rate_caps=LIVE_VIEW_RATE_CAPS))
             if options.lsl:
-                out.lsl = LslOutlets(source, rates)
+                out.lsl = LslOutlets(source, rates, to_ns)
                 out.taps.append(QueuedTap("lsl", out.lsl, topics=TOPICS_USED))
         except BaseException:
             out.close()
@@ -173,8 +181,8 @@ class LiveOutputs:
 
     def wait_for_recorder(self, timeout: float = RECORDER_WAIT_S) -> bool:
         """Before the first trial: give an LSL recorder (LabRecorder) up to ``timeout``
-        s to connect to the marker stream, so the file starts with the first trial.
-        True when one is connected (or LSL is off)."""
+        s to connect to every outlet, so the file starts with the first trial's first
+        sample. True when one is connected to each (or LSL is off)."""
         if self.lsl is None:
             return True
         return self.lsl.wait_for_consumer(timeout)

@@ -109,6 +109,11 @@ class QueuedTap:
         with self._count_lock:
             self._accepted += 1
 
+    def opening_records(self) -> list[tuple[str, dict[str, Any]]]:
+        """What the output wants at the start of each recording (``Taps.opening_records``)."""
+        records = getattr(self.output, "opening_records", None)
+        return list(records()) if callable(records) else []
+
     @property
     def stats(self) -> TapStats:
         return TapStats(self._accepted, self._dropped, self._sent, self._errors, self._thinned)

@@ -75,6 +75,16 @@ class Taps:
     def add(self, tap: RecordTap) -> None:
         self._taps = (*self._taps, tap)
 
+    def opening_records(self) -> list[tuple[str, dict[str, Any]]]:
+        """What the taps want written at the start of every recording (a tap with an
+        ``opening_records()`` method: the LSL outlets' clock mapping)."""
+        out: list[tuple[str, dict[str, Any]]] = []
+        for tap in self._taps:
+            records = getattr(tap, "opening_records", None)
+            if callable(records):
+                out += records()
+        return out
+
     def __call__(self, topic: str, t: float, message: Mapping[str, Any]) -> None:
         for tap in self._taps:
             try:
@@ -87,11 +97,15 @@ class Taps:
 class TappedRecorder(Recorder):
     """Writes to ``inner`` first, then shows the written message to every tap."""
 
-    def __init__(self, inner: Recorder, taps: Taps) -> None:
+    def __init__(self, inner: Recorder, taps: Taps, t: float | None = None) -> None:
+        """``t`` (the time the recording opens): write the taps' opening records."""
         self.inner = inner
         self.taps = taps
         self._last_t = 0.0
         self._closed = False
+        if t is not None:
+            for topic, message in taps.opening_records():
+                self.write(topic, t, message)
 
     def write(self, topic: str, t: float, message: Mapping[str, Any]) -> None:
         self.inner.write(topic, t, message)  # a RecorderError propagates: no tap sees it

@@ -226,7 +226,7 @@ class Session:
         except (RecorderError, OSError) as exc:
             raise SessionError(f"cannot open the session-level recording: {exc}") from exc
         if self.taps:
-            recorder = TappedRecorder(recorder, self.taps)
+            recorder = TappedRecorder(recorder, self.taps, self.engine.clock.now())
         streams = self.engine.streams
         streams.idle_recorder = streams.recorder = recorder
         self._session_recorder = recorder
@@ -344,7 +344,7 @@ class Session:
         except (RecorderError, JournalError, OSError) as exc:
             raise self._cannot_record(trial, attempt, file, exc) from exc
         if self.taps:
-            recorder = TappedRecorder(recorder, self.taps)
+            recorder = TappedRecorder(recorder, self.taps, self.engine.clock.now())
         try:
             result = self.engine.run_attempt(trial, attempt, self.participant, recorder)
         finally:
