@@ -8,6 +8,7 @@ collect until it ends; the tests compare what they got with the recordings.
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
 import json
 import os
@@ -26,6 +27,7 @@ import pytest
 
 from tests.live.conftest import LSL_CONFIG, end_process, read_lines, wait_for_live_port
 from tests.live.fgclient import FoxgloveClient
+from tests.live.xdfwriter import XdfStream, write_xdf
 from trialrunner.recording.reader import read_messages
 from trialrunner.recording.topics import TOPICS
 
@@ -45,6 +47,7 @@ class LiveRun:
     markers: list[tuple[dict[str, Any], float]] = field(default_factory=list)
     capacitance: list[tuple[list[float], float]] = field(default_factory=list)
     ft: list[tuple[list[float], float]] = field(default_factory=list)
+    xdf: Path | None = None  # what a LabRecorder would have written from these inlets
     capacitance_info: Any = None
     returncode: int | None = None
 
@@ -104,6 +107,10 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
             marker_inlet = _inlet("trialrunner.events")
             cap_inlet = _inlet("trialrunner.capacitance")
             ft_inlet = _inlet("trialrunner.ft")
+            inlets = (marker_inlet, cap_inlet, ft_inlet)
+            infos = [inlet.info(timeout=DEADLINE_S).as_xml() for inlet in inlets]
+            offsets = [[(pylsl.local_clock(), inlet.time_correction(timeout=10))]
+                       for inlet in inlets]  # fmt: skip
             markers: list[tuple[Any, float]] = []
             capacitance: list[tuple[Any, float]] = []
             ft: list[tuple[Any, float]] = []
@@ -122,6 +129,12 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
             run.markers = [(json.loads(s[0]), t) for s, t in markers]
             run.capacitance = capacitance
             run.ft = ft
+            run.xdf = tmp / "labrecorder.xdf"
+            write_xdf(run.xdf, [
+                XdfStream(infos[0], "string", markers, offsets[0]),
+                XdfStream(infos[1], "double64", capacitance, offsets[1]),
+                XdfStream(infos[2], "double64", ft, offsets[2]),
+            ])  # fmt: skip
             run.capacitance_info = cap_inlet.info(timeout=10)
             yield run
     finally:
@@ -218,3 +231,28 @@ def test_lsl_lost_no_sample_at_the_start_or_the_end(live_run: LiveRun) -> None:
     assert [s[0][0] for s in live_run.capacitance] == recorded_cap
     ends = [m for m, _ in live_run.markers if m["event"] == "trial_end"]
     assert len(ends) == 2  # the last marker too
+
+
+def _example() -> Any:
+    spec = importlib.util.spec_from_file_location("align_xdf", REPO / "examples/align_xdf.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["align_xdf"] = module  # (its dataclass looks itself up there)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_xdf_file_lines_up_with_the_mcap_recording(live_run: LiveRun) -> None:
+    """examples/align_xdf.py, on an XDF file written from the inlets (tests/live/
+    xdfwriter.py: what LabRecorder writes) and read back with pyxdf: every trial
+    marker's LSL time maps to the log time of its recorded /trial message."""
+    assert live_run.xdf is not None
+    example = _example()
+    rows = example.align(live_run.xdf, live_run.session)
+    assert [(r["event"], r["index"]) for r in rows] == [
+        ("trial_start", 1), ("trial_end", 1), ("trial_start", 2), ("trial_end", 2)]  # fmt: skip
+    for row in rows:
+        # the same instant to within 1 ms of session time (pace 10: 0.1 ms of LSL time)
+        assert abs(row["log_time_ns"] - row["recorded_log_time_ns"]) < 1_000_000, row
+    streams = example.load_streams(live_run.xdf)
+    assert len(streams["trialrunner.ft"]["time_stamps"]) == len(live_run.recorded("/ft"))
