@@ -107,7 +107,8 @@ def test_csv_export_has_a_row_per_message_with_the_values(
     with first.open("rb") as f:
         raw = [json.loads(m.data) for _, c, m in make_reader(f).iter_messages(topics=["/ft"])]
     mine = [r for r in ft if r["participant"] == "P01" and r["index"] == "1"]
-    assert [float(r["fz"]) for r in mine] == [m["fz"] for m in raw]
+    # 10 significant digits, as docs/analysis.md promises (summarize --csv writes the same)
+    assert [float(r["fz"]) for r in mine] == [float(f"{m['fz']:.10g}") for m in raw]
     pose = (out / "ee_pose.csv").read_text().splitlines()[0].split(",")
     assert "pose.position.z" in pose and "extra" in pose
 

@@ -312,7 +312,7 @@ _WORKSPACE = {
     "description": "the trial's workspace in the base frame (m); left out until the start "
     "pose it is relative to is known",
     "properties": {
-        k: _number(f"{k} (m, base frame)")
+        k: _number(f"{k} in the base frame (m)")
         for k in ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
     },
 }
