@@ -55,3 +55,14 @@ def test_chunk_compression_reads_a_dry_runs_recordings(tmp_path: Path) -> None:
     }
     assert settings["zstd-3"]["ratio_to_zstd_3"] == 1.0
     assert all(s["bytes"] < result["uncompressed_bytes"] for s in settings.values())
+
+
+def test_export_speed_reports_the_rows_it_wrote(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    assert main(["dry-run", str(REPO / "tests/live/data/two-trials.yaml"), "--participant",
+                 "SIM01", "--out", str(runs), "--json"]) == 0  # fmt: skip
+    result: dict[str, Any] = json.loads(
+        _bench("bench/export_speed.py", str(runs), "--format", "parquet", "--json")
+    )
+    assert result["sessions"] == 1 and result["recordings"] == 3  # two trials, session-run1
+    assert result["rows"] > 0 and result["tables"] >= 8
