@@ -114,3 +114,21 @@ def test_progress_counts_every_recording(exported: dict[str, Path], tmp_path: Pa
                    progress=lambda done, total: seen.append((done, total)))  # fmt: skip
     files = len(list(exported["runs"].rglob("trial-*.mcap"))) + 1  # and session-run1
     assert seen[0] == (0, files) and seen[-1] == (files, files)
+
+
+def test_a_field_the_schema_does_not_declare_goes_to_extra(tmp_path: Path) -> None:
+    from trialrunner.analysis.export import _Table, schema_columns
+
+    columns = schema_columns("/ft")
+    assert columns is not None
+    table = _Table(tmp_path / "ft.csv", "csv", columns)
+    wrench = {"fx": 1.0, "fy": 0.0, "fz": 0.0, "tx": 0.0, "ty": 0.0, "tz": 0.0, "status": 0}
+    keys = {"participant": "P01", "session": "session-01", "file": "f.mcap", "index": 1,
+            "attempt": 1}  # fmt: skip
+    odd = {**wrench, "temperature_c": 31.5, "raw": {**wrench, "gain": 2}}
+    table.add(keys, [0, 1], 0, [dict(wrench), odd])
+    table.close()
+    got = rows(tmp_path / "ft.csv")
+    assert got[0]["extra"] == ""
+    assert got[1]["extra"] == '{"raw.gain": 2, "temperature_c": 31.5}'
+    assert got[1]["raw.fx"] == "1.0" and got[1]["status"] == "0"

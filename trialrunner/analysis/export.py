@@ -155,15 +155,42 @@ def _declared(schema_cols: list[Column]) -> dict[str, Any]:
     return tree
 
 
-def _undeclared(
-    message: Mapping[str, Any], tree: Mapping[str, Any], prefix: str = ""
-) -> dict[str, Any]:
+@dataclass(frozen=True, slots=True)
+class _Level:
+    """One level of the declared tree: its keys, and the keys that are objects."""
+
+    keys: frozenset[str]
+    nested: tuple[tuple[str, _Level], ...]
+
+    @classmethod
+    def of(cls, tree: Mapping[str, Any]) -> _Level:
+        nested = tuple((k, cls.of(v)) for k, v in tree.items() if v is not None)
+        return cls(frozenset(tree), nested)
+
+
+def _any_undeclared(messages: list[dict[str, Any]], level: _Level) -> bool:
+    """Whether any message has a field its schema does not declare (one set union per
+    object level of the batch, so the usual answer, no, is cheap)."""
+    if not set().union(*messages) <= level.keys:
+        return True
+    for key, inner in level.nested:
+        values = [m.get(key) for m in messages]
+        inside = [v for v in values if type(v) is dict]
+        if inside and _any_undeclared(inside, inner):
+            return True
+    return False
+
+
+def _undeclared(message: Mapping[str, Any], level: _Level, prefix: str = "") -> dict[str, Any]:
+    """The fields of ``message`` its schema does not declare, by dotted name (fast when
+    there are none: a subset test per object)."""
     out: dict[str, Any] = {}
-    for key, value in message.items():
-        if key not in tree:
-            out[f"{prefix}{key}"] = value
-        elif tree[key] is not None and isinstance(value, Mapping):
-            out.update(_undeclared(value, tree[key], f"{prefix}{key}."))
+    if not message.keys() <= level.keys:
+        out.update({f"{prefix}{k}": v for k, v in message.items() if k not in level.keys})
+    for key, inner in level.nested:
+        value = message.get(key)
+        if type(value) is dict:
+            out.update(_undeclared(value, inner, f"{prefix}{key}."))
     return out
 
 
@@ -205,7 +232,7 @@ class _Table:
         ]
         self._fields = columns
         # a message's key fields (the /trial index and attempt) are its key columns
-        self._tree = {**dict.fromkeys(KEYS), **_declared(columns)}
+        self._tree = _Level.of({**dict.fromkeys(KEYS), **_declared(columns)})
         self.rows = 0
         self._pending: dict[str, list[Any]] = {c.name: [] for c in self.columns}
         self._pending_rows = 0
@@ -228,11 +255,14 @@ class _Table:
         for c in self._fields:
             pend[c.name].extend(_values(messages, c))
         tree = self._tree
-        extras = []
-        for m in messages:
-            extra = _undeclared(m, tree)
-            extras.append(json.dumps(extra, sort_keys=True) if extra else None)
-        pend[EXTRA].extend(extras)
+        if _any_undeclared(messages, tree):
+            extras = []
+            for m in messages:
+                extra = _undeclared(m, tree)
+                extras.append(json.dumps(extra, sort_keys=True) if extra else None)
+            pend[EXTRA].extend(extras)
+        else:
+            pend[EXTRA].extend([None] * n)
         self.rows += n
         self._pending_rows += n
         if self.fmt == "csv" or self._pending_rows >= ROW_GROUP_ROWS:
@@ -285,29 +315,35 @@ class _Table:
 
 
 def _values(messages: list[dict[str, Any]], c: Column) -> list[Any]:
+    """Column ``c`` of ``messages`` (None where a message leaves it out), in its type."""
     path = c.path
     if len(path) == 1:
         key = path[0]
         raw = [m.get(key) for m in messages]
     else:
-        raw = []
-        for m in messages:
-            v: Any = m
-            for key in path:
-                v = v.get(key) if isinstance(v, Mapping) else None
-                if v is None:
-                    break
-            raw.append(v)
+        raw = [_get(m, path) for m in messages]
     kind = c.kind
-    if kind == JSON:
-        return [None if v is None else json.dumps(v, sort_keys=True) for v in raw]
     if kind == FLOAT:
-        return [v if isinstance(v, float) or v is None else _float(v) for v in raw]
+        if all(type(v) is float for v in raw):
+            return raw
+        return [v if type(v) is float or v is None else _float(v) for v in raw]
     if kind == INT:
         return [v if type(v) is int or v is None else _int(v) for v in raw]
+    if kind == JSON:
+        return [None if v is None else json.dumps(v, sort_keys=True) for v in raw]
     if kind == STR:
-        return [v if isinstance(v, str) or v is None else json.dumps(v) for v in raw]
-    return [v if isinstance(v, bool) or v is None else None for v in raw]
+        return [v if type(v) is str or v is None else json.dumps(v) for v in raw]
+    return [v if type(v) is bool or v is None else None for v in raw]
+
+
+def _get(message: dict[str, Any], path: tuple[str, ...]) -> Any:
+    v: Any = message
+    try:
+        for key in path:
+            v = v[key]
+    except (KeyError, TypeError, IndexError):
+        return None
+    return v
 
 
 def _float(v: Any) -> float | None:
