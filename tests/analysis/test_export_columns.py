@@ -125,7 +125,8 @@ def test_a_field_the_schema_does_not_declare_goes_to_extra(tmp_path: Path) -> No
     wrench = {"fx": 1.0, "fy": 0.0, "fz": 0.0, "tx": 0.0, "ty": 0.0, "tz": 0.0, "status": 0}
     keys = {"participant": "P01", "session": "session-01", "file": "f.mcap", "index": 1,
             "attempt": 1}  # fmt: skip
-    odd = {**wrench, "temperature_c": 31.5, "raw": {**wrench, "gain": 2}}
+    raw = {k: v for k, v in wrench.items() if k != "status"}
+    odd = {**wrench, "temperature_c": 31.5, "raw": {**raw, "gain": 2}}
     table.add(keys, [0, 1], 0, [dict(wrench), odd])
     table.close()
     got = rows(tmp_path / "ft.csv")
