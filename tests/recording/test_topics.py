@@ -7,10 +7,23 @@ from typing import Any
 
 import pytest
 
+from trialrunner.inputs.protocol.model import SafetySpec
+from trialrunner.live.scene import entity, frame_transform, safety_message, scene_update
 from trialrunner.recording import topics
 from trialrunner.recording.topics import TOPICS, LogLevel, log_message, pose_in_frame, topic_spec
+from trialrunner.safety.limits import SafetyLimits
+from trialrunner.types import Pose
 
 from .schema_check import KEYWORDS, errors, keywords
+
+
+class _Monitor:
+    """What ``safety_message`` reads of the safety monitor: limits, origin, stop."""
+
+    limits = SafetyLimits.from_spec(SafetySpec())
+    origin = Pose((0.55, -0.5, 0.83))
+    stopped = None
+
 
 # Field sets of foxglove-sdk schemas/jsonschema/{PoseInFrame,Log}.json (without the
 # optional message_id / lineage fields, which trialrunner never sends).
@@ -74,6 +87,28 @@ SAMPLES: dict[str, dict[str, Any]] = {
         "stop_reason": "completed",
         "answered_by": "operator",
         "duration_s": 14.2,
+        "result": {
+            "index": 7,
+            "attempt": 2,
+            "outcome": "success",
+            "stop_reason": "completed",
+            "answered_by": "operator",
+            "duration_s": 14.2,
+            "x_covered_m": 0.7,
+            "peak_force_n": 2.5,
+            "contact_count": 1,
+            "tracking_error_mean_m": 0.002,
+        },
+        "contacts": [{"start_t": 3.0, "end_t": 3.5, "duration_s": 0.5, "peak_force_n": 2.5}],
+    },
+    topics.SAFETY: safety_message(_Monitor(), "armed", 7, 2),
+    topics.TF: frame_transform(1_500_000_000, "base", "tool", (0.4, 0.0, 0.25)),
+    topics.SCENE: scene_update(entity(1_500_000_000, "participant", "fist"), clear_ns=0),
+    topics.LSL_CLOCK: {
+        "session_t_s": 3.0,
+        "lsl_t_s": 81234.5,
+        "pace": 1.0,
+        "log_time_ns": 1_700_000_003_000_000_000,
     },
     topics.SIM_TRUTH: {"true_distance_m": 0.049, "garment": "gown", "fx_true": 0.0},
     topics.DIAGNOSTICS: topics.device_counters(
@@ -110,7 +145,7 @@ def test_closed_schemas_reject_unknown_fields_and_trial_accepts_them() -> None:
 
 def test_foxglove_names_only_on_exact_foxglove_schemas() -> None:
     foxglove = {t for t, s in TOPICS.items() if s.schema_name.startswith("foxglove.")}
-    assert foxglove == {topics.EE_POSE, topics.EVENTS}
+    assert foxglove == {topics.EE_POSE, topics.EVENTS, topics.TF, topics.SCENE}
     pose = TOPICS[topics.EE_POSE].json_schema
     assert pose["required"] == FOXGLOVE_POSE_IN_FRAME["required"]
     assert set(pose["properties"]) == set(FOXGLOVE_POSE_IN_FRAME["required"])
