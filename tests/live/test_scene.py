@@ -73,8 +73,9 @@ def test_the_scene_is_built_from_the_participant_the_tool_and_the_limits(
     assert box["size"] == pytest.approx({"x": 0.95, "y": 0.2, "z": 0.5})
     assert box["pose"]["position"] == pytest.approx({"x": 0.975, "y": -0.5, "z": 0.9})
     placed = inner.topic("/safety")[-1][1]
-    assert placed["workspace"] == pytest.approx({"x_min": 0.5, "x_max": 1.45, "y_min": -0.6,
-                                                 "y_max": -0.4, "z_min": 0.65, "z_max": 1.15})  # fmt: skip
+    expected = {"x_min": 0.5, "x_max": 1.45, "y_min": -0.6, "y_max": -0.4, "z_min": 0.65,
+                "z_max": 1.15}  # fmt: skip
+    assert placed["workspace"] == pytest.approx(expected)
     assert inner.topic("/tf")[-1][1]["child_frame_id"] == "tool"
 
     rec.write("/controller", 0.2, {"d_desired_m": 0.05, "dz_m": 0.0, "x_m": 0.75, "z_m": 0.85})
