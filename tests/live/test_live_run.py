@@ -54,11 +54,14 @@ def test_an_operators_note_and_halt_reach_foxglove_and_lsl(tmp_path: Path) -> No
     with FoxgloveClient.connect(port) as client:
         assert client.wait_for(lambda: "/events" in client.topics(), 20)
         client.subscribe("/events", "/ee_pose")
-        found = pylsl.resolve_bypred(f"starts-with(source_id,'{SOURCE}.events')", 1, 20)
-        assert found
-        inlet = pylsl.StreamInlet(found[0])
-        inlet.open_stream(timeout=20)
-        t.expect(r"LSL: a recorder is connected")
+        inlets = {}
+        for stream in ("events", "capacitance", "ft"):  # a recorder takes all three
+            found = pylsl.resolve_bypred(f"starts-with(source_id,'{SOURCE}.{stream}')", 1, 20)
+            assert found
+            inlets[stream] = pylsl.StreamInlet(found[0])
+            inlets[stream].open_stream(timeout=20)
+        inlet = inlets["events"]
+        t.expect(r"LSL: a recorder is connected to every outlet")
         t.expect(r"Ready\?")
         t.send("g")
         t.expect(r"RUNNING along the arm")
