@@ -35,6 +35,18 @@ def test_off_a_terminal_progress_is_periodic_plain_lines() -> None:
     assert "\x1b" not in out.getvalue()
 
 
+def test_off_a_terminal_a_total_learned_late_is_said_at_once() -> None:
+    out = io.StringIO()
+    console = Console(file=out, width=100)
+    with Reporter("export", 0, "recordings", console=console, period_s=3600.0) as r:
+        r.update(0, 530)  # the export counts its recordings after the first line
+        r.update(1, 530)  # within the period: no line
+    lines = out.getvalue().splitlines()
+    assert lines[:2] == ["export: 0 of 0 recordings ...", lines[1]]
+    assert lines[1].startswith("export: 0 of 530 recordings (0 %)")
+    assert len(lines) == 3 and "done" in lines[2]
+
+
 def test_export_reports_progress_and_a_summary(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -56,6 +56,7 @@ class Reporter:
     def update(self, done: int, total: int | None = None) -> None:
         """``done`` of ``total`` (which may grow, e.g. attempts repeated) so far."""
         self.done = done
+        learned = total is not None and total > 0 and self.total == 0  # "0 of 0" said first
         if total is not None:
             self.total = total
         if self.quiet:
@@ -64,7 +65,7 @@ class Reporter:
             self._bar.update(self._task, completed=done, total=self.total)  # type: ignore[arg-type]
             return
         now = time.monotonic()
-        if now - self._said >= self.period_s:
+        if learned or now - self._said >= self.period_s:
             self._said = now
             self.console.print(self._line(now), highlight=False)
 
