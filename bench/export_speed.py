@@ -1,7 +1,8 @@
 """Speed of ``trialrunner export``: one table per topic from a study's recordings.
 
 Prints {"format", "sessions", "recordings", "rows", "tables", "wall_seconds",
-"rows_per_s", "output_mb"} for ``export_streams`` on DIR (any folder of sessions;
+"cpu_seconds", "rows_per_s", "output_mb"} (``cpu_seconds``: this process's CPU time, the
+figure to compare on a shared machine, where wall time depends on the other jobs) for ``export_streams`` on DIR (any folder of sessions;
 typically the 10-participant dry run of the paper's study), writing into a
 temporary folder that is removed afterwards.
 
@@ -29,9 +30,9 @@ def measure(root: Path, fmt: str) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "export"
         done: list[int] = []
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         rows = export_streams([root], out, fmt, progress=lambda d, total: done.append(total))
-        wall = time.perf_counter() - started
+        wall, cpu = time.perf_counter() - started, time.process_time() - cpu
         size = sum(f.stat().st_size for f in out.iterdir())
     total = sum(rows.values())
     return {
@@ -41,6 +42,7 @@ def measure(root: Path, fmt: str) -> dict[str, Any]:
         "rows": total,
         "tables": len(rows),
         "wall_seconds": round(wall, 1),
+        "cpu_seconds": round(cpu, 1),
         "rows_per_s": round(total / wall) if wall > 0 else None,
         "output_mb": round(size / 1e6, 1),
     }

@@ -44,7 +44,7 @@ from typing import IO, Any
 from trialrunner.analysis.read import load_recording
 from trialrunner.analysis.sessions import SessionFolder, find_sessions, read_session
 from trialrunner.errors import InputError
-from trialrunner.recording.topics import MEASURES, TRIAL, topic_spec
+from trialrunner.recording.topics import MEASURES, TOPICS, TRIAL, topic_spec
 
 FORMATS = ("csv", "parquet")
 SIGNIFICANT = 10  # as summarize --csv: float noise (…0000000003) is below any measurement
@@ -222,7 +222,10 @@ def inferred_columns(messages: list[tuple[int, dict[str, Any]]]) -> list[Column]
 class _Table:
     """One output table; its columns are fixed when it is made."""
 
-    def __init__(self, path: Path, fmt: str, columns: list[Column]) -> None:
+    def __init__(
+        self, path: Path, fmt: str, columns: list[Column], keyed: list[Column] | None = None
+    ) -> None:
+        """``keyed``: the schema's fields that are key columns (/trial's index, attempt)."""
         self.path, self.fmt = path, fmt
         self.tmp = path.with_name(f".{path.name}.tmp")
         self.columns = [
@@ -231,11 +234,13 @@ class _Table:
             Column(EXTRA, (), JSON, "", "fields the topic's schema does not declare, as JSON"),
         ]
         self._fields = columns
+        self._keyed = keyed or []
         # a message's key fields (the /trial index and attempt) are its key columns
         self._tree = _Level.of({**dict.fromkeys(KEYS), **_declared(columns)})
         self.rows = 0
         self._pending: dict[str, list[Any]] = {c.name: [] for c in self.columns}
         self._pending_rows = 0
+        self._parts: list[Any] = []  # Parquet: pyarrow tables of this row group, in order
         self._file: IO[str] | None = None
         self._csv: Any = None
         self._parquet: Any = None
@@ -265,17 +270,77 @@ class _Table:
             pend[EXTRA].extend([None] * n)
         self.rows += n
         self._pending_rows += n
-        if self.fmt == "csv" or self._pending_rows >= ROW_GROUP_ROWS:
+        if self.fmt == "csv":
             self.flush()
+            return
+        import pyarrow as pa
+
+        schema = self._arrow_schema()
+        arrays = [pa.array(pend[c.name], type=schema.field(c.name).type) for c in self.columns]
+        self._pending = {c.name: [] for c in self.columns}
+        self._parts.append(pa.Table.from_arrays(arrays, schema=schema))
+        self._flush_when_full()
+
+    def add_arrow(self, keys: Mapping[str, Any], times: list[int], t0: int, fields: Any) -> None:
+        """Parquet: rows whose fields pyarrow parsed (``fields``: the topic's columns)."""
+        import numpy as np
+        import pyarrow as pa
+
+        n = len(times)
+        schema = self._arrow_schema()
+        stamps = np.asarray(times, dtype=np.int64)
+        arrays = [pa.array([keys[k]] * n, type=schema.field(k).type)
+                  for k in ("participant", "session", "file", "index", "attempt")]  # fmt: skip
+        arrays += [pa.array(stamps), pa.array((stamps - t0) * 1e-9)]
+        arrays += [fields.column(c.name) for c in self._fields]
+        arrays.append(pa.nulls(n, type=pa.string()))
+        self._parts.append(pa.Table.from_arrays(arrays, schema=schema))
+        self.rows += n
+        self._pending_rows += n
+        self._flush_when_full()
+
+    def _flush_when_full(self) -> None:
+        if self._pending_rows >= ROW_GROUP_ROWS:
+            self.flush()
+
+    def json_schema(self) -> Any:
+        """The nested pyarrow schema of the messages (for pyarrow's JSON reader)."""
+        import pyarrow as pa
+
+        tree: dict[str, Any] = {}
+        for c in [*self._fields, *self._keyed]:
+            node = tree
+            for key in c.path[:-1]:
+                node = node.setdefault(key, {})
+            node[c.path[-1]] = c
+
+        def fields(node: dict[str, Any]) -> list[Any]:
+            out = []
+            for key, value in node.items():
+                if isinstance(value, dict):
+                    out.append(pa.field(key, pa.struct(fields(value))))
+                else:
+                    out.append(pa.field(key, _ARROW_TYPES[value.kind](pa)))
+            return out
+
+        return pa.schema(fields(tree))
+
+    def _arrow_schema(self) -> Any:
+        if self._schema is None:
+            import pyarrow as pa
+
+            self._schema = pa.schema([_arrow_field(pa, c) for c in self.columns])
+        return self._schema
 
     def flush(self) -> None:
         if not self._pending_rows:
             return
         if self.fmt == "csv":
             self._write_csv()
+            self._pending = {c.name: [] for c in self.columns}
         else:
             self._write_parquet()
-        self._pending = {c.name: [] for c in self.columns}
+            self._parts = []
         self._pending_rows = 0
 
     def _write_csv(self) -> None:
@@ -290,12 +355,9 @@ class _Table:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        if self._schema is None:
-            self._schema = pa.schema([_arrow_field(pa, c) for c in self.columns])
-            self._parquet = pq.ParquetWriter(self.tmp, self._schema)
-        arrays = [pa.array(self._pending[c.name], type=self._schema.field(c.name).type)
-                  for c in self.columns]  # fmt: skip
-        self._parquet.write_table(pa.Table.from_arrays(arrays, schema=self._schema))
+        if self._parquet is None:
+            self._parquet = pq.ParquetWriter(self.tmp, self._arrow_schema())
+        self._parquet.write_table(pa.concat_tables(self._parts))
 
     def dictionary(self) -> list[dict[str, str]]:
         return [{"column": c.name, "type": c.kind, "unit": c.unit, "description": c.description}
@@ -366,11 +428,18 @@ def _csv_cell(v: Any, kind: str) -> Any:
     return v
 
 
+_ARROW_TYPES: dict[str, Callable[[Any], Any]] = {
+    INT: lambda pa: pa.int64(),
+    FLOAT: lambda pa: pa.float64(),
+    BOOL: lambda pa: pa.bool_(),
+    STR: lambda pa: pa.string(),
+    JSON: lambda pa: pa.string(),
+}
+
+
 def _arrow_field(pa: Any, c: Column) -> Any:
-    types = {INT: pa.int64(), FLOAT: pa.float64(), BOOL: pa.bool_(), STR: pa.string(),
-             JSON: pa.string()}  # fmt: skip
     meta = {"unit": c.unit, "description": c.description, "type": c.kind}
-    return pa.field(c.name, types[c.kind], metadata=meta)
+    return pa.field(c.name, _ARROW_TYPES[c.kind](pa), metadata=meta)
 
 
 def _write_dictionary(path: Path, rows: list[dict[str, str]]) -> None:
@@ -447,7 +516,9 @@ def _table(tables: dict[str, _Table], outdir: Path, fmt: str, topic: str,
     if table is None:
         declared = schema_columns(topic)
         columns = declared if declared is not None else inferred_columns(first)
-        table = tables[name] = _Table(outdir / name, fmt, columns)
+        spec = topic_spec(topic)
+        keyed = [] if spec is None else [c for c in _walk(spec.json_schema, ()) if c.name in KEYS]
+        table = tables[name] = _Table(outdir / name, fmt, columns, keyed)
     return table
 
 
@@ -461,16 +532,67 @@ def _export_file(
     fmt: str,
     read_errors: list[str] | None,
 ) -> None:
-    rec = load_recording(path)
+    fast = ARROW_TOPICS if fmt == "parquet" else frozenset()
+    rec = load_recording(path, None, lazy=fast)
     if rec.error is not None and read_errors is not None:
         read_errors.append(f"{path}: {rec.error}")
     start = next((t for t, m in rec.messages(TRIAL) if m.get("marker") == "start"), None)
-    t0 = start if start is not None else min((m[0][0] for m in rec.topics.values() if m), default=0)
+    firsts = [m[0][0] for m in rec.topics.values() if m] + [
+        ts[0] for ts, _ in rec.raw.values() if ts
+    ]
+    t0 = start if start is not None else min(firsts, default=0)
     keys = {"participant": session.participant(), "session": session.path.name,
             "file": path.name, "index": index, "attempt": attempt}  # fmt: skip
-    for topic, msgs in sorted(rec.topics.items()):
+    for topic in sorted({*rec.topics, *(t for t, (ts, _) in rec.raw.items() if ts)}):
+        if topic in rec.raw:
+            times, payloads = rec.raw[topic]
+            table = _table(tables, outdir, fmt, topic, [])
+            parsed = _parse_arrow(payloads, table)
+            if parsed is not None:
+                table.add_arrow(keys, times, t0, parsed)
+                continue
+            # not as the schema says (an undeclared field, a damaged payload): one by one
+            msgs = rec.decode_at(topic, range(len(times)))
+        else:
+            msgs = rec.topics[topic]
         table = _table(tables, outdir, fmt, topic, msgs)
         table.add(keys, [t for t, _ in msgs], t0, [m for _, m in msgs])
+
+
+def _arrow_eligible(topic: str) -> bool:
+    columns = schema_columns(topic)
+    return columns is not None and all(c.kind != JSON for c in columns)
+
+
+# Parquet: topics whose messages pyarrow parses itself, typed by their schema (their
+# fields are scalars and nested objects; the others hold lists or free-form objects)
+ARROW_TOPICS = frozenset(t for t in TOPICS if _arrow_eligible(t))
+
+
+def _parse_arrow(payloads: list[bytes], table: _Table) -> Any:
+    """The payloads parsed by pyarrow's JSON reader into the table's field columns,
+    or None when a message does not fit the schema (then the caller decodes them)."""
+    import pyarrow as pa
+    import pyarrow.json as pj
+
+    if not payloads:
+        return None
+    schema = table.json_schema()
+    data = b"\n".join(payloads)
+    if data.count(b"\n") != len(payloads) - 1:  # one message per line (JSON text has none)
+        return None
+    options = pj.ParseOptions(explicit_schema=schema, unexpected_field_behavior="error")
+    block = max(1 << 20, len(data) + 1)
+    try:
+        parsed = pj.read_json(pa.py_buffer(data), read_options=pj.ReadOptions(block_size=block),
+                              parse_options=options)  # fmt: skip
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        return None
+    while any(pa.types.is_struct(f.type) for f in parsed.schema):
+        parsed = parsed.flatten()
+    if parsed.num_rows != len(payloads):
+        return None
+    return parsed
 
 
 def _export_measures(
