@@ -133,3 +133,23 @@ def test_a_field_the_schema_does_not_declare_goes_to_extra(tmp_path: Path) -> No
     assert got[0]["extra"] == ""
     assert got[1]["extra"] == '{"raw.gain": 2, "temperature_c": 31.5}'
     assert got[1]["raw.fx"] == "1.0" and got[1]["status"] == "0"
+
+
+def test_parquet_parses_a_schema_conform_topic_and_refuses_anything_else(
+    tmp_path: Path,
+) -> None:
+    """The Parquet fast path (pyarrow's JSON reader) takes only messages exactly as the
+    schema says; anything else (an undeclared field, a wrong type, a damaged payload)
+    goes back to the decoding path, which keeps it in ``extra``."""
+    from trialrunner.analysis.export import _parse_arrow, _Table, schema_columns
+
+    columns = schema_columns("/command")
+    assert columns is not None
+    table = _Table(tmp_path / "command.parquet", "parquet", columns)
+    good = b'{"x":0.5,"y":0,"z":0.25,"source":"controller","clamped":false}'
+    parsed = _parse_arrow([good, good], table)
+    assert parsed is not None and parsed.column("y").to_pylist() == [0.0, 0.0]
+    assert parsed.column("clamped").to_pylist() == [False, False]
+    assert _parse_arrow([good, good[:-1] + b',"speed_m_s":0.1}'], table) is None
+    assert _parse_arrow([good, good.replace(b'"z":0.25', b'"z":"high"')], table) is None
+    assert _parse_arrow([good, good[:20]], table) is None
