@@ -1,10 +1,11 @@
 """Speed of ``trialrunner export``: one table per topic from a study's recordings.
 
 Prints {"format", "sessions", "recordings", "rows", "tables", "wall_seconds",
-"cpu_seconds", "rows_per_s", "output_mb"} (``cpu_seconds``: this process's CPU time, the
-figure to compare on a shared machine, where wall time depends on the other jobs) for ``export_streams`` on DIR (any folder of sessions;
-typically the 10-participant dry run of the paper's study), writing into a
-temporary folder that is removed afterwards.
+"cpu_seconds", "rows_per_s", "output_mb"} for ``export_streams`` on DIR (any folder of
+sessions; typically the 10-participant dry run of the paper's study), writing into a
+temporary folder that is removed afterwards. ``cpu_seconds`` is this process's CPU
+time: the figure to compare on a shared machine, where wall time depends on the
+other jobs.
 
     python bench/export_speed.py DIR [--format parquet|csv] [--json]
 
