@@ -65,6 +65,7 @@ class Reporter:
     def update(self, done: int, total: int | None = None) -> None:
         """``done`` of ``total`` (which may grow, e.g. attempts repeated) so far."""
         self.done = done
+        learned = total is not None and total > 0 and self.total == 0  # "0 …" said first
         if total is not None:
             self.total = total
         if self.quiet:
@@ -72,7 +73,10 @@ class Reporter:
         if self._bar is not None:
             self._bar.update(self._task, completed=done, total=self.total)  # type: ignore[arg-type]
             return
-        self._print_if_due()
+        if learned:  # the total is known now: say it at once
+            self._print(self._line(time.monotonic()))
+        else:
+            self._print_if_due()
 
     def update_of(self, done: int, total: int) -> None:
         """``update`` as a ``(done, total)`` callback, for library functions."""

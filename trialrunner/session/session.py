@@ -219,6 +219,7 @@ class Session:
         only place a stop is cleared. False if ``stop`` is no longer the latched one."""
         if not self.engine.monitor.acknowledge(stop):
             return False
+        self.engine.publish_safety()  # /safety: nothing latched any more
         self.journal(
             "note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
             text=f"stop acknowledged by the {by}: {stop.detail}",
@@ -247,7 +248,7 @@ class Session:
         except (RecorderError, OSError) as exc:
             raise SessionError(f"cannot open the session-level recording: {exc}") from exc
         if self.taps:
-            recorder = TappedRecorder(recorder, self.taps)
+            recorder = TappedRecorder(recorder, self.taps, self.engine.clock.now())
         streams = self.engine.streams
         streams.idle_recorder = streams.recorder = recorder
         self._session_recorder = recorder
@@ -375,7 +376,7 @@ class Session:
         except (RecorderError, JournalError, OSError) as exc:
             raise self._cannot_record(trial, attempt, file, exc) from exc
         if self.taps:
-            recorder = TappedRecorder(recorder, self.taps)
+            recorder = TappedRecorder(recorder, self.taps, self.engine.clock.now())
         try:
             result = self.engine.run_attempt(trial, attempt, self.participant, recorder)
         finally:
