@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
@@ -18,7 +19,7 @@ from trialrunner.cli import main
 from trialrunner.sweep import executors
 from trialrunner.sweep.model import load_sweep
 from trialrunner.sweep.runner import Outcome, prepare
-from trialrunner.sweep.table import ATTEMPT_COLUMNS
+from trialrunner.sweep.table import ATTEMPT_COLUMNS, TRACKING
 from trialrunner.sweep.task import Task, run_task
 
 from .conftest import KP_AXIS, RIG, run_local, sweep_text, write
@@ -35,7 +36,12 @@ def test_one_row_per_point_participant_attempt(local_run: tuple[Path, Outcome]) 
     rows = pq.read_table(outcome.out / "table.parquet").to_pylist()
     assert outcome.points_done == 2 and not outcome.failed
     assert len(rows) == 2 * 2 * ATTEMPTS_PER_SESSION == outcome.rows
-    assert list(rows[0]) == ["point", "controller.kp", "participant", *ATTEMPT_COLUMNS]
+    assert list(rows[0]) == ["point", "controller.kp", "replicate", "seed", "participant",
+                             "dropped_out_before", *ATTEMPT_COLUMNS]  # fmt: skip
+    assert {(r["replicate"], r["seed"]) for r in rows} == {(1, 3)}  # every row has its seed
+    assert all(r["tracking_error_mean_cm"] is None for r in rows if r["law"] != "capacitive_pd")
+    columns = (outcome.out / "columns.md").read_text()
+    assert all(f"| `{c}` |" in columns for c in rows[0])  # the data dictionary
     keys = [(r["point"], r["participant"], r["index"], r["attempt"]) for r in rows]
     assert keys == sorted(keys) and len(set(keys)) == len(keys)
     assert {(r["point"], r["controller.kp"]) for r in rows} == {(1, 0.1), (2, 0.3)}
@@ -103,9 +109,16 @@ def test_full_recordings_in_two_processes_give_the_same_table_and_summarize_agre
     for t, r in zip(trials, point2, strict=True):
         assert t["participant"] == r["participant"]
         for key in ATTEMPT_COLUMNS:
-            assert t[key] == r[key], key
+            assert _tabled(t, key) == r[key], key
     point = json.loads((full.out / "points/point-0001.json").read_text())
     assert "contacts" in point["participants"][0]["attempts"][0]  # full entries kept
+
+
+def _tabled(entry: dict[str, Any], key: str) -> Any:
+    """What the table holds for a summary field: no tracking error without a set point."""
+    if key in TRACKING and entry["law"] != "capacitive_pd":
+        return None
+    return entry[key]
 
 
 def test_a_killed_sweep_loses_only_the_point_in_flight(
@@ -165,7 +178,7 @@ def test_a_point_participant_is_the_dry_run_of_that_points_protocol(
             if r["point"] == 2 and r["participant"] == "SIM02"]  # fmt: skip
     assert len(trials) == len(rows) == ATTEMPTS_PER_SESSION
     for t, r in zip(sorted(trials, key=lambda t: (t["index"], t["attempt"])), rows, strict=True):
-        assert {k: t[k] for k in ATTEMPT_COLUMNS} == {k: r[k] for k in ATTEMPT_COLUMNS}
+        assert {k: _tabled(t, k) for k in ATTEMPT_COLUMNS} == {k: r[k] for k in ATTEMPT_COLUMNS}
 
 
 def test_a_failing_point_is_reported_kept_unfinished_and_retried(

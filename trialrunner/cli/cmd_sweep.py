@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any, TextIO
@@ -18,8 +19,19 @@ axes (protocol fields by dotted path, simulation constants), the design (grid,
 random or one_at_a_time), the participants per point, the seed and what to record. Every point ×
 participant is a whole dry-run session. DIR gets table.parquet, table.csv, a figure
 per axis and summary.md; rerunning the same command skips finished points.
-Exit codes: 0 done, 1 some points failed (rerun to retry), 2 bad input.
+Ctrl-C or SIGTERM cancels the sessions in flight (their points run again on a rerun)
+and ends every worker process.
+Exit codes: 0 done, 1 some points failed (rerun to retry), 2 bad input, 130 Ctrl-C,
+143 SIGTERM.
 """
+
+
+class Terminated(Exception):
+    """SIGTERM arrived: unwind like Ctrl-C, so the worker processes are ended too."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated
 
 
 def register(sub: Any) -> None:
@@ -104,16 +116,20 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out)
     executor = _executor(args, len(prepared.points) * prepared.loaded.sweep.participants)
     progress = _progress()
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         outcome = run_sweep(prepared, args.out, executor, progress)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as exc:
         getattr(progress, "close", lambda: None)()
+        cancelled = getattr(executor, "cancelled", 0)
         sys.stderr.write(
-            f"sweep interrupted: the finished points are kept in {args.out}/points/; "
-            "rerun the same command to continue\n"
+            f"sweep interrupted: {cancelled} session(s) in flight were cancelled, not "
+            f"waited for; the finished points are kept in {args.out}/points/; rerun the "
+            "same command to continue\n"
         )
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
     finally:
+        signal.signal(signal.SIGTERM, previous)
         getattr(progress, "close", lambda: None)()
     _print_outcome(outcome, executor.name, as_json=args.json)
     return 1 if outcome.failed else 0

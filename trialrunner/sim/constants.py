@@ -20,7 +20,9 @@ Each constant says where its value comes from (``Provenance``):
   ``tests/data/hrl-calibration``;
 - ``fitted``: tuned so that the simulation reproduces one of the paper's outcomes
   (which one is in its description): such a finding is *not* a prediction of the sim;
-- ``chosen``: a plausible value picked by the modeller, neither measured nor fitted.
+- ``chosen``: a plausible value picked by the modeller, neither measured nor fitted;
+- ``assumed``: a behaviour no source quantifies (drift, learning, a wrong answer,
+  drop-out): off (0) by default, or a guess, and there to be swept.
 
 ``docs/validation.md`` lists them all, and which of the paper's findings each one
 moves (``bench/validate_sim.py`` measures it).
@@ -48,6 +50,7 @@ class Provenance(StrEnum):
     MEASURED = "measured"
     FITTED = "fitted"
     CHOSEN = "chosen"
+    ASSUMED = "assumed"
 
 
 def _c(default: Any, unit: str, provenance: Provenance, source: str, **bounds: Any) -> Any:
@@ -56,12 +59,13 @@ def _c(default: Any, unit: str, provenance: Provenance, source: str, **bounds: A
     return Field(default, description=source, json_schema_extra=extra, **bounds)
 
 
-P, L, M, F, C = (
+P, L, M, F, C, A = (
     Provenance.PAPER,
     Provenance.LITERATURE,
     Provenance.MEASURED,
     Provenance.FITTED,
     Provenance.CHOSEN,
+    Provenance.ASSUMED,
 )
 
 
@@ -239,6 +243,58 @@ class Contact(_Group):
     withdraw_max_m: float = _c(0.15, "m", C, "furthest the arm is pulled down", ge=0)
 
 
+class Behaviour(_Group):
+    """How participants and the operator behave beyond body size (``behaviour.py``).
+
+    Each is a rate or a probability a sweep can set; the defaults are what the paper
+    supports: sudden movements in the arm-motion demos (the paper's only contacts),
+    none while the arm is held still, and no drift, learning, wrong answers or
+    drop-out (the paper reports none, so none is assumed)."""
+
+    sudden_rate_per_min: float = _c(
+        3.0, "1/min", F, "sudden arm movements while the participant moves the arm "
+        "(random-tilt demos); fitted to the paper's gown-demo contacts (3 in 10 demos, "
+        "2 of 10 people)", ge=0, le=600,
+    )  # fmt: skip
+    sudden_static_rate_per_min: float = _c(
+        0.0, "1/min", A, "sudden movements while the arm is held still (static trials); "
+        "the paper reports contacts only in the demos, so none", ge=0, le=600,
+    )  # fmt: skip
+    sudden_amplitude_range_m: Pair = _c(
+        (0.04, 0.07), "m", A, "how far a sudden movement lifts (or drops) the hand"
+    )
+    sudden_speed_range_m_s: Pair = _c(
+        (0.08, 0.15), "m/s", A, "peak hand speed of a sudden movement (a quick reach)"
+    )
+    sudden_hold_range_s: Pair = _c(
+        (0.1, 0.4), "s", C, "how long the hand stays displaced before it comes back (the "
+        "paper's contacts lasted 0.1-0.4 s)",
+    )  # fmt: skip
+    sudden_p_up: float = _c(
+        0.5, "1", A, "share of sudden movements toward the plate (up)", ge=0, le=1
+    )
+    height_drift_sd_m: float = _c(
+        0.0, "m", A, "fist-height drift: s.d. of the random walk of where the fist is held, "
+        "per trial, over a session (fatigue, posture); none reported", ge=0, le=0.05,
+    )  # fmt: skip
+    learning_fraction: float = _c(
+        0.0, "1", A, "learning: the share by which the placement error shrinks over the "
+        "session (0: none, 0.5: to half)", ge=0, le=1,
+    )  # fmt: skip
+    learning_trials: float = _c(
+        10.0, "trials", A, "learning: trials for the placement error to shrink by 63 % of "
+        "learning_fraction", gt=0,
+    )  # fmt: skip
+    p_operator_wrong: float = _c(
+        0.0, "1", A, "probability the operator records another outcome than what happened "
+        "(the simulated operator's answer; the truth stays in the record's note)", ge=0, le=1,
+    )  # fmt: skip
+    p_dropout_per_trial: float = _c(
+        0.0, "1", P, "probability a participant withdraws before each trial; all 10 of the "
+        "paper's participants completed", ge=0, le=1,
+    )  # fmt: skip
+
+
 class SimConstants(_Group):
     """Every simulation constant, by group. Frozen: derive changed copies with
     ``with_overrides``."""
@@ -251,6 +307,7 @@ class SimConstants(_Group):
     sensing: Sensing = Sensing()
     force_torque: ForceTorque = ForceTorque()
     contact: Contact = Contact()
+    behaviour: Behaviour = Behaviour()
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> SimConstants:
         """A copy with the dotted names in ``overrides`` set (validated)."""

@@ -197,6 +197,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
         rng = random.Random(f"trialrunner.sim.capacitive:{self.world.rng_key}:{name}")
         self._gauss = GaussianStream(rng)
         self._noise = Ar1Noise(_or(p.noise_counts, c.noise_counts), c.noise_tau_s, p.rate_hz)
+        self._trial_key = self.world.trial_key  # common random numbers: noise per attempt
         self._lpf = 1.0 - math.exp(-1.0 / (c.filter_tau_s * p.rate_hz))
         self._drift_phase = rng.uniform(0.0, 2.0 * math.pi)
         self._drift_w = 2.0 * math.pi / c.drift_period_s
@@ -229,6 +230,8 @@ class SimCapacitiveSensor(CapacitiveSensor):
     def read_counts(self, t: float) -> int:
         """The FDAT the board would report at ``t`` (advances the filter and noise)."""
         m = self.model
+        if self.world.trial_key is not self._trial_key:
+            self._reseed()
         d = self.world.sensing_gap(t)
         dc = m.alpha / (d + m.d0) - m.beta  # CapacitanceModel.delta_c, inlined (hot path)
         if dc < 0.0:
@@ -242,6 +245,15 @@ class SimCapacitiveSensor(CapacitiveSensor):
         raw = self._baseline + self._drift - self._dc + noise.value
         counts = int(raw + 0.5) if raw > 0.0 else 0
         return counts if counts < sensing.FDAT_MAX else sensing.FDAT_MAX
+
+    def _reseed(self) -> None:
+        """A new attempt: its noise from its own stream (world, sensor, attempt), so an
+        attempt's noise does not depend on how long the earlier attempts ran."""
+        key = self._trial_key = self.world.trial_key
+        rng = random.Random(f"trialrunner.sim.capacitive:{self.world.rng_key}:{self.name}:{key}")
+        self._gauss = GaussianStream(rng)
+        noise = self._noise
+        noise.value = rng.gauss(0.0, noise.b / math.sqrt(1.0 - noise.a * noise.a))
 
     def _sample(self, t: float) -> bool:  # the sampler stops calling it on close
         if self._faults.next_t <= t:
@@ -276,6 +288,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             rng.uniform(-0.05 * b, 0.05 * b) for _ in range(3)
         )
         self._gauss = GaussianStream(rng)
+        self._trial_key = self.world.trial_key  # common random numbers: noise per attempt
         self.noise_n, self.noise_nm = _or(p.noise_n, c.noise_n), _or(p.noise_nm, c.noise_nm)
         # the sensor's resolution as scales: round(v * q) / q is v to that many decimals
         # (and prints as such), at a third of the cost of round(v, n)
@@ -311,6 +324,10 @@ class SimForceTorqueSensor(ForceTorqueSensor):
                     )
                     return False
                 spike += value
+        if self.world.trial_key is not self._trial_key:
+            key = self._trial_key = self.world.trial_key  # a new attempt: its own noise
+            seed = f"trialrunner.sim.force_torque:{self.world.rng_key}:{self.name}:{key}"
+            self._gauss = GaussianStream(random.Random(seed))
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
         b = self.bias
         nf, nt = self.noise_n, self.noise_nm

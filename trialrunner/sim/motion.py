@@ -12,6 +12,7 @@ Profiles (``MotionSpec.profile``), all relative to the trial's start time:
   (0.85–1 of the participant's ``tilt_speed_fraction``) with half-cosine
   speed ramps of 0.3 s at both ends, so position and speed are continuous and
   |dh/dt| ≤ max_speed and |h| ≤ amplitude always hold.
+- Any profile: the sudden movements ``pulses`` (``behaviour.py``) are added on top.
 - ``scripted``: smooth moves between the (time, offset) waypoints (speed ramps up
   and down over each half of the interval); the offset holds before the first
   and after the last. The protocol author owns the
@@ -25,8 +26,10 @@ from __future__ import annotations
 import itertools
 import math
 import random
+from collections.abc import Sequence
 
 from trialrunner.inputs.protocol.model import MotionSpec
+from trialrunner.sim.behaviour import Pulse
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.constants import Motion as MotionConstants
 
@@ -51,8 +54,11 @@ class HandMotion:
         sway_period_s: float,
         speed_fraction: float,
         constants: MotionConstants = DEFAULT.motion,
+        pulses: Sequence[Pulse] = (),
     ) -> None:
         self.t0 = t0
+        self._pulses = list(pulses)  # sudden movements (behaviour.py), in time order
+        self._p = 0
         self.profile = spec.profile
         self._sway = sway_m if spec.profile == "static" else 0.0
         self._sway_w = 2.0 * math.pi / sway_period_s
@@ -74,7 +80,7 @@ class HandMotion:
         if self.t0 is None:
             return 0.0
         tau = t - self.t0
-        h = 0.0
+        h = self._pulse(tau) if self._pulses else 0.0
         if self._sway:
             h = self._sway * (math.sin(self._sway_w * tau + self._sway_phase) - self._sway0)
         segs = self._segs
@@ -93,6 +99,15 @@ class HandMotion:
         if r >= dur:
             return h + h0 + dh
         return h + h0 + math.copysign(_ramp_distance(r, dur, vp, ta), dh)
+
+    def _pulse(self, tau: float) -> float:
+        ps, p = self._pulses, self._p
+        while p + 1 < len(ps) and ps[p].end <= tau:
+            p += 1
+        while p > 0 and ps[p].start > tau:  # a query in the past (rare)
+            p -= 1
+        self._p = p
+        return ps[p].offset(tau)
 
 
 def _ramp_distance(r: float, dur: float, vp: float, ta: float) -> float:

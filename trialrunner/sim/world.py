@@ -9,6 +9,8 @@ clearance, if less) above the mark (until then the arm stays where the last tria
 left it: nobody moves an arm into a robot), holds it there, and moves as the
 trial's motion profile says (``motion.py``) once the robot, having been clear,
 starts pulling along the arm.
+Where the fist is put each trial, sudden movements, drift and learning are
+``behaviour.py``'s (each from its own random stream).
 Pressed on by the plate for more than a reaction time (0.3 s, ≥ 2 mm ≈ 3 N), the
 participant pulls the whole arm down and away until it is 1 cm clear.
 
@@ -46,6 +48,7 @@ from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
 from trialrunner.sim import garment as gm
 from trialrunner.sim.arm import ArmSurface
+from trialrunner.sim.behaviour import Placement, sudden_pulses
 from trialrunner.sim.constants import DEFAULT, SimConstants
 from trialrunner.sim.manipulator import Manipulator
 from trialrunner.sim.motion import HandMotion
@@ -142,6 +145,8 @@ class SimWorld:
             self.fist_top + workcell.clearance_cm * CM,
         )
         self.robot = manipulator or Manipulator(home, constants.manipulator)
+        self._placer = Placement(self.rng_key, self.body.hold_sd_m, constants.behaviour)
+        self.trial_key = ""  # the attempt in progress: devices reseed their noise on a change
         self._hold = 0.0  # where the hand rests (offset from the mark) when not moving
         self._placement: float | None = None  # where it will be put for the next trial
         self._drop = 0.0  # how far the participant has pulled the whole arm down, away
@@ -186,7 +191,14 @@ class SimWorld:
             self._state = gm.HELD
             # the participant puts the fist back at the mark (with their error) once the
             # robot is clear of the arm; until then the arm stays where the last trial left it
-            self._placement = rng.gauss(0.0, self.body.hold_sd_m)
+            self._placement = self._placer.place(rng.gauss(0.0, 1.0), seed)
+            b = self.constants.behaviour
+            rate = {"random_tilt": b.sudden_rate_per_min, "static": b.sudden_static_rate_per_min}
+            pulses = sudden_pulses(
+                random.Random(f"trialrunner.sim.sudden:{self.rng_key}:{seed}:{trial.index}"),
+                rate.get(trial.motion.profile, 0.0), b,
+            )  # fmt: skip
+            self.trial_key = f"{seed}:{trial.index}"
             self._motion = HandMotion(
                 trial.motion,
                 None,  # starts when the robot starts pulling along the arm
@@ -195,6 +207,7 @@ class SimWorld:
                 sway_period_s=self.body.sway_period_s,
                 speed_fraction=self.body.tilt_speed_fraction,
                 constants=self.constants.motion,
+                pulses=pulses,
             )
             self.robot.kappa_trial = max(0.0, rng.gauss(1.0, self._sag_trial_sd))
             self._reset_stats()

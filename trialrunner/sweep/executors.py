@@ -5,7 +5,10 @@ tasks finish, in whatever order they finish; the runner orders the rows, so the
 table does not depend on the executor or on timing.
 
 - ``LocalExecutor(workers)``: one task at a time in this process when ``workers``
-  is 1, else a ``ProcessPoolExecutor`` with that many processes.
+  is 1, else a ``ProcessPoolExecutor`` with that many processes. Interrupted (Ctrl-C,
+  SIGTERM turned into an exception by the CLI, or the caller stopping early), it
+  cancels the tasks not started and ends the worker processes at once: the sessions
+  in flight are cancelled (``cancelled`` counts them), no worker is left running.
 - ``RayExecutor(address, num_cpus)``: each task is a Ray task (``ray.remote``,
   one CPU each), collected with ``ray.wait``. ``address="local"`` starts a local
   Ray instance with ``num_cpus`` CPUs (and no dashboard) and shuts it down after;
@@ -17,7 +20,10 @@ table does not depend on the executor or on timing.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator, Sequence
+import multiprocessing
+import multiprocessing.process
+import signal
+from collections.abc import Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Protocol
 
@@ -31,35 +37,67 @@ Outcome = tuple[Task, dict[str, Any] | BaseException]
 class Executor(Protocol):
     name: str
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]: ...
+    def run(self, tasks: Sequence[Task]) -> Generator[Outcome, None, None]: ...
 
 
 class LocalExecutor:
     def __init__(self, workers: int) -> None:
         self.workers = workers
         self.name = f"local processes ({workers})" if workers > 1 else "this process"
+        self.cancelled = 0  # sessions in flight when the run was interrupted
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+    def run(self, tasks: Sequence[Task]) -> Generator[Outcome, None, None]:
         if not tasks:  # every point finished in an earlier run
             return
         if self.workers == 1:
             for task in tasks:
                 yield task, _guarded(task)
             return
-        pool = ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)))
+        before = set(multiprocessing.active_children())
+        pool = ProcessPoolExecutor(
+            max_workers=min(self.workers, len(tasks)), initializer=_worker_signals
+        )
+        pending: dict[Future[dict[str, Any]], Task] = {}
+        finished = False
         try:
-            pending: dict[Future[dict[str, Any]], Task] = {
-                pool.submit(run_task, t): t for t in tasks
-            }
+            pending = {pool.submit(run_task, t): t for t in tasks}
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     task = pending.pop(future)
                     exc = future.exception()
                     yield task, exc if exc is not None else future.result()
+            finished = True
         finally:
-            # On Ctrl-C or an early exit: drop what has not started, do not wait for it.
-            pool.shutdown(wait=True, cancel_futures=True)
+            if finished:
+                pool.shutdown(wait=True)
+            else:
+                # Ctrl-C, SIGTERM or an early exit: cancel what has not started and end
+                # the sessions in flight now (their points run again on a rerun) rather
+                # than wait minutes for them and then discard them anyway.
+                running = sum(1 for f in pending if f.running())
+                pool.shutdown(wait=False, cancel_futures=True)
+                workers = set(multiprocessing.active_children()) - before
+                _end(workers)
+                self.cancelled = running
+                log.info("sweep interrupted: %d sessions in flight cancelled", running)
+
+
+def _worker_signals() -> None:
+    """In a worker: Ctrl-C reaches the whole process group, but only the parent acts on
+    it (it ends the workers); SIGTERM keeps its default (end now)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _end(workers: set[multiprocessing.process.BaseProcess], grace_s: float = 2.0) -> None:
+    """End worker processes: SIGTERM, then SIGKILL for any still alive after grace_s."""
+    for w in workers:
+        w.terminate()
+    for w in workers:
+        w.join(grace_s)
+        if w.is_alive():
+            w.kill()
+            w.join(grace_s)
 
 
 def _guarded(task: Task) -> dict[str, Any] | BaseException:
@@ -99,7 +137,7 @@ class RayExecutor:
                 raise InputError(f"--ray {self.address}: cannot join the cluster: {exc}") from None
         return True
 
-    def run(self, tasks: Sequence[Task]) -> Iterator[Outcome]:
+    def run(self, tasks: Sequence[Task]) -> Generator[Outcome, None, None]:
         if not tasks:  # every point finished in an earlier run: no need to start Ray
             return
         ray = self.ray

@@ -22,7 +22,7 @@ import hashlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr, model_validator
 
@@ -43,7 +43,29 @@ AxisValue = StrictBool | StrictInt | StrictFloat | StrictStr | list[StrictInt | 
 
 
 class Axis(Strict):
-    """One parameter varied by the sweep."""
+    """One parameter varied by the sweep.
+
+    Shorthand: ``- controller.kp: [0.15, 0.3]`` is ``- protocol: controller.kp`` with
+    ``values: [0.15, 0.3]``, and ``- sim.garment.hang_fraction: [0.7, 0.8]`` a
+    simulation-constant axis with those values."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or len(data) != 1:
+            return data
+        ((key, value),) = data.items()
+        if not isinstance(key, str) or key in cls.model_fields:
+            return data
+        if not isinstance(value, list):
+            raise ValueError(
+                f"{key}: the shorthand is '- FIELD.PATH: [level, ...]' (a list of levels); "
+                "otherwise write '- protocol: FIELD.PATH' with 'values: [...]', 'factors: "
+                "[...]' or 'range: [low, high]'"
+            )
+        if key.startswith("sim."):
+            return {"sim": key[4:], "values": value}
+        return {"protocol": key, "values": value}
 
     protocol: Annotated[str, Field(pattern=DOTTED, max_length=200)] | None = Field(
         None,
@@ -105,6 +127,44 @@ class Axis(Strict):
         return self.name or self.target
 
 
+class Power(Strict):
+    """Power by simulation: each replicate × study size is one simulated study, analysed
+    on its own with participant-clustered intervals; power is the share that detect."""
+
+    outcome: Annotated[str, Field(pattern=r"^[a-z_]+$", max_length=80)] = Field(
+        "success",
+        description="The table column compared: success (as 0/1), peak_force_n, "
+        "tracking_error_mean_cm, contact_count, duration_s, …",
+    )
+    between: Annotated[str, Field(max_length=200)] = Field(
+        description="The column whose two levels are compared: an attempt column "
+        "(method, condition, start_height_cm, kind) or an axis' column."
+    )
+    levels: tuple[StrictInt | StrictFloat | StrictStr, StrictInt | StrictFloat | StrictStr] = Field(
+        description="The two levels: [reference, other]; the effect is other − reference."
+    )
+    where: dict[
+        Annotated[str, Field(max_length=200)], StrictBool | StrictInt | StrictFloat | StrictStr
+    ] = Field(
+        default_factory=dict,
+        description="Only rows with these column values (e.g. kind: trial, "
+        "start_height_cm: 15); always the final attempts of recorded trials.",
+    )
+    participants: list[Annotated[int, Field(ge=2, le=10_000)]] = Field(
+        min_length=1, max_length=100,
+        description="Study sizes: each replicate's first n participants (each ≤ participants).",
+    )  # fmt: skip
+    test: Literal["gee", "bootstrap"] = Field(
+        "gee",
+        description="gee: a GEE (identity link, independence working correlation) with "
+        "bias-reduced participant-clustered standard errors and a t interval on n−1 "
+        "degrees of freedom (statsmodels, extra 'stats'); bootstrap: a percentile "
+        "interval resampling participants.",
+    )
+    alpha: float = Field(0.05, gt=0, lt=0.5, description="Two-sided level of the interval.")
+    resamples: int = Field(1000, ge=100, le=100_000, description="bootstrap: resamples.")
+
+
 class Sweep(Strict):
     format: Literal["trialrunner.sweep/1"] = Field(description="Format and version.")
     id: Slug = Field(description="Identifier of the sweep (titles, the summary).")
@@ -124,6 +184,14 @@ class Sweep(Strict):
         ge=1, le=10_000, description="Simulated participants (SIM01…) at every point."
     )
     seed: int = Field(0, ge=0, le=2**63 - 1, description="Seed of the whole sweep.")
+    replicates: int = Field(
+        1, ge=1, le=10_000,
+        description="Independent simulated studies at every point: replicate 1 draws its "
+        "participants from seed, replicate r from a seed derived from (seed, r).",
+    )  # fmt: skip
+    power: Power | None = Field(
+        None, description="Power by simulation over the replicates (needs replicates ≥ 2)."
+    )
     design: Literal["grid", "random", "one_at_a_time"] = Field(
         "grid",
         description="grid: every combination of the axes' levels; random: samples draws; "
@@ -155,6 +223,14 @@ class Sweep(Strict):
             if self.design == "random" and axis.factors is not None:
                 items.append((("axes", i, "factors"), "factors go with design: grid or "
                               "one_at_a_time (draw from a range instead)"))  # fmt: skip
+        if self.power is not None:
+            if self.replicates < 2:
+                items.append((("replicates",), "power needs replicates: N (N ≥ 2 simulated "
+                              "studies per point; 100 or more for a power estimate)"))  # fmt: skip
+            for n in self.power.participants:
+                if n > self.participants:
+                    items.append((("power", "participants"), f"a study of {n} needs "
+                                  f"participants ≥ {n} (is {self.participants})"))  # fmt: skip
         columns = [a.column for a in self.axes]
         items += [
             (("axes", i), f"axis {columns[i]!r} appears twice (give one a name:)")

@@ -2,8 +2,10 @@
 
 Which attempts count (the summary's rules): a success rate uses the final attempt
 of each recorded ``trial``-kind trial whose outcome is a dressing result (not
-aborted, faulted or interrupted); peak |F| uses the final attempts of ``trial`` and
-``demo`` trials; tracking error those of them with the capacitive law. For an
+aborted, faulted or interrupted), and a second one the ``demo`` trials' (a cardigan
+demo caught every time is 0 %, not hidden); peak |F| uses the final attempts of
+``trial`` and ``demo`` trials; tracking error those with the capacitive law, static
+trials and demos apart. For an
 axis, each level pools every point at that level (the other axes' levels averaged
 over, a main effect), split by method; in a one-at-a-time design, only the
 baseline and the points that vary that axis.
@@ -28,18 +30,24 @@ DPI = 130
 MeanCI = tuple[float, float | None, float | None]  # mean, low, high
 
 
-def success_rows(table: Sequence[Row]) -> list[Row]:
+SCORED = ("trial", "demo")  # kinds with a dressing outcome (practice is not scored)
+
+
+def success_rows(table: Sequence[Row], kind: str = "trial") -> list[Row]:
+    """Final attempts of recorded ``kind`` trials with a dressing result."""
     return [
         r for r in table
-        if r["final"] and r["kind"] == "trial" and r["recorded"] is not False
+        if r["final"] and r["kind"] == kind and r["recorded"] is not False
         and r["success"] is not None
     ]  # fmt: skip
 
 
-def tracking_rows(table: Sequence[Row]) -> list[Row]:
+def tracking_rows(table: Sequence[Row], kind: str = "trial") -> list[Row]:
+    """Final capacitive-law attempts of ``kind``: static trials and arm-motion demos
+    are reported apart (a moving arm is followed worse; pooled, they mean nothing)."""
     return [
         r for r in table
-        if r["final"] and r["kind"] in ("trial", "demo") and r["law"] == "capacitive_pd"
+        if r["final"] and r["kind"] == kind and r["law"] == "capacitive_pd"
         and r["tracking_error_mean_cm"] is not None
     ]  # fmt: skip
 
@@ -57,14 +65,23 @@ class Cell:
 
     level: Any
     method: str
-    n: int  # success-rate attempts
+    n: int  # success-rate attempts (trials)
     k: int
     rate_ci: tuple[float, float] | None
     force_n: int  # participants with a peak force
     force: MeanCI | None
-    tracking: MeanCI | None  # capacitive law only
+    tracking: MeanCI | None  # capacitive law only, static trials
     force_stops: int
     contacts: int  # contact events over the final trial and demo attempts
+    demo_n: int = 0  # success over the demos (arm-motion, other garments)
+    demo_k: int = 0
+    demo_rate_ci: tuple[float, float] | None = None
+    demo_tracking: MeanCI | None = None  # capacitive law, demos
+
+
+def _who(r: Row) -> tuple[Any, str]:
+    """A simulated person: a participant of one replicate (replicates draw anew)."""
+    return (r.get("replicate", 1), r["participant"])
 
 
 def _sort_key(level: Any) -> tuple[int, Any]:
@@ -73,9 +90,9 @@ def _sort_key(level: Any) -> tuple[int, Any]:
 
 def _over_participants(rows: list[Row], key: str) -> MeanCI | None:
     """Mean and t interval of each participant's own mean of ``key``."""
-    per: dict[str, list[float]] = {}
+    per: dict[tuple[Any, str], list[float]] = {}
     for r in rows:
-        per.setdefault(r["participant"], []).append(float(r[key]))
+        per.setdefault(_who(r), []).append(float(r[key]))
     means = [sum(v) / len(v) for _, v in sorted(per.items())]
     return mean_ci(means) if means else None
 
@@ -85,23 +102,27 @@ def axis_cells(table: Sequence[Row], column: str, points: set[int] | None = None
     if points is not None:
         table = [r for r in table if r["point"] in points]
     succ, force, track = success_rows(table), force_rows(table), tracking_rows(table)
-    keys = {(r[column], r["method"]) for r in succ + force if r["method"] is not None}
+    dsucc, dtrack = success_rows(table, "demo"), tracking_rows(table, "demo")
+    keys = {(r[column], r["method"]) for r in succ + dsucc + force if r["method"] is not None}
     cells = []
     for level, method in sorted(keys, key=lambda km: (_sort_key(km[0]), km[1])):
 
         def here(rows: list[Row], level: Any = level, method: str = method) -> list[Row]:
             return [r for r in rows if r[column] == level and r["method"] == method]
 
-        s, f = here(succ), here(force)
+        s, f, ds = here(succ), here(force), here(dsucc)
         k = sum(1 for r in s if r["success"])
+        dk = sum(1 for r in ds if r["success"])
         cells.append(
             Cell(
                 level, method, len(s), k, wilson(k, len(s)) if s else None,
-                len({r["participant"] for r in f}),
+                len({_who(r) for r in f}),
                 _over_participants(f, "peak_force_n"),
                 _over_participants(here(track), "tracking_error_mean_cm"),
                 sum(1 for r in f if r["stop_reason"] == "force_limit"),
                 sum(int(r["contact_count"] or 0) for r in f),
+                len(ds), dk, wilson(dk, len(ds)) if ds else None,
+                _over_participants(here(dtrack), "tracking_error_mean_cm"),
             )
         )  # fmt: skip
     return cells
@@ -143,6 +164,21 @@ def _means(ax: Any, points: list[tuple[float, MeanCI | None]], label: str) -> No
     ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=label)
 
 
+def _rates(
+    ax: Any, cells: list[tuple[float, int, int, tuple[float, float] | None]], label: str,
+    ls: str = "-",
+) -> None:  # fmt: skip
+    shown = [(x, k, n, ci) for x, k, n, ci in cells if ci is not None]
+    if not shown:
+        return
+    x = [s[0] for s in shown]
+    y = [k / n for _, k, n, _ in shown]
+    # max(0, …): at 0 % the Wilson bound is 0 up to rounding (2.8e-17)
+    lo = [max(0.0, y_ - s[3][0]) for y_, s in zip(y, shown, strict=True)]
+    hi = [max(0.0, s[3][1] - y_) for y_, s in zip(y, shown, strict=True)]
+    ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=label, ls=ls)
+
+
 def axis_figure(cells: list[Cell], column: str, force_limit_n: float | None, path: Path) -> Path:
     plt = _pyplot()
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(14, 4))
@@ -151,18 +187,14 @@ def axis_figure(cells: list[Cell], column: str, force_limit_n: float | None, pat
     where = dict(zip(levels, xs, strict=True))
     for method in sorted({c.method for c in cells}):
         mine = [c for c in cells if c.method == method]
-        rate = [c for c in mine if c.rate_ci is not None]
-        if rate:
-            x = [where[c.level] for c in rate]
-            y = [c.k / c.n for c in rate]
-            # max(0, …): at 0 % the Wilson bound is 0 up to rounding (2.8e-17)
-            lo = [max(0.0, y_ - c.rate_ci[0]) for y_, c in zip(y, rate, strict=True)]  # type: ignore[index]
-            hi = [max(0.0, c.rate_ci[1] - y_) for y_, c in zip(y, rate, strict=True)]  # type: ignore[index]
-            ax1.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=method)
+        _rates(ax1, [(where[c.level], c.k, c.n, c.rate_ci) for c in mine], method)
+        _rates(ax1, [(where[c.level], c.demo_k, c.demo_n, c.demo_rate_ci) for c in mine],
+               f"{method} (demos)", ls="--")  # fmt: skip
         _means(ax2, [(where[c.level], c.force) for c in mine], method)
-        _means(ax3, [(where[c.level], c.tracking) for c in mine], method)
+        _means(ax3, [(where[c.level], c.tracking) for c in mine], f"{method} (trials)")
+        _means(ax3, [(where[c.level], c.demo_tracking) for c in mine], f"{method} (demos)")
     ax1.set_ylim(-0.03, 1.03)
-    ax1.set_ylabel("success rate (final trial attempts)")
+    ax1.set_ylabel("success rate (final attempts)")
     ax1.set_title("success, Wilson 95 % interval")
     ax2.set_ylabel("peak |F| (N), mean of participants")
     ax2.set_title("peak |F|, t 95 % interval over participants")
@@ -183,11 +215,12 @@ def axis_figure(cells: list[Cell], column: str, force_limit_n: float | None, pat
     return path
 
 
-def _pct(c: Cell) -> str:
-    if c.rate_ci is None:
+def _pct(c: Cell, demos: bool = False) -> str:
+    k, n, ci = (c.demo_k, c.demo_n, c.demo_rate_ci) if demos else (c.k, c.n, c.rate_ci)
+    if ci is None:
         return "–"
-    lo, hi = c.rate_ci
-    return f"{100 * c.k / c.n:.0f} % ({c.k}/{c.n}) [{100 * lo:.0f}–{100 * hi:.0f}]"
+    lo, hi = ci
+    return f"{100 * k / n:.0f} % ({k}/{n}) [{100 * lo:.0f}–{100 * hi:.0f}]"
 
 
 def _mean(m: MeanCI | None) -> str:
@@ -213,28 +246,35 @@ def markdown(
     lines += [f"- {k}: {v}" for k, v in header["facts"].items()]
     lines += [
         "",
-        "Success: final attempts of recorded `trial` trials with a dressing outcome, "
-        "Wilson score 95 % interval in brackets (attempts treated as independent). "
+        "Success: final attempts of recorded `trial` trials with a dressing outcome, and "
+        "apart from them of the `demo` trials (arm-motion demos, other garments), "
+        "Wilson score 95 % interval in brackets (attempts treated as independent, "
+        "though each participant contributes several: too narrow; `power:` gives "
+        "participant-clustered intervals). "
         "Peak |F|: final `trial` and `demo` attempts, the mean of each participant's "
         "mean, Student t 95 % interval over participants in brackets; tracking error "
-        "likewise, over final capacitive-law `trial` and `demo` attempts (mean "
-        "|d − d_desired| after settling). Each level pools "
-        "every point at that level. The same simulated participants run at every point.",
+        "likewise, over the final capacitive-law attempts, static `trial`s and `demo`s "
+        "apart (mean |d − d_desired| after settling; open loop has no set point). Each "
+        "level pools every point at that level. The same simulated participants run at "
+        "every point of a replicate.",
         "",
     ]
     for column in axis_columns:
         lines += [f"## {column}", "", f"![{column}](figures/{figure_name(column)})", ""]
-        lines += [f"| {column} | method | success | peak \\|F\\| (N) | tracking error (cm) "
-                  "| force stops | contacts |", "|" + " --- |" * 7]  # fmt: skip
+        lines += [f"| {column} | method | success, trials | success, demos "
+                  "| peak \\|F\\| (N) | tracking, trials (cm) | tracking, demos (cm) "
+                  "| force stops | contacts |", "|" + " --- |" * 9]  # fmt: skip
         lines += [
-            f"| {_show(c.level)} | {c.method} | {_pct(c)} | {_mean(c.force)} "
-            f"| {_mean(c.tracking)} | {c.force_stops} | {c.contacts} |"
+            f"| {_show(c.level)} | {c.method} | {_pct(c)} | {_pct(c, demos=True)} "
+            f"| {_mean(c.force)} | {_mean(c.tracking)} | {_mean(c.demo_tracking)} "
+            f"| {c.force_stops} | {c.contacts} |"
             for c in cells[column]
         ]
         lines.append("")
-    succ, force = success_rows(table), force_rows(table)
+    succ, force = success_rows(table) + success_rows(table, "demo"), force_rows(table)
     methods = sorted({r["method"] for r in succ})
-    lines += ["## Points", "", "Success by method at each point.", "",
+    lines += ["## Points", "",
+              "Success by method at each point (final trial and demo attempts).", "",
               "| point | " + " | ".join([*axis_columns, *methods]) + " | force stops |",
               "|" + " --- |" * (len(axis_columns) + len(methods) + 2)]  # fmt: skip
     for point in sorted({r["point"] for r in table}):

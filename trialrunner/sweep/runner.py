@@ -9,6 +9,7 @@ its point unfinished — reported, rerun next time — and the sweep goes on.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -17,7 +18,8 @@ from typing import Any
 
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import LoadedRig, load_protocol, load_rig
-from trialrunner.sweep import report, table
+from trialrunner.sim.seeds import derive_seed
+from trialrunner.sweep import power, report, table
 from trialrunner.sweep.design import Point, build_points
 from trialrunner.sweep.executors import Executor
 from trialrunner.sweep.model import LoadedSweep
@@ -84,18 +86,30 @@ def prepare(loaded: LoadedSweep) -> Prepared:
     return Prepared(loaded, rig, build_points(loaded, protocol, rig))
 
 
+def replicate_seed(seed: int, replicate: int) -> int:
+    """The seed of simulated study ``replicate``: the sweep's seed for the first (so a
+    sweep without replicates runs what it always ran), a derived one for the others."""
+    return seed if replicate == 1 else derive_seed(seed, "replicate", replicate)
+
+
 def _tasks(p: Prepared, sweep_dir: SweepDir, todo: list[Point]) -> list[Task]:
     s = p.loaded.sweep
     full = s.record == "full"
     return [
         Task(
-            point.index, number, s.seed, point.protocol.text, str(point.protocol.path),
-            p.rig.text, str(p.rig.path), point.sim,
-            str(sweep_dir.sessions_dir(point.index)) if full else None,
+            point.index, number, replicate_seed(s.seed, r), point.protocol.text,
+            str(point.protocol.path), p.rig.text, str(p.rig.path), point.sim,
+            _sessions(sweep_dir, point.index, r, s.replicates) if full else None, r,
         )
         for point in todo
+        for r in range(1, s.replicates + 1)
         for number in range(1, s.participants + 1)
     ]  # fmt: skip
+
+
+def _sessions(sweep_dir: SweepDir, point: int, replicate: int, replicates: int) -> str:
+    folder = sweep_dir.sessions_dir(point)
+    return str(folder / f"replicate-{replicate}" if replicates > 1 else folder)
 
 
 def _kept(result: dict[str, Any], record: str) -> dict[str, Any]:
@@ -103,6 +117,8 @@ def _kept(result: dict[str, Any], record: str) -> dict[str, Any]:
     if record == "none":
         attempts = [table.slim(e) for e in attempts]
     return {"participant": result["participant"], "number": result["number"],
+            "replicate": result.get("replicate", 1), "seed": result.get("seed"),
+            "dropped_out_before": result.get("dropped_out_before"),
             "attempts": attempts}  # fmt: skip
 
 
@@ -114,6 +130,8 @@ def run_sweep(
 ) -> Outcome:
     table.require_pyarrow()
     report.require_matplotlib()
+    if p.loaded.sweep.power is not None and p.loaded.sweep.power.test == "gee":
+        power.require_statsmodels()
     started = time.perf_counter()
     sweep_dir = SweepDir.open(out, p.loaded, p.points, p.rig.text)
     finished = sweep_dir.finished()
@@ -131,17 +149,21 @@ def run_sweep(
             progress(Progress(outcome.points_done, outcome.points_total, outcome.skipped, elapsed))
 
     tick()
-    for task, result in executor.run(_tasks(p, sweep_dir, todo)):
-        if isinstance(result, BaseException):
-            outcome.failed.setdefault(task.point, f"{type(result).__name__}: {result}")
-            continue
-        if task.point in outcome.failed:
-            continue
-        waiting[task.point].append(_kept(result, record))
-        if len(waiting[task.point]) == p.loaded.sweep.participants:
-            sweep_dir.write_point(by_index[task.point], waiting.pop(task.point))
-            outcome.points_done += 1
-            tick()
+    per_point = p.loaded.sweep.participants * p.loaded.sweep.replicates
+    # closing(): an interrupt (Ctrl-C, SIGTERM) ends the executor's run at once, which
+    # cancels the sessions in flight instead of waiting for them
+    with contextlib.closing(executor.run(_tasks(p, sweep_dir, todo))) as results:
+        for task, result in results:
+            if isinstance(result, BaseException):
+                outcome.failed.setdefault(task.point, f"{type(result).__name__}: {result}")
+                continue
+            if task.point in outcome.failed:
+                continue
+            waiting[task.point].append(_kept(result, record))
+            if len(waiting[task.point]) == per_point:
+                sweep_dir.write_point(by_index[task.point], waiting.pop(task.point))
+                outcome.points_done += 1
+                tick()
     outcome.files = write_outputs(p, sweep_dir, outcome, executor.name)
     outcome.wall_s = time.perf_counter() - started
     return outcome
@@ -166,7 +188,8 @@ def write_outputs(p: Prepared, sweep_dir: SweepDir, outcome: Outcome, executor: 
     names = table.columns(cols)
     table.write_parquet(rows, names, root / "table.parquet")
     table.write_csv(rows, names, root / "table.csv")
-    files = [root / "table.parquet", root / "table.csv"]
+    (root / "columns.md").write_text(table.dictionary_markdown(cols), encoding="utf-8")
+    files = [root / "table.parquet", root / "table.csv", root / "columns.md"]
     limit = p.points[0].protocol.protocol.safety.force_limit_n if p.points else None
     cells = {c: report.axis_cells(rows, c, _points_of(p, c)) for c in cols}
     if rows:
@@ -182,8 +205,8 @@ def write_outputs(p: Prepared, sweep_dir: SweepDir, outcome: Outcome, executor: 
             "sweep file": f"`{p.loaded.path}`",
             "protocol": f"`{p.loaded.relative(s.protocol)}`",
             "rig": f"`{p.rig.path}`",
-            "design": f"{s.design}, {len(p.points)} points × {s.participants} simulated "
-            f"participants, seed {s.seed}",
+            "design": f"{s.design}, {len(p.points)} points × {s.replicates} replicate(s) × "
+            f"{s.participants} simulated participants, seed {s.seed}",
             "finished": f"{outcome.points_done} of {outcome.points_total} points"
             + (f" ({len(outcome.failed)} failed: rerun to retry)" if outcome.failed else ""),
             "record": s.record,
@@ -191,6 +214,23 @@ def write_outputs(p: Prepared, sweep_dir: SweepDir, outcome: Outcome, executor: 
             "table": f"`table.parquet`, `table.csv` ({len(rows)} rows)",
         },
     }
-    (root / "summary.md").write_text(report.markdown(header, rows, cols, cells), encoding="utf-8")
+    text = report.markdown(header, rows, cols, cells)
+    if s.power is not None and rows:
+        text += "\n".join(_power(p, rows, root, files)) + "\n"
+    (root / "summary.md").write_text(text, encoding="utf-8")
     files.append(root / "summary.md")
     return files
+
+
+def _power(p: Prepared, rows: list[table.Row], root: Path, files: list[Path]) -> list[str]:
+    """The power analysis of a replicated sweep: every simulated study, the curve."""
+    spec = p.loaded.sweep.power
+    assert spec is not None
+    results = power.studies(rows, spec, p.loaded.sweep.seed)
+    curve = power.curve(results)
+    power.write_csv(results, root / "studies.csv")
+    power.write_csv(curve, root / "power.csv")
+    labels = {pt.index: pt.label() for pt in p.points}
+    files += [root / "studies.csv", root / "power.csv",
+              power.figure(curve, labels, spec, root / "figures" / "power.png")]  # fmt: skip
+    return power.markdown(curve, labels, spec)

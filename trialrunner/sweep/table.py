@@ -50,7 +50,77 @@ ATTEMPT_COLUMNS = (
     "distance_along_arm_cm",
     "duration_s",
 )
+TRACKING = ("tracking_error_mean_cm", "tracking_error_rms_cm", "true_tracking_error_mean_cm")
 Row = dict[str, Any]
+
+
+# The data dictionary (``columns.md`` in every sweep folder): column → (unit, meaning).
+DICTIONARY: dict[str, tuple[str, str]] = {
+    "point": ("", "the point's number, in design order (sweep.json lists its levels)"),
+    "replicate": ("", "which simulated study at this point (1 … replicates)"),
+    "seed": (
+        "",
+        "the replicate's seed: participants, plans and the world derive from it "
+        "(replicate 1: the sweep's seed)",
+    ),
+    "participant": (
+        "",
+        "simulated participant SIM01 …; the same person at every point of a replicate",
+    ),
+    "index": ("", "trial index in the session's plan"),
+    "attempt": ("", "attempt number of that trial (1, 2, …)"),
+    "final": ("", "true for the trial's last attempt (what the summaries count)"),
+    "block": ("", "the protocol block"),
+    "kind": ("", "practice, trial, demo or calibration"),
+    "method": ("", "the method (open_loop, capacitive, …)"),
+    "law": ("", "the control law (open_loop, capacitive_pd, calibration_sweep)"),
+    "start_height_cm": ("cm", "planned start height above the fist"),
+    "condition": ("", "the trial's condition (demo name, calibration place …)"),
+    "recorded": ("", "false for trials the protocol marks as not recorded"),
+    "outcome": (
+        "",
+        "the recorded answer (success, caught, missed …; aborted, fault, "
+        "interrupted when the attempt did not run to an answer)",
+    ),
+    "success": (
+        "",
+        "the outcome is one of the protocol's success answers; empty when "
+        "the attempt has no dressing result (aborted, fault, interrupted) or no "
+        "outcome question (calibration)",
+    ),
+    "stop_reason": ("", "completed, force_limit, … (docs/safety.md)"),
+    "peak_force_n": ("N", "peak tared |F| over the control phase"),
+    "force_stop_time_s": ("s", "time of the first over-limit sample of a force stop"),
+    "tracking_error_mean_cm": (
+        "cm",
+        "mean |d − d_desired| after the settling window; "
+        "capacitive_pd law only (empty otherwise: no set point)",
+    ),
+    "tracking_error_rms_cm": ("cm", "RMS of the same"),
+    "true_tracking_error_mean_cm": ("cm", "the same against the simulator's true distance"),
+    "contact_count": ("", "contact events (estimate below the contact threshold)"),
+    "contact_max_force_n": ("N", "largest |F| during a contact event"),
+    "distance_along_arm_cm": ("cm", "how far the pull came along the arm"),
+    "duration_s": ("s", "the attempt's length"),
+    "dropped_out_before": (
+        "",
+        "the trial index before which this participant withdrew "
+        "(behaviour.p_dropout_per_trial); empty if they completed",
+    ),
+}
+
+
+def dictionary_markdown(axis_columns: Sequence[str]) -> str:
+    """The data dictionary of a sweep's table, axis columns included."""
+    lines = ["# Columns of table.csv / table.parquet", "",
+             "One row per point × replicate × participant × attempt (every attempt: "
+             "practice, calibration, repeated and aborted ones too).", "",
+             "| column | unit | meaning |", "| --- | --- | --- |"]  # fmt: skip
+    for c in columns(axis_columns):
+        unit, meaning = DICTIONARY.get(c, ("", "the axis' level at this point (a list as "
+                                           "JSON text)"))  # fmt: skip
+        lines.append(f"| `{c}` | {unit} | {meaning} |")
+    return "\n".join(lines) + "\n"
 
 
 def slim(entry: dict[str, Any]) -> dict[str, Any]:
@@ -66,18 +136,26 @@ def rows(points: Iterable[dict[str, Any]], axis_columns: Sequence[str]) -> list[
     out: list[Row] = []
     for doc in sorted(points, key=lambda d: int(d["point"])):
         values = doc["values"]
-        for part in sorted(doc["participants"], key=lambda p: int(p["number"])):
+        parts = sorted(doc["participants"], key=lambda p: (p.get("replicate", 1), p["number"]))
+        for part in parts:
             for e in sorted(part["attempts"], key=lambda e: (e["index"], e["attempt"])):
                 row: Row = {"point": doc["point"]}
                 row.update({c: _level(values.get(c)) for c in axis_columns})
+                row["replicate"] = part.get("replicate", 1)
+                row["seed"] = part.get("seed")
                 row["participant"] = part["participant"]
+                row["dropped_out_before"] = part.get("dropped_out_before")
                 row.update({k: e.get(k) for k in ATTEMPT_COLUMNS})
+                if row["law"] != "capacitive_pd":  # no set point: no tracking error
+                    for k in TRACKING:
+                        row[k] = None
                 out.append(row)
     return out
 
 
 def columns(axis_columns: Sequence[str]) -> list[str]:
-    return ["point", *axis_columns, "participant", *ATTEMPT_COLUMNS]
+    return ["point", *axis_columns, "replicate", "seed", "participant", "dropped_out_before",
+            *ATTEMPT_COLUMNS]  # fmt: skip
 
 
 def _cell(v: Any) -> str:

@@ -29,7 +29,6 @@ from trialrunner.analysis.read import Recording
 from trialrunner.analysis.streams import streams_from_recording
 from trialrunner.analysis.summary import LAZY, TOPICS, spec_fields
 from trialrunner.clock import Clock, SimClock
-from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.inputs.files import parse_file
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, protocol_from_text
 from trialrunner.inputs.protocol.plan import plan_session
@@ -37,7 +36,8 @@ from trialrunner.inputs.rig import Rig
 from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.store import SessionStore
 from trialrunner.session.assembly import build_runtime, file_metadata, manifest
-from trialrunner.session.session import simulated_operator
+from trialrunner.session.session import Go, SessionHooks, simulated_operator
+from trialrunner.sim.behaviour import DropOut, FallibleOperator
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.participants import sim_id
@@ -59,6 +59,7 @@ class Task:
     rig_path: str
     sim: tuple[tuple[str, Any], ...] = ()
     sessions_dir: str | None = None  # record: full — where the session folder goes
+    replicate: int = 1  # which simulated study (seed is that replicate's seed)
 
 
 class AnalysisRecorder(Recorder):
@@ -165,7 +166,10 @@ def _rig(task: Task) -> LoadedRig:
     return LoadedRig(rig, task.rig_text, Path(task.rig_path), doc)
 
 
-def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> list[Entry]:
+def _session(
+    task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path
+) -> tuple[list[Entry], int | None]:
+    """The session's attempts, and the trial before which the participant withdrew."""
     constants = DEFAULT.with_overrides(dict(task.sim))
     sim = sim_participant(task.seed, task.number, constants)
     participant = sim.entry
@@ -183,7 +187,11 @@ def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> l
         entries.append(attempt_entry(rec, success))
 
     ctx = SimContext(clock, world)
-    with build_runtime(loaded, rig, clock, scene, GroundTruthOutcomes(), ctx) as rt:
+    behaviour = constants.behaviour
+    operator = FallibleOperator(task.seed, participant.id, behaviour.p_operator_wrong)
+    dropout = DropOut(task.seed, participant.id, behaviour.p_dropout_per_trial)
+    hooks = SessionHooks(before_attempt=[lambda t, a: Go.END if dropout.withdraws(t, a) else Go.GO])
+    with build_runtime(loaded, rig, clock, scene, operator, ctx) as rt:
         extra: dict[str, Any] = {"sim_seed": task.seed, "sweep_point": task.point}
         if task.sim:  # as a dry run records them: a resume would run the same simulation
             extra["sim_constants"] = constants.overrides()
@@ -196,12 +204,14 @@ def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> l
             store.keep_files = task.sessions_dir is not None
             store.on_recording = analyse
             meta = file_metadata(loaded, rig, participant, plan.seed, dry_run=True)
-            session = rt.session(store, plan, participant, meta, acknowledge=simulated_operator)
+            session = rt.session(
+                store, plan, participant, meta, hooks=hooks, acknowledge=simulated_operator
+            )
             session.journal("session_start", participant=participant.id, seed=plan.seed,
                             dry_run=True)  # fmt: skip
             session.run()
     _mark_final(entries)
-    return entries
+    return entries, dropout.at_trial
 
 
 def run_task(task: Task) -> dict[str, Any]:
@@ -209,13 +219,16 @@ def run_task(task: Task) -> dict[str, Any]:
     loaded = protocol_from_text(task.protocol_text, task.protocol_path)
     rig = _rig(task)
     if task.sessions_dir is not None:
-        entries = _session(task, loaded, rig, Path(task.sessions_dir))
+        entries, dropped = _session(task, loaded, rig, Path(task.sessions_dir))
     else:
         with tempfile.TemporaryDirectory(prefix="trialrunner-sweep-") as scratch:
-            entries = _session(task, loaded, rig, Path(scratch))
+            entries, dropped = _session(task, loaded, rig, Path(scratch))
     return {
         "point": task.point,
         "participant": sim_id(task.number),
         "number": task.number,
+        "replicate": task.replicate,
+        "seed": task.seed,
+        "dropped_out_before": dropped,
         "attempts": entries,
     }
