@@ -316,6 +316,7 @@ class SimWorld:
             and r.velocity()[0] > self._start_vx
         ):
             m.start(self._t)
+            self.trial_key = f"{self.trial_key}:pull"  # the pull's noise: aligned to its start
         self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
         self._x, self._z = x, z
         z_rel = z - self.fist_top + self._drop

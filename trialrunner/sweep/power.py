@@ -46,6 +46,7 @@ from trialrunner.sweep.stats import wilson
 from trialrunner.sweep.table import Row
 
 NUMBER = re.compile(r"^SIM([0-9]+)$")
+TOL = 1e-9  # an interval within this of 0 includes it (float rounding of a zero effect)
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,7 +196,7 @@ def studies(table: Sequence[Row], spec: Power, seed: int) -> list[Study]:
                 key = f"trialrunner.power:{seed}:{point}:{rep}:{n}"
                 boot_seed = random.Random(key).getrandbits(63)
                 est, lo, hi, analysed = analyse(sub, spec, boot_seed)
-                detected = lo is not None and hi is not None and (lo > 0.0 or hi < 0.0)
+                detected = lo is not None and hi is not None and (lo > TOL or hi < -TOL)
                 out.append(Study(point, rep, n, analysed, len(sub), est, lo, hi, detected))
     return out
 
