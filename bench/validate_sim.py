@@ -29,7 +29,7 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,18 +40,19 @@ from trialrunner.analysis.calibration import (
     LAB_SELECTION,
     Fit,
     Sweep,
+    fit_sweeps,
     generalization,
 )
+from trialrunner.analysis.sweeps import load_csv_sweeps
 from trialrunner.clock import SimClock
-from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.inputs.loader import load_protocol, load_rig
 from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
 from trialrunner.recording.base import MemoryRecorder
 from trialrunner.session.assembly import build_runtime
+from trialrunner.sim.behaviour import FallibleOperator
 from trialrunner.sim.constants import (
     DEFAULT,
     ConstantInfo,
-    Provenance,
     SimConstantError,
     constants,
 )
@@ -66,6 +67,7 @@ CM = 0.01
 HEIGHTS = (5, 10, 15, 20)
 METHODS = ("open_loop", "capacitive")
 DEMOS = ("tilt", "long-sleeve", "cardigan")
+BOOTSTRAP = 200  # participant resamples per sensitivity row
 BUMP_WINDOW_S = 3.0  # the start bump is looked for in the first seconds of the pull
 PROFILE_BINS = 20  # distance profile over the pull, in fractions of its length
 REDUCED_LOCATIONS_CM = (0.0,)  # the calibration place in the sensitivity runs
@@ -73,8 +75,10 @@ REDUCED_LOCATIONS_CM = (0.0,)  # the calibration place in the sensitivity runs
 # The paper's figures (Erickson et al. 2018), for the side-by-side table.
 PAPER = {
     "ol_near": "all succeed (5 and 10 cm)",
-    "ol_15_caught": "'often' caught (15 cm)",
-    "ol_20_missed": "'often' missed (20 cm)",
+    "ol_far_failed": "starts of 15 or 20 cm 'often led to the arm getting caught in the "
+    "sleeve, or the arm missing the sleeve entirely'",
+    "ol_15_caught": "no split by height (the split is the fitted model's)",
+    "ol_20_missed": "no split by height (the split is the fitted model's)",
     "cap_success": "all succeed, every height",
     "band": "4-6 cm 'for most of a trial'",
     "bump_cm": "1.2 ± 0.5 cm",
@@ -86,7 +90,8 @@ PAPER = {
 }
 
 
-SensRows = list[tuple[Any, dict[str, float | None]]]
+FITTED_SPLIT = ("ol_15_caught", "ol_20_missed")  # shown, but the paper has no such split
+SensRows = list[tuple[Any, dict[str, Any]]]
 _ARGS = argparse.Namespace()  # the run's arguments, for the document's wording
 
 # ---- running the study ------------------------------------------------------------------
@@ -97,7 +102,10 @@ class Job:
     number: int
     seed: int
     overrides: tuple[tuple[str, Any], ...] = ()
-    reduced: bool = False
+    reduced: bool = False  # the sensitivity study: no calibration unless ``calibrate``
+    lead_in_cm: float | None = None  # the rig's workcell.lead_in_cm (None: rigs/sim.yaml's)
+    calibrate: bool = True
+    demos_kp: float | None = None  # only the demos, at this Kp (the tracking-gap check)
 
 
 @dataclass(slots=True)
@@ -128,13 +136,18 @@ def _trials(job: Job) -> tuple[Any, list[PlannedTrial]]:
         loaded.protocol, sim.entry.id, job.number, derive_seed(job.seed, "plan", job.number)
     )
     trials = [t for t in plan.trials if t.kind != "practice"]
-    if job.reduced:
+    if job.reduced:  # every repetition, the demos; calibration only where it is measured
         trials = [
             t
             for t in trials
-            if (t.kind == "trial" and t.repetition <= 1)
-            or t.kind == "demo"
-            or (t.kind == "calibration" and t.location_cm in REDUCED_LOCATIONS_CM)
+            if t.kind in ("trial", "demo")
+            or (job.calibrate and t.kind == "calibration" and t.location_cm in REDUCED_LOCATIONS_CM)
+        ]
+    if job.demos_kp is not None:
+        trials = [
+            replace(t, controller=t.controller.model_copy(update={"kp": job.demos_kp}))
+            for t in trials
+            if t.kind == "demo"
         ]
     return loaded, trials
 
@@ -148,24 +161,30 @@ def run_job(job: Job) -> list[Row]:
     c = _constants(job)
     loaded, trials = _trials(job)
     rig = load_rig(RIG)
+    if job.lead_in_cm is not None:
+        wc = rig.rig.workcell.model_copy(update={"lead_in_cm": job.lead_in_cm})
+        rig = replace(rig, rig=rig.rig.model_copy(update={"workcell": wc}))
     clock = SimClock()
     sim = sim_participant(job.seed, job.number, c)
     world = sim_world(clock, loaded, rig.rig.workcell, sim, job.seed, c)
     ctx = SimContext(clock, world)
     rows = []
-    with build_runtime(
-        loaded, rig, clock, SimScene(world, job.seed), GroundTruthOutcomes(), ctx
-    ) as rt:
+    operator = FallibleOperator(job.seed, sim.entry.id, c.behaviour.p_operator_wrong)
+    with build_runtime(loaded, rig, clock, SimScene(world, job.seed), operator, ctx) as rt:
         for trial in trials:
             rec = MemoryRecorder()
             if rt.monitor.stopped is not None:  # the simulated operator acknowledges
                 rt.monitor.acknowledge(rt.monitor.stopped)
             result = rt.engine.run_attempt(trial, 1, sim.entry, rec)
-            rows.append(_row(job, trial, result, rec, sim.entry.arm_length_cm))
+            lead_in = rig.rig.workcell.lead_in_cm
+            rows.append(_row(job, trial, result, rec, sim.entry.arm_length_cm, lead_in))
     return rows
 
 
-def _row(job: Job, trial: PlannedTrial, result: Any, rec: MemoryRecorder, arm_cm: float) -> Row:
+def _row(
+    job: Job, trial: PlannedTrial, result: Any, rec: MemoryRecorder, arm_cm: float,
+    lead_in_cm: float,
+) -> Row:  # fmt: skip
     ctrl = [(t, m) for t, m in rec.topic("/controller")]
     row = Row(
         number=job.number,
@@ -196,7 +215,7 @@ def _row(job: Job, trial: PlannedTrial, result: Any, rec: MemoryRecorder, arm_cm
     if trial.method == "capacitive" and d_after:
         row.in_band = sum(4 * CM <= d <= 6 * CM for d in d_after) / len(d_after)
         x0 = ctrl[0][1]["x_m"]
-        length = (5.0 + arm_cm) * CM  # the rig's lead-in + the arm
+        length = (lead_in_cm + arm_cm) * CM  # the rig's lead-in + the arm
         bins: list[list[float]] = [[] for _ in range(PROFILE_BINS)]
         for _, m in ctrl:
             d = m["d_measured_m"]
@@ -295,12 +314,14 @@ def calibration(rows: Sequence[Row], lab: bool = False) -> tuple[float | None, f
     return g.r2_pooled, None if math.isnan(sd) else sd
 
 
-def findings(rows: Sequence[Row]) -> dict[str, float | None]:
+def findings(rows: Sequence[Row], calib: bool = True) -> dict[str, float | None]:
     demos = [r for r in rows if r.kind == "demo"]
     gown = [r for r in demos if r.condition in ("tilt", "long-sleeve")]
-    r2, sd = calibration(rows)
+    r2, sd = calibration(rows) if calib else (None, None)
+    far = _cell(rows, "open_loop", (15, 20))
     return {
         "ol_near": _share(_cell(rows, "open_loop", (5, 10)), "success"),
+        "ol_far_failed": None if not far else 1.0 - (_share(far, "success") or 0.0),
         "ol_15_caught": _share(_cell(rows, "open_loop", (15,)), "caught"),
         "ol_20_missed": _share(_cell(rows, "open_loop", (20,)), "missed"),
         "cap_success": _share(_cell(rows, "capacitive", HEIGHTS), "success"),
@@ -326,10 +347,11 @@ def matches(name: str, value: float | None, trials: int) -> bool | None:
     if value is None:
         return None
     per_trial = value / max(trials, 1)
+    if name in FITTED_SPLIT:
+        return None  # the paper states no such split: nothing to agree with
     checks = {
         "ol_near": value >= 0.9,
-        "ol_15_caught": value >= 0.5,
-        "ol_20_missed": value >= 0.5,
+        "ol_far_failed": value >= 0.5,
         "cap_success": value >= 0.9,
         "band": value >= 0.5,
         "bump_cm": 0.7 <= value <= 1.7,
@@ -355,22 +377,37 @@ def _scaled(info: ConstantInfo, factor: float) -> Any:
     return v * factor
 
 
-_GROUP_ORDER = ("garment", "manipulator", "sensing", "contact", "motion", "force_torque", "arm")
+# The constants the sensitivity study varies at ±25 %: the fitted ones behind the
+# open-loop split, the bump and the demos' contacts, and the chosen ones on the path of
+# a finding (the demos' hand speed, the arm's lags, the fist's size). The rig's lead-in
+# is varied too (below). Not here (too slow for this machine at 10 participants): the
+# coupling spread (calibration sweeps), the sag's spread and the other chosen constants.
+SENSITIVITY = (
+    "garment.hang_fraction",
+    "garment.top_below_plate_m",
+    "garment.slide_top_m",
+    "garment.slide_bottom_m",
+    "manipulator.kappa0_s",
+    "behaviour.sudden_rate_per_min",
+    "population.tilt_speed_fraction_range",
+    "motion.cruise_fraction_range",
+    "manipulator.tau_s",
+    "population.hand_breadth_m",
+)
+CALIBRATED = ("population.alpha_sd", "population.beta_sd")  # rows that need the sweeps
+LEAD_INS_CM = (0.0, 2.0, 3.75, 6.25)  # rigs/sim.yaml ships 5 cm
 
 
-def _priority(info: ConstantInfo) -> tuple[int, int]:
-    """Fitted constants first, then by group (the population last): a run cut short
-    has measured the constants that matter most."""
-    group = info.name.split(".")[0]
-    rank = _GROUP_ORDER.index(group) if group in _GROUP_ORDER else len(_GROUP_ORDER)
-    return (0 if info.provenance is Provenance.FITTED else 1, rank)
-
-
-def sensitivity_jobs(numbers: Sequence[int], seed: int) -> tuple[list[Any], list[Job]]:
-    """(row keys, jobs): the base and every constant at ±25 % on the reduced study."""
+def sensitivity_jobs(
+    numbers: Sequence[int], seed: int, base_given: bool = False
+) -> tuple[list[Any], list[Job]]:
+    """(row keys, jobs): the base and every SENSITIVITY constant at 0.75 and 1.25 of its
+    value, and the rig's lead-in at LEAD_INS_CM, on the full study (every repetition)."""
     keys: list[Any] = [("base", 1.0)]
-    jobs = [Job(n, seed, (), True) for n in numbers]
-    for info in sorted(constants(), key=_priority):
+    jobs = [] if base_given else [Job(n, seed, (), True) for n in numbers]
+    infos = {c.name: c for c in constants()}
+    for name in SENSITIVITY:
+        info = infos[name]
         for factor in (0.75, 1.25):
             value = _scaled(info, factor)
             if value is None:
@@ -381,8 +418,95 @@ def sensitivity_jobs(numbers: Sequence[int], seed: int) -> tuple[list[Any], list
                 keys.append((info.name, factor, "out of range"))
                 continue
             keys.append((info.name, factor))
-            jobs += [Job(n, seed, ((info.name, value),), True) for n in numbers]
+            calib = name in CALIBRATED
+            jobs += [Job(n, seed, ((info.name, value),), True, calibrate=calib) for n in numbers]
+    for lead in LEAD_INS_CM:
+        keys.append(("rig.workcell.lead_in_cm", lead))
+        jobs += [Job(n, seed, (), True, lead_in_cm=lead, calibrate=False) for n in numbers]
     return keys, jobs
+
+
+def bootstrap(
+    rows: Sequence[Row], resamples: int, seed: int
+) -> dict[str, tuple[float, float] | None]:
+    """95 % percentile intervals of each finding (but the calibration's) over
+    participants resampled with replacement: a participant's trials stay together."""
+    by: dict[int, list[Row]] = {}
+    for r in rows:
+        by.setdefault(r.number, []).append(r)
+    people = sorted(by)
+    rng = np.random.default_rng(seed)
+    draws: dict[str, list[float]] = {}
+    for _ in range(resamples):
+        pick = rng.choice(people, size=len(people), replace=True)
+        f = findings([r for p in pick for r in by[int(p)]], calib=False)
+        for k, v in f.items():
+            if v is not None:
+                draws.setdefault(k, []).append(v)
+    out: dict[str, tuple[float, float] | None] = {}
+    for k in PAPER:
+        v = draws.get(k)
+        out[k] = None if not v else (float(np.quantile(v, 0.025)), float(np.quantile(v, 0.975)))
+    return out
+
+
+# ---- the real calibration sweeps --------------------------------------------------------------
+
+REAL = REPO / "tests/data/hrl-calibration"
+
+
+@dataclass(frozen=True, slots=True)
+class RealSweep:
+    name: str
+    location_m: float
+    direction: str  # up | down
+    alpha_m: float
+    beta_counts: float
+    rmse_pooled_cm: float  # the tool's pooled fit on this sweep
+    bias_pooled_cm: float  # mean (fit - measured) distance: + the fit reads too far
+
+
+def real_calibration() -> tuple[Fit, list[RealSweep], list[Sweep], dict[str, float]]:
+    """The lab's twelve sweeps: the tool's own fit (``trialrunner calibrate``'s) pooled
+    and per sweep, each sweep's misfit under the pooled fit, and how far each
+    downward sweep reads below its upward one (hysteresis) at 2-8 cm."""
+    paths = sorted(REAL.glob("sweep_x*_*.csv"))
+    sweeps = load_csv_sweeps(paths)
+    pooled = fit_sweeps(sweeps, DEFAULT_SELECTION)
+    out = []
+    for sw in sweeps:
+        m = re.match(r"sweep_x([0-9.]+)m_(up|down)", sw.group)
+        assert m is not None
+        own = fit_sweeps([sw], DEFAULT_SELECTION)
+        keep = DEFAULT_SELECTION.mask(sw)
+        err = pooled.distance_m(sw.delta_c[keep]) - sw.distance_m[keep]
+        out.append(RealSweep(sw.group, float(m.group(1)), m.group(2), own.alpha_m,
+                             own.beta_counts, float(np.sqrt(np.mean(err**2))) / CM,
+                             float(np.mean(err)) / CM))  # fmt: skip
+    hysteresis: dict[str, float] = {}
+    grid = np.linspace(0.02, 0.08, 13)
+    for loc in sorted({r.location_m for r in out}):
+        pair = {r.direction: sw for r, sw in zip(out, sweeps, strict=True) if r.location_m == loc}
+        dc = {}
+        for direction, sw in pair.items():
+            order = np.argsort(sw.distance_m)
+            dc[direction] = np.interp(grid, sw.distance_m[order], sw.delta_c[order])
+        hysteresis[f"{loc:.1f}"] = float(np.median(1.0 - dc["down"] / dc["up"]))
+    return pooled, out, sweeps, hysteresis
+
+
+def sim_calibration_misfit(rows: Sequence[Row]) -> tuple[Fit | None, float | None]:
+    """The same tool fit on the simulated sweeps, and their RMS misfit (cm)."""
+    sweeps = [_as_sweep(r.number, r.sweep) for r in rows if r.kind == "calibration" and r.sweep]
+    if not sweeps:
+        return None, None
+    fit = fit_sweeps(sweeps, DEFAULT_SELECTION)
+    errs = []
+    for sw in sweeps:
+        keep = DEFAULT_SELECTION.mask(sw)
+        errs.append(fit.distance_m(sw.delta_c[keep]) - sw.distance_m[keep])
+    e = np.concatenate(errs)
+    return fit, float(np.sqrt(np.mean(e**2))) / CM
 
 
 # ---- figures and the document ---------------------------------------------------------------
@@ -433,19 +557,60 @@ def _figures(rows: Sequence[Row], out: Path) -> list[str]:
     ax.set_ylabel("end-effector z - start z (cm)")
     ax.legend(fontsize=7)
     names.append(_save(fig, out, "validation-bump.png"))
-    # calibration sweeps of every participant with the paper's model
-    fig, ax = plt.subplots(figsize=(6, 3.2))
-    for r in rows:
-        if r.kind == "calibration" and r.sweep is not None:
-            dc, d = np.array(r.sweep[0]), np.array(r.sweep[1])
-            keep = (dc <= 300) & (d <= 0.15)
-            ax.plot(dc[keep][::10], d[keep][::10] / CM, ".", ms=1, alpha=0.3)
+    # the real sweeps with the tool's own fit; residuals real vs simulated
+    pooled, real, sweeps, _ = real_calibration()
+    sim_fit, _ = sim_calibration_misfit(rows)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 3.6))
+    for info, sw in zip(real, sweeps, strict=True):
+        keep = (sw.delta_c <= 300) & (sw.distance_m <= 0.15)
+        colour = plt.get_cmap("viridis")(info.location_m / 0.5)
+        ls = "-" if info.direction == "up" else "--"
+        ax.plot(
+            sw.delta_c[keep],
+            sw.distance_m[keep] / CM,
+            ls,
+            color=colour,
+            lw=0.8,
+            label=f"real x{info.location_m:.1f} m" if info.direction == "up" else None,
+        )
+        sel = DEFAULT_SELECTION.mask(sw)
+        err = pooled.distance_m(sw.delta_c[sel]) - sw.distance_m[sel]
+        bx.plot(sw.distance_m[sel] / CM, err / CM, ls, color=colour, lw=0.8)
     grid = np.linspace(0.5, 300, 300)
-    ax.plot(grid, PAPER_MODEL.distance_m(grid) / CM, "k-", label="paper: 84.38/(ΔC+4.681)")
+    ax.plot(
+        grid,
+        pooled.distance_m(grid) / CM,
+        "r-",
+        lw=2,
+        label=f"tool's fit {pooled.alpha_cm:.1f}/(ΔC+{pooled.beta_counts:.2f})",
+    )
+    ax.plot(grid, PAPER_MODEL.distance_m(grid) / CM, "k:", label="paper: 84.38/(ΔC+4.681)")
+    first = True
+    for r in rows:
+        if r.kind == "calibration" and r.sweep is not None and sim_fit is not None:
+            dc, d = np.array(r.sweep[0]), np.array(r.sweep[1])
+            sel = (dc <= 300) & (d <= 0.10)
+            err = sim_fit.distance_m(dc[sel]) - d[sel]
+            bx.plot(
+                d[sel][::5] / CM,
+                err[::5] / CM,
+                ".",
+                ms=1.5,
+                color="grey",
+                alpha=0.4,
+                label="simulated (its own fit)" if first else None,
+            )
+            first = False
     ax.set_xlabel("ΔC (counts)")
     ax.set_ylabel("height above contact (cm)")
     ax.set_ylim(0, 16)
-    ax.legend(fontsize=7)
+    ax.set_title("real sweeps (solid up, dashed down)", fontsize=8)
+    ax.legend(fontsize=6)
+    bx.axhline(0, color="k", lw=0.5)
+    bx.set_xlabel("height above contact (cm)")
+    bx.set_ylabel("fit − measured distance (cm)")
+    bx.set_title("residuals of the fit: real (lines) vs simulated (dots)", fontsize=8)
+    bx.legend(fontsize=6)
     names.append(_save(fig, out, "validation-calibration.png"))
     return names
 
@@ -502,7 +667,9 @@ def document(
     timing: dict[str, float],
     args: argparse.Namespace,
     figures: list[str],
+    extra: dict[str, Any] | None = None,
 ) -> str:
+    extra = extra or {}
     f = findings(rows)
     trials_per_demo = {
         "gown_contacts": sum(1 for r in rows if r.kind == "demo" and r.condition == "tilt"),
@@ -528,37 +695,64 @@ def document(
         "(`/controller`, `/ee_pose`, `/capacitance`, `/sim/truth`) and the engine's "
         "attempt results, through the real engine, safety monitor and simulated devices.",
         "",
-        "## What is fitted, what is predicted",
+        "## Model card",
         "",
         "Every constant of the simulation is in `trialrunner/sim/constants.py` with its "
-        "provenance; the table at the end lists them. Some were **fitted to the paper's "
-        "outcomes**, so the sim reproducing those outcomes is *not* evidence for the sim:",
+        "provenance (the table at the end lists them). What the simulation is, in short:",
         "",
-        "- The open-loop result by start height (success from 5 and 10 cm, caught from "
-        "15, missed from 20) follows from the garment geometry `garment.hang_fraction`, "
-        "`garment.top_below_plate_m`, `garment.slide_top_m` and `garment.slide_bottom_m`, "
-        "chosen so that the paper's geometry works out. "
-        + _movers_sentence(sens, ("ol_near", "ol_15_caught", "ol_20_missed"), "It"),
+        "**Fitted to the paper's outcomes** (reproducing them is *not* evidence for the sim):",
+        "",
+        "- The open-loop failures from high starts follow from the garment geometry "
+        "`garment.hang_fraction`, `garment.top_below_plate_m`, `garment.slide_top_m` and "
+        "`garment.slide_bottom_m`, chosen so that the paper's geometry works out. The paper "
+        'says starts of 15 or 20 cm "often led to the arm getting caught in the sleeve, '
+        'or the arm missing the sleeve entirely": it gives no split by height. The split '
+        "below (caught from 15 cm, missed from 20 cm) is the fitted model's, not the "
+        "paper's. " + _movers_sentence(sens, ("ol_near", "ol_far_failed"), "It"),
         "- The start bump (1.2 ± 0.5 cm) is the sag model's gain `manipulator.kappa0_s` "
         "and its trial-to-trial spread `manipulator.sag_trial_sd`, fitted to exactly that.",
         "- Calibration consistency across people (R², distance SD) follows from the "
         "between-person spread of the coupling, `population.alpha_sd` and "
         "`population.beta_sd`, chosen to match the paper's 'SD < 0.2 cm'.",
+        "- The rate of sudden arm movements in the arm-motion demos, "
+        "`behaviour.sudden_rate_per_min`, fitted so that the demos make a few contacts as "
+        "the paper's did (its amplitude and speed are assumed).",
         "- The tilt demos' hand speed (the protocol's `max_speed_cm_s: 5`) was derived "
         "from the paper's ~1.5 cm tracking error and the PD loop's lag (about speed/3), "
         "so the tracking error is a consequence of that choice, not an independent "
-        "prediction.",
+        "prediction (and it still comes out low: below).",
         "",
-        "**Predictions** (no constant was tuned for them): that capacitive control "
+        "**Predicted** (no constant was tuned for them): that capacitive control "
         "succeeds from every height, the estimated-distance band during capacitive "
-        "control, the number, length and force of contacts, and the tracking error's "
+        "control, the length and force of contacts, and the tracking error's "
         "dependence on clothing and garment. "
         + _movers_sentence(sens, ("cap_success",), "Capacitive success"),
         "",
-        "**Neither**: constants taken from the paper itself (the sensor model α, β, the "
+        "**Taken, not fitted**: constants from the paper itself (the sensor model α, β, the "
         "electrode's size, the share of women), from the literature (ANSUR II "
         "anthropometry, material properties) or measured from the shipped calibration "
         "sweeps (`tests/data/hrl-calibration`: noise, contact saturation).",
+        "",
+        "**Assumed** (no source; off by default unless said, each sweepable by name): "
+        "sudden movements while the arm is held still, fist-height drift over a session, "
+        "learning across trials, an operator who records a wrong outcome, drop-out "
+        "(`behaviour.*`). With them off the paper's design table is what it was.",
+        "",
+        "**Not modelled**, so a study that depends on them cannot be designed with this simulator:",
+        "",
+        "- coupling that varies along the arm and hysteresis between upward and downward "
+        "sweeps: the real sweeps show both (section *Against the real sweeps*); the "
+        "simulated sensor has one α, β per person and no memory;",
+        "- start-of-trial interference (the paper's operators handled the garment and the "
+        "participant settled at the start of a trial: the sim starts clean);",
+        "- the arm's true response: the simulated arm follows faster than the PR2 at the "
+        "paper's Kp (section *Tracking error*);",
+        "- the ~1 mm, ~10 Hz ripple of the paper's bump figure (the sim's bump is smooth);",
+        "- the up-to-25 cm transit lag of the sag model far out along the arm, an artefact "
+        "for which `rigs/sim.yaml` raises its following-error limit to 35 cm (a real rig "
+        "keeps 10 cm);",
+        "- sudden movements are modelled only as brief vertical hand pulses; twisting, "
+        "pulling the arm back and talking are not.",
         "",
         "## Side by side",
         "",
@@ -567,8 +761,9 @@ def document(
     ]
     labels = {
         "ol_near": "open loop, 5 and 10 cm: success share",
-        "ol_15_caught": "open loop, 15 cm: caught share",
-        "ol_20_missed": "open loop, 20 cm: missed share",
+        "ol_far_failed": "open loop, 15 and 20 cm: failure share (caught or missed)",
+        "ol_15_caught": "open loop, 15 cm: caught share (model's split)",
+        "ol_20_missed": "open loop, 20 cm: missed share (model's split)",
         "cap_success": "capacitive, every height: success share",
         "band": "capacitive: median share of a trial within 4-6 cm (after settling)",
         "bump_cm": "open loop: start bump (cm, mean ± SD)",
@@ -618,10 +813,8 @@ def document(
         "shorter than 0.4 s, under 2 N; tracking error ~1.5 cm with and without the "
         "long-sleeve shirt.",
         "",
-        "### Calibration sweeps",
-        "",
-        f"![calibration]({figures[3]})",
-        "",
+        *_real_md(rows, figures[3]),
+        *_tracking_md(f, extra),
         "## Where the simulation does not match, and why",
         "",
         *_mismatches(f, trials_per_demo),
@@ -633,6 +826,86 @@ def document(
     return "\n".join(out) + "\n"
 
 
+def _real_md(rows: Sequence[Row], figure: str) -> list[str]:
+    """The section comparing the simulated sensor with the lab's real sweeps."""
+    pooled, real, _, hyst = real_calibration()
+    sim_fit, sim_rmse = sim_calibration_misfit(rows)
+    alphas = [r.alpha_m for r in real]
+    betas = [r.beta_counts for r in real]
+    rmses = [r.rmse_pooled_cm for r in real]
+    lines = [
+        "### Against the real sweeps",
+        "",
+        "The twelve real sweeps in `tests/data/hrl-calibration` (the lab's later tool, six "
+        "places along one arm, up and down) against the tool's own fit: "
+        "`trialrunner calibrate tests/data/hrl-calibration/*.csv` (the same code, "
+        "`analysis.calibration.fit_sweeps`, 0-10 cm out of contact) gives α = "
+        f"{pooled.alpha_m:.3f} m·count, β = {pooled.beta_counts:.3f}, R² {pooled.r2:.3f}, "
+        f"RMSE {pooled.rmse_m / CM:.2f} cm. Fitted one sweep at a time, α runs "
+        f"{min(alphas):.2f}-{max(alphas):.2f} m·count and β {min(betas):.1f}-{max(betas):.1f}: "
+        "the coupling varies along the arm (and between up and down). Up and down sweeps "
+        "at the same place do not read the same at the same height (hysteresis; the median "
+        "of 1 − ΔC_down/ΔC_up at 2-8 cm, positive where the downward sweep reads lower, by "
+        "place: "
+        + ", ".join(f"{k} m {100 * v:.0f} %" for k, v in hyst.items())
+        + "). Under the one pooled fit the real sweeps miss by "
+        f"{min(rmses):.2f}-{max(rmses):.2f} cm RMS each (table); the simulated sweeps "
+        "(the same fit on them"
+        + (
+            f": α = {sim_fit.alpha_m:.3f} m·count, β = {sim_fit.beta_counts:.3f}) miss by "
+            f"{sim_rmse:.2f} cm RMS"
+            if sim_fit is not None and sim_rmse is not None
+            else ") are not in this run"
+        )
+        + ". **The simulator models neither along-arm coupling nor hysteresis**: its sensor "
+        "has one α, β per person and no memory, so its only misfit is noise and "
+        "quantization. The figure shows the real sweeps with the tool's fit (left) and "
+        "the residuals of that fit, real against simulated (right): the structured "
+        "residuals of the real sweeps are what the simulation is missing. A study whose "
+        "answer depends on where along the arm the plate is, or on the direction it "
+        "approaches from, cannot be designed with it until they are modelled.",
+        "",
+        f"![calibration]({figure})",
+        "",
+        "| sweep | α (m·count) | β (count) | RMS under the pooled fit (cm) "
+        "| mean bias of the pooled fit (cm) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for r in real:
+        lines.append(f"| {r.name} | {r.alpha_m:.3f} | {r.beta_counts:.2f} | "
+                     f"{r.rmse_pooled_cm:.2f} | {r.bias_pooled_cm:+.2f} |")  # fmt: skip
+    return [*lines, ""]
+
+
+def _tracking_md(f: dict[str, float | None], extra: dict[str, Any]) -> list[str]:
+    track = f.get("track_cm")
+    slow = extra.get("track_kp015_cm")
+    if track is None:
+        return []
+    lines = [
+        "### Tracking error",
+        "",
+        f"The tilt and long-sleeve demos track with {track:.2f} cm mean |d − d_desired| at "
+        f"the paper's Kp = 0.3, against the paper's ~1.5 cm: {100 * (1 - track / 1.5):.0f} % "
+        "low. The simulated arm follows its targets through two 0.12 s lags "
+        "(`manipulator.tau_s`, chosen), which is faster than the PR2 on the paper's low "
+        "gains; the paper shows its tracking figure only at Kp = 0.15"
+        + (
+            f", and at Kp = 0.15 the simulated demos track with {slow:.2f} cm "
+            "(the same demos, participants and seeds)"
+            if slow is not None
+            else ""
+        )
+        + ". The arm's response is **not fitted** to the paper's figure (the figure's "
+        "data are not in the repository): this is a gap. A study whose answer depends on "
+        "tracking error (a set point, a speed limit, a contact rate) should treat the "
+        "simulated tracking as optimistic by about this much, or sweep "
+        "`manipulator.tau_s`.",
+        "",
+    ]
+    return lines
+
+
 def _movers(sens: list[tuple[Any, dict[str, float | None]]], names: Sequence[str]) -> list[str]:
     """Constants whose ±25 % changes whether any of ``names`` agrees with the paper."""
     base, demo = sens[0][1], trials_per_demo_reduced(sens)
@@ -641,7 +914,8 @@ def _movers(sens: list[tuple[Any, dict[str, float | None]]], names: Sequence[str
         if len(key) == 2 and any(
             matches(k, base[k], demo) != matches(k, f[k], demo) for k in names
         ):
-            out.append(f"`{key[0]}` × {key[1]}")
+            shown = f"{key[1]:g} cm" if key[0].startswith("rig.") else f"× {key[1]}"
+            out.append(f"`{key[0]}` {shown}")
     return out
 
 
@@ -655,7 +929,7 @@ def _movers_sentence(
     scope = (
         f"each of the {len(sens) - 1} constant settings measured so far (of {total - 1})"
         if total and len(sens) < total
-        else "every constant at 0.75 and 1.25 of its value"
+        else "each setting of the sensitivity study (below)"
     )
     if not movers:
         return f"{what} agrees with the paper with {scope}."
@@ -716,10 +990,10 @@ def _mismatches(f: dict[str, float | None], per_demo: dict[str, int]) -> list[st
 
 
 def _sensitivity_md(
-    sens: list[tuple[Any, dict[str, float | None]]], args: argparse.Namespace, demo_trials: int
+    sens: list[tuple[Any, dict[str, Any]]], args: argparse.Namespace, demo_trials: int
 ) -> list[str]:
     keys = list(PAPER)
-    head = ["constant", "×", *keys]
+    head = ["setting", "value", *keys]
     total = int(getattr(args, "sens_total", 0) or 0)
     partial = (
         f" **Partial: {len(sens)} of {total} rows were measured before the run was "
@@ -728,21 +1002,24 @@ def _sensitivity_md(
         else ""
     )
     lines = [
-        "## Sensitivity: each constant at 0.75 and 1.25 of its value",
+        "## Sensitivity: the fitted constants, the motion and arm constants, the rig's lead-in",
         "",
-        f"Reduced study: {args.sensitivity_participants} participants (SIM01…), one "
-        "repetition per start height and method, the three demos and one calibration "
-        f"place ({', '.join(f'{x:g}' for x in REDUCED_LOCATIONS_CM)} cm), seed "
+        f"The full study without the practice block (every repetition: 5 per start height "
+        f"and method, the three demos) for {args.sensitivity_participants} participants "
+        "(SIM01…), seed "
         f"{args.seed}, the same seeds for every row (common random numbers: a change is the "
-        "constant's effect, not a new draw). Each cell is the finding's value; **bold** "
-        "where it no longer agrees with the paper (the side-by-side bands). A pair (men, "
-        "women or low, high) is scaled as a whole. Integer settings (reported decimals) "
-        "are not scaled. With so few trials a success share moves in steps of "
-        f"1/{args.sensitivity_participants}, and a cell marked n/a could not be measured "
-        "(the distance SD across participants needs two). With one participant, a "
-        "`population.*` constant changes who is drawn, so its rows mix the constant's "
-        "effect with the difference between two people; a finding near its band's edge "
-        "in the base row (such as a tracking error near 1 cm) flips on small changes." + partial,
+        "setting's effect, not a new draw); the calibration sweeps (at "
+        f"{', '.join(f'{x:g}' for x in REDUCED_LOCATIONS_CM)} cm) only in the base row and "
+        "the rows of the coupling spread they measure. Each row sets one constant (listed in "
+        "`SENSITIVITY`: every fitted constant, and the chosen ones on the path of a "
+        "finding) to 0.75 or 1.25 of its value — a pair (men, women or low, high) as a "
+        "whole — or the rig's `workcell.lead_in_cm` (5 cm in `rigs/sim.yaml`) to another "
+        "value. Each cell is the finding with its 95 % interval over participants "
+        f"(percentile bootstrap, {BOOTSTRAP} resamples of the participants with their "
+        "trials); **bold** where the value no longer agrees with the paper (the side-by-side "
+        "bands). The interval says how much a study of this size could tell the difference; "
+        "a `population.*` constant also changes who is drawn. The constants not listed were "
+        "not varied at this size: run `sweeps/sim-sensitivity.yaml` for them." + partial,
         "",
         "| " + " | ".join(head) + " |",
         "| " + " | ".join("---" for _ in head) + " |",
@@ -750,29 +1027,40 @@ def _sensitivity_md(
     for key, f in sens:
         name, factor = key[0], key[1]
         if len(key) > 2:
-            lines.append(f"| `{name}` | {factor} | " + " | ".join(key[2] for _ in keys) + " |")
+            lines.append(f"| `{name}` | × {factor} | " + " | ".join(key[2] for _ in keys) + " |")
             continue
         cells = []
+        ci = f.get("_ci") or {}
         for k in keys:
             ok = matches(k, f[k], demo_trials)
-            text = _fmt(f[k], 0 if k.endswith("contacts") else 2)
+            digits = 0 if k.endswith("contacts") else 2
+            text = _fmt(f[k], digits)
+            if ci.get(k) is not None and not k.endswith("contacts"):
+                lo, hi = ci[k]
+                text += f" [{lo:.{digits}f}–{hi:.{digits}f}]"
             cells.append(f"**{text}**" if ok is False else text)
-        lines.append(f"| `{name}` | {factor} | " + " | ".join(cells) + " |")
+        shown = f"{factor:g} cm" if name.startswith("rig.") else f"× {factor}"
+        lines.append(f"| `{name}` | {shown} | " + " | ".join(cells) + " |")
     moved = sorted(
-        {key[0] for key, f in sens[1:] if len(key) == 2 and _flips(sens[0][1], f, demo_trials)}
-    )
+        {f"`{key[0]}` {key[1]:g}" for key, f in sens[1:]
+         if len(key) == 2 and _flips(sens[0][1], f, demo_trials)}
+    )  # fmt: skip
     lines += [
         "",
-        "Constants whose ±25 % changes whether a finding agrees with the paper: "
-        + (", ".join(f"`{m}`" for m in moved) if moved else "none")
+        "Settings that change whether a finding agrees with the paper: "
+        + (", ".join(moved) if moved else "none")
         + ".",
         "",
     ]
     return lines
 
 
-def _flips(base: dict[str, float | None], f: dict[str, float | None], demo_trials: int) -> bool:
-    return any(matches(k, base[k], demo_trials) != matches(k, f[k], demo_trials) for k in PAPER)
+def _flips(base: dict[str, Any], f: dict[str, Any], demo_trials: int) -> bool:
+    return any(
+        matches(k, base[k], demo_trials) != matches(k, f[k], demo_trials)
+        for k in PAPER
+        if not k.startswith("calib") or f.get(k) is not None  # not measured in that row
+    )
 
 
 def _constants_md() -> list[str]:
@@ -810,7 +1098,7 @@ def main() -> None:
     ap.add_argument("--participants", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--sensitivity-participants", type=int, default=1)
+    ap.add_argument("--sensitivity-participants", type=int, default=10)
     ap.add_argument("--no-sensitivity", action="store_true")
     ap.add_argument("--out", type=Path, default=REPO / "docs")
     ap.add_argument("--save-results", type=Path, metavar="JSON", help="keep the run's results")
@@ -838,7 +1126,9 @@ def main() -> None:
     global _ARGS
     _ARGS = args
     figures = _figures(rows, args.out)
-    doc = document(rows, sens, timing, args, figures)
+    doc = document(
+        rows, sens, timing, args, figures, {"track_kp015_cm": timing.get("track_kp015_cm")}
+    )
     (args.out / "validation.md").write_text(doc)
     print(f"wrote {args.out / 'validation.md'} and {len(figures)} figures")
 
@@ -856,6 +1146,11 @@ def _run(
     print(f"study: {len(rows)} attempts in {timing['main']:.1f} s", flush=True)
     for k, v in findings(rows).items():
         print(f"  {k:>18}: {_fmt(v, 3)}   (paper: {PAPER[k]})")
+    slow = run_study([Job(n, args.seed, demos_kp=0.15) for n in numbers], args.workers)
+    track = _mean(r.tracking_cm for r in slow if r.condition in ("tilt", "long-sleeve"))
+    if track is not None:
+        timing["track_kp015_cm"] = track
+    print(f"  demos at Kp 0.15: tracking {_fmt(track, 3)} cm", flush=True)
     if args.save_results is not None:
         save_results(args.save_results, rows, None, timing, args)
     sens = None if args.no_sensitivity else _sensitivity_timed(args, rows, timing)
@@ -873,7 +1168,7 @@ def _sensitivity_timed(
         if args.save_results is not None:
             save_results(args.save_results, rows, partial, timing, args)
 
-    sens = sensitivity(args, progress)
+    sens = sensitivity(args, progress, rows)
     timing["sensitivity"] = time.perf_counter() - t1
     print(f"sensitivity: {len(sens)} rows in {timing['sensitivity']:.1f} s", flush=True)
     return sens
@@ -917,23 +1212,31 @@ def pickle_free_load(path: Path) -> dict[str, Any]:
 
 
 def sensitivity(
-    args: argparse.Namespace, progress: Callable[[SensRows, int], None] | None = None
+    args: argparse.Namespace,
+    progress: Callable[[SensRows, int], None] | None = None,
+    base_rows: Sequence[Row] | None = None,
 ) -> SensRows:
     """Every key's findings on the reduced study; ``progress(rows so far, total)`` is
     called as each key completes (the run can be long on a shared machine)."""
     numbers = list(range(1, args.sensitivity_participants + 1))
-    keys, jobs = sensitivity_jobs(numbers, args.seed)
+    # the main study is the base row when it has the same participants and seed
+    base = base_rows if base_rows and args.participants == len(numbers) else None
+    keys, jobs = sensitivity_jobs(numbers, args.seed, base_given=base is not None)
     out: SensRows = []
     results = _iter_all(jobs, args.workers)
     for key in keys:
         if len(key) > 2:
             out.append((key, {}))
             continue
-        rows = [r for _ in numbers for r in next(results)]
+        if key[0] == "base" and base is not None:
+            rows = list(base)
+        else:
+            rows = [r for _ in numbers for r in next(results)]
         f = findings(rows)
         f["_demo_trials"] = float(
             sum(1 for r in rows if r.kind == "demo" and r.condition == "tilt")
         )
+        f["_ci"] = bootstrap(rows, BOOTSTRAP, args.seed)
         out.append((key, f))
         if progress is not None:
             progress(out, len(keys))

@@ -170,13 +170,15 @@ def _print_check(prepared: Any, *, as_json: bool) -> int:
     s = prepared.loaded.sweep
     points = [{"point": p.index, "values": dict(p.values), "protocol_sha256": p.protocol.sha256}
               for p in prepared.points]  # fmt: skip
+    sessions = len(points) * s.replicates * s.participants
     if as_json:
-        doc = {"sweep": s.id, "participants": s.participants, "points": points,
-               "sessions": len(points) * s.participants}  # fmt: skip
+        doc = {"sweep": s.id, "participants": s.participants, "replicates": s.replicates,
+               "points": points, "sessions": sessions}  # fmt: skip
         sys.stdout.write(json.dumps(doc, indent=2) + "\n")
         return 0
-    print(f"{prepared.loaded.path}: ok, {len(points)} points × {s.participants} participants "
-          f"= {len(points) * s.participants} sessions")  # fmt: skip
+    reps = f" × {s.replicates} replicates" if s.replicates > 1 else ""
+    print(f"{prepared.loaded.path}: ok, {len(points)} points{reps} × {s.participants} "
+          f"participants = {sessions} sessions")  # fmt: skip
     alone = s.design == "one_at_a_time"
     for p in prepared.points:
         if alone:

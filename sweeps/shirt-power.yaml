@@ -1,0 +1,26 @@
+# yaml-language-server: $schema=../docs/sweep.schema.json
+# A design question answered by simulation (docs/sweeps.md walks through it): does a
+# long-sleeve shirt under the gown change how well capacitive control tracks a moving
+# arm, and how many participants would a study need to show it? Each replicate is one
+# simulated study of 12 people; every study of its first 3, 6, 9 and 12 is analysed
+# alone (GEE, participant-clustered), and power is the share of studies that detect the
+# difference. A second point asks the same with the sensor noise doubled.
+#   trialrunner sweep sweeps/shirt-power.yaml --out runs/shirt-power
+format: trialrunner.sweep/1
+id: shirt-power
+title: Long-sleeve shirt vs none, tracking error in the tilt demo (power by simulation)
+protocol: protocols/tilt-demos.yaml
+rig: ../rigs/sim.yaml
+participants: 12
+replicates: 20
+seed: 0
+record: none
+axes:
+  - sim.sensing.noise_counts: [0.5, 1.0]
+power:
+  outcome: tracking_error_mean_cm
+  between: condition
+  levels: [tilt, long-sleeve]
+  where: {kind: demo}
+  participants: [3, 6, 9, 12]
+  test: gee
