@@ -381,12 +381,10 @@ def _scaled(info: ConstantInfo, factor: float) -> Any:
 # open-loop split, the bump and the demos' contacts, and the chosen ones on the path of
 # a finding (the demos' hand speed, the arm's lags, the fist's size). The rig's lead-in
 # is varied too (below). Not here (too slow for this machine at 10 participants): the
-# coupling spread (calibration sweeps), the sag's spread and the other chosen constants.
+# other garment constants, the coupling spread (calibration sweeps), the sag's spread
+# and the other chosen constants (sweeps/sim-sensitivity.yaml varies them).
 SENSITIVITY = (
     "garment.hang_fraction",
-    "garment.top_below_plate_m",
-    "garment.slide_top_m",
-    "garment.slide_bottom_m",
     "manipulator.kappa0_s",
     "behaviour.sudden_rate_per_min",
     "population.tilt_speed_fraction_range",

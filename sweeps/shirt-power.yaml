@@ -2,25 +2,26 @@
 # A design question answered by simulation (docs/sweeps.md walks through it): does a
 # long-sleeve shirt under the gown change how well capacitive control tracks a moving
 # arm, and how many participants would a study need to show it? Each replicate is one
-# simulated study of 12 people; every study of its first 3, 6, 9 and 12 is analysed
-# alone (GEE, participant-clustered), and power is the share of studies that detect the
-# difference. A second point asks the same with the sensor noise doubled.
+# simulated study of 10 people; every study of its first 3, 6 and 10 is analysed alone
+# (GEE, participant-clustered), and power is the share of studies that detect the
+# difference. The one axis records the sensor noise it ran at (the shipped value);
+# add levels to ask how the answer depends on it.
 #   trialrunner sweep sweeps/shirt-power.yaml --out runs/shirt-power
 format: trialrunner.sweep/1
 id: shirt-power
 title: Long-sleeve shirt vs none, tracking error in the tilt demo (power by simulation)
 protocol: protocols/tilt-demos.yaml
 rig: ../rigs/sim.yaml
-participants: 12
-replicates: 20
+participants: 10
+replicates: 40
 seed: 0
 record: none
 axes:
-  - sim.sensing.noise_counts: [0.5, 1.0]
+  - sim.sensing.noise_counts: [0.5]
 power:
   outcome: tracking_error_mean_cm
   between: condition
   levels: [tilt, long-sleeve]
   where: {kind: demo}
-  participants: [3, 6, 9, 12]
+  participants: [3, 6, 10]
   test: gee

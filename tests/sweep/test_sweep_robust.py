@@ -71,6 +71,7 @@ def _alive(pid: int) -> bool:
 def test_an_interrupted_sweep_cancels_its_sessions_and_leaves_no_worker(
     tmp_path: Path, sig: signal.Signals, code: int
 ) -> None:
+    """Two worker processes; the signal goes to the sweep only (as from kill)."""
     sweep = write(tmp_path / "s.yaml", sweep_text("controller.kp: [0.1, 0.2, 0.3, 0.4]"))
     out = tmp_path / "out"
     argv = ["sweep", str(sweep), "--out", str(out), "--workers", "2"]
@@ -99,3 +100,29 @@ def test_an_interrupted_sweep_cancels_its_sessions_and_leaves_no_worker(
     assert took < 10
     time.sleep(0.2)
     assert workers and not [w for w in workers if _alive(w)]
+
+
+def test_sigterm_stops_a_sweep_running_in_its_own_process(tmp_path: Path) -> None:
+    """With one worker the session runs in the sweep's process: SIGTERM must not be
+    swallowed by the session's own error handling."""
+    sweep = write(tmp_path / "s.yaml", sweep_text("controller.kp: [0.1, 0.2, 0.3, 0.4]"))
+    out = tmp_path / "out"
+    argv = ["sweep", str(sweep), "--out", str(out), "--workers", "1"]
+    script = f"import sys; from trialrunner.cli import main; sys.exit(main({argv!r}))"
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "sweep.json").exists() and time.monotonic() < deadline:
+            assert proc.poll() is None
+            time.sleep(0.05)
+        time.sleep(1.0)  # the first session is running
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert "sweep interrupted" in err

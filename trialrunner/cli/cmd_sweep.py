@@ -26,8 +26,9 @@ Exit codes: 0 done, 1 some points failed (rerun to retry), 2 bad input, 130 Ctrl
 """
 
 
-class Terminated(Exception):
-    """SIGTERM arrived: unwind like Ctrl-C, so the worker processes are ended too."""
+class Terminated(BaseException):
+    """SIGTERM arrived: unwind like Ctrl-C (a BaseException, so no ``except Exception``
+    in a session running in this process swallows it), ending the workers too."""
 
 
 def _terminated(signum: int, frame: object) -> None:
