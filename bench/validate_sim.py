@@ -106,6 +106,7 @@ class Job:
     lead_in_cm: float | None = None  # the rig's workcell.lead_in_cm (None: rigs/sim.yaml's)
     calibrate: bool = True
     demos_kp: float | None = None  # only the demos, at this Kp (the tracking-gap check)
+    only: tuple[str, ...] = ()  # sensitivity: only these trials ("open_loop", "capacitive", "demo")
 
 
 @dataclass(slots=True)
@@ -143,6 +144,9 @@ def _trials(job: Job) -> tuple[Any, list[PlannedTrial]]:
             if t.kind in ("trial", "demo")
             or (job.calibrate and t.kind == "calibration" and t.location_cm in REDUCED_LOCATIONS_CM)
         ]
+    if job.only:
+        trials = [t for t in trials if (t.kind == "demo" and "demo" in job.only)
+                  or (t.kind == "trial" and t.method in job.only)]  # fmt: skip
     if job.demos_kp is not None:
         trials = [
             replace(t, controller=t.controller.model_copy(update={"kp": job.demos_kp}))
@@ -328,13 +332,17 @@ def findings(rows: Sequence[Row], calib: bool = True) -> dict[str, float | None]
         "band": _median([r.in_band for r in rows if r.kind == "trial"]),
         "bump_cm": _mean(r.bump_cm for r in rows if r.kind == "trial"),
         "track_cm": _mean(r.tracking_cm for r in gown),
-        "gown_contacts": float(sum(len(r.contacts) for r in demos if r.condition == "tilt")),
-        "cardigan_contacts": float(
-            sum(len(r.contacts) for r in demos if r.condition == "cardigan")
-        ),
+        "gown_contacts": _count(r for r in demos if r.condition == "tilt"),
+        "cardigan_contacts": _count(r for r in demos if r.condition == "cardigan"),
         "calib_r2": r2,
         "calib_sd_cm": sd,
     }
+
+
+def _count(rows: Iterable[Row]) -> float | None:
+    """Contacts over these demos; None when there were none to count in."""
+    rs = list(rows)
+    return float(sum(len(r.contacts) for r in rs)) if rs else None
 
 
 def _median(xs: Iterable[float | None]) -> float | None:
@@ -383,28 +391,34 @@ def _scaled(info: ConstantInfo, factor: float) -> Any:
 # is varied too (below). Not here (too slow for this machine at 10 participants): the
 # other garment constants, the coupling spread (calibration sweeps), the sag's spread
 # and the other chosen constants (sweeps/sim-sensitivity.yaml varies them).
-SENSITIVITY = (
-    "garment.hang_fraction",
-    "manipulator.kappa0_s",
-    "behaviour.sudden_rate_per_min",
-    "population.tilt_speed_fraction_range",
-    "motion.cruise_fraction_range",
-    "manipulator.tau_s",
-    "population.hand_breadth_m",
-)
-CALIBRATED = ("population.alpha_sd", "population.beta_sd")  # rows that need the sweeps
-LEAD_INS_CM = (0.0, 2.0, 3.75, 6.25)  # rigs/sim.yaml ships 5 cm
+SENSITIVITY: dict[str, tuple[str, ...]] = {
+    "garment.hang_fraction": ("open_loop",),
+    "population.hand_breadth_m": ("open_loop",),
+    "manipulator.kappa0_s": ("open_loop",),
+    "population.tilt_speed_fraction_range": ("demo",),
+    "motion.cruise_fraction_range": ("demo",),
+    "manipulator.tau_s": ("demo",),
+    "behaviour.sudden_rate_per_min": ("demo",),
+}
+LEAD_INS_CM = (0.0, 2.0)  # rigs/sim.yaml ships 5 cm; run on the capacitive trials
+SCOPE = {
+    "open_loop": "open-loop trials",
+    "capacitive": "capacitive trials",
+    "demo": "the three demos",
+}
 
 
 def sensitivity_jobs(
     numbers: Sequence[int], seed: int, base_given: bool = False
 ) -> tuple[list[Any], list[Job]]:
     """(row keys, jobs): the base and every SENSITIVITY constant at 0.75 and 1.25 of its
-    value, and the rig's lead-in at LEAD_INS_CM, on the full study (every repetition)."""
+    value, and the rig's lead-in at LEAD_INS_CM. Each row runs every repetition of the
+    trials the setting acts on (a motion constant moves only the demos' hands; the
+    garment's hang and the fist's size only matter where nothing follows the arm)."""
     keys: list[Any] = [("base", 1.0)]
     jobs = [] if base_given else [Job(n, seed, (), True) for n in numbers]
     infos = {c.name: c for c in constants()}
-    for name in SENSITIVITY:
+    for name, only in SENSITIVITY.items():
         info = infos[name]
         for factor in (0.75, 1.25):
             value = _scaled(info, factor)
@@ -416,12 +430,18 @@ def sensitivity_jobs(
                 keys.append((info.name, factor, "out of range"))
                 continue
             keys.append((info.name, factor))
-            calib = name in CALIBRATED
-            jobs += [Job(n, seed, ((info.name, value),), True, calibrate=calib) for n in numbers]
+            jobs += [Job(n, seed, ((info.name, value),), True, calibrate=False, only=only)
+                     for n in numbers]  # fmt: skip
     for lead in LEAD_INS_CM:
         keys.append(("rig.workcell.lead_in_cm", lead))
-        jobs += [Job(n, seed, (), True, lead_in_cm=lead, calibrate=False) for n in numbers]
+        jobs += [Job(n, seed, (), True, lead_in_cm=lead, calibrate=False, only=("capacitive",))
+                 for n in numbers]  # fmt: skip
     return keys, jobs
+
+
+def scope_of(name: str) -> str:
+    only = ("capacitive",) if name.startswith("rig.") else SENSITIVITY.get(name, ())
+    return ", ".join(SCOPE[o] for o in only) if only else "the whole study"
 
 
 def bootstrap(
@@ -836,7 +856,7 @@ def _real_md(rows: Sequence[Row], figure: str) -> list[str]:
         "",
         "The twelve real sweeps in `tests/data/hrl-calibration` (the lab's later tool, six "
         "places along one arm, up and down) against the tool's own fit: "
-        "`trialrunner calibrate tests/data/hrl-calibration/*.csv` (the same code, "
+        "`trialrunner calibrate fit tests/data/hrl-calibration/*.csv` (the same code, "
         "`analysis.calibration.fit_sweeps`, 0-10 cm out of contact) gives α = "
         f"{pooled.alpha_m:.3f} m·count, β = {pooled.beta_counts:.3f}, R² {pooled.r2:.3f}, "
         f"RMSE {pooled.rmse_m / CM:.2f} cm. Fitted one sweep at a time, α runs "
@@ -910,7 +930,9 @@ def _movers(sens: list[tuple[Any, dict[str, float | None]]], names: Sequence[str
     out = []
     for key, f in sens[1:]:
         if len(key) == 2 and any(
-            matches(k, base[k], demo) != matches(k, f[k], demo) for k in names
+            matches(k, base[k], demo) != matches(k, f[k], demo)
+            for k in names
+            if f.get(k) is not None
         ):
             shown = f"{key[1]:g} cm" if key[0].startswith("rig.") else f"× {key[1]}"
             out.append(f"`{key[0]}` {shown}")
@@ -991,7 +1013,7 @@ def _sensitivity_md(
     sens: list[tuple[Any, dict[str, Any]]], args: argparse.Namespace, demo_trials: int
 ) -> list[str]:
     keys = list(PAPER)
-    head = ["setting", "value", *keys]
+    head = ["setting", "value", "runs", *keys]
     total = int(getattr(args, "sens_total", 0) or 0)
     partial = (
         f" **Partial: {len(sens)} of {total} rows were measured before the run was "
@@ -1002,22 +1024,23 @@ def _sensitivity_md(
     lines = [
         "## Sensitivity: the fitted constants, the motion and arm constants, the rig's lead-in",
         "",
-        f"The full study without the practice block (every repetition: 5 per start height "
-        f"and method, the three demos) for {args.sensitivity_participants} participants "
-        "(SIM01…), seed "
-        f"{args.seed}, the same seeds for every row (common random numbers: a change is the "
-        "setting's effect, not a new draw); the calibration sweeps (at "
-        f"{', '.join(f'{x:g}' for x in REDUCED_LOCATIONS_CM)} cm) only in the base row and "
-        "the rows of the coupling spread they measure. Each row sets one constant (listed in "
-        "`SENSITIVITY`: every fitted constant, and the chosen ones on the path of a "
-        "finding) to 0.75 or 1.25 of its value — a pair (men, women or low, high) as a "
-        "whole — or the rig's `workcell.lead_in_cm` (5 cm in `rigs/sim.yaml`) to another "
-        "value. Each cell is the finding with its 95 % interval over participants "
-        f"(percentile bootstrap, {BOOTSTRAP} resamples of the participants with their "
-        "trials); **bold** where the value no longer agrees with the paper (the side-by-side "
-        "bands). The interval says how much a study of this size could tell the difference; "
-        "a `population.*` constant also changes who is drawn. The constants not listed were "
-        "not varied at this size: run `sweeps/sim-sensitivity.yaml` for them." + partial,
+        f"{args.sensitivity_participants} participants (SIM01…), seed {args.seed}, every "
+        "repetition (5 per start height and method; each demo once), the same seeds for "
+        "every row (common random numbers: a change is the setting's effect, not a new "
+        "draw). The base row is the main study above. Each other row sets one constant to "
+        "0.75 or 1.25 of its value (a pair, men and women or low and high, as a whole) or "
+        "the rig's `workcell.lead_in_cm` (5 cm in `rigs/sim.yaml`, in no table before) to "
+        "another value, and runs the trials the setting acts on (column *runs*): the "
+        "demos for the arm-motion constants, the open-loop trials for the garment's hang, "
+        "the fist's size and the sag, the capacitive trials for the lead-in; a finding "
+        "those trials do not measure is n/a. Each cell is the finding with its 95 % "
+        f"interval over participants (percentile bootstrap, {BOOTSTRAP} resamples of the "
+        "participants with their trials); **bold** where the value no longer agrees with "
+        "the paper (the side-by-side bands). The interval says how well a study of this "
+        "size pins the finding down; a `population.*` constant also changes who is drawn. "
+        "Only the listed settings were varied at this size, on this shared machine: the "
+        "other constants (the other garment constants, the coupling spread, the sag's "
+        "spread, the contact model) are varied by `sweeps/sim-sensitivity.yaml`." + partial,
         "",
         "| " + " | ".join(head) + " |",
         "| " + " | ".join("---" for _ in head) + " |",
@@ -1025,7 +1048,7 @@ def _sensitivity_md(
     for key, f in sens:
         name, factor = key[0], key[1]
         if len(key) > 2:
-            lines.append(f"| `{name}` | × {factor} | " + " | ".join(key[2] for _ in keys) + " |")
+            lines.append(f"| `{name}` | × {factor} | | " + " | ".join(key[2] for _ in keys) + " |")
             continue
         cells = []
         ci = f.get("_ci") or {}
@@ -1038,7 +1061,8 @@ def _sensitivity_md(
                 text += f" [{lo:.{digits}f}–{hi:.{digits}f}]"
             cells.append(f"**{text}**" if ok is False else text)
         shown = f"{factor:g} cm" if name.startswith("rig.") else f"× {factor}"
-        lines.append(f"| `{name}` | {shown} | " + " | ".join(cells) + " |")
+        runs = "the study (main run)" if name == "base" else scope_of(name)
+        lines.append(f"| `{name}` | {shown} | {runs} | " + " | ".join(cells) + " |")
     moved = sorted(
         {f"`{key[0]}` {key[1]:g}" for key, f in sens[1:]
          if len(key) == 2 and _flips(sens[0][1], f, demo_trials)}
@@ -1057,7 +1081,7 @@ def _flips(base: dict[str, Any], f: dict[str, Any], demo_trials: int) -> bool:
     return any(
         matches(k, base[k], demo_trials) != matches(k, f[k], demo_trials)
         for k in PAPER
-        if not k.startswith("calib") or f.get(k) is not None  # not measured in that row
+        if f.get(k) is not None  # a finding the row did not measure cannot flip
     )
 
 
