@@ -17,8 +17,10 @@ import pytest
 from trialrunner.errors import InputError
 from trialrunner.sweep.model import load_sweep
 from trialrunner.sweep.report import axis_cells
+from trialrunner.sweep.runner import prepare
+from trialrunner.sweep.task import Task, run_task
 
-from .conftest import sweep_text, write
+from .conftest import DATA, RIG, sweep_text, write
 
 
 def test_the_axis_shorthand_is_a_values_axis(tmp_path: Path) -> None:
@@ -126,3 +128,20 @@ def test_sigterm_stops_a_sweep_running_in_its_own_process(tmp_path: Path) -> Non
             proc.wait()
     assert proc.returncode == 143, err
     assert "sweep interrupted" in err
+
+
+def test_a_wrong_answer_and_a_drop_out_reach_the_sweeps_rows() -> None:
+    point = prepare(load_sweep(DATA / "tiny-sweep.yaml")).points[0]
+
+    def task(**sim: float) -> Task:
+        return Task(point.index, 1, 3, point.protocol.text, str(point.protocol.path),
+                    RIG.read_text(), str(RIG), sim=tuple(sim.items()))  # fmt: skip
+
+    gone = run_task(task(**{"behaviour.p_dropout_per_trial": 1.0}))
+    assert gone["attempts"] == [] and gone["dropped_out_before"] == 1
+    truth = run_task(task())
+    wrong = run_task(task(**{"behaviour.p_operator_wrong": 1.0}))
+    assert truth["dropped_out_before"] is None
+    pairs = [(a["outcome"], b["outcome"]) for a, b in zip(truth["attempts"], wrong["attempts"],
+                                                            strict=True)]  # fmt: skip
+    assert pairs and all(t != w for t, w in pairs)

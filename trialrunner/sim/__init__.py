@@ -18,7 +18,8 @@ tapered arm's top surface and the plate's distance to it), ``motion`` (the hand'
 vertical offset over a trial), ``manipulator`` (the compliant low-gain end
 effector: lag and start-of-motion sag), ``garment`` (the sleeve opening, what the
 fist does to it, drag and catch forces), ``sensing`` (FDAT counts from distance),
-``noise`` (cheap deterministic noise), ``world`` (all of it on one clock) and
+``noise`` (cheap deterministic noise), ``behaviour`` (sudden movements, drift,
+learning, a fallible operator, drop-out), ``world`` (all of it on one clock) and
 ``devices`` (the robot, Touch Board and F/T backends, with fault injection).
 """
 

@@ -4,7 +4,10 @@ The session is assembled as ``dryrun.run_participant`` assembles it — the same
 simulated participant, plan seed and world seed for (sweep seed, participant
 number), the same runtime, engine, safety monitor and ``Session`` — so participant
 SIM03 is the same simulated person at every point of a sweep (common random
-numbers: points differ by their parameters, not by who was drawn).
+numbers: points differ by their parameters, not by who was drawn). Two behaviours a
+dry run does not have come from the simulation constants: the simulated operator may
+answer wrong (``behaviour.p_operator_wrong``) and the participant may withdraw
+(``behaviour.p_dropout_per_trial``: the session ends there, ``dropped_out_before``).
 
 Each attempt's recorder tees what the engine writes into memory; when the attempt
 closes, the messages become a ``Recording`` and go through the analysis code of
