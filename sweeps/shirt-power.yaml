@@ -2,7 +2,7 @@
 # A design question answered by simulation (docs/sweeps.md walks through it): does a
 # long-sleeve shirt under the gown change how well capacitive control tracks a moving
 # arm, and how many participants would a study need to show it? Each replicate is one
-# simulated study of 10 people; every study of its first 3, 6 and 10 is analysed alone
+# simulated study of 8 people; every study of its first 4 and of all 8 is analysed alone
 # (GEE, participant-clustered), and power is the share of studies that detect the
 # difference. The one axis records the sensor noise it ran at (the shipped value);
 # add levels to ask how the answer depends on it.
@@ -12,8 +12,8 @@ id: shirt-power
 title: Long-sleeve shirt vs none, tracking error in the tilt demo (power by simulation)
 protocol: protocols/tilt-demos.yaml
 rig: ../rigs/sim.yaml
-participants: 10
-replicates: 40
+participants: 8
+replicates: 20
 seed: 0
 record: none
 axes:
@@ -23,5 +23,5 @@ power:
   between: condition
   levels: [tilt, long-sleeve]
   where: {kind: demo}
-  participants: [3, 6, 10]
+  participants: [4, 8]
   test: gee

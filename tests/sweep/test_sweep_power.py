@@ -125,3 +125,4 @@ def test_a_replicated_sweep_writes_the_power_curve(tmp_path: Path) -> None:
     summary = (tmp_path / "out/summary.md").read_text()
     assert "## Power" in summary and (tmp_path / "out/figures/power.png").stat().st_size > 0
     assert len(prepare(load_sweep(sweep)).points) == 1
+    assert [r["studies"] for r in outcome.power] == [2]  # and in the result

@@ -203,6 +203,7 @@ def _print_outcome(outcome: Any, executor: str, *, as_json: bool) -> None:
             "rows": outcome.rows,
             "wall_s": outcome.wall_s,
             "files": [str(f) for f in outcome.files],
+            "power": outcome.power,
         }
         sys.stdout.write(json.dumps(doc, indent=2) + "\n")
         return
@@ -212,5 +213,9 @@ def _print_outcome(outcome: Any, executor: str, *, as_json: bool) -> None:
           f"{outcome.rows} rows")  # fmt: skip
     for point, error in sorted(outcome.failed.items()):
         print(f"point {point} failed: {error}", file=sys.stderr)
+    for r in outcome.power:
+        print(f"power, point {r['point']}, {r['participants']} participants: "
+              f"{r['detected']}/{r['studies']} studies detect ({100 * r['power']:.0f} %, "
+              f"95 % {100 * r['power_low']:.0f}-{100 * r['power_high']:.0f} %)")  # fmt: skip
     print(f"table: {outcome.out}/table.parquet, {outcome.out}/table.csv; "
           f"summary: {outcome.out}/summary.md")  # fmt: skip

@@ -12,7 +12,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +69,7 @@ class Outcome:
     rows: int = 0
     wall_s: float = 0.0
     files: list[Path] = field(default_factory=list)
+    power: list[dict[str, Any]] = field(default_factory=list)  # the power curve, if asked
 
 
 def prepare(loaded: LoadedSweep) -> Prepared:
@@ -216,13 +217,15 @@ def write_outputs(p: Prepared, sweep_dir: SweepDir, outcome: Outcome, executor: 
     }
     text = report.markdown(header, rows, cols, cells)
     if s.power is not None and rows:
-        text += "\n".join(_power(p, rows, root, files)) + "\n"
+        text += "\n".join(_power(p, rows, root, files, outcome)) + "\n"
     (root / "summary.md").write_text(text, encoding="utf-8")
     files.append(root / "summary.md")
     return files
 
 
-def _power(p: Prepared, rows: list[table.Row], root: Path, files: list[Path]) -> list[str]:
+def _power(
+    p: Prepared, rows: list[table.Row], root: Path, files: list[Path], outcome: Outcome
+) -> list[str]:
     """The power analysis of a replicated sweep: every simulated study, the curve."""
     spec = p.loaded.sweep.power
     assert spec is not None
@@ -230,6 +233,7 @@ def _power(p: Prepared, rows: list[table.Row], root: Path, files: list[Path]) ->
     curve = power.curve(results)
     power.write_csv(results, root / "studies.csv")
     power.write_csv(curve, root / "power.csv")
+    outcome.power = [asdict(r) for r in curve]
     labels = {pt.index: pt.label() for pt in p.points}
     files += [root / "studies.csv", root / "power.csv",
               power.figure(curve, labels, spec, root / "figures" / "power.png")]  # fmt: skip
