@@ -593,7 +593,8 @@ def _figures(rows: Sequence[Row], out: Path) -> list[str]:
         )
         sel = DEFAULT_SELECTION.mask(sw)
         err = pooled.distance_m(sw.delta_c[sel]) - sw.distance_m[sel]
-        bx.plot(sw.distance_m[sel] / CM, err / CM, ls, color=colour, lw=0.8)
+        mid, mean, _ = _binned(sw.distance_m[sel], err)
+        bx.plot(mid / CM, mean / CM, ls, color=colour, lw=1.2, marker=".", zorder=3)
     grid = np.linspace(0.5, 300, 300)
     ax.plot(
         grid,
@@ -603,22 +604,18 @@ def _figures(rows: Sequence[Row], out: Path) -> list[str]:
         label=f"tool's fit {pooled.alpha_cm:.1f}/(ΔC+{pooled.beta_counts:.2f})",
     )
     ax.plot(grid, PAPER_MODEL.distance_m(grid) / CM, "k:", label="paper: 84.38/(ΔC+4.681)")
-    first = True
+    sim_d, sim_e = [], []
     for r in rows:
         if r.kind == "calibration" and r.sweep is not None and sim_fit is not None:
-            dc, d = np.array(r.sweep[0]), np.array(r.sweep[1])
-            sel = (dc <= 300) & (d <= 0.10)
-            err = sim_fit.distance_m(dc[sel]) - d[sel]
-            bx.plot(
-                d[sel][::5] / CM,
-                err[::5] / CM,
-                ".",
-                ms=1.5,
-                color="grey",
-                alpha=0.4,
-                label="simulated (its own fit)" if first else None,
-            )
-            first = False
+            sw = _as_sweep(r.number, r.sweep)
+            sel = DEFAULT_SELECTION.mask(sw)
+            sim_d.append(sw.distance_m[sel])
+            sim_e.append(sim_fit.distance_m(sw.delta_c[sel]) - sw.distance_m[sel])
+    if sim_d:
+        mid, mean, sd = _binned(np.concatenate(sim_d), np.concatenate(sim_e))
+        bx.fill_between(mid / CM, (mean - sd) / CM, (mean + sd) / CM, color="grey", alpha=0.3,
+                        label="simulated, its own fit: mean ± SD")  # fmt: skip
+        bx.plot(mid / CM, mean / CM, color="grey", lw=1)
     ax.set_xlabel("ΔC (counts)")
     ax.set_ylabel("height above contact (cm)")
     ax.set_ylim(0, 16)
@@ -627,10 +624,21 @@ def _figures(rows: Sequence[Row], out: Path) -> list[str]:
     bx.axhline(0, color="k", lw=0.5)
     bx.set_xlabel("height above contact (cm)")
     bx.set_ylabel("fit − measured distance (cm)")
-    bx.set_title("residuals of the fit: real (lines) vs simulated (dots)", fontsize=8)
+    bx.set_title("residual of the fit by 1 cm bin: real (lines) vs simulated (band)", fontsize=8)
     bx.legend(fontsize=6)
     names.append(_save(fig, out, "validation-calibration.png"))
     return names
+
+
+def _binned(d: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and SD of residuals ``e`` in 1 cm bins of distance ``d`` (0-10 cm)."""
+    edges = np.arange(0.0, 0.1001, 0.01)
+    idx = np.digitize(d, edges) - 1
+    keep = [k for k in range(len(edges) - 1) if np.any(idx == k)]
+    mid = np.array([0.5 * (edges[k] + edges[k + 1]) for k in keep])
+    mean = np.array([e[idx == k].mean() for k in keep])
+    sd = np.array([e[idx == k].std() for k in keep])
+    return mid, mean, sd
 
 
 def _save(fig: Any, out: Path, name: str) -> str:
@@ -835,7 +843,7 @@ def document(
         *_tracking_md(f, extra),
         "## Where the simulation does not match, and why",
         "",
-        *_mismatches(f, trials_per_demo),
+        *_mismatches(f, trials_per_demo, rows),
         "",
     ]
     if sens:
@@ -878,7 +886,7 @@ def _real_md(rows: Sequence[Row], figure: str) -> list[str]:
         + ". **The simulator models neither along-arm coupling nor hysteresis**: its sensor "
         "has one α, β per person and no memory, so its only misfit is noise and "
         "quantization. The figure shows the real sweeps with the tool's fit (left) and "
-        "the residuals of that fit, real against simulated (right): the structured "
+        "the residuals of that fit by 1 cm bin, real against simulated (right): the structured "
         "residuals of the real sweeps are what the simulation is missing. A study whose "
         "answer depends on where along the arm the plate is, or on the direction it "
         "approaches from, cannot be designed with it until they are modelled.",
@@ -978,18 +986,21 @@ def _agree(ok: bool | None) -> str:
     return "n/a" if ok is None else ("yes" if ok else "**no**")
 
 
-def _mismatches(f: dict[str, float | None], per_demo: dict[str, int]) -> list[str]:
+def _mismatches(
+    f: dict[str, float | None], per_demo: dict[str, int], rows: Sequence[Row] = ()
+) -> list[str]:
     lines = []
     why = {
         "bump_cm": "the sag model is a fitted, first-order stand-in for the PR2's low-gain "
         "joint controllers; its size depends on the trial-to-trial draw and on the reach.",
         "track_cm": "the simulated participants' tilt speed and the estimate's noise set the "
         "error; the paper's participants moved as they liked, and the sim's motion profile "
-        "(random targets at 85-100 % of 5 cm/s) is a guess at that.",
-        "gown_contacts": "contacts need the arm to move toward the plate faster than the "
-        "loop follows; the simulated participants never accelerate beyond the protocol's "
-        "speed, and the paper's few contacts came from unscripted quick movements.",
-        "cardigan_contacts": "as for the gown: no simulated movement outruns the loop.",
+        "(random targets at 85-100 % of 5 cm/s) is a guess at that; and the simulated arm "
+        "follows faster than the PR2 (section *Tracking error*).",
+        "gown_contacts": "contacts come from sudden movements (`behaviour.*`) and are rare "
+        "events: a count over 10 demos is a Poisson count, and the rate was fitted to the "
+        "paper's few contacts over all three demos of one seed, not to this cell.",
+        "cardigan_contacts": "as for the gown: a rare-event count over 10 demos.",
         "calib_r2": "the simulated sensor follows the paper's model by construction "
         "(α, β are the paper's), so its only misfit is noise and quantization.",
         "calib_sd_cm": "the between-person spread of the coupling is fitted (see above).",
@@ -1000,6 +1011,19 @@ def _mismatches(f: dict[str, float | None], per_demo: dict[str, int]) -> list[st
         if ok is False:
             lines.append(f"- **{k}** = {_fmt(v)} (paper: {PAPER[k]}): {why.get(k, '')}")
 
+    peaks = {c: max((x[1] for r in rows if r.kind == "demo" and r.condition == c
+                     for x in r.contacts), default=None) for c in DEMOS}  # fmt: skip
+    over = {
+        c: p for c, p in peaks.items() if p is not None and p > (2.0 if c == "cardigan" else 5.0)
+    }
+    if over:
+        lines.append(
+            "- **Contact force**: "
+            + ", ".join(f"{c} {p:.1f} N" for c, p in over.items())
+            + " (paper: gown contacts under 5 N, cardigan under 2 N): the sudden movement's "
+            "speed and amplitude are assumed, and the fastest press the plate harder than "
+            "the paper's participants did."
+        )
     track = f.get("track_cm")
     if track is not None and track < 1.3 and matches("track_cm", track, 1):
         lines.append(
