@@ -1093,6 +1093,15 @@ def _sensitivity_md(
     )  # fmt: skip
     lines += [
         "",
+        "The demos' hand speed is `max_speed_cm_s` × `population.tilt_speed_fraction_range` "
+        "× `motion.cruise_fraction_range` (`sim/motion.py`), so the two motion constants "
+        "act only through their product: scaling either is the same setting, and their "
+        "rows agree to the digit (the same draws, scaled). At × 1.25 the hand moves faster "
+        "than the protocol's 5 cm/s (the fraction exceeds 1). Contact counts are rare "
+        "events: a row's 0, 1 or 3 in 10 demos is mostly chance, so their flips say "
+        "little; the tracking error's do: it agrees with the paper's ~1.5 cm only because "
+        "of the chosen hand speed, and leaves the band when the speed is 25 % lower.",
+        "",
         "Settings that change whether a finding agrees with the paper: "
         + (", ".join(moved) if moved else "none")
         + ".",
