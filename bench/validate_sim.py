@@ -771,8 +771,9 @@ def document(
         "simulated sensor has one α, β per person and no memory;",
         "- start-of-trial interference (the paper's operators handled the garment and the "
         "participant settled at the start of a trial: the sim starts clean);",
-        "- the arm's true response: the simulated arm follows faster than the PR2 at the "
-        "paper's Kp (section *Tracking error*);",
+        "- the PR2's true response to its commands and the participants' true hand speed: "
+        "neither is fitted, and the simulated tracking error is below the paper's (section "
+        "*Tracking error*);",
         "- the ~1 mm, ~10 Hz ripple of the paper's bump figure (the sim's bump is smooth);",
         "- the up-to-25 cm transit lag of the sag model far out along the arm, an artefact "
         "for which `rigs/sim.yaml` raises its following-error limit to 35 cm (a real rig "
@@ -840,7 +841,7 @@ def document(
         "long-sleeve shirt.",
         "",
         *_real_md(rows, figures[3]),
-        *_tracking_md(f, extra),
+        *_tracking_md(f, extra, sens),
         "## Where the simulation does not match, and why",
         "",
         *_mismatches(f, trials_per_demo, rows),
@@ -903,33 +904,48 @@ def _real_md(rows: Sequence[Row], figure: str) -> list[str]:
     return [*lines, ""]
 
 
-def _tracking_md(f: dict[str, float | None], extra: dict[str, Any]) -> list[str]:
+def _tracking_md(
+    f: dict[str, float | None], extra: dict[str, Any], sens: SensRows | None = None
+) -> list[str]:
     track = f.get("track_cm")
     slow = extra.get("track_kp015_cm")
     if track is None:
         return []
-    lines = [
+    found = {(k[0], k[1]): v.get("track_cm") for k, v in (sens or []) if len(k) == 2}
+
+    def pair(name: str) -> str | None:
+        lo, hi = found.get((name, 0.75)), found.get((name, 1.25))
+        return None if lo is None or hi is None else f"{lo:.2f} and {hi:.2f} cm"
+
+    speed, lags = pair("population.tilt_speed_fraction_range"), pair("manipulator.tau_s")
+    what = (
+        f" What sets it here is the hand speed (× 0.75 and × 1.25: {speed}) far more than "
+        f"the arm's two lags (`manipulator.tau_s` × 0.75 and × 1.25: {lags})."
+        if speed and lags
+        else ""
+    )
+    return [
         "### Tracking error",
         "",
         f"The tilt and long-sleeve demos track with {track:.2f} cm mean |d − d_desired| at "
         f"the paper's Kp = 0.3, against the paper's ~1.5 cm: {100 * (1 - track / 1.5):.0f} % "
-        "low. The simulated arm follows its targets through two 0.12 s lags "
-        "(`manipulator.tau_s`, chosen), which is faster than the PR2 on the paper's low "
-        "gains; the paper shows its tracking figure only at Kp = 0.15"
+        "low."
+        + what
+        + " The paper shows its tracking figure only at Kp = 0.15"
         + (
-            f", and at Kp = 0.15 the simulated demos track with {slow:.2f} cm "
-            "(the same demos, participants and seeds)"
+            f"; at Kp = 0.15 the simulated demos track with {slow:.2f} cm (the same demos, "
+            "participants and seeds)"
             if slow is not None
             else ""
         )
-        + ". The arm's response is **not fitted** to the paper's figure (the figure's "
-        "data are not in the repository): this is a gap. A study whose answer depends on "
-        "tracking error (a set point, a speed limit, a contact rate) should treat the "
-        "simulated tracking as optimistic by about this much, or sweep "
+        + ". Neither the arm's response (two 0.12 s lags, chosen) nor the participants' "
+        "hand speed is fitted to the paper's figure (its data are not in the repository): "
+        "this is a gap, not an agreement. A study whose answer depends on tracking error "
+        "(a set point, a speed limit, a contact rate) should treat the simulated tracking "
+        "as optimistic by about this much, or sweep the hand speed and "
         "`manipulator.tau_s`.",
         "",
     ]
-    return lines
 
 
 def _movers(sens: list[tuple[Any, dict[str, float | None]]], names: Sequence[str]) -> list[str]:
@@ -995,8 +1011,8 @@ def _mismatches(
         "joint controllers; its size depends on the trial-to-trial draw and on the reach.",
         "track_cm": "the simulated participants' tilt speed and the estimate's noise set the "
         "error; the paper's participants moved as they liked, and the sim's motion profile "
-        "(random targets at 85-100 % of 5 cm/s) is a guess at that; and the simulated arm "
-        "follows faster than the PR2 (section *Tracking error*).",
+        "(random targets at 85-100 % of 5 cm/s) is a guess at that (section *Tracking "
+        "error*).",
         "gown_contacts": "contacts come from sudden movements (`behaviour.*`) and are rare "
         "events: a count over 10 demos is a Poisson count, and the rate was fitted to the "
         "paper's few contacts over all three demos of one seed, not to this cell.",
