@@ -4,8 +4,9 @@
 # arm, and how many participants would a study need to show it? Each replicate is one
 # simulated study of 8 people; every study of its first 4 and of all 8 is analysed alone
 # (GEE, participant-clustered), and power is the share of studies that detect the
-# difference. The one axis records the sensor noise it ran at (the shipped value);
-# add levels to ask how the answer depends on it.
+# difference. The participants make sudden arm movements at 3 per minute (about the
+# paper's contact count; off by default, docs/validation.md says why); add levels to
+# the axis to ask how the answer depends on them.
 #   trialrunner sweep sweeps/shirt-power.yaml --out runs/shirt-power
 format: trialrunner.sweep/1
 id: shirt-power
@@ -17,7 +18,7 @@ replicates: 20
 seed: 0
 record: none
 axes:
-  - sim.sensing.noise_counts: [0.5]
+  - sim.behaviour.sudden_rate_per_min: [3]
 power:
   outcome: tracking_error_mean_cm
   between: condition

@@ -247,14 +247,15 @@ class Behaviour(_Group):
     """How participants and the operator behave beyond body size (``behaviour.py``).
 
     Each is a rate or a probability a sweep can set; the defaults are what the paper
-    supports: sudden movements in the arm-motion demos (the paper's only contacts),
-    none while the arm is held still, and no drift, learning, wrong answers or
-    drop-out (the paper reports none, so none is assumed)."""
+    supports, or off where the model does not yet match the paper: no sudden movements
+    (at 3/min in the demos they give the paper's few contacts, but some too hard), no
+    drift, learning, wrong answers or drop-out (the paper reports none)."""
 
     sudden_rate_per_min: float = _c(
-        3.0, "1/min", F, "sudden arm movements while the participant moves the arm "
-        "(random-tilt demos); fitted to the paper's gown-demo contacts (3 in 10 demos, "
-        "2 of 10 people)", ge=0, le=600,
+        0.0, "1/min", A, "sudden arm movements while the participant moves the arm "
+        "(random-tilt demos). Off by default: 3/min gives about the paper's contact count "
+        "(3 in its gown demos, 2 in the cardigan's), but with the assumed amplitude and "
+        "speed some contacts reach 7.5 N, above the paper's 'under 5 N'", ge=0, le=600,
     )  # fmt: skip
     sudden_static_rate_per_min: float = _c(
         0.0, "1/min", A, "sudden movements while the arm is held still (static trials); "
