@@ -4,14 +4,16 @@ Runs the paper's study (``protocols/erickson2018-dressing.yaml``) for simulated
 participants through the real engine, safety monitor and simulated devices (the dry
 run's assembly, ``runtime.build_runtime``), keeping each attempt's messages in memory
 (the same messages a recording holds), and computes each of the paper's findings
-from those messages. Then every simulation constant (``sim/constants.py``) is set to
-0.75 and 1.25 of its value in turn, on a reduced study (fewer participants, one
-repetition per cell, two calibration locations), with the same seeds, and the
-effect on each finding is tabulated. Writes ``docs/validation.md`` and its figures
-``docs/validation-*.png``.
+from those messages; the real calibration sweeps (``tests/data/hrl-calibration``) are
+fitted with the tool's own fit and their residuals set against the simulated sweeps'.
+Then the sensitivity: each constant of ``SENSITIVITY`` at 0.75 and 1.25 of its value
+and the rig's lead-in at ``LEAD_INS_CM``, for 10 participants and every repetition of
+the trials the setting acts on, with the same seeds, and 95 % bootstrap intervals over
+participants. Writes ``docs/validation.md`` and its figures ``docs/validation-*.png``.
 
     python bench/validate_sim.py [--participants 10] [--seed 0] [--workers 2]
-        [--sensitivity-participants 1] [--no-sensitivity] [--out docs]
+        [--sensitivity-participants 10] [--no-sensitivity] [--out docs]
+        [--save-results JSON] [--reuse-study JSON] [--from-results JSON]
 
 The run time of every part is printed and written into the document.
 """
