@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any, TextIO
@@ -18,8 +19,20 @@ axes (protocol fields by dotted path, simulation constants), the design (grid,
 random or one_at_a_time), the participants per point, the seed and what to record. Every point ×
 participant is a whole dry-run session. DIR gets table.parquet, table.csv, a figure
 per axis and summary.md; rerunning the same command skips finished points.
-Exit codes: 0 done, 1 some points failed (rerun to retry), 2 bad input.
+Ctrl-C or SIGTERM cancels the sessions in flight (their points run again on a rerun)
+and ends every worker process.
+Exit codes: 0 done, 1 some points failed (rerun to retry), 2 bad input, 130 Ctrl-C,
+143 SIGTERM.
 """
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwind like Ctrl-C (a BaseException, so no ``except Exception``
+    in a session running in this process swallows it), ending the workers too."""
+
+
+def _terminated(signum: int, frame: object) -> None:
+    raise Terminated
 
 
 def register(sub: Any) -> None:
@@ -104,16 +117,20 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out)
     executor = _executor(args, len(prepared.points) * prepared.loaded.sweep.participants)
     progress = _progress()
+    previous = signal.signal(signal.SIGTERM, _terminated)
     try:
         outcome = run_sweep(prepared, args.out, executor, progress)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as exc:
         getattr(progress, "close", lambda: None)()
+        cancelled = getattr(executor, "cancelled", 0)
         sys.stderr.write(
-            f"sweep interrupted: the finished points are kept in {args.out}/points/; "
-            "rerun the same command to continue\n"
+            f"sweep interrupted: {cancelled} session(s) in flight were cancelled, not "
+            f"waited for; the finished points are kept in {args.out}/points/; rerun the "
+            "same command to continue\n"
         )
-        return 130
+        return 143 if isinstance(exc, Terminated) else 130
     finally:
+        signal.signal(signal.SIGTERM, previous)
         getattr(progress, "close", lambda: None)()
     _print_outcome(outcome, executor.name, as_json=args.json)
     return 1 if outcome.failed else 0
@@ -154,13 +171,15 @@ def _print_check(prepared: Any, *, as_json: bool) -> int:
     s = prepared.loaded.sweep
     points = [{"point": p.index, "values": dict(p.values), "protocol_sha256": p.protocol.sha256}
               for p in prepared.points]  # fmt: skip
+    sessions = len(points) * s.replicates * s.participants
     if as_json:
-        doc = {"sweep": s.id, "participants": s.participants, "points": points,
-               "sessions": len(points) * s.participants}  # fmt: skip
+        doc = {"sweep": s.id, "participants": s.participants, "replicates": s.replicates,
+               "points": points, "sessions": sessions}  # fmt: skip
         sys.stdout.write(json.dumps(doc, indent=2) + "\n")
         return 0
-    print(f"{prepared.loaded.path}: ok, {len(points)} points × {s.participants} participants "
-          f"= {len(points) * s.participants} sessions")  # fmt: skip
+    reps = f" × {s.replicates} replicates" if s.replicates > 1 else ""
+    print(f"{prepared.loaded.path}: ok, {len(points)} points{reps} × {s.participants} "
+          f"participants = {sessions} sessions")  # fmt: skip
     alone = s.design == "one_at_a_time"
     for p in prepared.points:
         if alone:
@@ -184,6 +203,7 @@ def _print_outcome(outcome: Any, executor: str, *, as_json: bool) -> None:
             "rows": outcome.rows,
             "wall_s": outcome.wall_s,
             "files": [str(f) for f in outcome.files],
+            "power": outcome.power,
         }
         sys.stdout.write(json.dumps(doc, indent=2) + "\n")
         return
@@ -193,5 +213,9 @@ def _print_outcome(outcome: Any, executor: str, *, as_json: bool) -> None:
           f"{outcome.rows} rows")  # fmt: skip
     for point, error in sorted(outcome.failed.items()):
         print(f"point {point} failed: {error}", file=sys.stderr)
+    for r in outcome.power:
+        print(f"power, point {r['point']}, {r['participants']} participants: "
+              f"{r['detected']}/{r['studies']} studies detect ({100 * r['power']:.0f} %, "
+              f"95 % {100 * r['power_low']:.0f}-{100 * r['power_high']:.0f} %)")  # fmt: skip
     print(f"table: {outcome.out}/table.parquet, {outcome.out}/table.csv; "
           f"summary: {outcome.out}/summary.md")  # fmt: skip

@@ -110,6 +110,7 @@ DEVICE_FAULTS = frozenset(
 )
 
 SIMULATED_OPERATOR = "simulated operator"
+RECURRING_STOPS = 3  # a stop latched again within 1 s of each of 2 acknowledgements
 
 
 def simulated_operator(stop: SafetyStop) -> str | None:
@@ -304,6 +305,7 @@ class Session:
         if redo is not None:
             for on_redo in self.hooks.on_redo:
                 on_redo(trial, attempt, redo)
+        cleared_at: list[float] = []  # clock times of the stops cleared before this attempt
         while True:
             decision = self.hooks.decide(trial, attempt)
             if decision is Go.END:
@@ -317,11 +319,29 @@ class Session:
                 break
             # a stop is latched (before, or while the hooks decided): nothing moves until
             # it is acknowledged; then the hooks are asked again
+            if self._recurs_at_once(cleared_at):
+                self.ended_early = True
+                return Go.END
             if not self.resolve_stop():
                 self.ended_early = True
                 return Go.END
         self._run_one(trial, attempt)
         return Go.GO
+
+    def _recurs_at_once(self, cleared_at: list[float]) -> bool:
+        """A stop that latches again the moment it was cleared (a recorder that cannot
+        write, a fault still there) is not acknowledged over and over: after the third
+        time at the same instant the session ends here, resumably, saying why."""
+        now = self.engine.clock.now()
+        cleared_at.append(now)
+        if len(cleared_at) < RECURRING_STOPS or now - cleared_at[-RECURRING_STOPS] > 1.0:
+            return False
+        stop = self.engine.monitor.stopped
+        reason = "" if stop is None else str(stop.reason)
+        why = (f"the stop ({reason}) latched again at once after each of "
+               f"{RECURRING_STOPS - 1} acknowledgements: fix its cause, then resume")  # fmt: skip
+        self.journal("deviation", kind="stop_recurs", stop_reason=reason, reason=why)
+        return True
 
     def resolve_stop(self) -> bool:
         """The latched stop, if any, before anything moves again: journal it if it came

@@ -6,6 +6,10 @@ seed, participant number), the same runtime, engine, safety monitor, ``Session``
 and conductor (a format /2 protocol's steps, measures and stopping rules run) — so
 participant SIM03 is the same simulated person at every point of a sweep (common
 random numbers: points differ by their parameters, not by who was drawn).
+Two behaviours a dry run does not have come from the simulation constants: the
+simulated operator may answer wrong (``behaviour.p_operator_wrong``) and the
+participant may withdraw (``behaviour.p_dropout_per_trial``: the session ends
+there, ``dropped_out_before``).
 
 Each attempt's recorder tees what the engine writes into memory; when the attempt
 closes, the messages become a ``Recording`` and go through the analysis code of
@@ -19,6 +23,7 @@ Tasks and results are plain data (JSON-ready), so any executor can carry them.
 
 from __future__ import annotations
 
+import dataclasses
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -32,12 +37,16 @@ from trialrunner.analysis.summary import LAZY, TOPICS, spec_fields
 from trialrunner.clock import Clock, SimClock
 from trialrunner.inputs.files import parse_file
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, protocol_from_text
+from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Rig
 from trialrunner.modes.common import simulated
 from trialrunner.modes.dry_run import sim_spec
 from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.store import SessionStore
 from trialrunner.session.assembly import run_spec
+from trialrunner.session.session import Go, SessionHooks
+from trialrunner.session.spec import Operator
+from trialrunner.sim.behaviour import DropOut, FallibleOperator
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.participants import sim_id
 from trialrunner.sim.seeds import WALL_ANCHOR_NS
@@ -57,6 +66,7 @@ class Task:
     rig_path: str
     sim: tuple[tuple[str, Any], ...] = ()
     sessions_dir: str | None = None  # record: full — where the session folder goes
+    replicate: int = 1  # which simulated study (seed is that replicate's seed)
 
 
 class AnalysisRecorder(Recorder):
@@ -163,9 +173,10 @@ def _rig(task: Task) -> LoadedRig:
     return LoadedRig(rig, task.rig_text, Path(task.rig_path), doc)
 
 
-def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> list[Entry]:
-    """The point's session for this participant, as a dry run builds it (steps,
-    measures and stopping rules included), its attempts analysed as they close."""
+def _session(
+    task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path
+) -> tuple[list[Entry], int | None]:
+    """The session's attempts, and the trial before which the participant withdrew."""
     constants = DEFAULT.with_overrides(dict(task.sim))
     sim, plan = simulated(loaded, task.seed, task.number, constants=constants)
     success = loaded.protocol.success_outcomes()  # every block's question (format /2.1)
@@ -179,13 +190,17 @@ def _session(task: Task, loaded: LoadedProtocol, rig: LoadedRig, out: Path) -> l
         store.keep_files = task.sessions_dir is not None
         store.on_recording = analyse
 
+    behaviour = constants.behaviour
+    dropout = DropOut(task.seed, sim.entry.id, behaviour.p_dropout_per_trial)
     clock = SimClock(wall_anchor_ns=WALL_ANCHOR_NS)
     spec = sim_spec(loaded, rig, sim, sim.entry, plan, task.seed, clock, constants,
                     mode="sweep", extra={"sweep_point": task.point},
-                    store_class=SweepStore, on_store=configure)  # fmt: skip
-    run_spec(spec, out)
+                    store_class=SweepStore, on_store=configure,
+                    operator=_Withdrawing(dropout))  # fmt: skip
+    wrong = FallibleOperator(task.seed, sim.entry.id, behaviour.p_operator_wrong)
+    run_spec(dataclasses.replace(spec, outcomes=wrong), out)
     _mark_final(entries)
-    return entries
+    return entries, dropout.at_trial
 
 
 def run_task(task: Task) -> dict[str, Any]:
@@ -193,13 +208,30 @@ def run_task(task: Task) -> dict[str, Any]:
     loaded = protocol_from_text(task.protocol_text, task.protocol_path)
     rig = _rig(task)
     if task.sessions_dir is not None:
-        entries = _session(task, loaded, rig, Path(task.sessions_dir))
+        entries, dropped = _session(task, loaded, rig, Path(task.sessions_dir))
     else:
         with tempfile.TemporaryDirectory(prefix="trialrunner-sweep-") as scratch:
-            entries = _session(task, loaded, rig, Path(scratch))
+            entries, dropped = _session(task, loaded, rig, Path(scratch))
     return {
         "point": task.point,
         "participant": sim_id(task.number),
         "number": task.number,
+        "replicate": task.replicate,
+        "seed": task.seed,
+        "dropped_out_before": dropped,
         "attempts": entries,
     }
+
+
+class _Withdrawing(Operator):
+    """The simulated operator of a sweep session whose participant may withdraw
+    before a trial (the session ends there, as a person's withdrawal would)."""
+
+    def __init__(self, dropout: DropOut) -> None:
+        self.dropout = dropout
+
+    def hooks(self) -> SessionHooks:
+        def before(trial: PlannedTrial, attempt: int) -> Go:
+            return Go.END if self.dropout.withdraws(trial, attempt) else Go.GO
+
+        return SessionHooks(before_attempt=[before])
