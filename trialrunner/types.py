@@ -119,6 +119,7 @@ class StopReason(StrEnum):
     ADAPTER_ERROR = "adapter_error"  # the robot adapter raised an unexpected error
     SENSOR_ERROR = "sensor_error"  # a sensor subscriber raised (a software fault)
     RECORDER_ERROR = "recorder_error"  # the recording cannot be written
+    HOST_STALL = "host_stall"  # this process was not scheduled in time: the machine is overloaded
     INTERRUPTED = "interrupted"  # the process died during the attempt (set at resume)
 
 
