@@ -39,6 +39,9 @@ class Halter(ABC):
         self.retries = retries
         self.on_failed = on_failed
         self.errors: list[Exception] = []  # every halt error, for the record
+        # called before each halt reaches the adapter (the monitor: let an admitted
+        # setpoint's send finish first, so the halt arrives after it)
+        self.before_halt: Callable[[], None] = lambda: None
 
     @abstractmethod
     def halt(self) -> None:
@@ -54,6 +57,7 @@ class Halter(ABC):
         """Halt, retrying a halt that returns an error; escalate when all fail."""
         error: Exception | None = None
         for attempt in range(self.retries + 1):
+            self.before_halt()
             error = self.robot.halt()
             if error is None:
                 return True

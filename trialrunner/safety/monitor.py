@@ -13,11 +13,16 @@ by ``session.Session.acknowledge``). Frozen and stale data, sensor and robot
 faults, following error, a silent control loop and recorder failures trip the same
 latch.
 
-Threading: ``trip`` never waits for a lock and never waits for the halt itself
-(``halt.py``: on real time a halter thread runs it, bounded and escalated), so a
-force stop cannot queue behind a slow command and a hanging halt cannot block a
-sensor thread. A command that races a trip is followed by a second halt, so the
-halt always wins.
+Threading: a stop is decided and latched *before* the halt is requested, under the
+same short lock (``_trip_lock``) at which the gate admits a setpoint: a setpoint
+admitted at all was admitted before the stop's decision (``decided_t``), and none
+is admitted from that instant until the acknowledgement. ``trip`` never waits for
+the gate's command lock and never waits for the halt itself (``halt.py``: on real
+time a halter thread runs it, bounded and escalated), so a force stop cannot queue
+behind a slow command and a hanging halt cannot block a sensor thread. The halter
+waits (briefly, ``SEND_WAIT_S``) for a setpoint already admitted to be handed to
+the adapter, so the halt reaches the robot after it; a send that outlasts the wait
+is followed by a second halt, so the halt always wins.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, S
 
 StopListener = Callable[[SafetyStop], None]
 MIN_STEP_S, MAX_STEP_S = 0.01, 0.2
+SEND_WAIT_S = 0.005  # a halt waits this long at most for an admitted setpoint's send
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -48,10 +54,12 @@ class Tared(NamedTuple):  # one per force sample
 
 
 class GateResult(NamedTuple):  # one per setpoint
-    """What the gate sent (None if refused) and whether it was clamped."""
+    """What the gate sent (None if refused), whether it was clamped, and when it was
+    admitted (session clock; None if refused)."""
 
     sent: Pose | None
     clamped: bool
+    t: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,10 +114,14 @@ class SafetyMonitor:
             if threaded_halt
             else InlineHalter(robot, wd.halt_retries, self._halt_failed)
         )
+        self.halter.before_halt = self._wait_for_send
         self._last_command_t: float | None = None
         self._listeners: list[StopListener] = [on_stop] if on_stop else []
         self._stop: SafetyStop | None = None
-        self._trip_lock = threading.Lock()  # only serialises the bookkeeping, never the halt
+        self._trip_lock = threading.Lock()  # the latch and the gate's admission; never the halt
+        self._send_done = threading.Condition(self._trip_lock)
+        self._sending: int | None = None  # thread handing an admitted setpoint to the adapter
+        self._late_send = False  # a halt stopped waiting for that send: halt again after it
         self._command_lock = threading.Lock()
         self._bias_f: Vec3 = (0.0, 0.0, 0.0)
         self._bias_t: Vec3 = (0.0, 0.0, 0.0)
@@ -293,14 +305,18 @@ class SafetyMonitor:
 
     # ---- the stop -------------------------------------------------------------
     def trip(self, reason: StopReason, t: float, detail: str, value: float | None = None) -> None:
-        """Halt first, then latch and tell the listeners (only the first stop is kept)."""
-        self.halter.halt()
+        """Decide and latch the stop (atomically with the gate: no setpoint is admitted
+        from here on), then request the halt, then tell the listeners. Only the first
+        stop is kept; every trip requests a halt. ``t`` is when the hazard was seen;
+        ``extra["decided_t"]`` when the stop latched (both on the session clock)."""
+        stop: SafetyStop | None = None
         with self._trip_lock:
-            if self._stop is not None:
-                return
-            stop = SafetyStop(reason, t, detail, value)
-            self._stop = stop
-        self._tell(stop)
+            if self._stop is None:
+                stop = SafetyStop(reason, t, detail, value, {"decided_t": self._clock.now()})
+                self._stop = stop
+        self.halter.halt()
+        if stop is not None:
+            self._tell(stop)
 
     def robot_failed(self, exc: Exception, t: float, call: str) -> None:
         """An adapter call outside the gate raised (the engine's ``pose()``): trip with
@@ -312,6 +328,16 @@ class SafetyMonitor:
         self.halter.halt()
         self._last_target = None
         self._error_since = None
+
+    def _wait_for_send(self) -> None:
+        """Before a halt reaches the adapter: let a setpoint the gate already admitted
+        be handed over first (bounded), so the halt is what the robot gets last."""
+        me = threading.get_ident()
+        with self._send_done:
+            if self._sending is None or self._sending == me:
+                return
+            if not self._send_done.wait_for(lambda: self._sending is None, SEND_WAIT_S):
+                self._late_send = True  # the sender halts again once its send returns
 
     def _halt_failed(self, detail: str) -> None:
         """The halt raised every retry or hangs: the software cannot stop the robot. The
@@ -354,17 +380,36 @@ class SafetyMonitor:
             sent, clamped = self._clamp(start, target, self._allowed_step(now))
             if not self._inside(sent, now):
                 return GateResult(None, clamped)
+            admitted = self._admit()
+            if admitted is None:  # a stop was decided while this setpoint was checked
+                return GateResult(None, clamped)
             try:
                 self._robot.move_to(sent)
             except Exception as exc:  # any adapter failure halts: ask questions after
+                self._sent()
                 self.trip(*_robot_failure(exc), self._clock.now(), f"move_to failed: {exc!r}")
                 return GateResult(None, clamped)
+            if self._sent():  # a halt did not wait for this send: make sure the halt wins
+                self.halter.halt()
             self._last_target = sent
             self._last_command_t = now
-        if self._stop is not None:  # a trip raced this command: make sure the halt wins
-            self.halter.halt()
-            return GateResult(None, clamped)
-        return GateResult(sent, clamped)
+        return GateResult(sent, clamped, admitted)
+
+    def _admit(self) -> float | None:
+        """Admit one setpoint unless a stop is latched: the same lock as the latch."""
+        with self._trip_lock:
+            if self._stop is not None:
+                return None
+            self._sending = threading.get_ident()
+            return self._clock.now()
+
+    def _sent(self) -> bool:
+        """The admitted setpoint is with the adapter; True if a halt went ahead of it."""
+        with self._send_done:
+            self._sending = None
+            late, self._late_send = self._late_send, False
+            self._send_done.notify_all()
+        return late
 
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
         env = self.envelope
