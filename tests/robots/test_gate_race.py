@@ -21,7 +21,7 @@ from trialrunner.types import StopReason
 ITERATIONS = 2000
 
 
-def test_no_setpoint_is_admitted_or_reaches_the_arm_between_a_stop_and_its_acknowledgement() -> None:
+def test_no_setpoint_is_admitted_or_reaches_the_arm_between_a_stop_and_its_ack() -> None:
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
         robot = RosbridgeRobot("robot", params_for(em))
         clock = WallClock()

@@ -23,12 +23,19 @@ QUICK_MEASURES = REPO / "tests" / "robots" / "data" / "quick-measures.yaml"
 
 
 def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The whole robot-in-the-loop path: the rosbridge connection is cut in the first
-    attempt (fault, robot_connection, nothing more reaches the arm); ``resume`` brings
-    the robot back and the repeat runs to the end, its world following the arm's
-    measured pose."""
+    attempt (the halt cannot be delivered: halt_failed, nothing more reaches the arm);
+    with nobody at a terminal the session pauses, resumably, and exits 1. ``resume``
+    asks the person, who confirms the hardware stop (journaled); the robot comes back
+    and the repeat runs to the end, its world following the arm's measured pose."""
+    asked: list[str] = []
+
+    def person(question: str) -> str:
+        asked.append(question)
+        return "hardware stop used" if question.startswith("HALT FAILED") else "y"
+
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
         rig = rig_for(em, tmp_path / "rig.yaml")
         rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
@@ -42,29 +49,37 @@ def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back
         cutter = threading.Thread(target=cut_mid_transit)
         cutter.start()
         code = main(["emulate", "session", "--protocol", str(QUICK), "--rig", str(rig),
-                     "--out", str(tmp_path / "out"), "--attempts", "1"])  # fmt: skip
+                     "--out", str(tmp_path / "out")])  # fmt: skip
         cutter.join()
         first = capsys.readouterr()
-        assert code == 0, first.err
+        assert code == 1, first.err  # the plan did not run
         assert "REHEARSAL (robot in the loop)" in first.err
+        assert "HALT FAILED" in first.err and "no terminal to answer on" in first.err
+        assert "rehearsal NOT complete: the session ended early" in first.err
         folder = Path(first.out.strip())
         sent = len(em.commands())
         time.sleep(0.3)
         assert len(em.commands()) == sent  # nothing more reached the server
-        assert [(e["outcome"], e["stop_reason"]) for e in ends(folder)] == [
-            ("fault", "robot_connection")
-        ]
+        (end,) = ends(folder)
+        assert (end["outcome"], end["stop_reason"]) == ("fault", "halt_failed")
+        assert not [e for e in read_journal(folder) if e.get("kind") == "stop_acknowledged"]
         em.inject_drop(0.0)  # the robot is back
+        monkeypatch.setattr("trialrunner.cli.cmd_resume.terminal_prompt", person)
         code = main(["resume", str(folder), "--foxglove", "127.0.0.1:0"])
         second = capsys.readouterr()
         assert code == 0, second.err
         assert "live view: ws://127.0.0.1:" in second.err  # the live view came back too
         received = len(em.commands()) - sent
+    assert asked and asked[0].startswith("HALT FAILED")  # the person, before anything moved
     journal = read_journal(folder)
     done = [(e["attempt"], e["stop_reason"]) for e in ends(folder)]
-    # on a starved machine the safety watchdog may stop a repeat (control_overrun), and
-    # the repeat policy tries again: the path is cut, faulted, resumed, completed
-    assert done[0] == (1, "robot_connection") and done[-1][1] == "completed"
+    # on a starved machine the safety watchdog may stop a repeat (host_stall), and the
+    # person acknowledges it: the path is cut, faulted, resumed, completed
+    assert done[0] == (1, "halt_failed") and done[-1][1] == "completed"
+    confirmed = [e for e in journal if e.get("kind") == "hardware_stop_confirmed"]
+    assert confirmed and confirmed[0]["by"] == "person at the terminal"
+    acks = [e for e in journal if e.get("kind") == "stop_acknowledged"]
+    assert acks and all(e["by"] == "person at the terminal" for e in acks)
     assert journal[-1]["event"] == "session_end"
     manifest = json.loads((folder / "session.json").read_text())
     assert manifest["dry_run"] is True and manifest["rehearsal"].startswith("robot-in-the-loop")

@@ -12,6 +12,7 @@ from typing import cast
 import pytest
 
 from tests.robots.conftest import params_for
+from trialrunner.clock import WallClock
 from trialrunner.devices.base import RobotConnectionError
 from trialrunner.devices.registry import backend_class
 from trialrunner.drivers._common import DriverParamsError
@@ -23,7 +24,11 @@ from trialrunner.drivers.rosbridge import (
     RosbridgeRobot,
 )
 from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
-from trialrunner.types import Pose
+from trialrunner.inputs.protocol.model import SafetySpec
+from trialrunner.inputs.rig import Watchdogs
+from trialrunner.safety import SafetyMonitor
+from trialrunner.safety.limits import SafetyLimits
+from trialrunner.types import Pose, StopReason
 
 Robot = Callable[..., RosbridgeRobot]
 DOWN = (1.0, 0.0, 0.0, 0.0)  # a tool pointing down: 180° about x
@@ -274,13 +279,28 @@ def test_a_lost_robot_reconnects_between_attempts_only_when_it_can(robot_for: Ro
 
     trial = cast(PlannedTrial, SimpleNamespace(index=3))
     notes: list[str] = []
+    clock = WallClock()
+    wd = Watchdogs(device_wait_s=1.5, device_recovery_s=0.5)
     with RosbridgeEmulator(RosbridgeSetup()) as em:
         robot = robot_for(em, connect_timeout_s=0.3)
-        hook = reconnect_between_attempts(robot, notes.append, wait_s=0.5)
+        monitor = SafetyMonitor(robot, SafetyLimits.from_spec(SafetySpec()), clock,
+                                max_speed_m_s=0.1, threaded_halt=True)  # fmt: skip
+        hook = reconnect_between_attempts(robot, notes.append, monitor, clock, wd)
         assert hook(trial, 1) is Go.GO and notes == []  # connected: nothing to do
         em.inject_drop(5.0)  # gone, and refusing for longer than the hook waits
         assert wait_until(lambda: not robot.connected)
-        assert hook(trial, 2) is Go.END and "not reconnected within 0.5 s" in notes[-1]
+        monitor.trip(StopReason.ROBOT_CONNECTION, clock.now(), "lost")
+        assert hook(trial, 2) is Go.GO and notes == []  # a latched stop is resolved first
+        assert not robot.connected  # and nothing reconnected before its acknowledgement
+        assert monitor.halt_settled(2.0)  # the lost link's halt failed, and says so
+        stop = monitor.stopped
+        assert stop is not None and stop.reason is StopReason.HALT_FAILED
+        assert "halt not delivered" in stop.detail
+        assert monitor.acknowledge(stop)
+        assert hook(trial, 2) is Go.END and "not reconnected within 1.5 s" in notes[-1]
         em.inject_drop(0.0)  # back
-        assert hook(trial, 2) is Go.GO and notes[-1] == "robot reconnected before trial 3 attempt 2"
+        t0 = time.monotonic()
+        assert hook(trial, 2) is Go.GO and "before trial 3 attempt 2" in notes[-1]
+        assert time.monotonic() - t0 >= 0.5  # fresh state for the recovery window first
         assert robot.connected and robot.pose() is not None
+        monitor.close()

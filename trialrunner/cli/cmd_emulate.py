@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.cli.helptext import fault_help, plain, session_fault_help
+from trialrunner.cli.verdict import session_verdict, terminal_prompt
 from trialrunner.errors import InputError
 from trialrunner.live.outputs import add_arguments, options_from
 
@@ -280,6 +281,7 @@ def _say(line: str) -> None:
 
 
 def run_session(args: argparse.Namespace) -> int:
+    """Exit 0 only when the plan ran (``cli/verdict.py``), 1 otherwise with the reason."""
     from trialrunner.cli.output import check_output_dir
     from trialrunner.modes.emulated_rehearsal import RehearsalJob, run_rehearsal
 
@@ -311,9 +313,11 @@ def run_session(args: argparse.Namespace) -> int:
     with Reporter("rehearsal", 0, "trials done") as progress:
         say = partial(progress.console.print, markup=False, highlight=False, soft_wrap=True)
         folder = run_rehearsal(job, progress.update, announce=say)
-    sys.stderr.write(f"rehearsal complete: {progress.done} of {progress.total} trials done\n")
+    code, verdict = session_verdict(folder)
+    sys.stderr.write(f"rehearsal {'complete' if code == 0 else 'NOT complete'}: "
+                     f"{progress.done} of {progress.total} trials done; {verdict}\n")  # fmt: skip
     print(folder)
-    return EXIT_OK
+    return code
 
 
 def _robot_in_the_loop(rig_path: Path) -> bool:
@@ -341,9 +345,11 @@ def _run_robot_rehearsal(args: argparse.Namespace, faults: list[Any]) -> int:
         "sensors, wall clock. Keep a hand on the emergency stop.\n"
     )
     try:
-        folder = run_robot_rehearsal(job, announce=_say)
+        folder = run_robot_rehearsal(job, announce=_say, prompt=terminal_prompt)
     except DeviceError as exc:
         sys.stderr.write(f"rehearsal: the robot could not be opened: {exc}\nNothing was written.\n")
         return 1
+    code, verdict = session_verdict(folder)
+    sys.stderr.write(f"rehearsal {'complete' if code == 0 else 'NOT complete'}: {verdict}\n")
     print(folder)
-    return EXIT_OK
+    return code

@@ -10,6 +10,7 @@ from typing import Any
 from rich.console import Console
 
 from trialrunner.cli.output import print_summary
+from trialrunner.cli.verdict import session_verdict, terminal_prompt
 from trialrunner.errors import InputError
 from trialrunner.live.outputs import add_arguments, options_from
 
@@ -50,17 +51,14 @@ def run(args: argparse.Namespace) -> int:
     if manifest.get("robot_in_the_loop") and manifest.get("dry_run"):  # emulate session
         from trialrunner.modes.robot_rehearsal import resume_robot_rehearsal
 
-        folder = resume_robot_rehearsal(resumable, live, announce)  # commits once the robot is back
-        print_summary([folder], as_json=args.json)
-        err.print(f"rehearsal complete: {folder}")
-        return 0
+        # commits once the robot is back; the person acknowledges every stop
+        folder = resume_robot_rehearsal(resumable, live, announce, terminal_prompt)
+        return _verdict(folder, args.json, err)
     if "rehearsal" in resumable.store.manifest:  # emulated devices: start them again
         from trialrunner.modes.emulated_rehearsal import resume_rehearsal
 
         folder = resume_rehearsal(resumable, live, announce)  # no operator to confirm
-        print_summary([folder], as_json=args.json)
-        err.print(f"rehearsal complete: {folder}")
-        return 0
+        return _verdict(folder, args.json, err)
     if not resumable.store.manifest.get("dry_run"):
         from trialrunner.console.app import resume_live
 
@@ -72,3 +70,12 @@ def run(args: argparse.Namespace) -> int:
     print_summary([session], as_json=args.json)
     err.print(f"session complete: {session}")
     return 0
+
+
+def _verdict(folder: Path, as_json: bool, err: Console) -> int:
+    """Exit 0 only when the plan ran; 1 with the reason otherwise (``verdict.py``)."""
+    print_summary([folder], as_json=as_json)
+    code, verdict = session_verdict(folder)
+    err.print(f"rehearsal {'complete' if code == 0 else 'NOT complete'}: {verdict}: {folder}",
+              markup=False, highlight=False)  # fmt: skip
+    return code

@@ -416,7 +416,8 @@ class LiveRun:
             hooks = operator_hooks(flow)
             # after the operator's go: a robot lost in the last attempt reconnects here
             hooks.before_attempt.append(reconnect_between_attempts(
-                rt.robot, lambda text: session.journal("note", kind="robot_reconnect", text=text)
+                rt.robot, lambda text: session.journal("note", kind="robot_reconnect", text=text),
+                rt.monitor, rt.clock, rt.watchdogs,
             ))  # fmt: skip
             session = rt.session(
                 store,

@@ -50,6 +50,7 @@ class Device(ABC):
         self.name = name
         self._open = False
         self._lock = threading.Lock()
+        self.opens = 0  # how many times it was opened: names the connection now open
 
     @property
     def is_open(self) -> bool:
@@ -61,6 +62,7 @@ class Device(ABC):
                 return
             self._open_device()
             self._open = True
+            self.opens += 1
 
     def close(self) -> None:
         with self._lock:

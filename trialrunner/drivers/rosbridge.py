@@ -20,7 +20,8 @@ version's header is sent (ROS 1 ``seq`` + ``secs/nsecs``, ROS 2 ``sec/nanosec``)
 state in either spelling is read. Headers are stamped with this host's wall clock
 (keep it synchronised with the robot's, e.g. chrony, if the controller checks stamps).
 
-Halt publishes the hold at once and then, with ``halt_service`` set, calls that
+Halt publishes the hold at once (the measured pose while it is fresh, else the last
+setpoint sent: never a stale measured pose) and then, with ``halt_service`` set, calls that
 ``std_srvs/Trigger`` and waits at most ``halt_timeout_s`` for its answer. It never
 raises: what went wrong comes back as the error (``RobotAdapter.halt``).
 
@@ -170,6 +171,7 @@ class RosbridgeRobot(RobotAdapter):
         self._lost: str | None = None  # why the connection is gone (None: connected)
         self._first_state = threading.Event()
         self._target: Pose | None = None  # twist commands: where the servo thread steers
+        self._last_sent: Pose | None = None  # pose commands: the last setpoint published
         self._servo_lock = threading.Lock()
         self._servo_wake = threading.Event()
         self._servo_stop = threading.Event()
@@ -179,7 +181,7 @@ class RosbridgeRobot(RobotAdapter):
     def _open_device(self) -> None:
         roslibpy = _roslibpy()
         p = self.params
-        self._lost, self._state = None, None
+        self._lost, self._state, self._last_sent = None, None, None
         self._state_error = None
         self._arrivals.clear()
         self._first_state.clear()
@@ -356,6 +358,7 @@ class RosbridgeRobot(RobotAdapter):
         if self.params.command_kind == POSE_STAMPED:
             self.check()
             self._publish(self.types.pose_stamped(target, self.params.frame_id, time.time()))
+            self._last_sent = target
             return
         measured = self.pose()
         with self._servo_lock:
@@ -406,13 +409,11 @@ class RosbridgeRobot(RobotAdapter):
             )
         problems = []
         if self.params.command_kind == POSE_STAMPED:
-            st = self.latest()
-            if st is None:
-                problems.append("no measured pose to hold")
+            hold = self._hold_pose()
+            if hold is None:
+                problems.append("no fresh measured pose and no setpoint to hold")
             else:
-                if self.state_age_s() > self.params.state_timeout_s:
-                    problems.append(f"held a measured pose {self.state_age_s():.3f} s old")
-                self._publish(self.types.pose_stamped(st.pose, self.params.frame_id, time.time()))
+                self._publish(self.types.pose_stamped(hold, self.params.frame_id, time.time()))
         else:
             zero = (0.0, 0.0, 0.0)
             with self._servo_lock:  # no twist toward the old target after this
@@ -426,6 +427,15 @@ class RosbridgeRobot(RobotAdapter):
                 problems.append(problem)
         if problems:
             raise RobotHaltError(f"{self.name}: " + "; ".join(problems))
+
+    def _hold_pose(self) -> Pose | None:
+        """Where a halt holds: the measured pose while it is fresh; else the last
+        setpoint sent (the arm is already going there), never a stale measured pose
+        (holding one would pull the arm back to where it was)."""
+        st = self.latest()
+        if st is not None and self.state_age_s() <= self.params.state_timeout_s:
+            return st.pose
+        return self._last_sent
 
     def _call_halt_service(self) -> str | None:
         roslibpy = _roslibpy()

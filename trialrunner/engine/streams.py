@@ -27,6 +27,8 @@ from trialrunner.types import CapacitanceFrame, ContactEvent, ForceSample, StopR
 TARED_FORCE_DECIMALS = 3
 TARED_TORQUE_DECIMALS = 5
 ESTIMATE_DECIMALS = 6
+# a driver reporting silence within this long of a host stall was not scheduled to read
+DRIVER_SILENCE_WINDOW_S = 0.5
 _QF, _QT, _QE = 10.0**TARED_FORCE_DECIMALS, 10.0**TARED_TORQUE_DECIMALS, 10.0**ESTIMATE_DECIMALS
 
 
@@ -199,7 +201,8 @@ class Streams:
         if isinstance(error, SubscriberError):
             self.monitor.trip(StopReason.SENSOR_ERROR, t, f"force/torque data path: {error}")
             return
-        self.monitor.trip(StopReason.FT_FAULT, t, f"force/torque sensor failed: {error}")
+        msg = f"force/torque sensor failed: {error}"
+        self.monitor.trip_missing(StopReason.FT_FAULT, t, msg, None, DRIVER_SILENCE_WINDOW_S)
 
     def on_capacitance_error(self, error: BaseException) -> None:
         t = self.monitor.now()
@@ -207,7 +210,9 @@ class Streams:
             self.monitor.trip(StopReason.SENSOR_ERROR, t, f"capacitance data path: {error}")
             return
         detail = f"capacitive sensor failed: {error}"
-        self.monitor.trip(StopReason.CAPACITANCE_FAULT, t, detail)
+        self.monitor.trip_missing(
+            StopReason.CAPACITANCE_FAULT, t, detail, None, DRIVER_SILENCE_WINDOW_S
+        )
 
     # ---- helpers ------------------------------------------------------------------
     def _track_contact(self, t: float, distance: float) -> None:

@@ -128,6 +128,14 @@ class Watchdogs(Strict):
         "escalated (stop reason halt_failed: use the hardware emergency stop).",
     )
     halt_retries: int = Field(2, ge=0, le=10, description="Retries of a failed halt.")
+    min_robot_state_hz: float = Field(
+        20.0,
+        ge=1,
+        le=10_000,
+        description="The robot's measured state must arrive at least this often (adapters "
+        "that stamp their state): checked when every session starts and by the safety "
+        "watchdog while the robot may move (stop reason robot_connection).",
+    )
     device_recovery_s: DurationS = Field(
         2.0,
         gt=0,

@@ -10,6 +10,9 @@ world), so the capacitive control loop closes through the real arm's own lags
 and errors. The simulated F/T leaves out the tool's inertia (a measured pose
 differentiated twice is noise, not force).
 
+No software acknowledges a stop here: the person at the terminal does (``prompt``;
+with no terminal the session pauses, resumably, at the first stop).
+
 The session is a dry run in the record (``dry_run: true``, ``rehearsal`` in the
 manifest), the participant is always simulated (``SIMnn``) and outcomes are the
 simulator's ground truth: a registered participant is refused.
@@ -40,16 +43,17 @@ from trialrunner.recording.store import SessionStore
 from trialrunner.session.answers import SimulatedAnswers
 from trialrunner.session.assembly import Runtime, build_runtime, create_store, file_metadata
 from trialrunner.session.conductor import conduct
+from trialrunner.session.person import Prompt, nobody, person_acknowledges, unacknowledged_stop
 from trialrunner.session.reconnect import reconnect_between_attempts
 from trialrunner.session.resume import Resumable
-from trialrunner.session.session import Go, Session, SessionHooks, simulated_operator
+from trialrunner.session.session import Go, Session, SessionHooks
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.manipulator import Manipulator
 from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene
 from trialrunner.sim.seeds import derive_seed, sim_participant
 from trialrunner.sim.world import SimWorld
-from trialrunner.types import Pose, Vec3
+from trialrunner.types import Pose, SafetyStop, Vec3
 
 log = logging.getLogger(__name__)
 
@@ -184,9 +188,12 @@ class LoopJob:
     live: LiveOptions | None = None  # --foxglove / --lsl
 
 
-def run_robot_rehearsal(job: LoopJob, announce: Callable[[str], None] | None = None) -> Path:
+def run_robot_rehearsal(
+    job: LoopJob, announce: Callable[[str], None] | None = None, prompt: Prompt = nobody
+) -> Path:
     """Rehearse the protocol with the rig's real robot and a simulated participant;
-    ``announce`` gets the live outputs' lines (where to connect)."""
+    ``announce`` gets the live outputs' lines (where to connect); ``prompt`` asks the
+    person at the terminal to acknowledge each stop (``session/person.py``)."""
     loaded = load_protocol(job.protocol)
     rig = load_rig(job.rig)
     require_robot_in_the_loop(rig)
@@ -217,7 +224,7 @@ def run_robot_rehearsal(job: LoopJob, announce: Callable[[str], None] | None = N
             hooks = SessionHooks()
             if job.attempts is not None:
                 _limit(job.attempts, hooks)
-            session = _session(rt, store, plan, participant, meta, hooks, live.taps)
+            session = _session(rt, store, plan, participant, meta, hooks, prompt, live.taps)
             conduct(session, loaded.protocol, SimulatedAnswers(job.seed, participant.id), meta)
             session.journal("session_start", participant=participant.id, seed=plan.seed,
                             dry_run=True, rehearsal=REHEARSAL)  # fmt: skip
@@ -226,7 +233,10 @@ def run_robot_rehearsal(job: LoopJob, announce: Callable[[str], None] | None = N
 
 
 def resume_robot_rehearsal(
-    r: Resumable, live: LiveOptions | None = None, announce: Callable[[str], None] | None = None
+    r: Resumable,
+    live: LiveOptions | None = None,
+    announce: Callable[[str], None] | None = None,
+    prompt: Prompt = nobody,
 ) -> Path:
     """Continue an interrupted robot-in-the-loop rehearsal (``trialrunner resume``): the
     same simulated participant, the robot reconnected, the journal's state, and the live
@@ -245,24 +255,48 @@ def resume_robot_rehearsal(
             r.commit()  # nothing is journaled before the robot and the outputs are up
             meta = file_metadata(r.loaded, r.rig, r.participant, r.plan.seed, dry_run=True)
             session = _session(rt, r.store, r.plan, r.participant, meta, SessionHooks(),
-                               outputs.taps)  # fmt: skip
+                               prompt, outputs.taps)  # fmt: skip
             conduct(session, r.loaded.protocol, SimulatedAnswers(seed, r.participant.id), meta)
+            earlier = unacknowledged_stop(r.store.entries())
+            if earlier is not None and not _acknowledged(session, earlier):
+                session.ended_early = True  # nothing moves: the stop was not cleared
+                return r.store.dir
             session.run(r.state)
     return r.store.dir
 
 
 def _session(
     rt: Runtime, store: SessionStore, plan: Plan, participant: Participant,
-    meta: dict[str, dict[str, str]], hooks: SessionHooks, taps: Sequence[RecordTap] = (),
+    meta: dict[str, dict[str, str]], hooks: SessionHooks, prompt: Prompt,
+    taps: Sequence[RecordTap] = (),
 ) -> Session:  # fmt: skip
-    """The rehearsal's session: the simulated operator acknowledges; a robot lost in
-    an attempt reconnects before the next one (``reconnect.py``)."""
+    """The rehearsal's session: a real arm moves, so the person at the terminal (never
+    the software) acknowledges every stop (``person.py``); a robot lost in an attempt
+    reconnects after that acknowledgement, before the next attempt."""
+    journal: list[Session] = []
+    ack = person_acknowledges(prompt, lambda *a, **k: journal[0].journal(*a, **k))
     session = rt.session(store, plan, participant, meta, hooks=hooks,
-                         acknowledge=simulated_operator, taps=taps)  # fmt: skip
+                         acknowledge=ack, taps=taps)  # fmt: skip
+    journal.append(session)
     hooks.before_attempt.append(
-        reconnect_between_attempts(rt.robot, lambda text: _note(session, text))
+        reconnect_between_attempts(
+            rt.robot, lambda text: _note(session, text), rt.monitor, rt.clock, rt.watchdogs
+        )
     )
     return session
+
+
+def _acknowledged(session: Session, stop: SafetyStop) -> bool:
+    """An earlier run's unacknowledged stop, put to the person before anything moves."""
+    ack = session.acknowledger
+    by = None if ack is None else ack(stop)
+    if by is None:
+        session.journal("note", kind="resume_declined", stop_reason=str(stop.reason),
+                        text=f"the earlier stop was not acknowledged: {stop.detail}")  # fmt: skip
+        return False
+    session.journal("note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
+                    text=f"stop acknowledged by the {by}: {stop.detail}")  # fmt: skip
+    return True
 
 
 def _note(session: Session, text: str) -> None:

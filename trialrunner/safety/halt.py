@@ -50,6 +50,12 @@ class Halter(ABC):
     def check(self, now_mono: float) -> None:
         """Called by the watchdog thread: notice a halt that hangs."""
 
+    def settled(self, timeout_s: float) -> bool:
+        """Wait until no halt is in progress (done, or failed and escalated); False if
+        one still runs after ``timeout_s``. A halt finishes before the stop it serves
+        is acknowledged and before anything reconnects."""
+        return True
+
     def close(self) -> None:
         """Stop the halter's thread, if any."""
 
@@ -80,7 +86,11 @@ class ThreadedHalter(Halter):
     ) -> None:
         super().__init__(robot, retries, on_failed)
         self.timeout_s = timeout_s
-        self._requests: queue.SimpleQueue[bool] = queue.SimpleQueue()  # C-level: fast wake-up
+        # each request names the robot's connection it was made on (None: close)
+        self._requests: queue.SimpleQueue[int | None] = queue.SimpleQueue()  # fast wake-up
+        self._pending = 0  # requests not yet taken by the halter's thread
+        self._count_lock = threading.Lock()
+        self._busy_link = 0  # the connection of the halt in progress
         self._busy_since: float | None = None  # monotonic start of the halt in progress
         self._hung_retries = 0
         self._escalated = False
@@ -88,24 +98,53 @@ class ThreadedHalter(Halter):
         self._thread.start()
 
     def halt(self) -> None:
-        self._requests.put(True)
+        with self._count_lock:  # held for an increment only
+            self._pending += 1
+        self._requests.put(_link(self.robot))
         time.sleep(0)  # let the halter's thread take the GIL now, not after this sample
 
     def _run(self) -> None:
-        while self._requests.get():
+        while (link := self._requests.get()) is not None:
+            taken = 1
             while not self._requests.empty():  # coalesce: one halt covers every request
-                if not self._requests.get_nowait():
+                next_link = self._requests.get_nowait()
+                if next_link is None:
                     return
+                link, taken = next_link, taken + 1
+            if link != _link(self.robot):
+                # a halt belongs to the connection it was issued on: that one is gone
+                log.info("halt of a closed robot connection dropped (reopened since)")
+                self._taken(taken)
+                continue
+            self._busy_link = link
             self._busy_since = time.monotonic()
+            self._taken(taken)
             ok = self._halt_with_retries()
             self._busy_since = None
             if ok:
                 self._hung_retries = 0
                 self._escalated = False
 
+    def _taken(self, n: int) -> None:
+        with self._count_lock:
+            self._pending -= n
+
+    def settled(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while self._pending > 0 or self._busy_since is not None:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.002)
+        return True
+
     def check(self, now_mono: float) -> None:
         started = self._busy_since
         if started is None or now_mono - started <= self.timeout_s:
+            return
+        if self._busy_link != _link(self.robot):
+            # the connection this halt was issued on was closed and reopened: its
+            # failure was recorded then; it is not the new link's halt hanging
+            self._busy_since = None
             return
         if not self._escalated:
             self._escalated = True
@@ -117,6 +156,8 @@ class ThreadedHalter(Halter):
             threading.Thread(target=self._retry, name="safety-halt-retry", daemon=True).start()
 
     def _retry(self) -> None:
+        if self._busy_link != _link(self.robot):
+            return  # its connection is gone: never retried against a new one
         error = self.robot.halt()
         if error is not None:
             self.errors.append(error)
@@ -124,5 +165,10 @@ class ThreadedHalter(Halter):
             self._busy_since = None  # this retry stopped it (the stuck call may never return)
 
     def close(self) -> None:
-        self._requests.put(False)
+        self._requests.put(None)
         self._thread.join(0.5)  # a halt that hangs keeps its (daemon) thread: do not wait
+
+
+def _link(robot: RobotAdapter) -> int:
+    """Which connection of ``robot`` is open now (``Device.opens``)."""
+    return robot.opens

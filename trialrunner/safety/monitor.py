@@ -27,6 +27,8 @@ is followed by a second halt, so the halt always wins.
 
 from __future__ import annotations
 
+import collections
+import logging
 import math
 import threading
 import time
@@ -42,9 +44,14 @@ from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
 from trialrunner.safety.limits import SafetyLimits, Workspace
 from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, StopReason, Vec3
 
+log = logging.getLogger(__name__)
 StopListener = Callable[[SafetyStop], None]
 MIN_STEP_S, MAX_STEP_S = 0.01, 0.2
 SEND_WAIT_S = 0.005  # a halt waits this long at most for an admitted setpoint's send
+# The watchdog thread runs every 5 ms: silent for 10 periods, this process was not
+# scheduled (an overloaded machine), so data it did not read is not the device's fault.
+HOST_STALL_S = 0.05
+STATE_RATE_WINDOW_S = 1.0  # the robot's state rate is counted over this window
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -72,6 +79,7 @@ class WatchdogLimits:
     control_overrun_s: float = 0.25
     halt_timeout_s: float = 0.2
     halt_retries: int = 2
+    min_robot_state_hz: float = 20.0
 
     @classmethod
     def from_rig(cls, rig: object) -> WatchdogLimits:
@@ -86,6 +94,7 @@ class WatchdogLimits:
             control_overrun_s=w.control_overrun_s,
             halt_timeout_s=w.halt_timeout_s,
             halt_retries=w.halt_retries,
+            min_robot_state_hz=w.min_robot_state_hz,
         )
 
 
@@ -135,6 +144,11 @@ class SafetyMonitor:
         self._frozen_cap = FrozenRun(wd.frozen_capacitance_frames)
         self._error_since: float | None = None  # following error over the bound since
         self._beat: float | None = None  # monotonic time of the control loop's last tick
+        self._sched_t: float | None = None  # session time the watchdog thread last ran
+        self._state_seen: float | None = None  # the robot's last state stamp, as seen
+        self._state_arrivals: collections.deque[float] = collections.deque()
+        self._rate_since: float | None = None  # when the rate's window began
+        self._stall: tuple[float, float] | None = None  # the latest gap in its runs
 
     # ---- configuration -------------------------------------------------
     def add_listener(self, listener: StopListener) -> None:
@@ -163,6 +177,10 @@ class SafetyMonitor:
 
     def close(self) -> None:
         self.halter.close()
+
+    def halt_settled(self, timeout_s: float) -> bool:
+        """Wait until no halt is in progress (done, or failed and escalated)."""
+        return self.halter.settled(timeout_s)
 
     # ---- state ------------------------------------------------------------
     def now(self) -> float:
@@ -231,12 +249,51 @@ class SafetyMonitor:
         if self._watch_ft and last_ft is not None:
             age = now - last_ft
             if age > lim.stale_ft_s:
-                self.trip(StopReason.STALE_FT, now, f"no F/T sample for {age:.3f} s", value=age)
+                msg = f"no F/T sample for {age:.3f} s"
+                self.trip_missing(StopReason.STALE_FT, now, msg, age, age)
         if self._watch_cap and last_cap is not None:
             age = now - last_cap
             if age > lim.stale_capacitance_s:
                 msg = f"no capacitance frame for {age:.3f} s"
-                self.trip(StopReason.STALE_CAPACITANCE, now, msg, value=age)
+                self.trip_missing(StopReason.STALE_CAPACITANCE, now, msg, age, age)
+
+    # ---- the host itself -------------------------------------------------------------
+    def scheduled(self, now: float) -> None:
+        """The watchdog thread ran at ``now`` (session clock). A gap since its last run
+        longer than ``HOST_STALL_S`` means this process was not scheduled."""
+        last, self._sched_t = self._sched_t, now
+        if last is not None and now - last > HOST_STALL_S:
+            self._stall = (last, now)
+            log.warning("this process was not scheduled for %.3f s", now - last)
+
+    def host_stall(self, now: float, window_s: float) -> float | None:
+        """How long this process was not scheduled within the last ``window_s`` (None:
+        it ran on time, or no watchdog thread watches it, as in a dry run)."""
+        last = self._sched_t
+        if last is None:
+            return None
+        if now - last > HOST_STALL_S:  # the watchdog is late right now
+            return now - last
+        stall = self._stall
+        if stall is not None and stall[1] >= now - window_s - HOST_STALL_S:
+            return stall[1] - stall[0]
+        return None
+
+    def trip_missing(
+        self, reason: StopReason, t: float, detail: str, value: float | None, window_s: float
+    ) -> None:
+        """Trip a detector of *missing* data (stale, silent, overrun): if this process
+        itself was not scheduled in the ``window_s`` the data was missing for, nothing
+        says the device failed: the stop is ``host_stall`` (the cause kept in the detail)."""
+        gap = self.host_stall(t, window_s)
+        if gap is None:
+            self.trip(reason, t, detail, value)
+            return
+        text = (
+            f"this process was not scheduled for {gap:.3f} s: the machine is overloaded "
+            f"(close other programs; then {reason}: {detail})"
+        )
+        self.trip(StopReason.HOST_STALL, t, text, gap)
 
     def fresh(self, which: str, now: float) -> bool:
         """Whether ``which`` ("ft", "capacitance") delivers data now: recent, not frozen."""
@@ -261,23 +318,47 @@ class SafetyMonitor:
         if beat is not None and now_mono - beat > self.watchdogs.control_overrun_s:
             silent = now_mono - beat
             self._beat = None  # one trip per overrun
-            self.trip(
+            self.trip_missing(
                 StopReason.CONTROL_OVERRUN,
                 self._clock.now(),
                 f"the control loop has not ticked for {silent:.3f} s (a blocking command?)",
-                value=silent,
+                silent,
+                silent,
             )
-        if beat is not None:
-            stamped = self._robot.state_time()
-            now = self._clock.now()
-            if stamped is not None and now - stamped > self.watchdogs.stale_robot_state_s:
-                self.trip(
-                    StopReason.ROBOT_CONNECTION,
-                    now,
-                    f"no robot state for {now - stamped:.3f} s",
-                    value=now - stamped,
-                )
+        stamped = self._robot.state_time()
+        now = self._clock.now()
+        rate = self._state_rate(stamped, now)
+        if beat is not None and stamped is not None:
+            age = now - stamped
+            if age > self.watchdogs.stale_robot_state_s:
+                msg = f"no robot state for {age:.3f} s"
+                self.trip_missing(StopReason.ROBOT_CONNECTION, now, msg, age, age)
+            elif rate is not None and rate < self.watchdogs.min_robot_state_hz:
+                least = self.watchdogs.min_robot_state_hz
+                msg = (f"the robot's state arrives at {rate:.1f} Hz, below the rig's "
+                       f"watchdogs.min_robot_state_hz {least:g}")  # fmt: skip
+                window = STATE_RATE_WINDOW_S
+                self.trip_missing(StopReason.ROBOT_CONNECTION, now, msg, rate, window)
         self.halter.check(now_mono)
+
+    def _state_rate(self, stamped: float | None, now: float) -> float | None:
+        """New robot states per second over the last ``STATE_RATE_WINDOW_S`` (None until
+        a whole window was watched, and for adapters that do not stamp their state)."""
+        arrivals = self._state_arrivals
+        if stamped is None:
+            arrivals.clear()
+            self._state_seen = self._rate_since = None
+            return None
+        if self._rate_since is None:
+            self._rate_since = now
+        if stamped != self._state_seen:
+            self._state_seen = stamped
+            arrivals.append(now)
+        while arrivals and arrivals[0] < now - STATE_RATE_WINDOW_S:
+            arrivals.popleft()
+        if now - self._rate_since < STATE_RATE_WINDOW_S:
+            return None
+        return len(arrivals) / STATE_RATE_WINDOW_S
 
     def check_following(self, measured: Pose, t: float) -> None:
         """Commanded vs measured position (every engine tick): an arm that stops
@@ -324,8 +405,11 @@ class SafetyMonitor:
         self.trip(*_robot_failure(exc), t, f"{call} failed: {exc!r}")
 
     def halt(self) -> None:
-        """Hold still without latching a stop (the normal end of a motion)."""
+        """Hold still without latching a stop (the normal end of a motion). Returns once
+        the halt completed or failed (bounded by ``halt_timeout_s``; a halt that hangs
+        escalates), so the next motion's setpoints never overtake it."""
         self.halter.halt()
+        self.halter.settled(self.watchdogs.halt_timeout_s)
         self._last_target = None
         self._error_since = None
 

@@ -5,7 +5,10 @@ The engine's loop checks sensor freshness every tick, but a loop blocked in
 real time: sensor freshness (stale F/T, stale capacitance), the robot's state
 freshness (adapters that stamp their state), the control loop's own liveness (no
 tick for longer than ``watchdogs.control_overrun_s`` while an attempt runs) and a
-halt that hangs. It only trips the monitor (which never blocks), so it cannot be
+halt that hangs; and its own schedule: a gap in its runs longer than
+``monitor.HOST_STALL_S`` means this process was not scheduled (an overloaded
+machine), and a detector of missing data that fires then records ``host_stall``
+instead of blaming the device. It only trips the monitor (which never blocks), so it cannot be
 blocked by what it watches. It runs on real-time sessions; a dry run's simulated
 clock has no real time to watch (the loop's own checks run there).
 """
@@ -38,6 +41,7 @@ class SafetyWatchdog:
         monitor = self.monitor
         while not self._stop.wait(self.period_s):
             try:
+                monitor.scheduled(monitor.now())  # first: its own gap says the host stalled
                 monitor.check_watchdogs(monitor.now())
                 monitor.check_liveness(time.monotonic())
             except Exception:  # the watchdog must outlive any one bad check

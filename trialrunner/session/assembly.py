@@ -33,6 +33,7 @@ from trialrunner.recording.provenance import file_sha256, recorder_metadata
 from trialrunner.recording.store import SessionStore
 from trialrunner.safety import Envelope, SafetyMonitor, SafetyWatchdog, WatchdogLimits
 from trialrunner.safety.limits import SafetyLimits
+from trialrunner.session.robot_recovery import recover_robot, require_state_rate, wait_for_host
 from trialrunner.session.session import MANIFEST_FORMAT, Acknowledge, Session, SessionHooks
 from trialrunner.types import CM, SafetyStop, StopReason
 
@@ -57,6 +58,10 @@ class Runtime:
         (recent and not frozen) for ``watchdogs.device_recovery_s`` without a break,
         reopening it when it stays silent; the seconds waited, or None after
         ``watchdogs.device_wait_s``. The robot is halted and latched meanwhile."""
+        if stop.reason is StopReason.ROBOT_CONNECTION:  # after the acknowledgement
+            return recover_robot(self.robot, self.monitor, self.clock, self.watchdogs)
+        if stop.reason is StopReason.HOST_STALL:
+            return wait_for_host(self.monitor, self.clock, self.watchdogs, ("ft", "capacitance"))
         which = _faulted(stop.reason)
         if which is None:
             return 0.0
@@ -172,10 +177,12 @@ def build_runtime(
     stack = ExitStack()
     try:
         robot = device("robot")
+        real_time = not isinstance(clock, SimClock)
+        if real_time:  # every session kind: a slow state refuses the start (issue 22)
+            require_state_rate(robot, clock, rig.rig.watchdogs.min_robot_state_hz)
         capacitive = device("capacitive")
         force_torque = device("force_torque")
         speed = rig.rig.limits.max_speed_cm_s * CM
-        real_time = not isinstance(clock, SimClock)
         monitor = SafetyMonitor(
             robot,
             SafetyLimits.from_spec(loaded.protocol.safety),

@@ -1,48 +1,50 @@
-"""Reconnecting a lost robot, only between attempts.
+"""Reconnecting a lost robot, only between attempts and never before a stop is cleared.
 
 An adapter that lost its connection (``connected`` False, e.g. ``rosbridge``) refuses
 every command until it is reopened; it never reconnects by itself, so nothing can
-move the arm mid-attempt after a loss. This session hook reopens it before the next
-attempt starts — after the stop has been acknowledged — trying for ``wait_s``; if
-the robot does not come back the session ends, resumably.
+move the arm mid-attempt after a loss. A loss that stopped an attempt is recovered
+by the session after the stop's acknowledgement (``robot_recovery.recover_robot``:
+halt settled → acknowledgement → reconnect → fresh state). This ``before_attempt``
+hook covers a link lost while nothing was latched (between attempts): it reconnects
+and waits for fresh state the same way, and does nothing while a stop is latched
+(the session resolves that stop first, then asks the hooks again). If the robot
+does not come back within ``watchdogs.device_wait_s`` the session ends, resumably.
 """
 
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Callable
 
-from trialrunner.devices.base import DeviceError, RobotAdapter
+from trialrunner.clock import Clock
+from trialrunner.devices.base import RobotAdapter
 from trialrunner.inputs.protocol.plan import PlannedTrial
+from trialrunner.inputs.rig import Watchdogs
+from trialrunner.safety import SafetyMonitor
+from trialrunner.session.robot_recovery import recover_robot
 from trialrunner.session.session import BeforeAttempt, Go
 
 log = logging.getLogger(__name__)
 
-RETRY_S = 1.0
-
 
 def reconnect_between_attempts(
-    robot: RobotAdapter, note: Callable[[str], None], wait_s: float = 10.0
+    robot: RobotAdapter,
+    note: Callable[[str], None],
+    monitor: SafetyMonitor,
+    clock: Clock,
+    watchdogs: Watchdogs,
 ) -> BeforeAttempt:
     """A ``before_attempt`` hook; ``note`` records what happened (the journal)."""
 
     def hook(trial: PlannedTrial, attempt: int) -> Go:
-        if getattr(robot, "connected", True):
-            return Go.GO
-        deadline = time.monotonic() + wait_s
-        while True:
-            try:
-                robot.close()
-                robot.open()
-            except DeviceError as exc:
-                log.warning("%s: reconnect failed: %s", robot.name, exc)
-                if time.monotonic() + RETRY_S > deadline:
-                    note(f"robot not reconnected within {wait_s:g} s: {exc}")
-                    return Go.END
-                time.sleep(RETRY_S)
-                continue
-            note(f"robot reconnected before trial {trial.index} attempt {attempt}")
-            return Go.GO
+        if getattr(robot, "connected", True) or monitor.stopped is not None:
+            return Go.GO  # connected, or a stop to resolve first (then asked again)
+        waited = recover_robot(robot, monitor, clock, watchdogs, note)
+        if waited is None:
+            note(f"robot not reconnected within {watchdogs.device_wait_s:g} s")
+            return Go.END
+        note(f"robot back with fresh state before trial {trial.index} attempt {attempt} "
+             f"after {waited:.1f} s")  # fmt: skip
+        return Go.GO
 
     return hook

@@ -75,8 +75,18 @@ def needs_attempt(trial: PlannedTrial, done: list[Attempt]) -> bool:
     last = done[-1].outcome
     if last not in trial.repeat.when:
         return False
-    used = sum(1 for a in done if a.outcome != "interrupted")
+    used = sum(1 for a in done if a.outcome != "interrupted" and not _host_stall(a, done))
     return last == "interrupted" or used < trial.repeat.max_attempts
+
+
+FREE_HOST_STALLS = 3  # per trial: an overloaded machine, not the trial, stopped these
+
+
+def _host_stall(a: Attempt, done: list[Attempt]) -> bool:
+    """A host-stall attempt does not use up one of ``max_attempts`` (the first
+    ``FREE_HOST_STALLS`` of a trial: a machine that stays overloaded still ends it)."""
+    stalls = [x for x in done if x.stop_reason == StopReason.HOST_STALL]
+    return a in stalls[:FREE_HOST_STALLS]
 
 
 class Go(Enum):
@@ -105,8 +115,13 @@ DEVICE_FAULTS = frozenset(
         StopReason.FT_FAULT,
         StopReason.CAPACITANCE_FAULT,
         StopReason.ROBOT_CONNECTION,
+        StopReason.HOST_STALL,
     }
 )
+# Recovered *after* the acknowledgement: the robot reconnects only once the person (or
+# the simulated operator) cleared the stop, then its state must be fresh again.
+AFTER_ACKNOWLEDGEMENT = frozenset({StopReason.ROBOT_CONNECTION})
+HALT_SETTLE_S = 2.0  # a halt finishes (or escalates) before its stop is put to anyone
 
 SIMULATED_OPERATOR = "simulated operator"
 
@@ -307,20 +322,33 @@ class Session:
                 "note", kind="stop_between_attempts", stop_reason=str(stop.reason),
                 text=stop.detail, t_ns=self.engine.clock.to_ns(stop.t),
             )  # fmt: skip
-        if stop.reason in DEVICE_FAULTS and self.recover is not None:
-            waited = self.recover(stop)
-            if waited is None:
-                self.journal(
-                    "deviation", kind="device_fault", stop_reason=str(stop.reason),
-                    reason=f"the device did not recover: {stop.detail}",
-                )  # fmt: skip
-                return False
-            self.journal(
-                "note", kind="device_recovered", stop_reason=str(stop.reason),
-                text=f"fresh data again after {waited:.1f} s", waited_s=round(waited, 3),
-            )  # fmt: skip
+        # the halt (or its recorded failure) first: it may escalate the stop to halt_failed
+        self.engine.monitor.halt_settled(HALT_SETTLE_S)
+        stop = self.engine.monitor.stopped or stop
+        later = stop.reason in AFTER_ACKNOWLEDGEMENT
+        if stop.reason in DEVICE_FAULTS and not later and not self._recovered(stop):
+            return False
         by = None if self.acknowledger is None else self.acknowledger(stop)
-        return by is not None and self.acknowledge(stop, by)
+        if by is None or not self.acknowledge(stop, by):
+            return False
+        return not later or self._recovered(stop)
+
+    def _recovered(self, stop: SafetyStop) -> bool:
+        """Wait for the faulted device (``recover``), journaled; False: it did not."""
+        if stop.reason not in DEVICE_FAULTS or self.recover is None:
+            return True
+        waited = self.recover(stop)
+        if waited is None:
+            self.journal(
+                "deviation", kind="device_fault", stop_reason=str(stop.reason),
+                reason=f"the device did not recover: {stop.detail}",
+            )  # fmt: skip
+            return False
+        self.journal(
+            "note", kind="device_recovered", stop_reason=str(stop.reason),
+            text=f"fresh data again after {waited:.1f} s", waited_s=round(waited, 3),
+        )  # fmt: skip
+        return True
 
     def _run_one(self, trial: PlannedTrial, attempt: int) -> None:
         result, file = self._attempt(trial, attempt)

@@ -1,0 +1,86 @@
+"""A stop acknowledged by the person at the terminal, where a real robot is in the loop.
+
+No software clears a stop of a real arm: in the robot-in-the-loop rehearsal (no
+console) the session pauses at every stop and asks the person through ``Prompt``,
+a callable the mode is given (the CLI's reads the terminal). Nobody to ask (stdin
+not a terminal: ``Prompt`` returns None) or any answer but the one asked for: the
+stop stays latched and the session ends, resumably.
+
+After ``halt_failed`` the software could not stop the arm: nothing moves until the
+person types that the hardware emergency stop was used and the arm checked
+(``HARDWARE_CONFIRMATION``); the confirmation is journaled
+(``note kind=hardware_stop_confirmed``) besides the acknowledgement itself.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from trialrunner.session.session import Acknowledge
+from trialrunner.types import SafetyStop, StopReason
+
+# Shows the question, returns what the person typed; None: nobody can answer.
+Prompt = Callable[[str], str | None]
+Journal = Callable[..., None]  # Session.journal
+
+PERSON = "person at the terminal"
+HARDWARE_CONFIRMATION = "hardware stop used"
+
+
+def nobody(question: str) -> str | None:
+    """The prompt of a process with no terminal: every stop ends the session, resumably."""
+    return None
+
+
+def person_acknowledges(prompt: Prompt, journal: Journal) -> Acknowledge:
+    """The ``acknowledge`` hook that asks the person (``journal``: the session's)."""
+
+    def acknowledge(stop: SafetyStop) -> str | None:
+        if stop.reason is StopReason.HALT_FAILED:
+            return _hardware_stop(prompt, journal, stop)
+        answer = prompt(
+            f"STOP ({stop.reason}): {stop.detail}\n"
+            "The arm is halted. Is it clear of everything, and may the session go on "
+            "(it first rises to the clearance height)? [y/N] "
+        )
+        return PERSON if _said(answer, ("y", "yes")) else None
+
+    return acknowledge
+
+
+def _hardware_stop(prompt: Prompt, journal: Journal, stop: SafetyStop) -> str | None:
+    answer = prompt(
+        f"HALT FAILED: {stop.detail}\n"
+        "The software could not stop the arm. Press the hardware emergency stop now if you "
+        "have not, check the arm, and re-enable it.\n"
+        f"Type '{HARDWARE_CONFIRMATION}' to go on (anything else ends the session, "
+        "resumably): "
+    )
+    if not _said(answer, (HARDWARE_CONFIRMATION,)):
+        return None
+    fields: dict[str, Any] = {"stop_reason": str(stop.reason), "by": PERSON}
+    journal("note", kind="hardware_stop_confirmed", text=f"{PERSON}: {answer}", **fields)
+    return PERSON
+
+
+def _said(answer: str | None, accepted: tuple[str, ...]) -> bool:
+    return answer is not None and answer.strip().lower() in accepted
+
+
+def unacknowledged_stop(entries: list[dict[str, Any]]) -> SafetyStop | None:
+    """The stop a previous run of the session ended on without anyone acknowledging
+    it (an attempt that ended in a stop, a stop between attempts, an interrupted
+    attempt); None if the last stop was acknowledged or there was none."""
+    found: SafetyStop | None = None
+    for e in entries:
+        event, kind = e.get("event"), e.get("kind")
+        reason = e.get("stop_reason")
+        if event == "trial_end" and reason not in (None, str(StopReason.COMPLETED)):
+            where = f"trial {e.get('index')} attempt {e.get('attempt')}"
+            found = SafetyStop(StopReason(reason), 0.0, f"{where} ended in {reason} earlier")
+        elif event == "note" and kind == "stop_between_attempts" and reason:
+            found = SafetyStop(StopReason(reason), 0.0, f"{e.get('text')} (an earlier run)")
+        elif event == "note" and kind == "stop_acknowledged":
+            found = None
+    return found
