@@ -62,14 +62,17 @@ def test_a_3_s_rdt_disconnect_waits_for_the_box_and_the_rehearsal_stays_resumabl
                        faults=((1.0, "ati-rdt", "disconnect 3"),))  # fmt: skip
     folder = run_rehearsal(job)
     entries = [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
-    ends = [(e["index"], e["attempt"], e["outcome"], e["stop_reason"])
-            for e in entries if e["event"] == "trial_end"]  # fmt: skip
+    # On an overloaded machine this process may not be scheduled: such an attempt stops
+    # as host_stall (labelled, repeated, not counted) and is no part of what is checked.
+    ends = [(e["index"], e["attempt"], e["outcome"], e["stop_reason"]) for e in entries
+            if e["event"] == "trial_end" and e["stop_reason"] != "host_stall"]  # fmt: skip
     first = ends[0]
     assert (first[0], first[1], first[2]) == (1, 1, "fault")
     assert first[3] in ("ft_fault", "stale_ft")  # the box's silence, named by its driver
     # the fault did not burn the rest: the repeat ran normally once the box was back
     assert [e[2] for e in ends[1:]] == ["completed"]
-    (recovered,) = [e for e in entries if e.get("kind") == "device_recovered"]
+    (recovered,) = [e for e in entries if e.get("kind") == "device_recovered"
+                    and e["stop_reason"] != "host_stall"]  # fmt: skip
     assert recovered["waited_s"] >= 2.0  # the box was back after ~3 s, then 2 s of fresh data
     # what the monitor saw between the attempts is in the session-level recording
     (between,) = folder.glob("session-run*.mcap")
@@ -81,7 +84,9 @@ def test_a_3_s_rdt_disconnect_waits_for_the_box_and_the_rehearsal_stays_resumabl
     assert main(["resume", str(folder), "--json", "--foxglove", "127.0.0.1:0"]) == 0
     assert "live view: ws://127.0.0.1:" in capsys.readouterr().err  # and its live view
     entries = [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
-    ends = [(e["index"], e["attempt"], e["outcome"])
+    ends = [(e["index"], e["outcome"], e["stop_reason"])
             for e in entries if e["event"] == "trial_end"]  # fmt: skip
-    assert ends[-1] == (2, 1, "completed") and entries[-1]["event"] == "session_end"
+    second = [e for e in ends if e[0] == 2]
+    assert second[-1] == (2, "completed", "completed") and entries[-1]["event"] == "session_end"
+    assert all(e[2] == "host_stall" for e in second[:-1])  # only the machine stopped it
     assert len(list(folder.glob("session-run*.mcap"))) == 2  # one per run

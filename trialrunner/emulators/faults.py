@@ -92,6 +92,8 @@ ROSBRIDGE: dict[str, Fault] = {
              lambda e, a: e.inject_drop(_f(a, 0, 0.0))),
     "freeze": ("SECONDS  repeat the last state message", lambda e, a: e.inject_freeze(_f(a, 0))),
     "silence": ("SECONDS  publish no state", lambda e, a: e.inject_silence(_f(a, 0))),
+    "slow": ("SECONDS [HZ=5]  publish the state at only HZ",
+             lambda e, a: e.inject_slow(_f(a, 0), _f(a, 1, 5.0))),
     "ignore": ("SECONDS  drop every command (the arm stops following)",
                lambda e, a: e.inject_ignore(_f(a, 0))),
     "refuse": ("SECONDS  the halt service answers success: false",

@@ -22,8 +22,8 @@ without the PR2's sag) on the wall clock, at the topics a rig's ``rosbridge`` ro
 Fault injection (``inject_*`` or the ``emulate rosbridge`` prompt): ``drop`` closes every
 connection abruptly (no close frame, as a cable pull) and refuses new ones for a
 while; ``freeze`` repeats the last state message unchanged (a hung driver);
-``silence`` publishes no state; ``ignore`` drops commands (a controller that stopped
-following); ``refuse`` makes the halt service answer ``success: false`` and ``hang`` not at all.
+``silence`` publishes no state; ``slow`` publishes it at a lower rate; ``ignore``
+drops commands (a controller that stopped following); ``refuse`` makes the halt service answer ``success: false`` and ``hang`` not at all.
 
 Every command, hold and halt-service call is kept in ``received`` with the
 monotonic time it arrived, for tests and ``bench/ros_halt_latency.py``.
@@ -184,6 +184,9 @@ class RosbridgeEmulator:
         self._refuse_until = 0.0
         self._freeze_until = 0.0
         self._silence_until = 0.0
+        self._slow_until = 0.0
+        self._slow_hz = 5.0
+        self._last_publish = 0.0
         self._ignore_until = 0.0
         self._refuse_halts_until = 0.0
         self._hang_halts_until = 0.0
@@ -242,6 +245,11 @@ class RosbridgeEmulator:
 
     def inject_ignore(self, seconds: float) -> None:
         self._ignore_until = time.monotonic() + seconds
+
+    def inject_slow(self, seconds: float, rate_hz: float) -> None:
+        """Publish the state at only ``rate_hz`` for ``seconds`` (an overloaded driver)."""
+        self._slow_hz = rate_hz
+        self._slow_until = time.monotonic() + seconds
 
     def inject_refuse_halt(self, seconds: float) -> None:
         """The halt service answers ``success: false`` for ``seconds``."""
@@ -426,6 +434,9 @@ class RosbridgeEmulator:
             now = time.monotonic()
             if now < self._silence_until:
                 continue
+            if now < self._slow_until and now - self._last_publish < 1.0 / self._slow_hz:
+                continue
+            self._last_publish = now
             if now >= self._freeze_until or self._last_state is None:
                 pose = self.arm.pose()
                 self._last_state = self.types.pose_stamped(pose, s.frame_id, self._stamp_clock())

@@ -24,6 +24,7 @@ from trialrunner.emulators.ati_rdt import AtiRdtEmulator
 from trialrunner.emulators.faults import BY_DEVICE, Emulator, apply_fault
 from trialrunner.emulators.touchboard import TouchBoardEmulator
 from trialrunner.emulators.world import capacitance_source, wrench_source
+from trialrunner.engine.result import AttemptResult
 from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.engine.streams import Streams
 from trialrunner.errors import InputError, Problem
@@ -41,6 +42,7 @@ from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene
 from trialrunner.sim.seeds import derive_seed, sim_participant
 from trialrunner.sim.world import SimWorld
+from trialrunner.types import StopReason
 
 LOCAL_HOSTS = frozenset({"127.0.0.1", "localhost"})
 
@@ -237,8 +239,9 @@ def _limit(n: int, hooks: SessionHooks) -> None:
     """End the session (resumably) once ``n`` attempts have run."""
     ran = [0]
 
-    def count(trial: PlannedTrial, result: object) -> None:
-        ran[0] += 1
+    def count(trial: PlannedTrial, result: AttemptResult) -> None:
+        if result.stop_reason is not StopReason.HOST_STALL:  # the machine, not the trial
+            ran[0] += 1
 
     hooks.before_attempt.append(lambda trial, attempt: Go.GO if ran[0] < n else Go.END)
     hooks.after_attempt.append(count)

@@ -30,6 +30,7 @@ from typing import Any
 from trialrunner.clock import Clock, WallClock
 from trialrunner.devices.base import RobotAdapter
 from trialrunner.devices.registry import Role
+from trialrunner.engine.result import AttemptResult
 from trialrunner.engine.scene import GroundTruthOutcomes
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
@@ -53,7 +54,7 @@ from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene
 from trialrunner.sim.seeds import derive_seed, sim_participant
 from trialrunner.sim.world import SimWorld
-from trialrunner.types import Pose, SafetyStop, Vec3
+from trialrunner.types import Pose, SafetyStop, StopReason, Vec3
 
 log = logging.getLogger(__name__)
 
@@ -306,8 +307,9 @@ def _note(session: Session, text: str) -> None:
 def _limit(n: int, hooks: SessionHooks) -> None:
     ran = [0]
 
-    def count(trial: object, result: object) -> None:
-        ran[0] += 1
+    def count(trial: object, result: AttemptResult) -> None:
+        if result.stop_reason is not StopReason.HOST_STALL:  # the machine, not the trial
+            ran[0] += 1
 
     hooks.before_attempt.append(lambda trial, attempt: Go.GO if ran[0] < n else Go.END)
     hooks.after_attempt.append(count)

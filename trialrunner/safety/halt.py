@@ -50,10 +50,10 @@ class Halter(ABC):
     def check(self, now_mono: float) -> None:
         """Called by the watchdog thread: notice a halt that hangs."""
 
-    def settled(self, timeout_s: float) -> bool:
-        """Wait until no halt is in progress (done, or failed and escalated); False if
-        one still runs after ``timeout_s``. A halt finishes before the stop it serves
-        is acknowledged and before anything reconnects."""
+    def settled(self, timeout_s: float, until: Callable[[], bool] = lambda: False) -> bool:
+        """Wait until no halt is in progress (done, or failed and escalated) or
+        ``until()``; False if one still runs after ``timeout_s``. A halt finishes
+        before the stop it serves is acknowledged and before anything reconnects."""
         return True
 
     def close(self) -> None:
@@ -129,9 +129,11 @@ class ThreadedHalter(Halter):
         with self._count_lock:
             self._pending -= n
 
-    def settled(self, timeout_s: float) -> bool:
+    def settled(self, timeout_s: float, until: Callable[[], bool] = lambda: False) -> bool:
         deadline = time.monotonic() + timeout_s
         while self._pending > 0 or self._busy_since is not None:
+            if until():
+                return True
             if time.monotonic() >= deadline:
                 return False
             time.sleep(0.002)

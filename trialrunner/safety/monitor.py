@@ -405,13 +405,23 @@ class SafetyMonitor:
         self.trip(*_robot_failure(exc), t, f"{call} failed: {exc!r}")
 
     def halt(self) -> None:
-        """Hold still without latching a stop (the normal end of a motion). Returns once
-        the halt completed or failed (bounded by ``halt_timeout_s``; a halt that hangs
-        escalates), so the next motion's setpoints never overtake it."""
+        """Hold still without latching a stop (the normal end of a motion, and the end
+        of every attempt). Returns once the halt completed, or failed (escalated:
+        ``halt_failed`` latched, so the next motion is refused and the attempt's record
+        says so), so the next motion's setpoints never overtake it."""
         self.halter.halt()
-        self.halter.settled(self.watchdogs.halt_timeout_s)
+        self.halter.settled(self._halt_budget_s(), self._halt_escalated)
         self._last_target = None
         self._error_since = None
+
+    def _halt_escalated(self) -> bool:
+        stop = self._stop
+        return stop is not None and stop.reason is StopReason.HALT_FAILED
+
+    def _halt_budget_s(self) -> float:
+        """Long enough for a halt and its retries to finish or be escalated."""
+        wd = self.watchdogs
+        return wd.halt_timeout_s * (wd.halt_retries + 2) + 0.1
 
     def _wait_for_send(self) -> None:
         """Before a halt reaches the adapter: let a setpoint the gate already admitted

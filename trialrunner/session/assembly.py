@@ -58,7 +58,7 @@ class Runtime:
         (recent and not frozen) for ``watchdogs.device_recovery_s`` without a break,
         reopening it when it stays silent; the seconds waited, or None after
         ``watchdogs.device_wait_s``. The robot is halted and latched meanwhile."""
-        if stop.reason is StopReason.ROBOT_CONNECTION:  # after the acknowledgement
+        if stop.reason in (StopReason.ROBOT_CONNECTION, StopReason.HALT_FAILED):  # after the ack
             return recover_robot(self.robot, self.monitor, self.clock, self.watchdogs)
         if stop.reason is StopReason.HOST_STALL:
             return wait_for_host(self.monitor, self.clock, self.watchdogs, ("ft", "capacitance"))

@@ -120,7 +120,9 @@ DEVICE_FAULTS = frozenset(
 )
 # Recovered *after* the acknowledgement: the robot reconnects only once the person (or
 # the simulated operator) cleared the stop, then its state must be fresh again.
-AFTER_ACKNOWLEDGEMENT = frozenset({StopReason.ROBOT_CONNECTION})
+# After halt_failed too: the person confirmed the hardware stop; the arm's link and
+# state must then be sound (a lost link is the usual cause of a failed halt).
+AFTER_ACKNOWLEDGEMENT = frozenset({StopReason.ROBOT_CONNECTION, StopReason.HALT_FAILED})
 HALT_SETTLE_S = 2.0  # a halt finishes (or escalates) before its stop is put to anyone
 
 SIMULATED_OPERATOR = "simulated operator"
@@ -335,7 +337,7 @@ class Session:
 
     def _recovered(self, stop: SafetyStop) -> bool:
         """Wait for the faulted device (``recover``), journaled; False: it did not."""
-        if stop.reason not in DEVICE_FAULTS or self.recover is None:
+        if stop.reason not in DEVICE_FAULTS | AFTER_ACKNOWLEDGEMENT or self.recover is None:
             return True
         waited = self.recover(stop)
         if waited is None:

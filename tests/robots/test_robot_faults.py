@@ -1,0 +1,222 @@
+"""A robot-in-the-loop rehearsal under the robot's own faults (issue 22), on the path a
+real robot uses: the real rosbridge adapter (roslibpy, its reactor thread) against the
+rosbridge emulator over a WebSocket on 127.0.0.1, the monitor's halter and watchdog
+threads, the wall clock; the person at the terminal is the prompt the CLI passes in."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.robots.conftest import params_for, rig_for
+from tests.robots.test_robot_rehearsal import QUICK, ends, read_journal
+from trialrunner.cli import main
+from trialrunner.clock import WallClock
+from trialrunner.drivers.ros_msgs import parse_pose_stamped
+from trialrunner.drivers.rosbridge import RosbridgeRobot
+from trialrunner.emulators.rosbridge import Received, RosbridgeEmulator, RosbridgeSetup
+from trialrunner.inputs.protocol.model import SafetySpec
+from trialrunner.safety import SafetyMonitor, SafetyWatchdog
+from trialrunner.safety.limits import SafetyLimits
+from trialrunner.types import StopReason
+
+
+class Person:
+    """The person at the terminal: answers each question with ``answer(question)``."""
+
+    def __init__(self, halt_failed: str = "hardware stop used", other: str = "y") -> None:
+        self.asked: list[str] = []
+        self.halt_failed, self.other = halt_failed, other
+
+    def __call__(self, question: str) -> str:
+        self.asked.append(question)
+        return self.halt_failed if question.startswith("HALT FAILED") else self.other
+
+
+def fast_rig(em: RosbridgeEmulator, tmp_path: Path) -> Path:
+    rig = rig_for(em, tmp_path / "rig.yaml")
+    rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
+    return rig
+
+
+def emulate(rig: Path, out: Path, *extra: str) -> int:
+    return main(["emulate", "session", "--protocol", str(QUICK), "--rig", str(rig),
+                 "--out", str(out), *extra])  # fmt: skip
+
+
+def after_commands(em: RosbridgeEmulator, n: int, then: Any) -> threading.Thread:
+    """Run ``then()`` once ``n`` setpoints reached the server (mid-transit)."""
+
+    def wait() -> None:
+        deadline = time.monotonic() + 30
+        while len(em.commands()) < n and time.monotonic() < deadline:
+            time.sleep(0.005)
+        then()
+
+    thread = threading.Thread(target=wait)
+    thread.start()
+    return thread
+
+
+def holds_only(received: list[Received]) -> bool:
+    """Every command in ``received`` is a halt's hold: the message just before one of
+    the halt's service calls (a halt publishes its hold, then calls the service)."""
+    kinds = [r.kind for r in received]
+    return all(k == "halt_service" or (i + 1 < len(kinds) and kinds[i + 1] == "halt_service")
+               for i, k in enumerate(kinds))  # fmt: skip
+
+
+def only_holds_after_the_first_halt(received: list[Received]) -> bool:
+    kinds = [r.kind for r in received]
+    return "halt_service" in kinds and holds_only(received[kinds.index("halt_service") + 1 :])
+
+
+def test_a_halt_service_that_never_answers_moves_nothing_until_the_person_confirms(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Item 2: the halt service never answers, so the first halt fails (halt_failed).
+    No software acknowledges it: with nobody at a terminal the session pauses and
+    exits 1; a person who does not confirm the hardware stop moves nothing either;
+    only the typed confirmation (journaled) lets the arm move again."""
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        em.inject_hang_halt(600.0)
+        rig = fast_rig(em, tmp_path)
+        assert emulate(rig, tmp_path / "out") == 1
+        err = capsys.readouterr()
+        assert "HALT FAILED" in err.err and "no terminal to answer on" in err.err
+        folder = Path(err.out.strip())
+        (end,) = ends(folder)
+        assert end["stop_reason"] == "halt_failed"
+        assert only_holds_after_the_first_halt(list(em.received))  # no motion after it
+        # a person who answers anything but the confirmation: still nothing moves
+        before = len(em.received)
+        monkeypatch.setattr("trialrunner.cli.cmd_resume.terminal_prompt", Person("y"))
+        assert main(["resume", str(folder)]) == 1
+        assert "NOT complete" in capsys.readouterr().err
+        assert holds_only(em.received[before:])  # at most the holds of the closing halts
+        journal = read_journal(folder)
+        assert [e["kind"] for e in journal if e.get("kind") == "resume_declined"]
+        assert not [e for e in journal if e.get("kind") == "hardware_stop_confirmed"]
+        # the confirmation lets it go on (the halt service answers again)
+        em.inject_hang_halt(0.0)
+        person = Person()
+        monkeypatch.setattr("trialrunner.cli.cmd_resume.terminal_prompt", person)
+        assert main(["resume", str(folder)]) == 0, capsys.readouterr().err
+    assert person.asked[0].startswith("HALT FAILED")
+    journal = read_journal(folder)
+    (confirmed,) = [e for e in journal if e.get("kind") == "hardware_stop_confirmed"]
+    assert confirmed["by"] == "person at the terminal"
+    assert ends(folder)[-1]["stop_reason"] == "completed"
+
+
+def test_a_dropped_link_recovers_in_one_order_halt_ack_reconnect_fresh_state_retreat(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Items 3 and 4: the link drops mid-transit for 1 s. The lost link's halt fails
+    (recorded: halt_failed, once); the person confirms; only then does the robot
+    reconnect, and only after fresh state for the recovery window does the next
+    attempt (which first retreats) start; the new link's halts all succeed."""
+    person = Person()
+    monkeypatch.setattr("trialrunner.cli.cmd_emulate.terminal_prompt", person)
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        rig = fast_rig(em, tmp_path)
+        cutter = after_commands(em, 50, lambda: em.inject_drop(1.0))
+        code = emulate(rig, tmp_path / "out")
+        cutter.join()
+        out = capsys.readouterr()
+    assert code == 0, out.err
+    folder = Path(out.out.strip())
+    journal = read_journal(folder)
+    events = [(e["event"], e.get("kind")) for e in journal]
+    stops = [e["stop_reason"] for e in ends(folder)]
+    assert stops[0] == "halt_failed" and stops[-1] == "completed"
+    assert stops.count("halt_failed") == 1  # no false halt_failed on the new link
+    first_end = events.index(("trial_end", None))
+    order = [events.index(k) for k in [("note", "hardware_stop_confirmed"),
+                                       ("note", "stop_acknowledged"),
+                                       ("note", "device_recovered")]]  # fmt: skip
+    second_start = [i for i, e in enumerate(events) if e == ("trial_start", None)][1]
+    assert first_end < order[0] < order[1] < order[2] < second_start
+    (recovered,) = [e for e in journal if e.get("kind") == "device_recovered"]
+    assert recovered["waited_s"] >= 2.0  # the recovery window of fresh state
+
+
+def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_holds_a_stale_pose(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Item 4: the state topic goes silent for 1.5 s with the link up. The stop's hold
+    is the last setpoint sent, not the stale measured pose; recovery waits until the
+    state is fresh for the recovery window (not "fresh data again after 0.0 s"), and
+    the person is asked before anything moves."""
+    person = Person()
+    monkeypatch.setattr("trialrunner.cli.cmd_emulate.terminal_prompt", person)
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        rig = fast_rig(em, tmp_path)
+        silenced: list[float] = []
+
+        def silence() -> None:
+            silenced.append(time.monotonic())
+            em.inject_silence(1.5)
+
+        cutter = after_commands(em, 60, silence)
+        code = emulate(rig, tmp_path / "out")
+        cutter.join()
+        out = capsys.readouterr()
+        received = list(em.received)
+    assert code == 0, out.err
+    folder = Path(out.out.strip())
+    stops = [e["stop_reason"] for e in ends(folder)]
+    assert stops[0] == "robot_connection" and stops[-1] == "completed"
+    assert person.asked and person.asked[0].startswith("STOP (robot_connection)")
+    (recovered,) = [e for e in read_journal(folder) if e.get("kind") == "device_recovered"]
+    # silent until 1.5 s after it began (~0.3 s of it before the stop), then 2 s fresh
+    assert recovered["waited_s"] >= 2.0
+    # the stop's hold: the command just before the first halt call after the silence
+    i = next(k for k, r in enumerate(received) if r.kind == "halt_service" and r.t > silenced[0])
+    hold = parse_pose_stamped(received[i - 1].msg).pose
+    setpoints = [r for r in received[: i - 1] if r.kind == "command"]
+    assert hold == parse_pose_stamped(setpoints[-1].msg).pose  # the last setpoint, not stale
+
+
+def test_a_robot_whose_state_is_too_slow_is_refused_at_the_start_and_stopped_mid_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Item 5: a 5 Hz state (the rig asks at least 20 Hz) refuses the session's start
+    (exit 1, nothing written); a state that slows mid-run stops by the watchdog."""
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt", state_rate_hz=5.0)) as em:
+        rig = fast_rig(em, tmp_path)
+        assert emulate(rig, tmp_path / "out") == 1
+        err = capsys.readouterr().err
+    assert "below the rig's watchdogs.min_robot_state_hz 20" in err
+    assert "Nothing was written" in err and not (tmp_path / "out").exists()
+    with RosbridgeEmulator(RosbridgeSetup()) as em:
+        robot = RosbridgeRobot("robot", params_for(em))
+        clock = WallClock()
+        monitor = SafetyMonitor(robot, SafetyLimits.from_spec(SafetySpec()), clock,
+                                max_speed_m_s=0.1, threaded_halt=True)  # fmt: skip
+        with robot, SafetyWatchdog(monitor):
+            beating = threading.Event()
+
+            def control_loop() -> None:  # an attempt in progress: the loop ticks
+                while not beating.is_set():
+                    monitor.heartbeat()
+                    time.sleep(0.01)
+
+            loop = threading.Thread(target=control_loop)
+            loop.start()
+            time.sleep(1.2)
+            assert monitor.stopped is None  # 100 Hz: fine
+            em.inject_slow(5.0, 5.0)
+            deadline = time.monotonic() + 3.0
+            while monitor.stopped is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+            beating.set()
+            loop.join()
+            stop = monitor.stopped
+        monitor.close()
+    assert stop is not None and stop.reason is StopReason.ROBOT_CONNECTION
+    assert "Hz, below the rig's watchdogs.min_robot_state_hz" in stop.detail
