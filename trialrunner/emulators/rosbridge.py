@@ -23,7 +23,8 @@ Fault injection (``inject_*`` or the ``emulate rosbridge`` prompt): ``drop`` clo
 connection abruptly (no close frame, as a cable pull) and refuses new ones for a
 while; ``freeze`` repeats the last state message unchanged (a hung driver);
 ``silence`` publishes no state; ``slow`` publishes it at a lower rate; ``ignore``
-drops commands (a controller that stopped following); ``refuse`` makes the halt service answer ``success: false`` and ``hang`` not at all.
+drops commands (a controller that stopped following); ``refuse`` makes the halt
+service answer ``success: false`` and ``hang`` not at all.
 
 Every command, hold and halt-service call is kept in ``received`` with the
 monotonic time it arrived, for tests and ``bench/ros_halt_latency.py``.
