@@ -5,6 +5,7 @@ threads, the wall clock; the person at the terminal is the prompt the CLI passes
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from pathlib import Path
@@ -220,3 +221,35 @@ def test_a_robot_whose_state_is_too_slow_is_refused_at_the_start_and_stopped_mid
         monitor.close()
     assert stop is not None and stop.reason is StopReason.ROBOT_CONNECTION
     assert "Hz, below the rig's watchdogs.min_robot_state_hz" in stop.detail
+
+
+def test_setpoints_never_jump_back_inside_a_motion(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Item 6: a motion starts only after the previous halt completed, so no halt's hold
+    (the measured pose, which lags the setpoints) lands between two setpoints of the
+    next motion. At the server no step reverses the step before it, except into a
+    hold: the end of a motion (a hold is the command just before a halt-service call)."""
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        rig = fast_rig(em, tmp_path)
+        assert emulate(rig, tmp_path / "out") == 0, capsys.readouterr().err
+        received = list(em.received)
+    commands: list[tuple[tuple[float, float, float], bool]] = []  # (position, is a hold)
+    for r, after in zip(received, [*received[1:], None], strict=True):
+        if r.kind == "command":
+            hold = after is not None and after.kind == "halt_service"
+            commands.append((parse_pose_stamped(r.msg).pose.position, hold))
+    assert sum(hold for _, hold in commands) >= 2 and len(commands) > 100
+    reversals = []
+    for (a, _), (b, b_hold), (c, c_hold) in zip(commands, commands[1:], commands[2:], strict=False):
+        u = [b[i] - a[i] for i in range(3)]
+        v = [c[i] - b[i] for i in range(3)]
+        nu, nv = math.dist(a, b), math.dist(b, c)
+        back = (
+            nu > 5e-4
+            and nv > 5e-4
+            and sum(x * y for x, y in zip(u, v, strict=True)) < -0.5 * nu * nv
+        )
+        if back and not (c_hold and not b_hold):  # a motion may end in its hold, no more
+            reversals.append((a, b, c))
+    assert reversals == []

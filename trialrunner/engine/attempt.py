@@ -123,6 +123,7 @@ class Engine:
             else:
                 self._run_dressing(trial, participant)
         self.monitor.halt()
+        self._cmd = None  # the arm holds where the halt left it: the retreat starts there
         self.monitor.idle()  # the operator's questions are not a silent control loop
         truth = self.scene.end_trial()
         x1 = self._safe_x()
