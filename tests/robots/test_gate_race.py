@@ -72,8 +72,11 @@ def test_no_setpoint_is_admitted_or_reaches_the_arm_between_a_stop_and_its_ack()
                     deadline = time.monotonic() + 2.0
                     while monitor.stopped is None and time.monotonic() < deadline:
                         time.sleep(0.0002)
-                    stop = monitor.stopped
-                    assert stop is not None, "the trip did not latch"
+                    assert monitor.stopped is not None, "the trip did not latch"
+                    # as a session does: the halt (and any retry of it) ends before the ack
+                    assert monitor.halt_settled(5.0)
+                    stop = monitor.stopped  # (a halt that failed under load: halt_failed)
+                    assert stop is not None
                     while time.monotonic() < deadline and not any(
                         r.kind == "halt_service" for r in em.received[first:]
                     ):

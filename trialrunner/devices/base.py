@@ -43,32 +43,50 @@ class SubscriberError(Exception):
     reason ``sensor_error``), not the device's."""
 
 
+FINAL = ("open", "close", "move_to", "halt")  # the base class's own: never overridden
+
+
 class Device(ABC):
-    """Lifecycle shared by every device: open once, close any number of times."""
+    """Lifecycle shared by every device: open once, close any number of times.
+
+    The base class keeps its own state in name-mangled attributes (``__open``,
+    ``__lifecycle``), so a backend's ``self._lock`` or ``self._open`` cannot clash
+    with it; its public lifecycle (``open``, ``close``; a robot's ``move_to`` and
+    ``halt``) cannot be overridden (``TypeError`` when the class is defined):
+    backends implement the ``_``-prefixed hooks."""
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        clash = [n for n in FINAL if n in vars(cls)] if cls.__module__ != __name__ else []
+        if clash:
+            raise TypeError(
+                f"{cls.__qualname__} overrides {', '.join(clash)} of the device base class: "
+                "implement the hooks (_open_device, _close_device, _move_to, _halt) instead"
+            )
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self._open = False
-        self._lock = threading.Lock()
+        self.__open = False
+        self.__lifecycle = threading.Lock()
         self.opens = 0  # how many times it was opened: names the connection now open
 
     @property
     def is_open(self) -> bool:
-        return self._open
+        return self.__open
 
     def open(self) -> None:
-        with self._lock:
-            if self._open:
+        with self.__lifecycle:
+            if self.__open:
                 return
             self._open_device()
-            self._open = True
+            self.__open = True
             self.opens += 1
 
     def close(self) -> None:
-        with self._lock:
-            if not self._open:
+        with self.__lifecycle:
+            if not self.__open:
                 return
-            self._open = False
+            self.__open = False
             self._close_device()
 
     @abstractmethod
@@ -93,7 +111,7 @@ class Device(ABC):
         self.close()
 
     def __del__(self) -> None:
-        if getattr(self, "_open", False):
+        if getattr(self, "_Device__open", False):
             msg = f"{type(self).__name__} {self.name!r} was not closed"
             warnings.warn(msg, ResourceWarning, stacklevel=1)
 
@@ -156,7 +174,7 @@ class RobotAdapter(Device):
     """
 
     def move_to(self, target: Pose) -> None:
-        if not self._open:
+        if not self.is_open:
             raise DeviceError(f"robot {self.name!r} is not open")
         self._move_to(target)
 
@@ -176,7 +194,10 @@ class RobotAdapter(Device):
     def state_time(self) -> float | None:
         """Session-clock time of the latest measured state, for adapters that receive
         their state as a stream (the safety watchdog halts when it goes stale: stop
-        reason ``robot_connection``); None when ``pose()`` asks the robot each time."""
+        reason ``robot_connection``); None when ``pose()`` asks the robot each time.
+        On the *session* clock (``context``'s, e.g. ``drivers._common.host_clock``),
+        never ``time.monotonic()``: a time ahead of the session clock is refused at
+        the start and halts (``adapter_error``), since it would never look stale."""
         return None
 
     @abstractmethod

@@ -8,6 +8,8 @@ names of the form ``<role>.<name>`` (e.g. ``robot.ur5e = mylab.ur:URAdapter``).
 Every backend class is constructed as ``Class(name, params, context)`` where
 ``params`` are the rig's parameters for it (the backend validates them) and
 ``context`` carries what a simulated backend needs (the clock and the world).
+A backend whose ``Params`` model does not forbid unknown fields is refused
+(``params_problem``): a typo in a rig must never be silently ignored.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 from typing import Any, Literal
+
+from pydantic import BaseModel
 
 Role = Literal["robot", "capacitive", "force_torque"]
 
@@ -64,4 +68,23 @@ def backend_class(role: Role, name: str) -> Any:
         module = importlib.import_module(module_name)
     except ImportError as exc:
         raise UnknownBackend(f"{role} driver {name!r} could not be imported: {exc}") from exc
-    return getattr(module, class_name)
+    cls = getattr(module, class_name)
+    problem = params_problem(cls)
+    if problem is not None:
+        raise UnknownBackend(f"{role} driver {name!r} ({table[name]}): {problem}")
+    return cls
+
+
+def params_problem(cls: Any) -> str | None:
+    """Why a backend's ``Params`` would let a rig's mistake through (None: it would
+    not). Every backend exposes a pydantic model that forbids unknown fields, so a
+    misspelt parameter is an error at its line instead of a silently used default."""
+    model = getattr(cls, "Params", None)
+    if not (isinstance(model, type) and issubclass(model, BaseModel)):
+        return "it has no Params (a pydantic model of its rig parameters)"
+    if model.model_config.get("extra") != "forbid":
+        return (
+            f"its Params {model.__name__} accepts unknown fields: set "
+            "model_config = ConfigDict(extra='forbid')"
+        )
+    return None

@@ -20,7 +20,7 @@ is admitted from that instant until the acknowledgement. ``trip`` never waits fo
 the gate's command lock and never waits for the halt itself (``halt.py``: on real
 time a halter thread runs it, bounded and escalated), so a force stop cannot queue
 behind a slow command and a hanging halt cannot block a sensor thread. The halter
-waits (briefly, ``SEND_WAIT_S``) for a setpoint already admitted to be handed to
+waits (at most ``SEND_WAIT_S``; a publish takes microseconds) for a setpoint already admitted to be handed to
 the adapter, so the halt reaches the robot after it; a send that outlasts the wait
 is followed by a second halt, so the halt always wins.
 """
@@ -47,11 +47,19 @@ from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, S
 log = logging.getLogger(__name__)
 StopListener = Callable[[SafetyStop], None]
 MIN_STEP_S, MAX_STEP_S = 0.01, 0.2
-SEND_WAIT_S = 0.005  # a halt waits this long at most for an admitted setpoint's send
+SEND_WAIT_S = 0.05  # a halt waits this long at most for an admitted setpoint's send
 # The watchdog thread runs every 5 ms: silent for 10 periods, this process was not
 # scheduled (an overloaded machine), so data it did not read is not the device's fault.
 HOST_STALL_S = 0.05
 STATE_RATE_WINDOW_S = 1.0  # the robot's state rate is counted over this window
+CLOCK_SLACK_S = 0.05  # a state stamped this far ahead of the session clock is not on it
+
+
+def ahead_of_clock(stamped: float, now: float) -> str:
+    return (
+        f"the robot adapter's state_time() is {stamped - now:.3f} s ahead of the session "
+        "clock: it must be on the session clock (the context's), not time.monotonic()"
+    )
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -330,7 +338,9 @@ class SafetyMonitor:
         rate = self._state_rate(stamped, now)
         if beat is not None and stamped is not None:
             age = now - stamped
-            if age > self.watchdogs.stale_robot_state_s:
+            if age < -CLOCK_SLACK_S:  # not on the session clock: it would never look stale
+                self.trip(StopReason.ADAPTER_ERROR, now, ahead_of_clock(stamped, now))
+            elif age > self.watchdogs.stale_robot_state_s:
                 msg = f"no robot state for {age:.3f} s"
                 self.trip_missing(StopReason.ROBOT_CONNECTION, now, msg, age, age)
             elif rate is not None and rate < self.watchdogs.min_robot_state_hz:

@@ -22,6 +22,7 @@ from trialrunner.clock import Clock
 from trialrunner.devices.base import DeviceError, RobotAdapter, RobotConnectionError
 from trialrunner.inputs.rig import Watchdogs
 from trialrunner.safety import SafetyMonitor
+from trialrunner.safety.monitor import CLOCK_SLACK_S, ahead_of_clock
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +55,9 @@ def require_state_rate(robot: RobotAdapter, clock: Clock, min_hz: float) -> floa
     """Refuse to start a session on a robot whose state is slower than ``min_hz`` (the
     rig's ``watchdogs.min_robot_state_hz``); the measured rate, or None (not stamped)."""
     rate = measure_state_rate(robot, clock, RATE_WINDOW_S)
+    stamp = robot.state_time()
+    if stamp is not None and stamp - clock.now() > CLOCK_SLACK_S:
+        raise StateRateError(f"robot {robot.name!r}: {ahead_of_clock(stamp, clock.now())}")
     if rate is not None and rate < min_hz:
         raise StateRateError(
             f"robot {robot.name!r}: its state arrives at {rate:.1f} Hz, below the rig's "
