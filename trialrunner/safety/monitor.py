@@ -20,9 +20,9 @@ is admitted from that instant until the acknowledgement. ``trip`` never waits fo
 the gate's command lock and never waits for the halt itself (``halt.py``: on real
 time a halter thread runs it, bounded and escalated), so a force stop cannot queue
 behind a slow command and a hanging halt cannot block a sensor thread. The halter
-waits (at most ``SEND_WAIT_S``; a publish takes microseconds) for a setpoint already admitted to be handed to
-the adapter, so the halt reaches the robot after it; a send that outlasts the wait
-is followed by a second halt, so the halt always wins.
+waits (at most ``SEND_WAIT_S``; a publish takes microseconds) for a setpoint already
+admitted to be handed to the adapter, so the halt reaches the robot after it; a send
+that outlasts the wait is followed by a second halt, so the halt always wins.
 """
 
 from __future__ import annotations
