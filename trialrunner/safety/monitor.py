@@ -20,9 +20,10 @@ is admitted from that instant until the acknowledgement. ``trip`` never waits fo
 the gate's command lock and never waits for the halt itself (``halt.py``: on real
 time a halter thread runs it, bounded and escalated), so a force stop cannot queue
 behind a slow command and a hanging halt cannot block a sensor thread. The halter
-waits (at most ``SEND_WAIT_S``; a publish takes microseconds) for a setpoint already
-admitted to be handed to the adapter, so the halt reaches the robot after it; a send
-that outlasts the wait is followed by a second halt, so the halt always wins.
+waits for a setpoint already admitted to be handed to the adapter (a publish takes
+microseconds; up to ``SEND_WAIT_S`` from its admission, so a ``move_to`` blocked for
+longer delays no halt), so the halt reaches the robot after it; a send that outlasts
+the wait is followed by a second halt, so the halt always wins.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, S
 log = logging.getLogger(__name__)
 StopListener = Callable[[SafetyStop], None]
 MIN_STEP_S, MAX_STEP_S = 0.01, 0.2
-SEND_WAIT_S = 0.05  # a halt waits this long at most for an admitted setpoint's send
+SEND_WAIT_S = 0.1  # a send admitted less than this long ago is waited for by the halt
 # The watchdog thread runs every 5 ms: silent for 10 periods, this process was not
 # scheduled (an overloaded machine), so data it did not read is not the device's fault.
 HOST_STALL_S = 0.05
@@ -139,6 +140,7 @@ class SafetyMonitor:
         self._send_done = threading.Condition(self._trip_lock)
         self._sending: int | None = None  # thread handing an admitted setpoint to the adapter
         self._late_send = False  # a halt stopped waiting for that send: halt again after it
+        self._send_started = 0.0  # monotonic time that send was admitted
         self._command_lock = threading.Lock()
         self._bias_f: Vec3 = (0.0, 0.0, 0.0)
         self._bias_t: Vec3 = (0.0, 0.0, 0.0)
@@ -440,7 +442,9 @@ class SafetyMonitor:
         with self._send_done:
             if self._sending is None or self._sending == me:
                 return
-            if not self._send_done.wait_for(lambda: self._sending is None, SEND_WAIT_S):
+            # a send admitted long ago is blocked in the adapter: the halt does not wait
+            left = self._send_started + SEND_WAIT_S - time.monotonic()
+            if left <= 0 or not self._send_done.wait_for(lambda: self._sending is None, left):
                 self._late_send = True  # the sender halts again once its send returns
 
     def _halt_failed(self, detail: str) -> None:
@@ -505,6 +509,7 @@ class SafetyMonitor:
             if self._stop is not None:
                 return None
             self._sending = threading.get_ident()
+            self._send_started = time.monotonic()
             return self._clock.now()
 
     def _sent(self) -> bool:
