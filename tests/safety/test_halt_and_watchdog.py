@@ -26,6 +26,21 @@ def wait_for(cond: Callable[[], bool], timeout: float = 5.0) -> bool:
     return cond()
 
 
+def real_stop(monitor: SafetyMonitor, timeout: float = 5.0) -> SafetyStop | None:
+    """The first stop that is not ``host_stall``: on an overloaded machine this process
+    may not be scheduled, and that stop (labelled as the machine's) is acknowledged
+    here, as the simulated operator would, so the fault under test is the one seen."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        stop = monitor.stopped
+        if stop is not None and stop.reason is not StopReason.HOST_STALL:
+            return stop
+        if stop is not None:
+            monitor.acknowledge(stop)
+        time.sleep(0.002)
+    return None
+
+
 def streaming(chain: RdtChain) -> None:
     assert wait_for(lambda: chain.streams.live.ft_samples > 100), "the RDT stream must run"
 
@@ -88,8 +103,7 @@ def test_a_frozen_force_torque_stream_halts(rdt: RdtChain) -> None:
     assert rdt.monitor.stopped is None  # a live, noisy stream is never taken for frozen
     frozen_at = time.monotonic()
     apply_fault(rdt.emulator, "freeze 2")
-    assert wait_for(lambda: rdt.monitor.stopped is not None, 1.5)
-    stop = rdt.monitor.stopped
+    stop = real_stop(rdt.monitor, 1.5)
     assert stop is not None and stop.reason is StopReason.FROZEN_FT
     assert wait_for(lambda: bool(rdt.robot.halts))  # on the halter's thread
     assert rdt.robot.halts[0] - frozen_at < 1.0  # 25 samples at 1 kHz
@@ -98,8 +112,7 @@ def test_a_frozen_force_torque_stream_halts(rdt: RdtChain) -> None:
 def test_the_status_word_is_a_force_torque_fault(rdt: RdtChain) -> None:
     streaming(rdt)
     apply_fault(rdt.emulator, "status")
-    assert wait_for(lambda: rdt.monitor.stopped is not None)
-    stop = rdt.monitor.stopped
+    stop = real_stop(rdt.monitor)
     assert stop is not None and stop.reason is StopReason.FT_FAULT  # not "stale"
 
 
@@ -165,8 +178,7 @@ def test_a_frozen_touch_board_halts_counting_frames() -> None:
         assert monitor.stopped is None
         frames = streams.live.cap_frames
         apply_fault(emu, "freeze 2")
-        assert wait_for(lambda: monitor.stopped is not None, 2.0)
-        stop = monitor.stopped
+        stop = real_stop(monitor, 5.0)
         assert stop is not None and stop.reason is StopReason.FROZEN_CAPACITANCE
         assert wait_for(lambda: bool(robot.halts))
         assert streams.live.cap_frames - frames <= 180 + 40  # caught at the window

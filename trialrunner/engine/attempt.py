@@ -16,7 +16,9 @@ Calibration sweeps: baseline above the location, descend at the sweep speed unti
 
 The loop ticks at ``log_rate_hz`` (the pose is logged every tick, the watchdogs
 checked every tick); the control law runs on every k-th tick, k = log rate /
-control rate, so the PD gains keep their per-step meaning.
+control rate, so the PD gains keep their per-step meaning, and its step is streamed
+to the robot interpolated over those k ticks (a servo interface expects a steady
+stream of setpoints, not a jump every control period).
 """
 
 from __future__ import annotations
@@ -211,13 +213,16 @@ class Engine:
         dt = params.period_s / k
         self._tracking = _Tracking(params.settling_s, self._t)
         x_end = start.x + length_m
-        cmd = self._cmd or start
+        cmd = origin = goal = self._cmd or start
         tick = 0
         while cmd.x < x_end - 1e-9:
             if tick % k == 0:
                 d = self.streams.live.distance_m
                 step = law.step(d)
-                cmd = cmd.moved(dx=min(step.dx_m, x_end - cmd.x), dz=step.dz_m)
+                # Continue from what the gate sent, not from what was asked: a clamped
+                # step must not wind up into the next one.
+                origin = cmd
+                goal = cmd.moved(dx=min(step.dx_m, x_end - cmd.x), dz=step.dz_m)
                 self._tracking.add(self._t, step.error_m)
                 self.streams.write(
                     "/controller",
@@ -227,16 +232,20 @@ class Engine:
                         "d_measured_m": d,
                         "error_m": step.error_m,
                         "dz_m": step.dz_m,
-                        "x_m": cmd.x,
-                        "z_m": cmd.z,
+                        "x_m": goal.x,
+                        "z_m": goal.z,
                     },
                 )
                 self._write_truth()
-                if not self._send(cmd, "controller"):
-                    return
-                # Continue from what the gate sent, not from what was asked: a clamped
-                # step must not wind up into the next one.
-                cmd = self._cmd or cmd
+            # A servo expects a steady stream: the control step is streamed at the log
+            # rate, interpolated over its k ticks, every setpoint through the gate.
+            f = (tick % k + 1) / k
+            o, g = origin.position, goal.position
+            target = Pose((o[0] + f * (g[0] - o[0]), o[1] + f * (g[1] - o[1]),
+                           o[2] + f * (g[2] - o[2])))  # fmt: skip
+            if not self._send(target, "controller"):
+                return
+            cmd = self._cmd or target
             tick += 1
             if not self._tick(dt):
                 return

@@ -460,7 +460,9 @@ class SafetyMonitor:
                 StopReason.HALT_FAILED,
                 t,
                 f"{detail}{cause}; USE THE HARDWARE EMERGENCY STOP",
-                extra={} if prior is None else {"cause_t": prior.t},
+                extra={"decided_t": t}
+                if prior is None
+                else {"cause_t": prior.t, "decided_t": prior.extra.get("decided_t", t)},
             )
             self._stop = stop
         self._tell(stop)
