@@ -5,6 +5,7 @@ threads, the wall clock; the person at the terminal is the prompt the CLI passes
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 import time
@@ -21,6 +22,7 @@ from trialrunner.drivers.ros_msgs import parse_pose_stamped
 from trialrunner.drivers.rosbridge import RosbridgeRobot
 from trialrunner.emulators.rosbridge import Received, RosbridgeEmulator, RosbridgeSetup
 from trialrunner.inputs.protocol.model import SafetySpec
+from trialrunner.recording.reader import read_messages
 from trialrunner.safety import SafetyMonitor, SafetyWatchdog
 from trialrunner.safety.limits import SafetyLimits
 from trialrunner.types import StopReason
@@ -253,3 +255,11 @@ def test_setpoints_never_jump_back_inside_a_motion(
         if back and not (c_hold and not b_hold):  # a motion may end in its hold, no more
             reversals.append((a, b, c))
     assert reversals == []
+    # Item 7: the pull streams at the log rate, its 2 cm control steps (quick.yaml, at
+    # 10 Hz) interpolated over the 10 ticks of each, not sent as one 2 cm jump.
+    (folder,) = {p.parent for p in (tmp_path / "out").rglob("session.json")}
+    msgs = [m for f in sorted(folder.glob("trial-*.mcap")) for t, _, m in read_messages(f)
+            if t == "/command"]  # fmt: skip
+    pull = [(m["x"], m["y"], m["z"]) for m in msgs if m["source"] == "controller"]
+    steps = [math.dist(a, b) for a, b in itertools.pairwise(pull)]
+    assert len(pull) > 100 and max(steps) <= 0.0021  # 2 mm a tick at most
