@@ -57,4 +57,8 @@ workcell:                                     # CHECK: measured in torso_lift_li
   clearance_cm: 25
   floor_z_cm: -80                             # CHECK: torso_lift_link is 0.74-1.05 m above
                                               # the floor with the torso down/up
-  tool_orientation_xyzw: [0, 0, 0, 1]         # CHECK: r_cart's tool as robot check reads it
+  tool_orientation_xyzw: [0, 0, 0, 1]         # CHECK: r_cart's tool as robot check reads it.
+  # Measure it, never copy it: put the gripper in the trial's pose (tool down for
+  # dressing), run `trialrunner robot check --rig THIS --json` and write its
+  # [qx, qy, qz, qw] here. A tool-down PR2 gripper in torso_lift_link is about 180°
+  # from this identity; the check refuses a tool more than max_tool_tilt_deg off.

@@ -28,7 +28,7 @@ def short_waits(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_check_reports_pose_and_rate_and_moves_nothing(
     emulator: RosbridgeEmulator, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    n = len(emulator.commands())
+    n, m = len(emulator.commands()), len(emulator.received)
     code = main(["robot", "check", "--rig", str(rig_for(emulator, tmp_path / "r.yaml")), "--json"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0, out
@@ -37,9 +37,18 @@ def test_check_reports_pose_and_rate_and_moves_nothing(
     assert [out["pose"][k] for k in "xyz"] == pytest.approx(home.position, abs=1e-3)
     assert [out["pose"][k] for k in ("qx", "qy", "qz", "qw")] == pytest.approx([0, 0, 0, 1])
     assert out["state_rate_hz"] == pytest.approx(100, rel=0.5)
-    # moved nothing: the only setpoint is the hold that closing the adapter sends
-    holds = [parse_pose_stamped(c.msg).pose.position for c in emulator.commands()[n:]]
-    assert len(holds) == 1 and holds[0] == pytest.approx(home.position, abs=1e-3)
+    # moved nothing and sent nothing: no closing hold, no halt-service call (issue 22)
+    assert emulator.commands()[n:] == []
+    assert not [r for r in emulator.received[m:] if r.kind == "halt_service"]
+
+
+def test_check_says_when_rosapi_cannot_tell_the_command_topics_type(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with RosbridgeEmulator(RosbridgeSetup(rosapi=False)) as em:
+        code = main(["robot", "check", "--rig", str(rig_for(em, tmp_path / "r.yaml")), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 1 and any("rosapi did not answer" in p for p in out["problems"]), out
 
 
 def test_check_fails_on_a_tool_turned_away_from_the_rigs_orientation(

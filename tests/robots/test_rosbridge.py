@@ -204,7 +204,8 @@ def test_state_in_another_frame_is_refused(robot_for: Robot) -> None:
     with RosbridgeEmulator(RosbridgeSetup(frame_id="odom")) as em:
         robot = RosbridgeRobot("robot", {**params_for(em), "frame_id": "base_link",
                                          "connect_timeout_s": 0.5})  # fmt: skip
-        with pytest.raises(RobotStateStale, match="no /arm/tool_pose message"):
+        # the state arrives, in another frame: said so, not "no state message"
+        with pytest.raises(RobotStateStale, match="is in frame 'odom', the rig says 'base_link'"):
             robot.open()
         assert not robot.is_open
 

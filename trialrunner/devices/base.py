@@ -43,7 +43,7 @@ class SubscriberError(Exception):
     reason ``sensor_error``), not the device's."""
 
 
-FINAL = ("open", "close", "move_to", "halt")  # the base class's own: never overridden
+FINAL = ("open", "close", "move_to", "halt", "release")  # the base class's own: never overridden
 
 
 class Device(ABC):
@@ -206,8 +206,18 @@ class RobotAdapter(Device):
     @abstractmethod
     def _halt(self) -> None: ...
 
+    def release(self) -> None:
+        """Close without the closing halt: for a caller that commanded nothing (``robot
+        check`` moves nothing, so it sends nothing either, not even a hold)."""
+        self._released = True
+        try:
+            self.close()
+        finally:
+            self._released = False
+
     def _close_device(self) -> None:
-        self.halt()  # a closing robot is left holding still
+        if not getattr(self, "_released", False):
+            self.halt()  # a closing robot is left holding still
         self._disconnect()
 
     def _disconnect(self) -> None:

@@ -212,7 +212,10 @@ class RosbridgeRobot(RobotAdapter):
                 reconnect_on_close=False,
             )  # fmt: skip
         if not self._first_state.wait(p.connect_timeout_s):
+            refused = self._state_error  # state arrives but is refused (frame, format)
             self._abandon()
+            if refused is not None:
+                raise RobotStateStale(f"{self.name}: {refused}")
             raise RobotStateStale(
                 f"{self.name}: no {p.state_topic} message within {p.connect_timeout_s:g} s "
                 f"(is the robot's state published, as {p.spelled('geometry_msgs', POSE_STAMPED)}?)"

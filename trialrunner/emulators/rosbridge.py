@@ -78,6 +78,7 @@ class RosbridgeSetup:
     state_rate_hz: float = 100.0
     command_timeout_s: float = 0.1  # twist commands only
     home: Pose = HOME
+    rosapi: bool = True  # serve /rosapi/topic_type (rosbridge_websocket.launch does)
 
     @property
     def ros_version(self) -> RosVersion:
@@ -405,7 +406,7 @@ class RosbridgeEmulator:
         reply: dict[str, Any] = {"op": "service_response", "service": service}
         if msg.get("id") is not None:
             reply["id"] = msg["id"]
-        if service == "/rosapi/topic_type":  # rosapi, as rosbridge_server launches it
+        if service == "/rosapi/topic_type" and s.rosapi:  # as rosbridge_server launches it
             topic = str((msg.get("args") or {}).get("topic", ""))
             known = {s.command_topic: s.command_type, s.state_topic: s.state_type()}
             reply.update(result=True, values={"type": known.get(topic, "")})

@@ -95,7 +95,7 @@ def check(rig: LoadedRig, watch_s: float | None = None) -> CheckReport:
     try:
         return _inspect(rig, robot, clock, watch_s)
     finally:
-        robot.close()
+        robot.release()  # the check moved nothing: no closing hold, no halt-service call
 
 
 def _inspect(rig: LoadedRig, robot: RobotAdapter, clock: WallClock, watch_s: float) -> CheckReport:
@@ -141,8 +141,10 @@ def type_problems(rig: LoadedRig, robot: RobotAdapter) -> list[str]:
     if not callable(topic_type) or "command_topic" not in params:
         return []
     actual = topic_type(params["command_topic"])
-    if actual is None:
-        return []  # rosapi not running: nothing to compare with (the docs say to check)
+    if actual is None:  # never skipped silently: the type decides what the arm does
+        return [f"rosapi did not answer: the type of {params['command_topic']} on the robot "
+                "could not be checked (launch rosapi with rosbridge, or check the type by "
+                "hand with `rostopic info` / `ros2 topic info`)"]  # fmt: skip
     want = str(params["command_type"])
     if actual == "":
         return [f"{params['command_topic']} does not exist on the robot (nobody subscribes "
