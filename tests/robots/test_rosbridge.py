@@ -173,6 +173,24 @@ def test_ignored_commands_leave_the_arm_where_it_is(robot_for: Robot) -> None:
         assert robot.pose().z == pytest.approx(start.z, abs=1e-4)  # not following
 
 
+def test_an_unstamped_ros2_twist_moves_toward_the_target_and_halts_with_a_zero_twist(
+    robot_for: Robot,
+) -> None:
+    """Kinova's ROS 2 twist controllers take a plain geometry_msgs/Twist (no header)."""
+    setup = RosbridgeSetup(command_topic="/twist_controller/commands",
+                           command_type="geometry_msgs/msg/Twist")  # fmt: skip
+    with RosbridgeEmulator(setup) as em:
+        robot = robot_for(em, twist_gain_per_s=4.0, max_twist_m_s=0.1)
+        target = robot.pose().moved(dz=-0.05)
+        robot.move_to(target)
+        assert wait_until(lambda: abs(robot.pose().z - target.z) < 0.002)
+        first = em.commands()[0].msg
+        assert "header" not in first and first["linear"]["z"] == pytest.approx(-0.1)
+        assert robot.halt() is None
+        zero = {"x": 0.0, "y": 0.0, "z": 0.0}
+        assert wait_until(lambda: em.commands()[-1].msg == {"linear": zero, "angular": zero})
+
+
 def test_twist_stamped_ros2_moves_toward_the_target_and_halts_with_a_zero_twist(
     robot_for: Robot,
 ) -> None:
@@ -223,7 +241,7 @@ def test_nobody_listening_is_a_connection_fault_in_bounded_time() -> None:
     ("field", "value", "says"),
     [
         ("url", "http://robot:9090", "WebSocket URL"),
-        ("command_type", "geometry_msgs/Pose", "PoseStamped or geometry_msgs/TwistStamped"),
+        ("command_type", "geometry_msgs/Pose", "PoseStamped, geometry_msgs/TwistStamped or geometry_msgs/Twist"),
         ("command_type", "geometry_msgs/srv/PoseStamped", "not a ROS msg type name"),
         ("state_topic", "/arm/command_pose", "must differ"),
         ("state_timeout_s", 0, "greater than 0"),

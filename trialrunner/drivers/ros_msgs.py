@@ -26,7 +26,8 @@ Quat = tuple[float, float, float, float]
 
 POSE_STAMPED = "PoseStamped"
 TWIST_STAMPED = "TwistStamped"
-COMMAND_TYPES = (POSE_STAMPED, TWIST_STAMPED)
+TWIST = "Twist"  # unstamped: e.g. Kinova's ROS 2 twist controllers
+COMMAND_TYPES = (POSE_STAMPED, TWIST_STAMPED, TWIST)
 
 
 class RosMessageError(ValueError):
@@ -119,6 +120,14 @@ class RosTypes:
         }
 
 
+def twist(linear: Vec3, angular: Vec3) -> dict[str, Any]:
+    """An unstamped ``geometry_msgs/Twist`` (no header in either ROS version)."""
+    return {
+        "linear": {"x": linear[0], "y": linear[1], "z": linear[2]},
+        "angular": {"x": angular[0], "y": angular[1], "z": angular[2]},
+    }
+
+
 def stamp_seconds(header: Any) -> float:
     """The header's stamp in seconds, from either version's field names."""
     try:
@@ -155,8 +164,9 @@ def parse_pose_stamped(msg: Any) -> Stamped:
 
 
 def parse_twist_stamped(msg: Any) -> tuple[Vec3, Vec3]:
+    """A ``TwistStamped``'s (or an unstamped ``Twist``'s) linear and angular parts."""
     try:
-        t = msg["twist"]
+        t = msg.get("twist", msg)
         lx, ly, lz = _vec(t["linear"], "xyz")
         ax, ay, az = _vec(t["angular"], "xyz")
     except (KeyError, TypeError, ValueError) as exc:

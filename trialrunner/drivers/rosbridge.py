@@ -13,6 +13,7 @@ pose from ``state_topic``; both are in ``frame_id``, the robot's command frame:
   ``max_twist_m_s`` / ``max_twist_rad_s`` (MoveIt Servo's ``delta_twist_cmds``),
   re-sent at ``servo_rate_hz`` from a thread until the next target or a halt, so the
   arm reaches the last target as a pose controller would. Halt = a zero twist.
+  ``geometry_msgs/Twist`` is the same, unstamped (Kinova's ROS 2 twist controllers).
 
 Either ROS version's type spelling works (``geometry_msgs/PoseStamped``,
 ``geometry_msgs/msg/PoseStamped``); the spelling of ``command_type`` says which
@@ -55,6 +56,7 @@ from trialrunner.drivers._common import DriverParams, host_clock, validate_param
 from trialrunner.drivers.ros_msgs import (
     COMMAND_TYPES,
     POSE_STAMPED,
+    TWIST,
     RosMessageError,
     RosType,
     RosTypes,
@@ -62,6 +64,7 @@ from trialrunner.drivers.ros_msgs import (
     Stamped,
     parse_pose_stamped,
     rotation_vector,
+    twist,
 )
 from trialrunner.types import Pose, Vec3
 
@@ -87,7 +90,7 @@ class RosbridgeParams(DriverParams):
     url: str = Field(description="rosbridge WebSocket, e.g. ws://robot:9090.")
     command_topic: str = Field(pattern=TOPIC, description="Where setpoints are published.")
     command_type: str = Field(
-        description="geometry_msgs/PoseStamped or geometry_msgs/TwistStamped (either spelling)."
+        description="geometry_msgs/PoseStamped, TwistStamped or Twist (either spelling)."
     )
     state_topic: str = Field(pattern=TOPIC, description="The measured tool pose (PoseStamped).")
     frame_id: str = Field(min_length=1, description="The command frame of both topics.")
@@ -119,8 +122,8 @@ class RosbridgeParams(DriverParams):
         t = RosType.parse(v)  # RosMessageError is a ValueError: pydantic reports it
         if t.package != "geometry_msgs" or t.name not in COMMAND_TYPES:
             raise ValueError(
-                "must be geometry_msgs/PoseStamped or geometry_msgs/TwistStamped "
-                "(ROS 2: geometry_msgs/msg/...)"
+                "must be geometry_msgs/PoseStamped, geometry_msgs/TwistStamped or "
+                "geometry_msgs/Twist (ROS 2: geometry_msgs/msg/...)"
             )
         return v
 
@@ -371,6 +374,12 @@ class RosbridgeRobot(RobotAdapter):
 
     def _send_twist(self, measured: Pose, target: Pose) -> None:
         linear, angular = self._twist_toward(measured, target)
+        self._publish_twist(linear, angular)
+
+    def _publish_twist(self, linear: Vec3, angular: Vec3) -> None:
+        if self.params.command_kind == TWIST:  # unstamped: the frame is the controller's
+            self._publish(twist(linear, angular))
+            return
         self._publish(self.types.twist_stamped(linear, angular, self.params.frame_id, time.time()))
 
     def _servo(self) -> None:
@@ -421,9 +430,7 @@ class RosbridgeRobot(RobotAdapter):
             zero = (0.0, 0.0, 0.0)
             with self._servo_lock:  # no twist toward the old target after this
                 self._target = None
-                self._publish(
-                    self.types.twist_stamped(zero, zero, self.params.frame_id, time.time())
-                )
+                self._publish_twist(zero, zero)
         if self._halt_service is not None:
             problem = self._call_halt_service()
             if problem:

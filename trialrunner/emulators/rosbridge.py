@@ -45,6 +45,7 @@ from typing import Any
 
 from trialrunner.drivers.ros_msgs import (
     POSE_STAMPED,
+    TWIST,
     TWIST_STAMPED,
     RosMessageError,
     RosType,
@@ -372,7 +373,7 @@ class RosbridgeEmulator:
         if now < self._ignore_until:
             return
         try:
-            if s.command_kind == TWIST_STAMPED:
+            if s.command_kind in (TWIST_STAMPED, TWIST):
                 linear, angular = parse_twist_stamped(body)
                 if linear == (0.0, 0.0, 0.0) and angular == (0.0, 0.0, 0.0):
                     self.arm.hold()  # a servo stops at a zero twist

@@ -58,6 +58,7 @@ class EngineConfig:
     max_speed_m_s: float
     calibration: SensorModelSpec | None = None  # the rig's fit overrides the protocol's
     log_rate_hz: float = 100.0
+    frame_id: str = "base"  # the robot's command frame (a rosbridge rig's frame_id)
 
 
 class Engine:
@@ -412,7 +413,9 @@ class Engine:
 
     def _log_pose(self) -> Pose:
         p = self._safe_pose()
-        msg = pose_in_frame(self.clock.to_ns(self._t), *p.position, *p.orientation)
+        msg = pose_in_frame(
+            self.clock.to_ns(self._t), *p.position, *p.orientation, self.config.frame_id
+        )
         self.streams.write("/ee_pose", self._t, msg)
         return p
 

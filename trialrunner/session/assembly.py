@@ -194,8 +194,9 @@ def build_runtime(
         )
         stack.callback(monitor.close)
         config = EngineConfig(
-            workcell=rig.rig.workcell, max_speed_m_s=speed, calibration=rig.rig.calibration
-        )
+            workcell=rig.rig.workcell, max_speed_m_s=speed, calibration=rig.rig.calibration,
+            frame_id=str(rig.rig.robot.params.get("frame_id", "base")),  # /ee_pose's frame
+        )  # fmt: skip
         engine = Engine(clock, robot, capacitive, force_torque, monitor, config, scene, outcomes)
         watchdog = stack.enter_context(SafetyWatchdog(monitor)) if real_time else None
     except BaseException:
