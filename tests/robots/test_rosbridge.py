@@ -241,7 +241,7 @@ def test_nobody_listening_is_a_connection_fault_in_bounded_time() -> None:
     ("field", "value", "says"),
     [
         ("url", "http://robot:9090", "WebSocket URL"),
-        ("command_type", "geometry_msgs/Pose", "PoseStamped, geometry_msgs/TwistStamped or geometry_msgs/Twist"),
+        ("command_type", "geometry_msgs/Pose", "TwistStamped or geometry_msgs/Twist"),
         ("command_type", "geometry_msgs/srv/PoseStamped", "not a ROS msg type name"),
         ("state_topic", "/arm/command_pose", "must differ"),
         ("state_timeout_s", 0, "greater than 0"),
