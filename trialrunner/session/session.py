@@ -31,7 +31,10 @@ operator's key; a dry run: the simulated operator); without an acknowledgement t
 session ends, resumably, and nothing moves. A stop for a device fault first waits
 for the device to recover (``recover``: reopened if need be, fresh data for a
 while); a device that does not recover ends the session, resumably, instead of
-burning the remaining attempts.
+burning the remaining attempts. Every stop's halt settles first (done, or failed:
+``halt_failed``); a robot stop (``robot_connection``, ``halt_failed``) recovers
+*after* its acknowledgement: reconnect, then fresh state (``docs/safety.md``, "The
+stop lifecycle").
 
 Between attempts the data path records into the session-level recording
 (``session-run<N>.mcap``); a stop that latched between attempts is journaled too.
@@ -314,8 +317,9 @@ class Session:
 
     def resolve_stop(self) -> bool:
         """The latched stop, if any, before anything moves again: journal it if it came
-        between attempts, wait for a faulted device to recover, then ask the
-        ``acknowledge`` hook and clear it. False: not cleared, end (resumably)."""
+        between attempts, let its halt settle, wait for a faulted sensor (or the host)
+        to recover, ask the ``acknowledge`` hook and clear it, then recover a robot
+        stop. False: not cleared or not recovered, end (resumably)."""
         stop = self.engine.monitor.stopped
         if stop is None:
             return True
