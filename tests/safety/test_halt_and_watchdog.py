@@ -246,7 +246,12 @@ def test_a_stale_robot_state_halts_from_the_watchdog_thread() -> None:
         assert monitor.stopped is None
         # the state stops arriving while the loop still ticks
         deadline = time.monotonic() + 2.0
-        while monitor.stopped is None and time.monotonic() < deadline:
+        while time.monotonic() < deadline:
+            stop = monitor.stopped
+            if stop is not None and stop.reason is not StopReason.HOST_STALL:
+                break
+            if stop is not None:  # an overloaded machine's stop, labelled as such
+                monitor.acknowledge(stop)
             monitor.heartbeat()
             time.sleep(0.005)
         stop = monitor.stopped

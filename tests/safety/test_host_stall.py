@@ -31,6 +31,8 @@ def test_a_process_that_was_not_scheduled_stops_as_host_stall(rdt: RdtChain) -> 
     streaming(rdt)
     rdt.monitor.watch(ft=True, capacitance=False)
     assert wait_for(lambda: rdt.monitor.host_stall(rdt.clock.now(), 0.0) is None)
+    if rdt.monitor.stopped is not None:  # a loaded machine's own stop before the test's
+        rdt.monitor.acknowledge(rdt.monitor.stopped)
     starve(0.8)  # longer than stale_ft_s (0.5 s): every F/T detector would fire
     assert wait_for(lambda: rdt.monitor.stopped is not None, 2.0)
     stop = rdt.monitor.stopped

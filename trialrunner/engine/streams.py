@@ -27,8 +27,9 @@ from trialrunner.types import CapacitanceFrame, ContactEvent, ForceSample, StopR
 TARED_FORCE_DECIMALS = 3
 TARED_TORQUE_DECIMALS = 5
 ESTIMATE_DECIMALS = 6
-# a driver reporting silence within this long of a host stall was not scheduled to read
-DRIVER_SILENCE_WINDOW_S = 0.5
+# a driver's silence is the host's only while (or just as) the host is stalled: the
+# silence's length is not known here, so no earlier gap is taken to explain it
+DRIVER_SILENCE_WINDOW_S = 0.0
 _QF, _QT, _QE = 10.0**TARED_FORCE_DECIMALS, 10.0**TARED_TORQUE_DECIMALS, 10.0**ESTIMATE_DECIMALS
 
 

@@ -52,6 +52,7 @@ SEND_WAIT_S = 0.1  # a send admitted less than this long ago is waited for by th
 # The watchdog thread runs every 5 ms: silent for 10 periods, this process was not
 # scheduled (an overloaded machine), so data it did not read is not the device's fault.
 HOST_STALL_S = 0.05
+STALL_SHARE = 0.5  # a gap explains missing data it covers at least half of
 STATE_RATE_WINDOW_S = 1.0  # the robot's state rate is counted over this window
 CLOCK_SLACK_S = 0.05  # a state stamped this far ahead of the session clock is not on it
 
@@ -276,26 +277,32 @@ class SafetyMonitor:
             self._stall = (last, now)
             log.warning("this process was not scheduled for %.3f s", now - last)
 
-    def host_stall(self, now: float, window_s: float) -> float | None:
-        """How long this process was not scheduled within the last ``window_s`` (None:
-        it ran on time, or no watchdog thread watches it, as in a dry run)."""
+    def host_stall(
+        self, now: float, window_s: float, least_s: float = HOST_STALL_S
+    ) -> float | None:
+        """How long this process was not scheduled within the last ``window_s``, if at
+        least ``least_s`` (None: it ran on time, the gap was too short to explain what
+        was missed, or no watchdog thread watches it, as in a dry run)."""
         last = self._sched_t
         if last is None:
             return None
-        if now - last > HOST_STALL_S:  # the watchdog is late right now
-            return now - last
+        late = now - last
+        if late > HOST_STALL_S:  # the watchdog is late right now
+            return late if late >= least_s else None
         stall = self._stall
         if stall is not None and stall[1] >= now - window_s - HOST_STALL_S:
-            return stall[1] - stall[0]
+            gap = stall[1] - stall[0]
+            return gap if gap >= least_s else None
         return None
 
     def trip_missing(
         self, reason: StopReason, t: float, detail: str, value: float | None, window_s: float
     ) -> None:
         """Trip a detector of *missing* data (stale, silent, overrun): if this process
-        itself was not scheduled in the ``window_s`` the data was missing for, nothing
-        says the device failed: the stop is ``host_stall`` (the cause kept in the detail)."""
-        gap = self.host_stall(t, window_s)
+        itself was not scheduled for at least half of the ``window_s`` the data was
+        missing for, nothing says the device failed: the stop is ``host_stall`` (the
+        cause kept in the detail). A shorter gap does not explain it: the device's."""
+        gap = self.host_stall(t, window_s, max(HOST_STALL_S, STALL_SHARE * window_s))
         if gap is None:
             self.trip(reason, t, detail, value)
             return

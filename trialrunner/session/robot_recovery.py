@@ -9,8 +9,7 @@ is waited for the same way: recovery never returns while no state arrives, so no
 attempt starts (and none is burnt) on a stale pose.
 
 A host stall (this process was not scheduled: an overloaded machine) recovers when
-the process has kept its schedule, and both sensors delivered fresh data, for
-``device_recovery_s``.
+both sensors delivered fresh data for ``device_recovery_s``.
 """
 
 from __future__ import annotations
@@ -148,14 +147,13 @@ def _halt_budget(wd: Watchdogs) -> float:
 def wait_for_host(
     monitor: SafetyMonitor, clock: Clock, wd: Watchdogs, sensors: tuple[str, ...]
 ) -> float | None:
-    """After ``host_stall``: this process kept its schedule and ``sensors`` were fresh
-    for ``device_recovery_s``; the seconds waited, or None after ``device_wait_s``."""
+    """After ``host_stall``: ``sensors`` delivered fresh data for ``device_recovery_s``
+    (on a machine that stays loaded, a perfect schedule may never come back: the
+    detectors stay armed instead); the seconds waited, or None after ``device_wait_s``."""
     started = clock.now()
     good_since: float | None = None
     while (now := clock.now()) - started < wd.device_wait_s:
-        steady = monitor.host_stall(now, 0.0) is None  # no gap in its schedule just now
-        fresh = all(monitor.fresh(which, now) for which in sensors)
-        if steady and fresh:
+        if all(monitor.fresh(which, now) for which in sensors):
             good_since = now if good_since is None else good_since
             if now - good_since >= wd.device_recovery_s:
                 return now - started
