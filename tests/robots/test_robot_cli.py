@@ -117,8 +117,31 @@ def test_jog_asks_first_and_moves_nothing_unconfirmed(
     assert main(["robot", "jog", "--rig", rig, "--dz-cm", "1"]) == 1
     err = capsys.readouterr().err
     assert "[y/N]" in err and "nothing moved" in err
-    held = [parse_pose_stamped(c.msg).pose.z for c in emulator.commands()[n:]]
-    assert held and all(z == pytest.approx(held[0], abs=1e-4) for z in held)  # holds only
+    assert emulator.commands()[n:] == []  # declined: nothing sent, not even a hold
+
+
+def test_jog_refuses_a_target_outside_the_box_before_asking(
+    emulator: RosbridgeEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:  # fmt: skip
+    """Issue 22: the target is checked against the rig's box before the person is asked
+    to confirm it, not refused by the gate mid-move."""
+    rig = rig_for(emulator, tmp_path / "r.yaml")
+    z_cm = emulator.arm.pose().z * 100
+    box = f"  workspace_box: {{z_max_cm: {z_cm + 2:.1f}}}\n"
+    text = rig.read_text().replace("  max_speed_cm_s: 10\n", "  max_speed_cm_s: 10\n" + box)
+    rig.write_text(text)
+    n = len(emulator.commands())
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setattr("sys.stdin", Tty("y\n"))
+    assert main(["robot", "jog", "--rig", str(rig), "--dz-cm", "5"]) == 1
+    err = capsys.readouterr().err
+    assert "outside the rig's workspace box" in err and "[y/N]" not in err
+    assert emulator.commands()[n:] == []  # nothing sent at all
 
 
 def test_jog_that_the_arm_does_not_follow_halts_with_following_error(

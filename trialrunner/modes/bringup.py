@@ -227,15 +227,23 @@ def jog_target(start: Pose, dz_cm: float, orientation: tuple[float, float, float
     return Pose((start.x, start.y, start.z + dz_cm * CM), orientation)
 
 
+class JogRefused(DeviceError):
+    """The jog's target is not allowed (outside the rig's box): nothing moved."""
+
+
 def jog(rig: LoadedRig, dz_cm: float, confirm: Callable[[Pose, Pose], bool]) -> JogResult | None:
     """One bounded vertical move through the gate; ``confirm(start, target)`` first.
     Returns None if not confirmed (nothing moved)."""
     clock = WallClock()
     robot = open_robot(rig, clock)
     ft: ForceTorqueSensor | None = None
+    commanded = False  # nothing commanded: nothing sent on the way out either
     try:
         start = robot.pose()
         target = jog_target(start, dz_cm, tool_orientation(rig))
+        box = Envelope.from_rig(rig.rig).box
+        if box is not None and not box.contains(target):  # refused before anyone is asked
+            raise JogRefused(f"the target is outside the rig's workspace box: {box.where(target)}")
         if not confirm(start, target):
             return None
         limits = SafetyLimits.from_spec(SafetySpec(force_limit_n=rig.rig.limits.force_limit_n))
@@ -246,16 +254,21 @@ def jog(rig: LoadedRig, dz_cm: float, confirm: Callable[[Pose, Pose], bool]) -> 
         )  # fmt: skip
         monitor.set_origin(start)
         ft = _open_ft(rig, clock, monitor)
+        commanded = True
         end = _move(robot, monitor, clock, start, target, speed)
         stop = monitor.stopped
         return JogResult(
             start, target, end, None if stop is None else f"{stop.reason}: {stop.detail}"
         )
     finally:
-        robot.halt()
+        if commanded:
+            robot.halt()
         if ft is not None:
             ft.close()
-        robot.close()
+        if commanded:
+            robot.close()
+        else:
+            robot.release()
 
 
 def _open_ft(rig: LoadedRig, clock: WallClock, monitor: SafetyMonitor) -> ForceTorqueSensor | None:
