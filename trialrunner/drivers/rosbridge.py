@@ -301,10 +301,15 @@ class RosbridgeRobot(RobotAdapter):
         with self._state_lock:
             return math.inf if self._state is None else self._now() - self._fresh_t
 
-    def state_rate_hz(self) -> float:
-        """Fresh state messages per second over the last (up to) 100."""
+    def state_rate_hz(self, window_s: float | None = None) -> float:
+        """Fresh state messages per second over the last (up to) 100, or over the last
+        ``window_s`` (counted as they arrive, on roslibpy's thread: the safety
+        watchdog's rate check, which a loaded machine must not make undercount)."""
         with self._state_lock:
             a = list(self._arrivals)
+        if window_s is not None:
+            now = self._now()
+            return sum(1 for t in a if t >= now - window_s) / window_s
         if len(a) < 2 or a[-1] <= a[0]:
             return 0.0
         return (len(a) - 1) / (a[-1] - a[0])

@@ -377,6 +377,12 @@ class SafetyMonitor:
             arrivals.popleft()
         if now - self._rate_since < STATE_RATE_WINDOW_S:
             return None
+        counted = getattr(self._robot, "state_rate_hz", None)
+        if callable(counted):  # the adapter counts each arrival itself: exact under load
+            try:
+                return float(counted(STATE_RATE_WINDOW_S))
+            except TypeError:  # a state_rate_hz() without a window: poll instead
+                pass
         return len(arrivals) / STATE_RATE_WINDOW_S
 
     def check_following(self, measured: Pose, t: float) -> None:
