@@ -23,8 +23,8 @@ ITERATIONS = 2000
 
 def test_no_setpoint_is_admitted_or_reaches_the_arm_between_a_stop_and_its_ack() -> None:
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
-        robot = RosbridgeRobot("robot", params_for(em))
         clock = WallClock()
+        robot = RosbridgeRobot("robot", params_for(em), clock)  # stamps on the session clock
         monitor = SafetyMonitor(
             robot, SafetyLimits.from_spec(SafetySpec()), clock, max_speed_m_s=0.1,
             watchdogs=WatchdogLimits(halt_timeout_s=1.0), threaded_halt=True,

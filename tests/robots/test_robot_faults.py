@@ -197,8 +197,8 @@ def test_a_robot_whose_state_is_too_slow_is_refused_at_the_start_and_stopped_mid
     assert "below the rig's watchdogs.min_robot_state_hz 20" in err
     assert "Nothing was written" in err and not (tmp_path / "out").exists()
     with RosbridgeEmulator(RosbridgeSetup()) as em:
-        robot = RosbridgeRobot("robot", params_for(em))
         clock = WallClock()
+        robot = RosbridgeRobot("robot", params_for(em), clock)  # stamps on the session clock
         monitor = SafetyMonitor(robot, SafetyLimits.from_spec(SafetySpec()), clock,
                                 max_speed_m_s=0.1, threaded_halt=True)  # fmt: skip
         with robot, SafetyWatchdog(monitor):
