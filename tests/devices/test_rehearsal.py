@@ -126,7 +126,8 @@ def test_a_rig_that_cannot_be_emulated_is_refused(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_a_practice_trial_completes_in_real_time(protocol: Path, rig: Path, tmp_path: Path) -> None:
     folder = run_rehearsal(RehearsalJob(protocol, rig, tmp_path / "out", trials=1, attempts=1))
-    (end,) = ends(folder)
+    # an overloaded machine's host_stall attempt is recorded, repeated and not counted
+    (end,) = [e for e in ends(folder) if e["stop_reason"] != "host_stall"]
     mcap = folder / str(end["file"])
     marker = [m for _, _, m in read_messages(mcap, ["/trial"])][-1]
     assert end["stop_reason"] == "completed", marker["result"]["stop_detail"]
