@@ -39,7 +39,7 @@ def test_a_process_that_was_not_scheduled_stops_as_host_stall(rdt: RdtChain) -> 
     assert stop is not None and stop.reason is StopReason.HOST_STALL, stop
     assert "not scheduled" in stop.detail and "overloaded" in stop.detail
     assert stop.value is not None and stop.value >= 0.5
-    assert rdt.robot.halts  # halting is still right
+    assert wait_for(lambda: bool(rdt.robot.halts))  # halting is still right (halter thread)
 
 
 def test_a_sensor_that_stops_on_a_scheduled_host_is_still_the_sensors_fault(
