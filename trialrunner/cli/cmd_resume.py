@@ -10,6 +10,7 @@ from typing import Any
 from rich.console import Console
 
 from trialrunner.cli.output import print_summary
+from trialrunner.cli.verdict import session_verdict, terminal_prompt
 from trialrunner.errors import InputError
 from trialrunner.live.outputs import add_arguments, options_from
 
@@ -47,10 +48,20 @@ def run(args: argparse.Namespace) -> int:
         index, attempt = resumable.interrupted
         err.print(f"trial {index} attempt {attempt} was interrupted: its file is kept")
     mode = resumable.mode
-    done = resume(resumable, args.pace, live, announce)
+    done = resume(resumable, args.pace, live, announce, prompt=terminal_prompt)
     if isinstance(done, int):  # the console: the operator saw the summary on screen
         return done
+    if mode in ("emulated_rehearsal", "robot_rehearsal"):
+        return _verdict(done, args.json, err)
     print_summary([done], as_json=args.json)
-    what = "rehearsal" if mode in ("emulated_rehearsal", "robot_rehearsal") else "session"
-    err.print(f"{what} complete: {done}")
+    err.print(f"session complete: {done}")
     return 0
+
+
+def _verdict(folder: Path, as_json: bool, err: Console) -> int:
+    """Exit 0 only when the plan ran; 1 with the reason otherwise (``verdict.py``)."""
+    print_summary([folder], as_json=as_json)
+    code, verdict = session_verdict(folder)
+    err.print(f"rehearsal {'complete' if code == 0 else 'NOT complete'}: {verdict}: {folder}",
+              markup=False, highlight=False)  # fmt: skip
+    return code

@@ -13,6 +13,7 @@ pose from ``state_topic``; both are in ``frame_id``, the robot's command frame:
   ``max_twist_m_s`` / ``max_twist_rad_s`` (MoveIt Servo's ``delta_twist_cmds``),
   re-sent at ``servo_rate_hz`` from a thread until the next target or a halt, so the
   arm reaches the last target as a pose controller would. Halt = a zero twist.
+  ``geometry_msgs/Twist`` is the same, unstamped (Kinova's ROS 2 twist controllers).
 
 Either ROS version's type spelling works (``geometry_msgs/PoseStamped``,
 ``geometry_msgs/msg/PoseStamped``); the spelling of ``command_type`` says which
@@ -20,7 +21,8 @@ version's header is sent (ROS 1 ``seq`` + ``secs/nsecs``, ROS 2 ``sec/nanosec``)
 state in either spelling is read. Headers are stamped with this host's wall clock
 (keep it synchronised with the robot's, e.g. chrony, if the controller checks stamps).
 
-Halt publishes the hold at once and then, with ``halt_service`` set, calls that
+Halt publishes the hold at once (the measured pose while it is fresh, else the last
+setpoint sent: never a stale measured pose) and then, with ``halt_service`` set, calls that
 ``std_srvs/Trigger`` and waits at most ``halt_timeout_s`` for its answer. It never
 raises: what went wrong comes back as the error (``RobotAdapter.halt``).
 
@@ -54,6 +56,7 @@ from trialrunner.drivers._common import DriverParams, host_clock, validate_param
 from trialrunner.drivers.ros_msgs import (
     COMMAND_TYPES,
     POSE_STAMPED,
+    TWIST,
     RosMessageError,
     RosType,
     RosTypes,
@@ -61,6 +64,7 @@ from trialrunner.drivers.ros_msgs import (
     Stamped,
     parse_pose_stamped,
     rotation_vector,
+    twist,
 )
 from trialrunner.errors import OperationError
 from trialrunner.types import Pose, Vec3
@@ -87,7 +91,7 @@ class RosbridgeParams(DriverParams):
     url: str = Field(description="rosbridge WebSocket, e.g. ws://robot:9090.")
     command_topic: str = Field(pattern=TOPIC, description="Where setpoints are published.")
     command_type: str = Field(
-        description="geometry_msgs/PoseStamped or geometry_msgs/TwistStamped (either spelling)."
+        description="geometry_msgs/PoseStamped, TwistStamped or Twist (either spelling)."
     )
     state_topic: str = Field(pattern=TOPIC, description="The measured tool pose (PoseStamped).")
     frame_id: str = Field(min_length=1, description="The command frame of both topics.")
@@ -119,8 +123,8 @@ class RosbridgeParams(DriverParams):
         t = RosType.parse(v)  # RosMessageError is a ValueError: pydantic reports it
         if t.package != "geometry_msgs" or t.name not in COMMAND_TYPES:
             raise ValueError(
-                "must be geometry_msgs/PoseStamped or geometry_msgs/TwistStamped "
-                "(ROS 2: geometry_msgs/msg/...)"
+                "must be geometry_msgs/PoseStamped, geometry_msgs/TwistStamped or "
+                "geometry_msgs/Twist (ROS 2: geometry_msgs/msg/...)"
             )
         return v
 
@@ -171,6 +175,7 @@ class RosbridgeRobot(RobotAdapter):
         self._lost: str | None = None  # why the connection is gone (None: connected)
         self._first_state = threading.Event()
         self._target: Pose | None = None  # twist commands: where the servo thread steers
+        self._last_sent: Pose | None = None  # pose commands: the last setpoint published
         self._servo_lock = threading.Lock()
         self._servo_wake = threading.Event()
         self._servo_stop = threading.Event()
@@ -180,7 +185,7 @@ class RosbridgeRobot(RobotAdapter):
     def _open_device(self) -> None:
         roslibpy = _roslibpy()
         p = self.params
-        self._lost, self._state = None, None
+        self._lost, self._state, self._last_sent = None, None, None
         self._state_error = None
         self._arrivals.clear()
         self._first_state.clear()
@@ -211,7 +216,10 @@ class RosbridgeRobot(RobotAdapter):
                 reconnect_on_close=False,
             )  # fmt: skip
         if not self._first_state.wait(p.connect_timeout_s):
+            refused = self._state_error  # state arrives but is refused (frame, format)
             self._abandon()
+            if refused is not None:
+                raise RobotStateStale(f"{self.name}: {refused}")
             raise RobotStateStale(
                 f"{self.name}: no {p.state_topic} message within {p.connect_timeout_s:g} s "
                 f"(is the robot's state published, as {p.spelled('geometry_msgs', POSE_STAMPED)}?)"
@@ -294,10 +302,15 @@ class RosbridgeRobot(RobotAdapter):
         with self._state_lock:
             return math.inf if self._state is None else self._now() - self._fresh_t
 
-    def state_rate_hz(self) -> float:
-        """Fresh state messages per second over the last (up to) 100."""
+    def state_rate_hz(self, window_s: float | None = None) -> float:
+        """Fresh state messages per second over the last (up to) 100, or over the last
+        ``window_s`` (counted as they arrive, on roslibpy's thread: the safety
+        watchdog's rate check, which a loaded machine must not make undercount)."""
         with self._state_lock:
             a = list(self._arrivals)
+        if window_s is not None:
+            now = self._now()
+            return sum(1 for t in a if t >= now - window_s) / window_s
         if len(a) < 2 or a[-1] <= a[0]:
             return 0.0
         return (len(a) - 1) / (a[-1] - a[0])
@@ -357,6 +370,7 @@ class RosbridgeRobot(RobotAdapter):
         if self.params.command_kind == POSE_STAMPED:
             self.check()
             self._publish(self.types.pose_stamped(target, self.params.frame_id, time.time()))
+            self._last_sent = target
             return
         measured = self.pose()
         with self._servo_lock:
@@ -366,6 +380,12 @@ class RosbridgeRobot(RobotAdapter):
 
     def _send_twist(self, measured: Pose, target: Pose) -> None:
         linear, angular = self._twist_toward(measured, target)
+        self._publish_twist(linear, angular)
+
+    def _publish_twist(self, linear: Vec3, angular: Vec3) -> None:
+        if self.params.command_kind == TWIST:  # unstamped: the frame is the controller's
+            self._publish(twist(linear, angular))
+            return
         self._publish(self.types.twist_stamped(linear, angular, self.params.frame_id, time.time()))
 
     def _servo(self) -> None:
@@ -407,26 +427,31 @@ class RosbridgeRobot(RobotAdapter):
             )
         problems = []
         if self.params.command_kind == POSE_STAMPED:
-            st = self.latest()
-            if st is None:
-                problems.append("no measured pose to hold")
+            hold = self._hold_pose()
+            if hold is None:
+                problems.append("no fresh measured pose and no setpoint to hold")
             else:
-                if self.state_age_s() > self.params.state_timeout_s:
-                    problems.append(f"held a measured pose {self.state_age_s():.3f} s old")
-                self._publish(self.types.pose_stamped(st.pose, self.params.frame_id, time.time()))
+                self._publish(self.types.pose_stamped(hold, self.params.frame_id, time.time()))
         else:
             zero = (0.0, 0.0, 0.0)
             with self._servo_lock:  # no twist toward the old target after this
                 self._target = None
-                self._publish(
-                    self.types.twist_stamped(zero, zero, self.params.frame_id, time.time())
-                )
+                self._publish_twist(zero, zero)
         if self._halt_service is not None:
             problem = self._call_halt_service()
             if problem:
                 problems.append(problem)
         if problems:
             raise RobotHaltError(f"{self.name}: " + "; ".join(problems))
+
+    def _hold_pose(self) -> Pose | None:
+        """Where a halt holds: the measured pose while it is fresh; else the last
+        setpoint sent (the arm is already going there), never a stale measured pose
+        (holding one would pull the arm back to where it was)."""
+        st = self.latest()
+        if st is not None and self.state_age_s() <= self.params.state_timeout_s:
+            return st.pose
+        return self._last_sent
 
     def _call_halt_service(self) -> str | None:
         roslibpy = _roslibpy()

@@ -22,8 +22,9 @@ without the PR2's sag) on the wall clock, at the topics a rig's ``rosbridge`` ro
 Fault injection (``inject_*`` or the ``emulate rosbridge`` prompt): ``drop`` closes every
 connection abruptly (no close frame, as a cable pull) and refuses new ones for a
 while; ``freeze`` repeats the last state message unchanged (a hung driver);
-``silence`` publishes no state; ``ignore`` drops commands (a controller that stopped
-following); ``refuse`` makes the halt service answer ``success: false`` and ``hang`` not at all.
+``silence`` publishes no state; ``slow`` publishes it at a lower rate; ``ignore``
+drops commands (a controller that stopped following); ``refuse`` makes the halt
+service answer ``success: false`` and ``hang`` not at all.
 
 Every command, hold and halt-service call is kept in ``received`` with the
 monotonic time it arrived, for tests and ``bench/ros_halt_latency.py``.
@@ -44,6 +45,7 @@ from typing import Any
 
 from trialrunner.drivers.ros_msgs import (
     POSE_STAMPED,
+    TWIST,
     TWIST_STAMPED,
     RosMessageError,
     RosType,
@@ -77,6 +79,7 @@ class RosbridgeSetup:
     state_rate_hz: float = 100.0
     command_timeout_s: float = 0.1  # twist commands only
     home: Pose = HOME
+    rosapi: bool = True  # serve /rosapi/topic_type (rosbridge_websocket.launch does)
 
     @property
     def ros_version(self) -> RosVersion:
@@ -184,6 +187,9 @@ class RosbridgeEmulator:
         self._refuse_until = 0.0
         self._freeze_until = 0.0
         self._silence_until = 0.0
+        self._slow_until = 0.0
+        self._slow_hz = 5.0
+        self._last_publish = 0.0
         self._ignore_until = 0.0
         self._refuse_halts_until = 0.0
         self._hang_halts_until = 0.0
@@ -242,6 +248,11 @@ class RosbridgeEmulator:
 
     def inject_ignore(self, seconds: float) -> None:
         self._ignore_until = time.monotonic() + seconds
+
+    def inject_slow(self, seconds: float, rate_hz: float) -> None:
+        """Publish the state at only ``rate_hz`` for ``seconds`` (an overloaded driver)."""
+        self._slow_hz = rate_hz
+        self._slow_until = time.monotonic() + seconds
 
     def inject_refuse_halt(self, seconds: float) -> None:
         """The halt service answers ``success: false`` for ``seconds``."""
@@ -362,7 +373,7 @@ class RosbridgeEmulator:
         if now < self._ignore_until:
             return
         try:
-            if s.command_kind == TWIST_STAMPED:
+            if s.command_kind in (TWIST_STAMPED, TWIST):
                 linear, angular = parse_twist_stamped(body)
                 if linear == (0.0, 0.0, 0.0) and angular == (0.0, 0.0, 0.0):
                     self.arm.hold()  # a servo stops at a zero twist
@@ -396,7 +407,7 @@ class RosbridgeEmulator:
         reply: dict[str, Any] = {"op": "service_response", "service": service}
         if msg.get("id") is not None:
             reply["id"] = msg["id"]
-        if service == "/rosapi/topic_type":  # rosapi, as rosbridge_server launches it
+        if service == "/rosapi/topic_type" and s.rosapi:  # as rosbridge_server launches it
             topic = str((msg.get("args") or {}).get("topic", ""))
             known = {s.command_topic: s.command_type, s.state_topic: s.state_type()}
             reply.update(result=True, values={"type": known.get(topic, "")})
@@ -426,6 +437,9 @@ class RosbridgeEmulator:
             now = time.monotonic()
             if now < self._silence_until:
                 continue
+            if now < self._slow_until and now - self._last_publish < 1.0 / self._slow_hz:
+                continue
+            self._last_publish = now
             if now >= self._freeze_until or self._last_state is None:
                 pose = self.arm.pose()
                 self._last_state = self.types.pose_stamped(pose, s.frame_id, self._stamp_clock())

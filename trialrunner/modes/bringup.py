@@ -95,7 +95,7 @@ def check(rig: LoadedRig, watch_s: float | None = None) -> CheckReport:
     try:
         return _inspect(rig, robot, clock, watch_s)
     finally:
-        robot.close()
+        robot.release()  # the check moved nothing: no closing hold, no halt-service call
 
 
 def _inspect(rig: LoadedRig, robot: RobotAdapter, clock: WallClock, watch_s: float) -> CheckReport:
@@ -141,8 +141,10 @@ def type_problems(rig: LoadedRig, robot: RobotAdapter) -> list[str]:
     if not callable(topic_type) or "command_topic" not in params:
         return []
     actual = topic_type(params["command_topic"])
-    if actual is None:
-        return []  # rosapi not running: nothing to compare with (the docs say to check)
+    if actual is None:  # never skipped silently: the type decides what the arm does
+        return [f"rosapi did not answer: the type of {params['command_topic']} on the robot "
+                "could not be checked (launch rosapi with rosbridge, or check the type by "
+                "hand with `rostopic info` / `ros2 topic info`)"]  # fmt: skip
     want = str(params["command_type"])
     if actual == "":
         return [f"{params['command_topic']} does not exist on the robot (nobody subscribes "
@@ -225,15 +227,23 @@ def jog_target(start: Pose, dz_cm: float, orientation: tuple[float, float, float
     return Pose((start.x, start.y, start.z + dz_cm * CM), orientation)
 
 
+class JogRefused(DeviceError):
+    """The jog's target is not allowed (outside the rig's box): nothing moved."""
+
+
 def jog(rig: LoadedRig, dz_cm: float, confirm: Callable[[Pose, Pose], bool]) -> JogResult | None:
     """One bounded vertical move through the gate; ``confirm(start, target)`` first.
     Returns None if not confirmed (nothing moved)."""
     clock = WallClock()
     robot = open_robot(rig, clock)
     ft: ForceTorqueSensor | None = None
+    commanded = False  # nothing commanded: nothing sent on the way out either
     try:
         start = robot.pose()
         target = jog_target(start, dz_cm, tool_orientation(rig))
+        box = Envelope.from_rig(rig.rig).box
+        if box is not None and not box.contains(target):  # refused before anyone is asked
+            raise JogRefused(f"the target is outside the rig's workspace box: {box.where(target)}")
         if not confirm(start, target):
             return None
         limits = SafetyLimits.from_spec(SafetySpec())  # no protocol: its defaults
@@ -245,16 +255,21 @@ def jog(rig: LoadedRig, dz_cm: float, confirm: Callable[[Pose, Pose], bool]) -> 
         )  # fmt: skip
         monitor.set_origin(start)
         ft = _open_ft(rig, clock, monitor)
+        commanded = True
         end = _move(robot, monitor, clock, start, target, speed)
         stop = monitor.stopped
         return JogResult(
             start, target, end, None if stop is None else f"{stop.reason}: {stop.detail}"
         )
     finally:
-        robot.halt()
+        if commanded:
+            robot.halt()
         if ft is not None:
             ft.close()
-        robot.close()
+        if commanded:
+            robot.close()
+        else:
+            robot.release()
 
 
 def _open_ft(rig: LoadedRig, clock: WallClock, monitor: SafetyMonitor) -> ForceTorqueSensor | None:

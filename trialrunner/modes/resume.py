@@ -13,6 +13,7 @@ from pathlib import Path
 from rich.console import Console
 
 from trialrunner.live.outputs import LiveOptions
+from trialrunner.session.person import Prompt, nobody
 from trialrunner.session.resume import Resumable
 
 Announce = Callable[[str], None]
@@ -24,6 +25,7 @@ def resume(
     live: LiveOptions | None = None,
     announce: Announce | None = None,
     console: Console | None = None,
+    prompt: Prompt = nobody,
 ) -> Path | int:
     """Continue ``r``: the session folder once it ran, or (the console, where the
     operator decides) the console's exit code."""
@@ -35,7 +37,8 @@ def resume(
     if mode == "robot_rehearsal":
         from trialrunner.modes.robot_rehearsal import resume_robot_rehearsal
 
-        return resume_robot_rehearsal(r, live, announce)  # commits once the robot is back
+        # commits once the robot is back; the person (``prompt``) clears every stop
+        return resume_robot_rehearsal(r, live, announce, prompt)
     if mode == "emulated_rehearsal":
         from trialrunner.modes.emulated_rehearsal import resume_rehearsal
 

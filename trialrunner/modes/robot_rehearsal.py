@@ -10,6 +10,9 @@ world), so the capacitive control loop closes through the real arm's own lags
 and errors. The simulated F/T leaves out the tool's inertia (a measured pose
 differentiated twice is noise, not force).
 
+No software acknowledges a stop here: the person at the terminal does (``prompt``;
+with no terminal the session pauses, resumably, at the first stop).
+
 The session is a dry run in the record (``dry_run: true``, ``rehearsal`` in the
 manifest), the participant is always simulated (``SIMnn``) and outcomes are the
 simulator's ground truth: a registered participant is refused.
@@ -32,14 +35,18 @@ from trialrunner.inputs.protocol.plan import Plan
 from trialrunner.inputs.rig import Rig
 from trialrunner.live.outputs import LiveOptions
 from trialrunner.modes.common import simulated
+from trialrunner.recording.journal import SessionState
 from trialrunner.session.answers import SimulatedAnswers
 from trialrunner.session.assembly import run_spec
+from trialrunner.session.person import Prompt, nobody, person_acknowledges, unacknowledged_stop
 from trialrunner.session.resume import Resumable
-from trialrunner.session.spec import SessionSpec
+from trialrunner.session.session import Session
+from trialrunner.session.spec import Operator, SessionSpec
 from trialrunner.sim.loop import LoopWorld, MeasuredArm, loop_world
 from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene
 from trialrunner.sim.seeds import sim_participant
+from trialrunner.types import SafetyStop
 
 log = logging.getLogger(__name__)
 __all__ = [
@@ -103,6 +110,7 @@ def loop_spec(
     loop = loop_world(clock, loaded, rig, sim, seed)
     extra = {"sim_seed": seed, "rehearsal": REHEARSAL, "robot_in_the_loop": True,
              "rehearsal_trials": len(plan.trials)}  # fmt: skip
+    more.setdefault("operator", PersonAtTheTerminal(nobody))  # never the software
     return SessionSpec(
         "robot_rehearsal", loaded, rig, participant, plan, clock, SimScene(loop.world, seed),
         GroundTruthOutcomes(), SimulatedAnswers(seed, participant.id), contexts=loop.contexts,
@@ -110,27 +118,73 @@ def loop_spec(
     )  # fmt: skip
 
 
-def run_robot_rehearsal(job: LoopJob, announce: Callable[[str], None] | None = None) -> Path:
+def run_robot_rehearsal(
+    job: LoopJob, announce: Callable[[str], None] | None = None, prompt: Prompt = nobody
+) -> Path:
     """Rehearse the protocol with the rig's real robot and a simulated participant;
-    ``announce`` gets the live outputs' lines (where to connect)."""
+    ``announce`` gets the live outputs' lines (where to connect); ``prompt`` asks the
+    person at the terminal to acknowledge each stop (``session/person.py``)."""
     loaded = load_protocol(job.protocol)
     rig = load_rig(job.rig)
     require_robot_in_the_loop(rig)
     sim, plan = simulated(loaded, job.seed, job.number, job.session, trials=job.trials)
     spec = loop_spec(loaded, rig, sim, sim.entry, plan, job.seed, live=job.live,
-                     attempts=job.attempts)  # fmt: skip
+                     attempts=job.attempts, operator=PersonAtTheTerminal(prompt))  # fmt: skip
     ran = run_spec(spec, job.out, announce)
-    assert ran.folder is not None  # the simulated operator always starts
+    assert ran.folder is not None  # the person's acknowledgements come later, per stop
     return ran.folder
 
 
 def resume_robot_rehearsal(
-    r: Resumable, live: LiveOptions | None = None, announce: Callable[[str], None] | None = None
+    r: Resumable,
+    live: LiveOptions | None = None,
+    announce: Callable[[str], None] | None = None,
+    prompt: Prompt = nobody,
 ) -> Path:
     """Continue an interrupted robot-in-the-loop rehearsal (``trialrunner resume``): the
     same simulated participant, the robot reconnected, the journal's state, and the live
     outputs ``live`` asks for."""
     seed = int(r.store.manifest["sim_seed"])
     sim = sim_participant(seed, r.participant.number)
-    run_spec(loop_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live), r, announce)
+    spec = loop_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live,
+                     operator=PersonAtTheTerminal(prompt))  # fmt: skip
+    run_spec(spec, r, announce)
     return r.store.dir
+
+
+class PersonAtTheTerminal(Operator):
+    """A real arm moves, so the person at the terminal (never the software) clears
+    every stop (``session/person.py``); on resume, a stop the earlier run left latched
+    is put to them before anything moves."""
+
+    def __init__(self, prompt: Prompt) -> None:
+        self.prompt = prompt
+        self.session: Session | None = None
+        self._acknowledge = person_acknowledges(prompt, self._journal)
+
+    def _journal(self, *args: Any, **fields: Any) -> None:
+        assert self.session is not None, "a stop is acknowledged inside a session"
+        self.session.journal(*args, **fields)
+
+    def acknowledge(self, stop: SafetyStop) -> str | None:
+        return self._acknowledge(stop)
+
+    def attach(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, session: Session, state: SessionState | None) -> None:
+        earlier = None if state is None else unacknowledged_stop(session.store.entries())
+        if earlier is not None and not self._earlier_cleared(session, earlier):
+            session.ended_early = True  # nothing moves: the stop was not cleared
+            return
+        session.run(state)
+
+    def _earlier_cleared(self, session: Session, stop: SafetyStop) -> bool:
+        by = self.acknowledge(stop)
+        if by is None:
+            text = f"the earlier stop was not acknowledged: {stop.detail}"
+            session.journal("note", kind="resume_declined", stop_reason=str(stop.reason), text=text)
+            return False
+        session.journal("note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
+                        text=f"stop acknowledged by the {by}: {stop.detail}")  # fmt: skip
+        return True

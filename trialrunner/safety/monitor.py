@@ -13,15 +13,23 @@ by ``session.Session.acknowledge``). Frozen and stale data, sensor and robot
 faults, following error, a silent control loop and recorder failures trip the same
 latch.
 
-Threading: ``trip`` never waits for a lock and never waits for the halt itself
-(``halt.py``: on real time a halter thread runs it, bounded and escalated), so a
-force stop cannot queue behind a slow command and a hanging halt cannot block a
-sensor thread. A command that races a trip is followed by a second halt, so the
-halt always wins.
+Threading: a stop is decided and latched *before* the halt is requested, under the
+same short lock (``_trip_lock``) at which the gate admits a setpoint: a setpoint
+admitted at all was admitted before the stop's decision (``decided_t``), and none
+is admitted from that instant until the acknowledgement. ``trip`` never waits for
+the gate's command lock and never waits for the halt itself (``halt.py``: on real
+time a halter thread runs it, bounded and escalated), so a force stop cannot queue
+behind a slow command and a hanging halt cannot block a sensor thread. The halter
+waits for a setpoint already admitted to be handed to the adapter (a publish takes
+microseconds; up to ``SEND_WAIT_S`` from its admission, so a ``move_to`` blocked for
+longer delays no halt), so the halt reaches the robot after it; a send that outlasts
+the wait is followed by a second halt, so the halt always wins.
 """
 
 from __future__ import annotations
 
+import collections
+import logging
 import math
 import threading
 import time
@@ -37,8 +45,23 @@ from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
 from trialrunner.safety.limits import SafetyLimits, Workspace
 from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, StopReason, Vec3
 
+log = logging.getLogger(__name__)
 StopListener = Callable[[SafetyStop], None]
 MIN_STEP_S, MAX_STEP_S = 0.01, 0.2
+SEND_WAIT_S = 0.1  # a send admitted less than this long ago is waited for by the halt
+# The watchdog thread runs every 5 ms: silent for 10 periods, this process was not
+# scheduled (an overloaded machine), so data it did not read is not the device's fault.
+HOST_STALL_S = 0.05
+STALL_SHARE = 0.5  # a gap explains missing data it covers at least half of
+STATE_RATE_WINDOW_S = 1.0  # the robot's state rate is counted over this window
+CLOCK_SLACK_S = 0.05  # a state stamped this far ahead of the session clock is not on it
+
+
+def ahead_of_clock(stamped: float, now: float) -> str:
+    return (
+        f"the robot adapter's state_time() is {stamped - now:.3f} s ahead of the session "
+        "clock: it must be on the session clock (the context's), not time.monotonic()"
+    )
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -48,10 +71,12 @@ class Tared(NamedTuple):  # one per force sample
 
 
 class GateResult(NamedTuple):  # one per setpoint
-    """What the gate sent (None if refused) and whether it was clamped."""
+    """What the gate sent (None if refused), whether it was clamped, and when it was
+    admitted (session clock; None if refused)."""
 
     sent: Pose | None
     clamped: bool
+    t: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +89,7 @@ class WatchdogLimits:
     control_overrun_s: float = 0.25
     halt_timeout_s: float = 0.2
     halt_retries: int = 2
+    min_robot_state_hz: float = 20.0
 
     @classmethod
     def from_rig(cls, rig: object) -> WatchdogLimits:
@@ -78,6 +104,7 @@ class WatchdogLimits:
             control_overrun_s=w.control_overrun_s,
             halt_timeout_s=w.halt_timeout_s,
             halt_retries=w.halt_retries,
+            min_robot_state_hz=w.min_robot_state_hz,
         )
 
 
@@ -112,10 +139,15 @@ class SafetyMonitor:
             if threaded_halt
             else InlineHalter(robot, wd.halt_retries, self._halt_failed)
         )
+        self.halter.before_halt = self._wait_for_send
         self._last_command_t: float | None = None
         self._listeners: list[StopListener] = [on_stop] if on_stop else []
         self._stop: SafetyStop | None = None
-        self._trip_lock = threading.Lock()  # only serialises the bookkeeping, never the halt
+        self._trip_lock = threading.Lock()  # the latch and the gate's admission; never the halt
+        self._send_done = threading.Condition(self._trip_lock)
+        self._sending: int | None = None  # thread handing an admitted setpoint to the adapter
+        self._late_send = False  # a halt stopped waiting for that send: halt again after it
+        self._send_started = 0.0  # monotonic time that send was admitted
         self._command_lock = threading.Lock()
         self._bias_f: Vec3 = (0.0, 0.0, 0.0)
         self._bias_t: Vec3 = (0.0, 0.0, 0.0)
@@ -130,6 +162,11 @@ class SafetyMonitor:
         self._error_since: float | None = None  # following error over the bound since
         self._beat: float | None = None  # monotonic time of the control loop's last tick
         self._liveness_clock: Callable[[], float] = time.monotonic
+        self._sched_t: float | None = None  # session time the watchdog thread last ran
+        self._state_seen: float | None = None  # the robot's last state stamp, as seen
+        self._state_arrivals: collections.deque[float] = collections.deque()
+        self._rate_since: float | None = None  # when the rate's window began
+        self._stall: tuple[float, float] | None = None  # the latest gap in its runs
 
     # ---- configuration -------------------------------------------------
     def add_listener(self, listener: StopListener) -> None:
@@ -170,6 +207,10 @@ class SafetyMonitor:
 
     def close(self) -> None:
         self.halter.close()
+
+    def halt_settled(self, timeout_s: float) -> bool:
+        """Wait until no halt is in progress (done, or failed and escalated)."""
+        return self.halter.settled(timeout_s)
 
     # ---- state ------------------------------------------------------------
     def now(self) -> float:
@@ -244,12 +285,57 @@ class SafetyMonitor:
         if self._watch_ft and last_ft is not None:
             age = now - last_ft
             if age > lim.stale_ft_s:
-                self.trip(StopReason.STALE_FT, now, f"no F/T sample for {age:.3f} s", value=age)
+                msg = f"no F/T sample for {age:.3f} s"
+                self.trip_missing(StopReason.STALE_FT, now, msg, age, age)
         if self._watch_cap and last_cap is not None:
             age = now - last_cap
             if age > lim.stale_capacitance_s:
                 msg = f"no capacitance frame for {age:.3f} s"
-                self.trip(StopReason.STALE_CAPACITANCE, now, msg, value=age)
+                self.trip_missing(StopReason.STALE_CAPACITANCE, now, msg, age, age)
+
+    # ---- the host itself -------------------------------------------------------------
+    def scheduled(self, now: float) -> None:
+        """The watchdog thread ran at ``now`` (session clock). A gap since its last run
+        longer than ``HOST_STALL_S`` means this process was not scheduled."""
+        last, self._sched_t = self._sched_t, now
+        if last is not None and now - last > HOST_STALL_S:
+            self._stall = (last, now)
+            log.warning("this process was not scheduled for %.3f s", now - last)
+
+    def host_stall(
+        self, now: float, window_s: float, least_s: float = HOST_STALL_S
+    ) -> float | None:
+        """How long this process was not scheduled within the last ``window_s``, if at
+        least ``least_s`` (None: it ran on time, the gap was too short to explain what
+        was missed, or no watchdog thread watches it, as in a dry run)."""
+        last = self._sched_t
+        if last is None:
+            return None
+        late = now - last
+        if late > HOST_STALL_S:  # the watchdog is late right now
+            return late if late >= least_s else None
+        stall = self._stall
+        if stall is not None and stall[1] >= now - window_s - HOST_STALL_S:
+            gap = stall[1] - stall[0]
+            return gap if gap >= least_s else None
+        return None
+
+    def trip_missing(
+        self, reason: StopReason, t: float, detail: str, value: float | None, window_s: float
+    ) -> None:
+        """Trip a detector of *missing* data (stale, silent, overrun): if this process
+        itself was not scheduled for at least half of the ``window_s`` the data was
+        missing for, nothing says the device failed: the stop is ``host_stall`` (the
+        cause kept in the detail). A shorter gap does not explain it: the device's."""
+        gap = self.host_stall(t, window_s, max(HOST_STALL_S, STALL_SHARE * window_s))
+        if gap is None:
+            self.trip(reason, t, detail, value)
+            return
+        text = (
+            f"this process was not scheduled for {gap:.3f} s: the machine is overloaded "
+            f"(close other programs; then {reason}: {detail})"
+        )
+        self.trip(StopReason.HOST_STALL, t, text, gap)
 
     def fresh(self, which: str, now: float) -> bool:
         """Whether ``which`` ("ft", "capacitance") delivers data now: recent, not frozen."""
@@ -280,23 +366,55 @@ class SafetyMonitor:
         if beat is not None and now_mono - beat > self.watchdogs.control_overrun_s:
             silent = now_mono - beat
             self._beat = None  # one trip per overrun
-            self.trip(
+            self.trip_missing(
                 StopReason.CONTROL_OVERRUN,
                 self._clock.now(),
                 f"the control loop has not ticked for {silent:.3f} s (a blocking command?)",
-                value=silent,
+                silent,
+                silent,
             )
-        if beat is not None:
-            stamped = self._robot.state_time()
-            now = self._clock.now()
-            if stamped is not None and now - stamped > self.watchdogs.stale_robot_state_s:
-                self.trip(
-                    StopReason.ROBOT_CONNECTION,
-                    now,
-                    f"no robot state for {now - stamped:.3f} s",
-                    value=now - stamped,
-                )
+        stamped = self._robot.state_time()
+        now = self._clock.now()
+        rate = self._state_rate(stamped, now)
+        if beat is not None and stamped is not None:
+            age = now - stamped
+            if age < -CLOCK_SLACK_S:  # not on the session clock: it would never look stale
+                self.trip(StopReason.ADAPTER_ERROR, now, ahead_of_clock(stamped, now))
+            elif age > self.watchdogs.stale_robot_state_s:
+                msg = f"no robot state for {age:.3f} s"
+                self.trip_missing(StopReason.ROBOT_CONNECTION, now, msg, age, age)
+            elif rate is not None and rate < self.watchdogs.min_robot_state_hz:
+                least = self.watchdogs.min_robot_state_hz
+                msg = (f"the robot's state arrives at {rate:.1f} Hz, below the rig's "
+                       f"watchdogs.min_robot_state_hz {least:g}")  # fmt: skip
+                window = STATE_RATE_WINDOW_S
+                self.trip_missing(StopReason.ROBOT_CONNECTION, now, msg, rate, window)
         self.halter.check(now_mono)
+
+    def _state_rate(self, stamped: float | None, now: float) -> float | None:
+        """New robot states per second over the last ``STATE_RATE_WINDOW_S`` (None until
+        a whole window was watched, and for adapters that do not stamp their state)."""
+        arrivals = self._state_arrivals
+        if stamped is None:
+            arrivals.clear()
+            self._state_seen = self._rate_since = None
+            return None
+        if self._rate_since is None:
+            self._rate_since = now
+        if stamped != self._state_seen:
+            self._state_seen = stamped
+            arrivals.append(now)
+        while arrivals and arrivals[0] < now - STATE_RATE_WINDOW_S:
+            arrivals.popleft()
+        if now - self._rate_since < STATE_RATE_WINDOW_S:
+            return None
+        counted = getattr(self._robot, "state_rate_hz", None)
+        if callable(counted):  # the adapter counts each arrival itself: exact under load
+            try:
+                return float(counted(STATE_RATE_WINDOW_S))
+            except TypeError:  # a state_rate_hz() without a window: poll instead
+                pass
+        return len(arrivals) / STATE_RATE_WINDOW_S
 
     def check_following(self, measured: Pose, t: float) -> None:
         """Commanded vs measured position (every engine tick): an arm that stops
@@ -324,14 +442,18 @@ class SafetyMonitor:
 
     # ---- the stop -------------------------------------------------------------
     def trip(self, reason: StopReason, t: float, detail: str, value: float | None = None) -> None:
-        """Halt first, then latch and tell the listeners (only the first stop is kept)."""
-        self.halter.halt()
+        """Decide and latch the stop (atomically with the gate: no setpoint is admitted
+        from here on), then request the halt, then tell the listeners. Only the first
+        stop is kept; every trip requests a halt. ``t`` is when the hazard was seen;
+        ``extra["decided_t"]`` when the stop latched (both on the session clock)."""
+        stop: SafetyStop | None = None
         with self._trip_lock:
-            if self._stop is not None:
-                return
-            stop = SafetyStop(reason, t, detail, value)
-            self._stop = stop
-        self._tell(stop)
+            if self._stop is None:
+                stop = SafetyStop(reason, t, detail, value, {"decided_t": self._clock.now()})
+                self._stop = stop
+        self.halter.halt()
+        if stop is not None:
+            self._tell(stop)
 
     def robot_failed(self, exc: Exception, t: float, call: str) -> None:
         """An adapter call outside the gate raised (the engine's ``pose()``): trip with
@@ -339,10 +461,35 @@ class SafetyMonitor:
         self.trip(*_robot_failure(exc), t, f"{call} failed: {exc!r}")
 
     def halt(self) -> None:
-        """Hold still without latching a stop (the normal end of a motion)."""
+        """Hold still without latching a stop (the normal end of a motion, and the end
+        of every attempt). Returns once the halt completed, or failed (escalated:
+        ``halt_failed`` latched, so the next motion is refused and the attempt's record
+        says so), so the next motion's setpoints never overtake it."""
         self.halter.halt()
+        self.halter.settled(self._halt_budget_s(), self._halt_escalated)
         self._last_target = None
         self._error_since = None
+
+    def _halt_escalated(self) -> bool:
+        stop = self._stop
+        return stop is not None and stop.reason is StopReason.HALT_FAILED
+
+    def _halt_budget_s(self) -> float:
+        """Long enough for a halt and its retries to finish or be escalated."""
+        wd = self.watchdogs
+        return wd.halt_timeout_s * (wd.halt_retries + 2) + 0.1
+
+    def _wait_for_send(self) -> None:
+        """Before a halt reaches the adapter: let a setpoint the gate already admitted
+        be handed over first (bounded), so the halt is what the robot gets last."""
+        me = threading.get_ident()
+        with self._send_done:
+            if self._sending is None or self._sending == me:
+                return
+            # a send admitted long ago is blocked in the adapter: the halt does not wait
+            left = self._send_started + SEND_WAIT_S - time.monotonic()
+            if left <= 0 or not self._send_done.wait_for(lambda: self._sending is None, left):
+                self._late_send = True  # the sender halts again once its send returns
 
     def _halt_failed(self, detail: str) -> None:
         """The halt raised every retry or hangs: the software cannot stop the robot. The
@@ -357,7 +504,9 @@ class SafetyMonitor:
                 StopReason.HALT_FAILED,
                 t,
                 f"{detail}{cause}; USE THE HARDWARE EMERGENCY STOP",
-                extra={} if prior is None else {"cause_t": prior.t},
+                extra={"decided_t": t}
+                if prior is None
+                else {"cause_t": prior.t, "decided_t": prior.extra.get("decided_t", t)},
             )
             self._stop = stop
         self._tell(stop)
@@ -385,17 +534,37 @@ class SafetyMonitor:
             sent, clamped = self._clamp(start, target, self._allowed_step(now))
             if not self._inside(sent, now):
                 return GateResult(None, clamped)
+            admitted = self._admit()
+            if admitted is None:  # a stop was decided while this setpoint was checked
+                return GateResult(None, clamped)
             try:
                 self._robot.move_to(sent)
             except Exception as exc:  # any adapter failure halts: ask questions after
+                self._sent()
                 self.trip(*_robot_failure(exc), self._clock.now(), f"move_to failed: {exc!r}")
                 return GateResult(None, clamped)
+            if self._sent():  # a halt did not wait for this send: make sure the halt wins
+                self.halter.halt()
             self._last_target = sent
             self._last_command_t = now
-        if self._stop is not None:  # a trip raced this command: make sure the halt wins
-            self.halter.halt()
-            return GateResult(None, clamped)
-        return GateResult(sent, clamped)
+        return GateResult(sent, clamped, admitted)
+
+    def _admit(self) -> float | None:
+        """Admit one setpoint unless a stop is latched: the same lock as the latch."""
+        with self._trip_lock:
+            if self._stop is not None:
+                return None
+            self._sending = threading.get_ident()
+            self._send_started = time.monotonic()
+            return self._clock.now()
+
+    def _sent(self) -> bool:
+        """The admitted setpoint is with the adapter; True if a halt went ahead of it."""
+        with self._send_done:
+            self._sending = None
+            late, self._late_send = self._late_send, False
+            self._send_done.notify_all()
+        return late
 
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
         env = self.envelope

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from trialrunner.engine.result import AttemptResult
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.plan import Plan, PlannedTrial
@@ -32,6 +33,7 @@ from trialrunner.session.reconnect import reconnect_between_attempts
 from trialrunner.session.runtime import Runtime, build_runtime, open_device
 from trialrunner.session.session import MANIFEST_FORMAT, Go, Session, SessionHooks
 from trialrunner.session.spec import SessionSpec
+from trialrunner.types import StopReason
 
 if TYPE_CHECKING:
     from trialrunner.session.resume import Resumable
@@ -191,7 +193,8 @@ def _session(
                          acknowledge=spec.operator.acknowledge, taps=taps)  # fmt: skip
     if spec.reconnect:  # after the operator's go: a robot lost in the last attempt
         hooks.before_attempt.append(reconnect_between_attempts(
-            rt.robot, lambda text: session.journal("note", kind="robot_reconnect", text=text)
+            rt.robot, lambda text: session.journal("note", kind="robot_reconnect", text=text),
+            rt.monitor, rt.clock, rt.watchdogs,
         ))  # fmt: skip
     if spec.progress is not None:
         report, planned = spec.progress, len(spec.plan.trials)
@@ -206,8 +209,9 @@ def limit_attempts(n: int, hooks: SessionHooks) -> None:
     """End the session (resumably) once ``n`` attempts have run (a quick rehearsal)."""
     ran = [0]
 
-    def count(trial: PlannedTrial, result: object) -> None:
-        ran[0] += 1
+    def count(trial: PlannedTrial, result: AttemptResult) -> None:
+        if result.stop_reason is not StopReason.HOST_STALL:  # the machine, not the trial
+            ran[0] += 1
 
     hooks.before_attempt.append(lambda trial, attempt: Go.GO if ran[0] < n else Go.END)
     hooks.after_attempt.append(count)

@@ -26,6 +26,7 @@ from trialrunner.recording.base import RecordTap
 from trialrunner.recording.store import SessionStore
 from trialrunner.safety import Envelope, SafetyMonitor, SafetyWatchdog, WatchdogLimits
 from trialrunner.safety.limits import SafetyLimits
+from trialrunner.session.robot_recovery import recover_robot, require_state_rate, wait_for_host
 from trialrunner.session.session import Acknowledge, Session, SessionHooks
 from trialrunner.types import CM, SafetyStop, StopReason
 
@@ -50,17 +51,20 @@ class Runtime:
         (recent and not frozen) for ``watchdogs.device_recovery_s`` without a break,
         reopening it when it stays silent; the seconds waited, or None after
         ``watchdogs.device_wait_s``. The robot is halted and latched meanwhile."""
+        if stop.reason in (StopReason.ROBOT_CONNECTION, StopReason.HALT_FAILED):  # after the ack
+            return recover_robot(self.robot, self.monitor, self.clock, self.watchdogs)
+        if stop.reason is StopReason.HOST_STALL:
+            return wait_for_host(self.monitor, self.clock, self.watchdogs, ("ft", "capacitance"))
         which = _faulted(stop.reason)
         if which is None:
             return 0.0
-        device: Any = {"ft": self.force_torque, "capacitance": self.capacitive,
-                       "robot": self.robot}[which]  # fmt: skip
+        device: Any = self.force_torque if which == "ft" else self.capacitive
         clock, monitor, wd = self.clock, self.monitor, self.watchdogs
         started = clock.now()
         good_since: float | None = None
         silent_since: float | None = None
         while (now := clock.now()) - started < wd.device_wait_s:
-            if self._robot_fresh(now) if which == "robot" else monitor.fresh(which, now):
+            if monitor.fresh(which, now):
                 good_since = now if good_since is None else good_since
                 silent_since = None
                 if now - good_since >= wd.device_recovery_s:
@@ -68,21 +72,11 @@ class Runtime:
             else:
                 good_since = None
                 silent_since = now if silent_since is None else silent_since
-                if now - silent_since >= REOPEN_AFTER_S and which != "robot":
-                    _reopen(device)  # (the robot's adapter reconnects on its own)
+                if now - silent_since >= REOPEN_AFTER_S:
+                    _reopen(device)
                     silent_since = clock.now()
             clock.sleep_until(now + RECOVERY_POLL_S)
         return None
-
-    def _robot_fresh(self, now: float) -> bool:
-        """The robot answers and its state is fresh (a lost link or a silent state
-        topic is not over until then: found by a fault campaign, issue 24)."""
-        try:
-            self.robot.pose()
-        except Exception:
-            return False
-        stamped = self.robot.state_time()
-        return stamped is None or now - stamped <= self.watchdogs.stale_robot_state_s
 
     def session(
         self,
@@ -125,8 +119,6 @@ _CAP_FAULTS = {
 
 
 def _faulted(reason: StopReason) -> str | None:
-    if reason is StopReason.ROBOT_CONNECTION:
-        return "robot"
     if reason in _FT_FAULTS:
         return "ft"
     if reason in _CAP_FAULTS:
@@ -178,10 +170,12 @@ def build_runtime(
     stack = ExitStack()
     try:
         robot = device("robot")
+        real_time = not isinstance(clock, SimClock)
+        if real_time:  # every session kind: a slow state refuses the start (issue 22)
+            require_state_rate(robot, clock, rig.rig.watchdogs.min_robot_state_hz)
         capacitive = device("capacitive")
         force_torque = device("force_torque")
         speed = rig.rig.limits.max_speed_cm_s * CM
-        real_time = not isinstance(clock, SimClock)
         monitor = SafetyMonitor(
             robot,
             SafetyLimits.from_spec(loaded.protocol.safety),
@@ -194,8 +188,9 @@ def build_runtime(
         )
         stack.callback(monitor.close)
         config = EngineConfig(
-            workcell=rig.rig.workcell, max_speed_m_s=speed, calibration=rig.rig.calibration
-        )
+            workcell=rig.rig.workcell, max_speed_m_s=speed, calibration=rig.rig.calibration,
+            frame_id=str(rig.rig.robot.params.get("frame_id", "base")),  # /ee_pose's frame
+        )  # fmt: skip
         engine = Engine(clock, robot, capacitive, force_torque, monitor, config, scene, outcomes)
         watchdog = stack.enter_context(SafetyWatchdog(monitor)) if real_time else None
     except BaseException:
