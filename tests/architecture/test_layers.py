@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[2] / "trialrunner"
 # Top to bottom, as in docs/design.md ("Layers").
 LAYERS: tuple[frozenset[str], ...] = (
     frozenset({"cli", "__main__"}),
-    frozenset({"sweep"}),
+    frozenset({"sweep", "campaign"}),
     frozenset({"modes"}),
     frozenset({"console"}),
     frozenset({"session"}),
