@@ -50,7 +50,7 @@ def test_stream_touchboard_json(capsys: pytest.CaptureFixture[str]) -> None:
         assert cli("sensor", "stream", "--touchboard", emu.port, "--seconds", "1.0", "--json") == 0
     rows = json_lines(capsys.readouterr().out)
     assert len(rows) >= 60
-    assert all(set(r) == {"t", "raw", "delta_c", "distance_cm"} for r in rows)
+    assert all(set(r) == {"t", "raw", "delta_c", "distance_cm", "in_range"} for r in rows)
     model = SensorModel.from_spec(SensorModelSpec())
     assert all(r["delta_c"] is None for r in rows[:49])
     baseline = sum(r["raw"] for r in rows[:50]) / 50

@@ -171,7 +171,9 @@ def build_runtime(
     try:
         robot = device("robot")
         real_time = not isinstance(clock, SimClock)
-        if real_time:  # every session kind: a slow state refuses the start (issue 22)
+        # every session with a real arm: a slow state refuses the start (issue 22); the
+        # simulated robot's state is the simulation's own, stamped only under faults
+        if real_time and rig.rig.robot.driver != "sim":
             require_state_rate(robot, clock, rig.rig.watchdogs.min_robot_state_hz)
         capacitive = device("capacitive")
         force_torque = device("force_torque")
