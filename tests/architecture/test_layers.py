@@ -139,6 +139,22 @@ def upward_arrows(graph: dict[str, set[str]]) -> list[str]:
     return out
 
 
+def unit_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The same imports between units (``sim``, ``emulators``, …): two units of one
+    layer may import each other's modules without a module cycle, yet be one knot."""
+    units: dict[str, set[str]] = {}
+    for source, targets in graph.items():
+        su = _unit(source)
+        if su is None:
+            continue
+        units.setdefault(su, set())
+        for target in targets:
+            tu = _unit(target)
+            if tu is not None and tu != su:
+                units[su].add(tu)
+    return units
+
+
 def test_every_unit_has_a_layer() -> None:
     units = {p.stem if p.is_file() else p.name for p in PACKAGE.iterdir()
              if (p.suffix == ".py" and p.stem != "__init__")
@@ -149,6 +165,10 @@ def test_every_unit_has_a_layer() -> None:
 
 def test_no_import_cycles() -> None:
     assert cycles(module_graph()) == []
+
+
+def test_no_cycle_between_units() -> None:
+    assert cycles(unit_graph(module_graph())) == []
 
 
 def test_no_arrow_points_up() -> None:
@@ -163,6 +183,15 @@ def test_the_checker_finds_a_cycle_and_an_upward_arrow() -> None:
     }
     assert cycles(graph) == [["trialrunner.cli.x", "trialrunner.engine.a"]]
     assert upward_arrows(graph) == ["trialrunner.engine.a -> trialrunner.cli.x"]
+    # two units of one layer, each importing a different module of the other
+    knot = {
+        "trialrunner.sim.a": {"trialrunner.emulators.b"},
+        "trialrunner.emulators.b": set(),
+        "trialrunner.emulators.c": {"trialrunner.sim.d"},
+        "trialrunner.sim.d": set(),
+    }
+    assert cycles(knot) == []
+    assert cycles(unit_graph(knot)) == [["emulators", "sim"]]
 
 
 def test_docs_draw_the_same_layers() -> None:

@@ -39,7 +39,14 @@ class RecordingRobot(RobotAdapter):
 
 
 @pytest.fixture
-def rig():
+def rig(untared):
+    """A monitor whose F/T has been tared at rest (zero offset)."""
+    untared[2].set_bias((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    return untared
+
+
+@pytest.fixture
+def untared():
     clock = SimClock()
     robot = RecordingRobot()
     robot.open()
@@ -66,6 +73,27 @@ def test_force_stop_halts_on_the_very_sample_over_the_limit(rig) -> None:
     assert robot.calls == [("halt", None)]  # halted inside on_ft, before it returned
     assert monitor.stopped is not None and monitor.stopped.reason is StopReason.FORCE_LIMIT
     assert monitor.stopped.t == 0.05 and stops == [monitor.stopped]
+
+
+def test_before_the_first_tare_forces_count_from_the_first_sample(untared) -> None:
+    """An untared offset is no force on anyone: a sensor reading 6.7 N at rest must
+    not stop a 2 N study at its first sample (the offset can only be tared after it),
+    and a push of more than the limit beyond that first sample still stops."""
+    _clock, robot, monitor, _stops = untared
+    monitor.configure(SafetyLimits.from_spec(SafetySpec(force_limit_n=2.0)))
+    for i, fz in enumerate([-6.7, -6.6, -5.0, -4.75]):  # up to 1.95 N over the first
+        monitor.on_ft(ft(i * 0.01, fz))
+    assert monitor.stopped is None and robot.calls == []
+    monitor.on_ft(ft(0.04, -4.6))  # 2.1 N over the first sample
+    assert monitor.stopped is not None and monitor.stopped.reason is StopReason.FORCE_LIMIT
+    assert robot.calls == [("halt", None)]
+
+
+def test_a_non_finite_first_sample_is_no_reference(untared) -> None:
+    _, _, monitor, _ = untared
+    monitor.on_ft(ft(0.0, float("nan")))
+    assert monitor.stopped is not None  # a stop, and the next finite sample is the reference
+    assert monitor.on_ft(ft(0.01, 3.0)).magnitude_n == 0.0
 
 
 def test_force_is_tared_on_the_host(rig) -> None:

@@ -388,14 +388,15 @@ def test_the_callers_writing_give_the_writer_thread_s_file_byte_for_byte(tmp_pat
     threaded = recording(tmp_path / "a.mcap", True)
     threaded.flush()
     threaded.close()
-    inline = recording(tmp_path / "b.mcap", False)
-    assert not any(t.name.startswith("mcap-writer") for t in threading.enumerate())
+    inline = recording(tmp_path / "inline-only.mcap", False)
+    # no writer thread of its own (another test's recorder may still be ending)
+    assert not any(t.name == "mcap-writer:inline-only.mcap" for t in threading.enumerate())
     # each chunk closed as its second of session time ended, by the caller
-    assert file_info(tmp_path / "b.mcap")["messages"] > len(messages) * 0.8
+    assert file_info(tmp_path / "inline-only.mcap")["messages"] > len(messages) * 0.8
     inline.flush()  # and flush() puts the rest on disk
-    assert file_info(tmp_path / "b.mcap")["messages"] == len(messages)
+    assert file_info(tmp_path / "inline-only.mcap")["messages"] == len(messages)
     inline.close()
-    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "inline-only.mcap").read_bytes()
     assert inline.stats == threaded.stats
 
 

@@ -31,6 +31,7 @@ def _monitor(limit_n: float, max_n: float) -> tuple[SafetyMonitor, _Robot]:
     limits = SafetyLimits.from_spec(SafetySpec(force_limit_n=limit_n))
     monitor = SafetyMonitor(robot, limits, SimClock(), max_speed_m_s=0.1,  # type: ignore[arg-type]
                             max_force_n=max_n)  # fmt: skip
+    monitor.set_bias((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))  # tared at rest
     return monitor, robot
 
 

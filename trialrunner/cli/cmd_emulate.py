@@ -307,7 +307,7 @@ def run_session(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InputError(f"--{name} must be at least 1")
-    from trialrunner.emulators.faults import parse_timed
+    from trialrunner.inputs.fault_spec import parse_timed
 
     faults = []
     for item in args.fault:

@@ -16,11 +16,22 @@ from trialrunner.emulators.ati_rdt import AtiRdtEmulator
 from trialrunner.emulators.netft_can import NetFtCanEmulator
 from trialrunner.emulators.rosbridge import RosbridgeEmulator
 from trialrunner.emulators.touchboard import TouchBoardEmulator
+from trialrunner.inputs.fault_spec import USAGE
 
 Emulator = (
     TouchBoardEmulator | AtiRdtEmulator | AtiCanEmulator | NetFtCanEmulator | RosbridgeEmulator
 )
-Fault = tuple[str, Callable[[Any, list[str]], None]]
+Inject = Callable[[Any, list[str]], None]
+Fault = tuple[str, Inject]
+
+
+def _table(device: str, injects: dict[str, Inject]) -> dict[str, Fault]:
+    """The device's commands: their words and usage from the one language, each with
+    the emulator method it calls (a word without a method, or the reverse, is a bug)."""
+    words = USAGE[device]
+    if set(words) != set(injects):
+        raise AssertionError(f"{device}: usage {sorted(words)} ≠ injections {sorted(injects)}")
+    return {name: (words[name], injects[name]) for name in words}
 
 
 def _f(args: list[str], i: int, default: float | None = None) -> float:
@@ -43,64 +54,66 @@ def _fz(value: float) -> tuple[float, float, float, float, float, float]:
     return (0.0, 0.0, value, 0.0, 0.0, 0.0)
 
 
-TOUCHBOARD: dict[str, Fault] = {
-    "garbage": ("[BYTES=24]  random bytes inside the next frame",
-                lambda e, a: e.inject_garbage(_i(a, 0, 24))),
-    "text": ("[TEXT]  a line of other text (default: the MPR121 error)",
-             lambda e, a: e.inject_text(" ".join(a) or "error setting up MPR121")),
-    "overlong": ("[BYTES=400]  an over-long line", lambda e, a: e.inject_overlong(_i(a, 0, 400))),
-    "drop": ("N  leave out the next N lines", lambda e, a: e.drop_lines(_i(a, 0))),
-    "spike": ("COUNTS [FRAMES=1]  lower FDAT by COUNTS",
-              lambda e, a: e.spike(_i(a, 0), _i(a, 1, 1))),
-    "freeze": ("SECONDS  repeat the last value", lambda e, a: e.freeze(_f(a, 0))),
-    "pause": ("SECONDS  send nothing, port open", lambda e, a: e.pause(_f(a, 0))),
-    "disconnect": ("SECONDS  unplug, then come back", lambda e, a: e.disconnect(_f(a, 0))),
-}  # fmt: skip
-ATI_RDT: dict[str, Fault] = {
-    "disconnect": ("SECONDS  send nothing, forget the stream", lambda e, a: e.disconnect(_f(a, 0))),
-    "gap": ("N  skip N sequence numbers", lambda e, a: e.sequence_gap(_i(a, 0))),
-    "status": ("[WORD=0x80000000] [RECORDS=1]  a status-word error",
-               lambda e, a: e.status_error(_i(a, 0, 0x80000000), _i(a, 1, 1))),
-    "freeze": ("SECONDS  repeat the last values", lambda e, a: e.freeze(_f(a, 0))),
-    "spike": ("FZ_N [RECORDS=1]  add FZ_N newtons along z",
-              lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1))),
-    "garbage": ("[PACKETS=1]  malformed packets", lambda e, a: e.garbage(_i(a, 0, 1))),
-    "duplicate": ("[PACKETS=1]  send the last packet again", lambda e, a: e.duplicate(_i(a, 0, 1))),
-}  # fmt: skip
-ATI_CAN: dict[str, Fault] = {
-    "disconnect": ("SECONDS  answer nothing", lambda e, a: e.disconnect(_f(a, 0))),
-    "status": ("[WORD=0x8040] [POLLS=1]  a status-word error",
-               lambda e, a: e.status_error(_i(a, 0, 0x8040), _i(a, 1, 1))),
-    "freeze": ("SECONDS  repeat the last gauges", lambda e, a: e.freeze(_f(a, 0))),
-    "spike": ("FZ_N [POLLS=1]  add FZ_N newtons along z",
-              lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1))),
-    "garbage": ("[FRAMES=1]  wrong-length frames", lambda e, a: e.garbage(_i(a, 0, 1))),
-    "half": ("[POLLS=1]  answer only the first frame", lambda e, a: e.half_answers(_i(a, 0, 1))),
-}  # fmt: skip
+TOUCHBOARD: dict[str, Fault] = _table(
+    "touchboard",
+    {
+        "garbage": lambda e, a: e.inject_garbage(_i(a, 0, 24)),
+        "text": lambda e, a: e.inject_text(" ".join(a) or "error setting up MPR121"),
+        "overlong": lambda e, a: e.inject_overlong(_i(a, 0, 400)),
+        "drop": lambda e, a: e.drop_lines(_i(a, 0)),
+        "spike": lambda e, a: e.spike(_i(a, 0), _i(a, 1, 1)),
+        "freeze": lambda e, a: e.freeze(_f(a, 0)),
+        "pause": lambda e, a: e.pause(_f(a, 0)),
+        "disconnect": lambda e, a: e.disconnect(_f(a, 0)),
+    },
+)
+ATI_RDT: dict[str, Fault] = _table(
+    "ati-rdt",
+    {
+        "disconnect": lambda e, a: e.disconnect(_f(a, 0)),
+        "gap": lambda e, a: e.sequence_gap(_i(a, 0)),
+        "status": lambda e, a: e.status_error(_i(a, 0, 0x80000000), _i(a, 1, 1)),
+        "freeze": lambda e, a: e.freeze(_f(a, 0)),
+        "spike": lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1)),
+        "garbage": lambda e, a: e.garbage(_i(a, 0, 1)),
+        "duplicate": lambda e, a: e.duplicate(_i(a, 0, 1)),
+    },
+)
+ATI_CAN: dict[str, Fault] = _table(
+    "ati-can",
+    {
+        "disconnect": lambda e, a: e.disconnect(_f(a, 0)),
+        "status": lambda e, a: e.status_error(_i(a, 0, 0x8040), _i(a, 1, 1)),
+        "freeze": lambda e, a: e.freeze(_f(a, 0)),
+        "spike": lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1)),
+        "garbage": lambda e, a: e.garbage(_i(a, 0, 1)),
+        "half": lambda e, a: e.half_answers(_i(a, 0, 1)),
+    },
+)
 
 
-NETFT_CAN: dict[str, Fault] = {
-    "disconnect": ("SECONDS  answer nothing", lambda e, a: e.disconnect(_f(a, 0))),
-    "freeze": ("SECONDS  repeat the last values", lambda e, a: e.freeze(_f(a, 0))),
-    "spike": ("FZ_N [POLLS=1]  add FZ_N newtons along z",
-              lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1))),
-    "garbage": ("[FRAMES=1]  wrong-length frames", lambda e, a: e.garbage(_i(a, 0, 1))),
-    "missing": ("[POLLS=1]  leave one axis out", lambda e, a: e.missing_axis(_i(a, 0, 1))),
-}  # fmt: skip
-ROSBRIDGE: dict[str, Fault] = {
-    "drop": ("[SECONDS=0]  cut every connection (no close frame), refuse new ones for SECONDS",
-             lambda e, a: e.inject_drop(_f(a, 0, 0.0))),
-    "freeze": ("SECONDS  repeat the last state message", lambda e, a: e.inject_freeze(_f(a, 0))),
-    "silence": ("SECONDS  publish no state", lambda e, a: e.inject_silence(_f(a, 0))),
-    "slow": ("SECONDS [HZ=5]  publish the state at only HZ",
-             lambda e, a: e.inject_slow(_f(a, 0), _f(a, 1, 5.0))),
-    "ignore": ("SECONDS  drop every command (the arm stops following)",
-               lambda e, a: e.inject_ignore(_f(a, 0))),
-    "refuse": ("SECONDS  the halt service answers success: false",
-               lambda e, a: e.inject_refuse_halt(_f(a, 0))),
-    "hang": ("SECONDS  the halt service does not answer",
-             lambda e, a: e.inject_hang_halt(_f(a, 0))),
-}  # fmt: skip
+NETFT_CAN: dict[str, Fault] = _table(
+    "netft-can",
+    {
+        "disconnect": lambda e, a: e.disconnect(_f(a, 0)),
+        "freeze": lambda e, a: e.freeze(_f(a, 0)),
+        "spike": lambda e, a: e.spike(_fz(_f(a, 0)), _i(a, 1, 1)),
+        "garbage": lambda e, a: e.garbage(_i(a, 0, 1)),
+        "missing": lambda e, a: e.missing_axis(_i(a, 0, 1)),
+    },
+)
+ROSBRIDGE: dict[str, Fault] = _table(
+    "rosbridge",
+    {
+        "drop": lambda e, a: e.inject_drop(_f(a, 0, 0.0)),
+        "freeze": lambda e, a: e.inject_freeze(_f(a, 0)),
+        "silence": lambda e, a: e.inject_silence(_f(a, 0)),
+        "slow": lambda e, a: e.inject_slow(_f(a, 0), _f(a, 1, 5.0)),
+        "ignore": lambda e, a: e.inject_ignore(_f(a, 0)),
+        "refuse": lambda e, a: e.inject_refuse_halt(_f(a, 0)),
+        "hang": lambda e, a: e.inject_hang_halt(_f(a, 0)),
+    },
+)
 BY_DEVICE: dict[str, dict[str, Fault]] = {
     "touchboard": TOUCHBOARD,
     "ati-rdt": ATI_RDT,
@@ -124,20 +137,6 @@ def faults_for(emulator: Emulator) -> dict[str, Fault]:
 
 def usage(emulator: Emulator) -> str:
     return "\n".join(f"  {name} {text}" for name, (text, _) in faults_for(emulator).items())
-
-
-def parse_timed(item: str) -> tuple[float, str, str]:
-    """A scheduled fault, ``"SECONDS DEVICE COMMAND [ARGS]"`` (``emulate session
-    --fault``, ``dry-run --fault``) → (seconds, device, command with its arguments);
-    ``ValueError`` on anything else."""
-    words = item.split(maxsplit=2)
-    try:
-        t = float(words[0])
-    except (ValueError, IndexError):
-        raise ValueError(f"{item!r}: expected 'SECONDS DEVICE COMMAND'") from None
-    if len(words) < 3 or not t >= 0:
-        raise ValueError(f"{item!r}: expected 'SECONDS DEVICE COMMAND'")
-    return t, words[1], words[2]
 
 
 def apply_fault(emulator: Emulator, command: str) -> str:

@@ -151,6 +151,7 @@ class SafetyMonitor:
         self._command_lock = threading.Lock()
         self._bias_f: Vec3 = (0.0, 0.0, 0.0)
         self._bias_t: Vec3 = (0.0, 0.0, 0.0)
+        self._bias_known = False  # no tare yet: forces count from the first sample
         self._origin: Pose | None = None
         self._last_target: Pose | None = None
         self._last_ft_t: float | None = None
@@ -190,6 +191,7 @@ class SafetyMonitor:
     def set_bias(self, force: Vec3, torque: Vec3) -> None:
         """The F/T tare, taken on the host (the sensor has no device bias)."""
         self._bias_f, self._bias_t = force, torque
+        self._bias_known = True
 
     def set_origin(self, origin: Pose | None) -> None:
         """The trial's workspace applies relative to ``origin`` (its start pose); the
@@ -248,6 +250,8 @@ class SafetyMonitor:
     def on_ft(self, sample: ForceSample) -> Tared:
         """Check one force sample as it arrives; halt at once if over the limit."""
         self._last_ft_t = sample.t
+        if not self._bias_known:
+            self._provisional_bias(sample)
         bf, bt = self._bias_f, self._bias_t
         f = (sample.force[0] - bf[0], sample.force[1] - bf[1], sample.force[2] - bf[2])
         tq = (sample.torque[0] - bt[0], sample.torque[1] - bt[1], sample.torque[2] - bt[2])
@@ -267,6 +271,15 @@ class SafetyMonitor:
             msg = f"F/T frozen: {run} identical samples in all six channels"
             self.trip(StopReason.FROZEN_FT, sample.t, msg, value=float(run))
         return Tared(f, tq, mag)
+
+    def _provisional_bias(self, sample: ForceSample) -> None:
+        """Until the first tare, the first finite sample stands in for it: a sensor's
+        untared offset (several N on an ATI Mini45) is no force on anyone. Checked raw,
+        it stops every trial of a study whose limit is below the offset (the offset
+        can never be tared away), or lets a push along the offset go past the limit."""
+        if all(math.isfinite(v) for v in (*sample.force, *sample.torque)):
+            self._bias_f, self._bias_t = sample.force, sample.torque
+            self._bias_known = True
 
     def on_capacitance(self, frame: CapacitanceFrame) -> None:
         self._last_cap_t = frame.t

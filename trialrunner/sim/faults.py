@@ -1,7 +1,7 @@
 """Faults on the simulated rig: the spec language, what each fault does, its window.
 
 A fault is written as ``emulate session --fault`` writes one: ``"SECONDS DEVICE
-COMMAND [ARGS]"`` (parsed by ``emulators.faults.parse_timed``), e.g. ``"8 touchboard
+COMMAND [ARGS]"`` (parsed by ``inputs.fault_spec.parse_timed``), e.g. ``"8 touchboard
 disconnect 1"``: at 8 s of session time, unplug the Touch Board for 1 s. The devices
 are the emulators' names for the rig's roles (``touchboard``: the capacitive sensor,
 ``ati-rdt``: the force/torque sensor, ``rosbridge``: the robot) plus ``session``
@@ -27,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from trialrunner.emulators.faults import BY_DEVICE, parse_timed
+from trialrunner.inputs.fault_spec import USAGE, parse_timed
 
 DEVICES = ("touchboard", "ati-rdt", "rosbridge", "session")
 ROLE = {"touchboard": "capacitive", "ati-rdt": "force_torque", "rosbridge": "robot"}
@@ -83,10 +83,10 @@ class FaultKind:
 def _usage(device: str, command: str, own: str) -> str:
     """The emulator's usage text where the emulator has the command: one language."""
     emulator = {"ati-rdt": "ati-rdt", "touchboard": "touchboard", "rosbridge": "rosbridge"}
-    table = BY_DEVICE.get(emulator.get(device, ""), {})
+    table = USAGE.get(emulator.get(device, ""), {})
     if command not in table:
         return own
-    theirs = table[command][0]
+    theirs = table[command]
     # the simulated one may take more (garbage over several frames): then its own words
     return own if len(own.split()) > len(theirs.split("  ")[0].split()) else theirs
 
