@@ -134,10 +134,11 @@ class Power(Strict):
     """Power by simulation: each replicate × study size is one simulated study, analysed
     on its own with participant-clustered intervals; power is the share that detect."""
 
-    outcome: Annotated[str, Field(pattern=r"^[a-z_]+$", max_length=80)] = Field(
+    outcome: Annotated[str, Field(pattern=r"^[a-z0-9][a-z0-9_.-]*$", max_length=130)] = Field(
         "success",
         description="The table column compared: success (as 0/1), peak_force_n, "
-        "tracking_error_mean_cm, contact_count, duration_s, …",
+        "tracking_error_mean_cm, contact_count, duration_s, …, or a measure asked after "
+        "trials (its id, or id.item for a measure of several items)",
     )
     between: Annotated[str, Field(max_length=200)] = Field(
         description="The column whose two levels are compared: an attempt column "

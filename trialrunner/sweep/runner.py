@@ -186,10 +186,11 @@ def write_outputs(p: Prepared, sweep_dir: SweepDir, outcome: Outcome, executor: 
     rows = table.rows(docs, cols)
     outcome.rows = len(rows)
     root = sweep_dir.root
-    names = table.columns(cols)
+    measures = table.measure_columns(sweep_dir.finished().values())
+    names = table.columns(cols, measures)
     table.write_parquet(rows, names, root / "table.parquet")
     table.write_csv(rows, names, root / "table.csv")
-    (root / "columns.md").write_text(table.dictionary_markdown(cols), encoding="utf-8")
+    (root / "columns.md").write_text(table.dictionary_markdown(cols, measures), encoding="utf-8")
     files = [root / "table.parquet", root / "table.csv", root / "columns.md"]
     limit = p.points[0].protocol.protocol.safety.force_limit_n if p.points else None
     cells = {c: report.axis_cells(rows, c, _points_of(p, c)) for c in cols}

@@ -110,22 +110,37 @@ DICTIONARY: dict[str, tuple[str, str]] = {
 }
 
 
-def dictionary_markdown(axis_columns: Sequence[str]) -> str:
-    """The data dictionary of a sweep's table, axis columns included."""
+MEASURE_MEANING = (
+    "the numeric answer asked after this attempt (`measure` or `measure.item`): drawn "
+    "from the protocol's response model, or uniform (no signal) where it declares none"
+)
+
+
+def measure_columns(points: Iterable[dict[str, Any]]) -> list[str]:
+    """The measure columns the attempts carry (``comfort``, ``tlx.effort`` …), sorted."""
+    found = {c for doc in points for part in doc["participants"] for e in part["attempts"]
+             for c in (e.get("measures") or {})}  # fmt: skip
+    return sorted(found - set(ATTEMPT_COLUMNS))
+
+
+def dictionary_markdown(axis_columns: Sequence[str], measures: Sequence[str] = ()) -> str:
+    """The data dictionary of a sweep's table, axis and measure columns included."""
     lines = ["# Columns of table.csv / table.parquet", "",
              "One row per point × replicate × participant × attempt (every attempt: "
              "practice, calibration, repeated and aborted ones too).", "",
              "| column | unit | meaning |", "| --- | --- | --- |"]  # fmt: skip
-    for c in columns(axis_columns):
+    for c in columns(axis_columns, measures):
         unit, meaning = DICTIONARY.get(c, ("", "the axis' level at this point (a list as "
                                            "JSON text)"))  # fmt: skip
+        if c in measures:
+            unit, meaning = "", MEASURE_MEANING
         lines.append(f"| `{c}` | {unit} | {meaning} |")
     return "\n".join(lines) + "\n"
 
 
 def slim(entry: dict[str, Any]) -> dict[str, Any]:
     """The fields of an attempt entry the table keeps (``record: none``)."""
-    return {k: entry.get(k) for k in ATTEMPT_COLUMNS}
+    return {k: entry.get(k) for k in (*ATTEMPT_COLUMNS, "measures")}
 
 
 def _level(v: Any) -> Any:
@@ -146,6 +161,8 @@ def rows(points: Iterable[dict[str, Any]], axis_columns: Sequence[str]) -> list[
                 row["participant"] = part["participant"]
                 row["dropped_out_before"] = part.get("dropped_out_before")
                 row.update({k: e.get(k) for k in ATTEMPT_COLUMNS})
+                for k, v in (e.get("measures") or {}).items():
+                    row.setdefault(k, v)  # never over a column of the table's own
                 if row["law"] != "capacitive_pd":  # no set point: no tracking error
                     for k in TRACKING:
                         row[k] = None
@@ -153,9 +170,9 @@ def rows(points: Iterable[dict[str, Any]], axis_columns: Sequence[str]) -> list[
     return out
 
 
-def columns(axis_columns: Sequence[str]) -> list[str]:
+def columns(axis_columns: Sequence[str], measures: Sequence[str] = ()) -> list[str]:
     return ["point", *axis_columns, "replicate", "seed", "participant", "dropped_out_before",
-            *ATTEMPT_COLUMNS]  # fmt: skip
+            *ATTEMPT_COLUMNS, *measures]  # fmt: skip
 
 
 def _cell(v: Any) -> str:

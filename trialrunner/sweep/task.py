@@ -42,6 +42,7 @@ from trialrunner.inputs.rig import Rig
 from trialrunner.modes.common import simulated
 from trialrunner.modes.dry_run import sim_spec
 from trialrunner.recording.base import NullRecorder, Recorder
+from trialrunner.recording.journal import JOURNAL_FILE, read_journal
 from trialrunner.recording.store import SessionStore
 from trialrunner.session.assembly import run_spec
 from trialrunner.session.session import Go, SessionHooks
@@ -198,9 +199,30 @@ def _session(
                     store_class=SweepStore, on_store=configure,
                     operator=_Withdrawing(dropout))  # fmt: skip
     wrong = FallibleOperator(task.seed, sim.entry.id, behaviour.p_operator_wrong)
-    run_spec(dataclasses.replace(spec, outcomes=wrong), out)
+    ran = run_spec(dataclasses.replace(spec, outcomes=wrong), out)
     _mark_final(entries)
+    if ran.folder is not None:
+        _add_measures(entries, read_journal(ran.folder / JOURNAL_FILE))
     return entries, dropout.at_trial
+
+
+def measure_column(measure: str, item: str) -> str:
+    """A measure's answers as an attempt column: ``comfort`` for a one-item measure
+    named like its item, else ``measure.item``."""
+    return measure if item == measure else f"{measure}.{item}"
+
+
+def _add_measures(entries: list[Entry], journal: list[dict[str, Any]]) -> None:
+    """The numeric answers asked after a trial, as columns of that attempt's entry, so a
+    sweep's table and power analysis can rehearse a measure's analysis (with the
+    protocol's response model; without one the simulated answers carry no signal)."""
+    by_attempt = {(e["index"], e["attempt"]): e for e in entries}
+    for e in journal:
+        if e.get("event") != "measure" or e.get("value_kind") != "number":
+            continue
+        entry = by_attempt.get((e.get("index"), e.get("attempt")))
+        if entry is not None:
+            entry.setdefault("measures", {})[measure_column(e["measure"], e["item"])] = e["number"]
 
 
 def run_task(task: Task) -> dict[str, Any]:
