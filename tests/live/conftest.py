@@ -13,8 +13,10 @@ import os
 import re
 import socket
 import subprocess
+import tempfile
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import pylsl
@@ -32,6 +34,11 @@ def _free_udp_port() -> int:
 LSL_CONFIG = loopback_config(_free_udp_port(), f"trialrunner-tests-{os.getpid()}")
 
 pylsl.set_config_content(LSL_CONFIG)
+# …and the file for anything that reads liblsl's configuration the way liblsl does
+# (subprocesses; ``live/liblsl_log.py`` in a CLI call made in this process)
+_CONFIG_FILE = Path(tempfile.mkdtemp(prefix="trialrunner-lsl-")) / "lsl_api.cfg"
+_CONFIG_FILE.write_text(LSL_CONFIG, encoding="utf-8")
+os.environ["LSLAPICFG"] = str(_CONFIG_FILE)
 
 
 def read_lines(stream: Any, into: list[str]) -> None:

@@ -43,11 +43,12 @@ def _markers(inlet: pylsl.StreamInlet) -> list[dict[str, Any]]:
 def test_an_operators_note_and_halt_reach_foxglove_and_lsl(tmp_path: Path) -> None:
     cfg = tmp_path / "lsl_api.cfg"
     cfg.write_text(LSL_CONFIG)
+    before = os.environ["LSLAPICFG"]
     os.environ["LSLAPICFG"] = str(cfg)  # Term passes this environment to the child
     try:
         t = Term(run_args(tmp_path, PACE, "--foxglove", "127.0.0.1:0", "--lsl"), cwd=tmp_path)
     finally:
-        del os.environ["LSLAPICFG"]
+        os.environ["LSLAPICFG"] = before
     t.expect(r"Start the session\?")
     t.send("y")
     port = int(t.expect(r"live view: ws://127\.0\.0\.1:(\d+)").group(1))

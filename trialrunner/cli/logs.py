@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.errors import InputError
+from trialrunner.live import liblsl_log
 
 PACKAGE = "trialrunner"
 SCREEN_FORMAT = "%(levelname)s %(name)s: %(message)s"
@@ -51,6 +52,7 @@ class _Stderr(logging.StreamHandler):  # type: ignore[type-arg]
 
 def remove() -> None:
     """Take the CLI's handlers off again (closing the log file)."""
+    liblsl_log.reset()
     logger = logging.getLogger(PACKAGE)
     for old in list(logger.handlers):
         if getattr(old, "_trialrunner_cli", False):
@@ -76,6 +78,7 @@ def configure(verbose: int = 0, log_file: Path | None = None) -> list[logging.Ha
             raise InputError(f"--log-file {log_file}: cannot be written ({exc.strerror})") from None
         file.setFormatter(logging.Formatter(FILE_FORMAT))
         handlers.append(file)
+    liblsl_log.configure(verbose, log_file)  # liblsl's own lines follow the same choice
     for handler in handlers:
         handler._trialrunner_cli = True  # type: ignore[attr-defined]
         logger.addHandler(handler)

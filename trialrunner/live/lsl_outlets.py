@@ -44,6 +44,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from trialrunner.live import liblsl_log
 from trialrunner.live.errors import LiveError, require
 from trialrunner.recording.jsonenc import encode_message
 from trialrunner.recording.topics import CAPACITANCE, EVENTS, FT, LSL_CLOCK, TRIAL, event_kind
@@ -123,6 +124,7 @@ class LslOutlets:
         linger_s: float = LINGER_S,
     ) -> None:
         pylsl = require("pylsl", "lsl", FLAG)
+        liblsl_log.apply(pylsl)  # before liblsl's first use: its lines off the screen
         self._pylsl = pylsl
         self._to_ns = to_ns or (lambda t: round(t * 1e9))
         self._linger_s = linger_s
