@@ -99,6 +99,31 @@ def test_jog_moves_the_arm_by_dz_through_the_gate(
     assert len(zs) > 50 and max(b - a for a, b in itertools.pairwise(zs)) < 0.001  # a ramp
 
 
+def test_jog_ends_on_its_target_and_its_closing_hold_does_not_pull_it_back(
+    emulator: RosbridgeEmulator, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """Issue 22 item 9: the jog held the arm as soon as it was within 3 mm, while it
+    still lagged behind its last setpoint, so the hold (the measured pose) stopped it
+    short (1.3-2.9 mm of a 2 cm jog). Now it waits for the arm to settle within the
+    adapter's position resolution (0.1 mm) first: the arm ends there and stays."""
+    monkeypatch.setattr(bringup, "ARRIVE_TIMEOUT_S", 3.0)  # the real settling time
+    rig = str(rig_for(emulator, tmp_path / "r.yaml"))
+    z0 = emulator.arm.pose().z
+    target, resolution = z0 - 0.02, 1e-4
+    t0 = time.monotonic()
+    assert main(["robot", "jog", "--rig", rig, "--dz-cm", "-2", "--yes", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    time.sleep(0.3)  # held: the arm stays where the jog left it
+    assert emulator.arm.pose().z == pytest.approx(target, abs=resolution)
+    assert out["ok"] is True and out["end_z"] == pytest.approx(target, abs=resolution)
+    assert out["tolerance_m"] == resolution
+    sent = [parse_pose_stamped(c.msg).pose.z for c in emulator.commands() if c.t > t0]
+    assert sent[-1] == pytest.approx(target, abs=resolution)  # the closing hold
+    # downward all the way: no setpoint (the hold included) back up by more than that
+    assert all(b <= a + resolution for a, b in itertools.pairwise(sent))
+
+
 def test_jog_asks_first_and_moves_nothing_unconfirmed(
     emulator: RosbridgeEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],

@@ -124,12 +124,18 @@ def run_jog(args: argparse.Namespace) -> int:
     if args.json:
         out = {"ok": result.ok, "stop": result.stop, "dz_cm": dz,
                "start_z": result.start.z, "target_z": result.target.z,
-               "end_z": None if end is None else end.z}  # fmt: skip
+               "end_z": None if end is None else end.z, "miss_m": result.miss_m,
+               "tolerance_m": result.tolerance_m}  # fmt: skip
         print(json.dumps(out))
     else:
         print(f"arrived at {_pose_text(end)}" if end is not None else "no pose after the move")
         if result.stop is not None:
             print(f"stopped: {result.stop}")
         elif not result.ok:
-            print("did not arrive within 3 mm: the arm is not following its setpoints")
+            miss_mm = (result.miss_m or 0.0) * 1000
+            print(
+                f"did not settle within {result.tolerance_m * 1000:g} mm of the target "
+                f"({miss_mm:.2f} mm off): the arm is not following its setpoints, or its "
+                "position_resolution_m is finer than it settles"
+            )
     return EXIT_OK if result.ok else EXIT_FAILED

@@ -45,6 +45,7 @@ class SubscriberError(OperationError):
 
 
 FINAL = ("open", "close", "move_to", "halt", "release")  # the base class's own: never overridden
+POSITION_RESOLUTION_M = 1e-4  # an adapter that does not say: a tenth of a millimetre
 
 
 class Device(ABC):
@@ -200,6 +201,12 @@ class RobotAdapter(Device):
         never ``time.monotonic()``: a time ahead of the session clock is refused at
         the start and halts (``adapter_error``), since it would never look stale."""
         return None
+
+    def position_resolution_m(self) -> float:
+        """How closely the arm settles on a held setpoint as its measured pose reports
+        it (the controller's steady-state error and the state's resolution), in metres:
+        ``robot jog`` waits until the tool is this close to its target."""
+        return POSITION_RESOLUTION_M
 
     @abstractmethod
     def _move_to(self, target: Pose) -> None: ...

@@ -109,6 +109,10 @@ class RosbridgeParams(DriverParams):
     servo_rate_hz: float = Field(
         50.0, ge=10, le=500, description="Twist commands: how often to steer toward the target."
     )
+    position_resolution_m: float = Field(
+        1e-4, gt=0, le=0.005,
+        description="How closely the arm settles on a held setpoint, as its state reports it.",
+    )  # fmt: skip
 
     @field_validator("url")
     @classmethod
@@ -314,6 +318,9 @@ class RosbridgeRobot(RobotAdapter):
         if len(a) < 2 or a[-1] <= a[0]:
             return 0.0
         return (len(a) - 1) / (a[-1] - a[0])
+
+    def position_resolution_m(self) -> float:
+        return self.params.position_resolution_m
 
     def latest(self) -> Stamped | None:
         """The last measured state, however old (for display; ``pose()`` checks age)."""

@@ -6,7 +6,11 @@ whether the tool is oriented as the rig says and the workcell lies where the arm
 can serve it. ``jog`` then makes one bounded vertical move of at most
 ``JOG_MAX_CM`` at ``JOG_SPEED_M_S``, every setpoint through the safety monitor (step
 clamp, workspace box around the start, stop latch; the F/T force stop too when
-the rig's F/T sensor is real), and reports where the arm arrived.
+the rig's F/T sensor is real), waits until the arm has settled on the target (to
+the adapter's ``position_resolution_m``) and only then holds it: a hold while the
+arm still lags behind its last setpoint would stop it short (it stopped 1.3 mm
+short of a 2 cm jog when the jog held as soon as it was within 3 mm), and reports
+where the arm arrived.
 """
 
 from __future__ import annotations
@@ -31,8 +35,7 @@ CHECK_S = 1.0  # how long check watches the state
 JOG_MAX_CM = 5.0
 JOG_SPEED_M_S = 0.02
 JOG_TICK_S = 0.01
-ARRIVE_TOL_M = 0.003
-ARRIVE_TIMEOUT_S = 3.0
+ARRIVE_TIMEOUT_S = 3.0  # after the last setpoint, for the arm to settle on it
 TARE_S = 0.25
 TYPICAL_FIST_CM = 80.0  # a seated participant's fist above the floor (the sim's)
 LONGEST_ARM_CM = 76.0  # fist to shoulder, the longest simulated arm
@@ -211,14 +214,17 @@ class JogResult:
     target: Pose
     end: Pose | None
     stop: str | None  # the stop's reason and detail, if the monitor stopped the move
+    tolerance_m: float  # the robot's position resolution: "arrived" is this close
+
+    @property
+    def miss_m(self) -> float | None:
+        """How far from the target the arm ended (None: no pose after the move)."""
+        return None if self.end is None else math.dist(self.end.position, self.target.position)
 
     @property
     def ok(self) -> bool:
-        return (
-            self.stop is None
-            and self.end is not None
-            and math.dist(self.end.position, self.target.position) < ARRIVE_TOL_M
-        )
+        miss = self.miss_m
+        return self.stop is None and miss is not None and miss <= self.tolerance_m
 
 
 def jog_target(start: Pose, dz_cm: float, orientation: tuple[float, float, float, float]) -> Pose:
@@ -256,11 +262,11 @@ def jog(rig: LoadedRig, dz_cm: float, confirm: Callable[[Pose, Pose], bool]) -> 
         monitor.set_origin(start)
         ft = _open_ft(rig, clock, monitor)
         commanded = True
-        end = _move(robot, monitor, clock, start, target, speed)
+        tolerance = robot.position_resolution_m()
+        end = _move(robot, monitor, clock, start, target, speed, tolerance)
         stop = monitor.stopped
-        return JogResult(
-            start, target, end, None if stop is None else f"{stop.reason}: {stop.detail}"
-        )
+        why = None if stop is None else f"{stop.reason}: {stop.detail}"
+        return JogResult(start, target, end, why, tolerance)
     finally:
         if commanded:
             robot.halt()
@@ -302,8 +308,11 @@ def _open_ft(rig: LoadedRig, clock: WallClock, monitor: SafetyMonitor) -> ForceT
 
 def _move(
     robot: RobotAdapter, monitor: SafetyMonitor, clock: WallClock, start: Pose, target: Pose,
-    speed: float,
+    speed: float, tolerance_m: float,
 ) -> Pose | None:  # fmt: skip
+    """Stream the ramp, one setpoint per tick through the gate, then wait until the
+    arm has settled within ``tolerance_m`` of the target (the caller's halt then holds
+    it there, not wherever the arm's lag had left it)."""
     n = max(1, math.ceil(abs(target.z - start.z) / (speed * JOG_TICK_S)))
     t = clock.now()
     for i in range(1, n + 1):
@@ -316,7 +325,7 @@ def _move(
     deadline = clock.now() + ARRIVE_TIMEOUT_S  # a compliant arm settles within it
     while clock.now() < deadline and monitor.stopped is None:
         pose = _watch(robot, monitor, clock)
-        if pose is None or math.dist(pose.position, target.position) < ARRIVE_TOL_M:
+        if pose is None or math.dist(pose.position, target.position) <= tolerance_m:
             return pose
         time.sleep(JOG_TICK_S)
     return _pose_or_none(robot)
