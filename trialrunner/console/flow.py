@@ -236,6 +236,15 @@ class OperatorFlow:
         self.status.message = f"stop acknowledged ({STOP_TITLES.get(stop.reason, stop.reason)})"
         return "operator"
 
+    def typed_answer(self, question: str) -> str | None:
+        """A line the operator types in answer to ``question`` (its last line is the
+        prompt's title, the rest its body); None if they press Esc or the session ends.
+        The ``Prompt`` of ``session/person.py``: what the answer means is decided there."""
+        *context, ask = question.rstrip().split("\n")
+        self.status.message = context[0] if context else ask
+        body = Text("\n".join(context), style="bold") if context else None
+        return self.bridge.ask(TextEntry(ask, body))
+
     def _resolve(self, stop: SafetyStop) -> bool:
         """The latched stop stays until the operator acknowledges it: the session waits
         for a faulted device to recover, asks ``acknowledge`` (the prompt), clears the

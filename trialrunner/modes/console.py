@@ -77,8 +77,9 @@ from trialrunner.recording.base import RecordTap
 from trialrunner.recording.journal import SessionState
 from trialrunner.session.assembly import Runtime, run_spec
 from trialrunner.session.conductor import Conductor
+from trialrunner.session.person import earlier_stop_cleared, hardware_stop_first
 from trialrunner.session.resume import Resumable, open_for_resume
-from trialrunner.session.session import Session, SessionHooks
+from trialrunner.session.session import Acknowledge, Session, SessionHooks
 from trialrunner.session.spec import Operator, SessionSpec
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.loop import loop_world
@@ -91,6 +92,7 @@ __all__ = [
     "prepare", "resume_session", "run_session",
 ]  # fmt: skip
 HALT_DETAIL = "the operator pressed the halt key"
+OPERATOR = "operator"  # who acknowledges at the console (the journal's ``by``)
 
 
 @dataclass(frozen=True, slots=True)
@@ -384,6 +386,9 @@ class ConsoleOperator(Operator):
         self.rig_open = False
         self.code = EXIT_OK
         self.error: BaseException | None = None
+        # a real arm: halt_failed takes the typed hardware-stop confirmation (session/person.py)
+        self.real_robot = p.rig.rig.robot.driver != "sim"
+        self._acknowledge: Acknowledge | None = None
 
     @property
     def interrupted(self) -> bool:
@@ -429,7 +434,8 @@ class ConsoleOperator(Operator):
         return self.flow
 
     def acknowledge(self, stop: SafetyStop) -> str | None:
-        return self._flow().acknowledge(stop)
+        assert self._acknowledge is not None, "a stop is acknowledged inside a session"
+        return self._acknowledge(stop)
 
     def hooks(self) -> SessionHooks:
         return operator_hooks(self._flow())
@@ -440,6 +446,11 @@ class ConsoleOperator(Operator):
     def attach(self, session: Session) -> None:
         flow = self._flow()
         flow.attach(session)
+        self._acknowledge = flow.acknowledge
+        if self.real_robot:
+            self._acknowledge = hardware_stop_first(
+                flow.typed_answer, session.journal, flow.acknowledge, by=OPERATOR
+            )
         assert self.scene is not None
         self.scene.flow = flow
         self.outcomes.flow = flow
@@ -462,4 +473,13 @@ class ConsoleOperator(Operator):
                         resumed="" if state is None else resumed_text(p.plan, state))  # fmt: skip
         ui = LiveUI(self.console, self.keys, self.bridge, self.status, session.engine, flow.tap,
                     labels)  # fmt: skip
-        self.error = ui.run(lambda: session.run(state))
+        self.error = ui.run(lambda: self._run(session, state))
+
+    def _run(self, session: Session, state: SessionState | None) -> None:
+        """A real arm's session resumed: the stop its earlier run ended on is put to
+        the operator (after halt_failed, the typed confirmation) before anything moves."""
+        cleared = state is None or not self.real_robot
+        if not cleared and not earlier_stop_cleared(session, self.acknowledge):
+            session.end_early()  # nothing moved: the stop was not cleared
+            return
+        session.run(state)

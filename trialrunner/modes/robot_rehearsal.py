@@ -38,7 +38,12 @@ from trialrunner.modes.common import simulated
 from trialrunner.recording.journal import SessionState
 from trialrunner.session.answers import SimulatedAnswers
 from trialrunner.session.assembly import run_spec
-from trialrunner.session.person import Prompt, nobody, person_acknowledges, unacknowledged_stop
+from trialrunner.session.person import (
+    Prompt,
+    earlier_stop_cleared,
+    nobody,
+    person_acknowledges,
+)
 from trialrunner.session.resume import Resumable
 from trialrunner.session.session import Session
 from trialrunner.session.spec import Operator, SessionSpec
@@ -173,18 +178,7 @@ class PersonAtTheTerminal(Operator):
         self.session = session
 
     def run(self, session: Session, state: SessionState | None) -> None:
-        earlier = None if state is None else unacknowledged_stop(session.store.entries())
-        if earlier is not None and not self._earlier_cleared(session, earlier):
+        if state is not None and not earlier_stop_cleared(session, self.acknowledge):
             session.ended_early = True  # nothing moves: the stop was not cleared
             return
         session.run(state)
-
-    def _earlier_cleared(self, session: Session, stop: SafetyStop) -> bool:
-        by = self.acknowledge(stop)
-        if by is None:
-            text = f"the earlier stop was not acknowledged: {stop.detail}"
-            session.journal("note", kind="resume_declined", stop_reason=str(stop.reason), text=text)
-            return False
-        session.journal("note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
-                        text=f"stop acknowledged by the {by}: {stop.detail}")  # fmt: skip
-        return True

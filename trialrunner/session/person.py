@@ -9,7 +9,11 @@ stop stays latched and the session ends, resumably.
 After ``halt_failed`` the software could not stop the arm: nothing moves until the
 person types that the hardware emergency stop was used and the arm checked
 (``HARDWARE_CONFIRMATION``); the confirmation is journaled
-(``note kind=hardware_stop_confirmed``) besides the acknowledgement itself.
+(``note kind=hardware_stop_confirmed``) besides the acknowledgement itself. The
+console asks the same (``hardware_stop_first``) on any rig whose robot is real, its
+prompt a line the operator types, and a resumed session puts a stop its earlier run
+left unacknowledged to the same question before anything moves
+(``earlier_stop_cleared``).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from trialrunner.session.session import Acknowledge
+from trialrunner.session.session import Acknowledge, Session
 from trialrunner.types import SafetyStop, StopReason
 
 # Shows the question, returns what the person typed; None: nobody can answer.
@@ -36,9 +40,7 @@ def nobody(question: str) -> str | None:
 def person_acknowledges(prompt: Prompt, journal: Journal) -> Acknowledge:
     """The ``acknowledge`` hook that asks the person (``journal``: the session's)."""
 
-    def acknowledge(stop: SafetyStop) -> str | None:
-        if stop.reason is StopReason.HALT_FAILED:
-            return _hardware_stop(prompt, journal, stop)
+    def ask(stop: SafetyStop) -> str | None:
         answer = prompt(
             f"STOP ({stop.reason}): {stop.detail}\n"
             "The arm is halted. Is it clear of everything, and may the session go on "
@@ -46,10 +48,30 @@ def person_acknowledges(prompt: Prompt, journal: Journal) -> Acknowledge:
         )
         return PERSON if _said(answer, ("y", "yes")) else None
 
+    return hardware_stop_first(prompt, journal, ask)
+
+
+def hardware_stop_first(
+    prompt: Prompt, journal: Journal, otherwise: Acknowledge, by: str = PERSON
+) -> Acknowledge:
+    """The ``acknowledge`` hook wherever a real robot is in the loop: ``halt_failed``
+    is cleared only by ``by`` typing ``HARDWARE_CONFIRMATION`` at ``prompt``
+    (journaled); every other stop is put to ``otherwise`` (the console: the operator's
+    acknowledge key). The rehearsal and the console share this one rule."""
+
+    def acknowledge(stop: SafetyStop) -> str | None:
+        if stop.reason is StopReason.HALT_FAILED:
+            return confirm_hardware_stop(prompt, journal, stop, by)
+        return otherwise(stop)
+
     return acknowledge
 
 
-def _hardware_stop(prompt: Prompt, journal: Journal, stop: SafetyStop) -> str | None:
+def confirm_hardware_stop(
+    prompt: Prompt, journal: Journal, stop: SafetyStop, by: str = PERSON
+) -> str | None:
+    """Ask ``by`` to type that the hardware stop was used and the arm checked; ``by``
+    if they did (journaled ``note kind=hardware_stop_confirmed``), else None."""
     answer = prompt(
         f"HALT FAILED: {stop.detail}\n"
         "The software could not stop the arm. Press the hardware emergency stop now if you "
@@ -59,9 +81,9 @@ def _hardware_stop(prompt: Prompt, journal: Journal, stop: SafetyStop) -> str | 
     )
     if not _said(answer, (HARDWARE_CONFIRMATION,)):
         return None
-    fields: dict[str, Any] = {"stop_reason": str(stop.reason), "by": PERSON}
-    journal("note", kind="hardware_stop_confirmed", text=f"{PERSON}: {answer}", **fields)
-    return PERSON
+    fields: dict[str, Any] = {"stop_reason": str(stop.reason), "by": by}
+    journal("note", kind="hardware_stop_confirmed", text=f"{by}: {answer}", **fields)
+    return by
 
 
 def _said(answer: str | None, accepted: tuple[str, ...]) -> bool:
@@ -84,3 +106,20 @@ def unacknowledged_stop(entries: list[dict[str, Any]]) -> SafetyStop | None:
         elif event == "note" and kind == "stop_acknowledged":
             found = None
     return found
+
+
+def earlier_stop_cleared(session: Session, acknowledge: Acknowledge) -> bool:
+    """On resume, before anything moves: the stop an earlier run ended on without an
+    acknowledgement is put to ``acknowledge``; journaled ``stop_acknowledged`` or
+    ``resume_declined``. True if there was none or it was cleared."""
+    stop = unacknowledged_stop(session.store.entries())
+    if stop is None:
+        return True
+    by = acknowledge(stop)
+    if by is None:
+        text = f"the earlier stop was not acknowledged: {stop.detail}"
+        session.journal("note", kind="resume_declined", stop_reason=str(stop.reason), text=text)
+        return False
+    session.journal("note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
+                    text=f"stop acknowledged by the {by}: {stop.detail}")  # fmt: skip
+    return True
