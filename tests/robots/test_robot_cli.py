@@ -51,6 +51,22 @@ def test_check_says_when_rosapi_cannot_tell_the_command_topics_type(
     assert code == 1 and any("rosapi did not answer" in p for p in out["problems"]), out
 
 
+def test_check_says_the_state_arrives_in_another_frame_than_the_rigs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 22 item 9: state in frame odom, the rig says base_link: said so, not "no
+    state message within 5 s"; and nothing was sent."""
+    with RosbridgeEmulator(RosbridgeSetup(frame_id="odom")) as em:
+        rig = rig_for(em, tmp_path / "r.yaml", connect_timeout_s=1)
+        code = main(["robot", "check", "--rig", str(rig), "--json"])
+        sent = em.commands()
+    out = json.loads(capsys.readouterr().out)
+    assert code == 1 and sent == []
+    (problem,) = out["problems"]
+    assert "/arm/tool_pose is in frame 'odom', the rig says 'base_link'" in problem, problem
+    assert "no /arm/tool_pose message" not in problem
+
+
 def test_check_fails_on_a_tool_turned_away_from_the_rigs_orientation(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

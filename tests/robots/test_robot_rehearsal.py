@@ -90,6 +90,8 @@ def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back
     # The world follows the arm's *measured* pose: the simulated plate is where the
     # measured pose says, which lags the commands (the arm's own dynamics).
     poses = [(ns, m["pose"]["position"]["z"]) for t, ns, m in msgs if t == "/ee_pose"]
+    # recorded in the rig's frame (robot.params.frame_id), not "base" (issue 22 item 9)
+    assert {m["frame_id"] for t, _, m in msgs if t == "/ee_pose"} == {"base_link"}
     truth = [(ns, m["plate_z_m"]) for t, ns, m in msgs if t == "/sim/truth"]
     assert len(truth) > 20
 
