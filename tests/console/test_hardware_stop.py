@@ -87,3 +87,61 @@ def test_halt_failed_at_the_console_takes_the_typed_hardware_stop_confirmation(
                                       ("note", "stop_acknowledged"),
                                       ("note", "device_recovered")]]  # fmt: skip
     assert order == sorted(order)
+
+
+def test_a_console_session_that_ended_on_an_unconfirmed_halt_failed_asks_again_on_resume(
+    tmp_path: Path,
+) -> None:
+    """Anything but the confirmation ends the session, resumably, with the stop not
+    cleared; ``resume`` puts it to the operator again before anything moves."""
+    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
+        rig = rig_for(em, tmp_path / "rig.yaml")
+        rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
+        em.inject_hang_halt(600.0)
+        out = tmp_path / "out"
+        t = Term(["run", str(QUICK), "--participant", "SIM01", "--rig", str(rig),
+                  "--out", str(out)], cwd=tmp_path, timeout=30, size=(40, 100))  # fmt: skip
+        try:
+            t.expect(r"Start the session\?")
+            t.send("y")
+            t.expect(r"Ready\?")
+            t.send("g")
+            t.expect(r"moving to the start|descending|RUNNING")
+            t.send(" ")
+            t.expect(rf"Type '{CONFIRMATION}' to go on")
+            at_prompt = len(em.received)
+            t.send("y\r")  # the answer to a yes/no question, not the confirmation
+            t.expect(r"Continue it with:  trialrunner resume")
+            t.wait_exit()
+        finally:
+            t.child.terminate(force=True)
+        # after the prompt, only the holds of the closing halts (the robot is closed)
+        assert holds_only(list(em.received)[at_prompt:])
+        (session,) = (out / "quick" / "SIM01").glob("session-*")
+        kinds = {e.get("kind") for e in journal(session)}
+        assert not kinds & {"hardware_stop_confirmed", "stop_acknowledged"}
+        em.inject_hang_halt(0.0)
+        before = len(em.received)
+        t = Term(["resume", str(session)], cwd=tmp_path, timeout=30, size=(40, 100))
+        try:
+            t.expect(r"Start the session\?")
+            t.send("y")
+            t.expect(r"trial 1 attempt 1 ended in halt_failed earlier")
+            t.expect(rf"Type '{CONFIRMATION}' to go on")
+            assert len(em.received) == before  # asked before anything is sent
+            t.send(CONFIRMATION + "\r")
+            t.expect(r"Ready\?")
+            t.send("q")
+            t.expect(r"End the session\?")
+            t.send("y")
+            t.expect(r"Why end early")
+            t.send("test over\r")
+            t.wait_exit()
+        finally:
+            t.child.terminate(force=True)
+    events = [(e["event"], e.get("kind"), e.get("by")) for e in journal(session)]
+    resumed = events.index(("resume", None, None))
+    assert events[resumed + 1 : resumed + 3] == [
+        ("note", "hardware_stop_confirmed", "operator"),
+        ("note", "stop_acknowledged", "operator"),
+    ]
