@@ -85,3 +85,12 @@ def test_overriding_halt_is_refused_when_the_class_is_defined() -> None:
         class Overrides(ThirdParty):
             def halt(self) -> Exception | None:  # type: ignore[override]
                 return None
+
+
+def test_the_contract_catches_a_position_resolution_not_in_metres() -> None:
+    class Millimetres(ThirdParty):
+        def position_resolution_m(self) -> float:
+            return 0.1  # meant as 0.1 mm: robot jog would accept a miss of 10 cm
+
+    with pytest.raises(ContractError, match=r"position_resolution_m\(\) 0.1 is not metres"):
+        check_robot_adapter(lambda clock: Millimetres("robot", {}, clock))

@@ -31,6 +31,7 @@ from trialrunner.types import Pose
 
 STATE_TIME_SLACK_S = 0.05
 REACH_M = 5.0  # a tool farther than this from the base is not in metres
+MAX_RESOLUTION_M = 0.01  # coarser than 1 cm: a unit mistake (mm or cm given as m)
 
 
 class ContractError(AssertionError):
@@ -48,6 +49,7 @@ def check_robot_adapter(
     robot.open()
     try:
         pose = _check_pose(robot)
+        _check_resolution(robot)
         _check_state_time(robot, clock)
         _check_halt(robot)
         robot.move_to(pose)  # holding where it is moves nothing
@@ -87,6 +89,14 @@ def _check_pose(robot: RobotAdapter) -> Pose:
     if len(q) != 4 or abs(norm - 1.0) > 1e-3:
         _fail(f"pose() orientation {q} is not a unit quaternion (x, y, z, w)")
     return pose
+
+
+def _check_resolution(robot: RobotAdapter) -> None:
+    res = robot.position_resolution_m()
+    if not (isinstance(res, float) and math.isfinite(res) and 0 < res <= MAX_RESOLUTION_M):
+        _fail(f"position_resolution_m() {res!r} is not metres (0 < it <= "
+              f"{MAX_RESOLUTION_M:g}): robot jog would call an arm that missed its "
+              "target arrived")  # fmt: skip
 
 
 def _check_state_time(robot: RobotAdapter, clock: WallClock) -> None:
