@@ -23,6 +23,10 @@ robot:
     state_topic: /r_cart/state/x              # CHECK: the controller's measured tool pose
     frame_id: torso_lift_link                 # CHECK: the controller's root link
     state_timeout_s: 0.25                     # r_cart publishes state at ~100 Hz; CHECK the rate
+    # position_resolution_m (default 0.0001): how closely the arm settles on a held
+    # setpoint; robot jog waits for it. If jog says the arm did not settle within it
+    # while the arm follows, measure the steady-state error with jog --json (miss_m)
+    # and set it here (CHECK: low gains and the arm's weight leave an offset).
     # No halt service: the PR2's cartesian controller holds the last setpoint. Its own
     # command timeout, the runstop and the arm's low gains are the hardware layer.
 capacitive:
