@@ -85,7 +85,7 @@ from trialrunner.sim.devices import SimContext
 from trialrunner.sim.loop import loop_world
 from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.scene import SimScene, sim_world
-from trialrunner.types import SafetyStop
+from trialrunner.types import SafetyStop, StopReason
 
 __all__ = [
     "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_REFUSED", "Prepared", "RunRequest", "manifest_extra",
@@ -435,7 +435,10 @@ class ConsoleOperator(Operator):
 
     def acknowledge(self, stop: SafetyStop) -> str | None:
         assert self._acknowledge is not None, "a stop is acknowledged inside a session"
-        return self._acknowledge(stop)
+        by = self._acknowledge(stop)
+        if by is not None and stop.reason is StopReason.HALT_FAILED:
+            self.status.message = "hardware stop confirmed: checking the robot's link and state"
+        return by
 
     def hooks(self) -> SessionHooks:
         return operator_hooks(self._flow())
