@@ -8,7 +8,7 @@ can serve it. ``jog`` then makes one bounded vertical move of at most
 clamp, workspace box around the start, stop latch; the F/T force stop too when
 the rig's F/T sensor is real), waits until the arm has settled on the target (to
 the adapter's ``position_resolution_m``) and only then holds it: a hold while the
-arm still lags behind its last setpoint would stop it short (it stopped 1.3 mm
+arm still lags behind its last setpoint would stop it short (it stopped 1.3-2.9 mm
 short of a 2 cm jog when the jog held as soon as it was within 3 mm), and reports
 where the arm arrived.
 """
