@@ -51,6 +51,22 @@ def test_check_says_when_rosapi_cannot_tell_the_command_topics_type(
     assert code == 1 and any("rosapi did not answer" in p for p in out["problems"]), out
 
 
+def test_check_says_the_state_arrives_in_another_frame_than_the_rigs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 22 item 9: state in frame odom, the rig says base_link: said so, not "no
+    state message within 5 s"; and nothing was sent."""
+    with RosbridgeEmulator(RosbridgeSetup(frame_id="odom")) as em:
+        rig = rig_for(em, tmp_path / "r.yaml", connect_timeout_s=1)
+        code = main(["robot", "check", "--rig", str(rig), "--json"])
+        sent = em.commands()
+    out = json.loads(capsys.readouterr().out)
+    assert code == 1 and sent == []
+    (problem,) = out["problems"]
+    assert "/arm/tool_pose is in frame 'odom', the rig says 'base_link'" in problem, problem
+    assert "no /arm/tool_pose message" not in problem
+
+
 def test_check_fails_on_a_tool_turned_away_from_the_rigs_orientation(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -97,6 +113,31 @@ def test_jog_moves_the_arm_by_dz_through_the_gate(
     zs = sorted({parse_pose_stamped(c.msg).pose.z for c in emulator.commands() if c.t > t0})
     assert zs[0] == pytest.approx(z0 - 0.02) and zs[-1] == pytest.approx(z0, abs=1e-3)
     assert len(zs) > 50 and max(b - a for a, b in itertools.pairwise(zs)) < 0.001  # a ramp
+
+
+def test_jog_ends_on_its_target_and_its_closing_hold_does_not_pull_it_back(
+    emulator: RosbridgeEmulator, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:  # fmt: skip
+    """Issue 22 item 9: the jog held the arm as soon as it was within 3 mm, while it
+    still lagged behind its last setpoint, so the hold (the measured pose) stopped it
+    short (1.3-2.9 mm of a 2 cm jog). Now it waits for the arm to settle within the
+    adapter's position resolution (0.1 mm) first: the arm ends there and stays."""
+    monkeypatch.setattr(bringup, "ARRIVE_TIMEOUT_S", 3.0)  # the real settling time
+    rig = str(rig_for(emulator, tmp_path / "r.yaml"))
+    z0 = emulator.arm.pose().z
+    target, resolution = z0 - 0.02, 1e-4
+    t0 = time.monotonic()
+    assert main(["robot", "jog", "--rig", rig, "--dz-cm", "-2", "--yes", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    time.sleep(0.3)  # held: the arm stays where the jog left it
+    assert emulator.arm.pose().z == pytest.approx(target, abs=resolution)
+    assert out["ok"] is True and out["end_z"] == pytest.approx(target, abs=resolution)
+    assert out["tolerance_m"] == resolution
+    sent = [parse_pose_stamped(c.msg).pose.z for c in emulator.commands() if c.t > t0]
+    assert sent[-1] == pytest.approx(target, abs=resolution)  # the closing hold
+    # downward all the way: no setpoint (the hold included) back up by more than that
+    assert all(b <= a + resolution for a, b in itertools.pairwise(sent))
 
 
 def test_jog_asks_first_and_moves_nothing_unconfirmed(
