@@ -302,7 +302,7 @@ def test_ctrl_c_at_a_rating_is_asked_on_resume(cut_rating: tuple[Path, int, str]
     first.send("y")
     first.expect(r"Why end early")
     first.send("participant tired\r")
-    assert first.wait_exit() == 0, first.text[-2000:]
+    assert first.wait_exit() == 1, first.text[-2000:]  # ended early
     events = journal(folder)
     got = measures(events)
     assert [m[3] for m in got] == [4.0, 2.0]

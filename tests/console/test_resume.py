@@ -141,7 +141,7 @@ def test_pause_then_end_early_with_q(tmp_path: Path) -> None:
     t.expect(r"Why end early\?")
     t.send("participant needed a break\r")
     t.expect(r"The session is not finished")
-    assert t.wait_exit() == 0
+    assert t.wait_exit() == 1  # ended early: not a success
     entries = journal(session_dir(tmp_path))
     assert [e["event"] for e in entries] == [
         "session_start",

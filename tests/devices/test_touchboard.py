@@ -51,12 +51,14 @@ def assert_contiguous_slice(received: list[CapacitanceFrame], truth: list[DataSt
 
 def test_clean_stream_is_exact_timestamped_and_rate_measured() -> None:
     clock = WallClock()
-    with TouchBoardEmulator(rate_hz=RATE, tag_frames=True, electrode=3) as emu:
-        with TouchBoardSensor("cap", {"port": emu.port, "electrode": 3}, clock) as sensor:
-            sink = attach(sensor)
-            assert wait_for(lambda: len(sink.frames) >= 60)
-            rate = sensor.measured_rate_hz
-        truth = emu.intact_frames()
+    with (
+        TouchBoardEmulator(rate_hz=RATE, tag_frames=True, electrode=3) as emu,
+        TouchBoardSensor("cap", {"port": emu.port, "electrode": 3}, clock) as sensor,
+    ):
+        sink = attach(sensor)
+        assert wait_for(lambda: len(sink.frames) >= 60)
+        rate = sensor.measured_rate_hz
+    truth = emu.intact_frames()  # once the emulator's thread ended: all it logged
     assert_contiguous_slice(sink.frames, truth)
     assert all(f.raw_counts == f.channels[3] for f in sink.frames)
     ts = [f.t for f in sink.frames]
@@ -70,26 +72,28 @@ def test_clean_stream_is_exact_timestamped_and_rate_measured() -> None:
     ["garbage", "text", "overlong", "drop_lines", "spike", "freeze"],
 )
 def test_parsing_stays_exact_through_each_fault(fault: str) -> None:
-    with TouchBoardEmulator(rate_hz=RATE, tag_frames=True) as emu:
-        with TouchBoardSensor("cap", {"port": emu.port}) as sensor:
-            sink = attach(sensor)
-            assert wait_for(lambda: len(sink.frames) >= 10)
-            injectors: dict[str, Callable[[], None]] = {
-                "garbage": lambda: emu.inject_garbage(40),
-                "text": lambda: emu.inject_text("error setting up MPR121"),
-                "overlong": lambda: emu.inject_overlong(500),
-                "drop_lines": lambda: emu.drop_lines(2),
-                "spike": lambda: emu.spike(300, frames=2),
-                "freeze": lambda: emu.freeze(0.05),
-            }
-            for _ in range(5):
-                inject = injectors[fault]
-                inject()
-                time.sleep(0.06)
-            n = len(sink.frames)
-            assert wait_for(lambda: len(sink.frames) >= n + 10)
-            stats = sensor.stats()
-        truth = emu.intact_frames()
+    with (
+        TouchBoardEmulator(rate_hz=RATE, tag_frames=True) as emu,
+        TouchBoardSensor("cap", {"port": emu.port}) as sensor,
+    ):
+        sink = attach(sensor)
+        assert wait_for(lambda: len(sink.frames) >= 10)
+        injectors: dict[str, Callable[[], None]] = {
+            "garbage": lambda: emu.inject_garbage(40),
+            "text": lambda: emu.inject_text("error setting up MPR121"),
+            "overlong": lambda: emu.inject_overlong(500),
+            "drop_lines": lambda: emu.drop_lines(2),
+            "spike": lambda: emu.spike(300, frames=2),
+            "freeze": lambda: emu.freeze(0.05),
+        }
+        for _ in range(5):
+            inject = injectors[fault]
+            inject()
+            time.sleep(0.06)
+        n = len(sink.frames)
+        assert wait_for(lambda: len(sink.frames) >= n + 10)
+        stats = sensor.stats()
+    truth = emu.intact_frames()  # once the emulator's thread ended: all it logged
     assert_contiguous_slice(sink.frames, truth)
     assert not sink.errors
     if fault in ("garbage", "drop_lines"):
@@ -121,7 +125,7 @@ def test_unplug_is_reported_within_a_control_period_and_reconnects(tmp_path: Pat
             assert len(sink.frames) == n_at_error  # nothing published while unplugged
             assert wait_for(lambda: len(sink.frames) >= n_at_error + 20, timeout=3.0)
             stats = sensor.stats()
-        truth = emu.intact_frames()
+    truth = emu.intact_frames()  # once the emulator's thread ended: all it logged
     t_err, err = sink.errors[0]
     assert isinstance(err, DeviceError)
     assert t_err - emu.unplugged_at[0] < 0.1
@@ -137,7 +141,7 @@ def test_socket_url_transport() -> None:
         with TouchBoardSensor("cap", {"port": emu.port}) as sensor:
             sink = attach(sensor)
             assert wait_for(lambda: len(sink.frames) >= 20)
-        truth = emu.intact_frames()
+    truth = emu.intact_frames()  # once the emulator's thread ended: all it logged
     assert_contiguous_slice(sink.frames, truth)
 
 

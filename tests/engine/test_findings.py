@@ -27,7 +27,7 @@ from trialrunner.types import CM
 from .simrig import paper_protocol, sim_bench
 
 PROTOCOL = paper_protocol()
-SEEDS = (0, 1, 2)
+SEEDS = (0, 1)  # and tests/sim/test_sim_closed_loop.py: another seed, more repetitions
 PARTICIPANTS = range(1, 11)
 
 

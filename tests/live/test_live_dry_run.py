@@ -121,9 +121,17 @@ def live_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveRun]:
                 _pull(cap_inlet, capacitance)
                 _pull(ft_inlet, ft)
             client.pump(0.5)  # what the server still had queued
-            _pull(marker_inlet, markers)
-            _pull(cap_inlet, capacitance)
-            _pull(ft_inlet, ft)
+            # what the outlets sent before the process ended may still be on its way
+            # (a busy machine delivers it late): pull until nothing more comes for 2 s
+            quiet_until = time.monotonic() + 2.0
+            while time.monotonic() < min(quiet_until, deadline):
+                before = len(markers) + len(capacitance) + len(ft)
+                _pull(marker_inlet, markers)
+                _pull(cap_inlet, capacitance)
+                _pull(ft_inlet, ft)
+                if len(markers) + len(capacitance) + len(ft) > before:
+                    quiet_until = time.monotonic() + 2.0
+                time.sleep(0.05)
             run = LiveRun(next(out.glob("*/*/session-*")), lines, client)
             run.returncode = proc.wait(timeout=10)
             run.markers = [(json.loads(s[0]), t) for s, t in markers]

@@ -85,7 +85,7 @@ def test_an_operators_note_and_halt_reach_foxglove_and_lsl(tmp_path: Path) -> No
         assert client.received("/ee_pose")
         code = t.wait_exit(timeout=30)
         markers = _markers(inlet)
-    assert code == 0, t.text[-2000:]  # ended early by the operator: resumable, not a failure
+    assert code == 1, t.text[-2000:]  # ended early by the operator: resumable, exit 1
     names = [event_kind(e) for e in events]
     assert "safety.operator" in names
     assert "note" in names

@@ -180,9 +180,11 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         _interrupted(err, out)
         return EXIT_INTERRUPTED
-    wall = time.perf_counter() - started
+    ran = time.perf_counter()
     print_summary(sessions, as_json=args.json)
-    err.print(f"{len(sessions)} session(s) in {wall:.1f} s wall; recordings in {out}/")
+    done = time.perf_counter()
+    times = f"{ran - started:.1f} s wall, the summary {done - ran:.1f} s ({done - started:.1f} s)"
+    err.print(f"{len(sessions)} session(s) in {times}; recordings in {out}/")
     code = _ended_early(err, sessions)
     if args.check and _violations(err, sessions):
         return 1

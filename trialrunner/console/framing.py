@@ -62,7 +62,11 @@ def finish(
         )
     if error is not None:
         return EXIT_REFUSED
-    return EXIT_INTERRUPTED if interrupted else EXIT_OK
+    if interrupted:
+        return EXIT_INTERRUPTED
+    # 0 only when the plan ran: a session ended early (with its reason, said above and
+    # journaled) is not a success to a script that runs the console
+    return EXIT_REFUSED if session.ended_early else EXIT_OK
 
 
 def print_header(

@@ -140,7 +140,10 @@ def dictionary_markdown(axis_columns: Sequence[str], measures: Sequence[str] = (
 
 def slim(entry: dict[str, Any]) -> dict[str, Any]:
     """The fields of an attempt entry the table keeps (``record: none``)."""
-    return {k: entry.get(k) for k in (*ATTEMPT_COLUMNS, "measures")}
+    kept = {k: entry.get(k) for k in ATTEMPT_COLUMNS}
+    if entry.get("measures"):
+        kept["measures"] = entry["measures"]  # the answers asked after it, when any were
+    return kept
 
 
 def _level(v: Any) -> Any:
