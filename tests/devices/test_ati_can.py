@@ -76,7 +76,12 @@ def expected(emu: AtiCanEmulator) -> list[tuple[float, ...]]:
     return [tuple(m @ np.array(sg) / k) for status, sg in emu.sent_sg if status == 0]
 
 
-def assert_contiguous_exact(samples: list[ForceSample], emu: AtiCanEmulator) -> None:
+def assert_contiguous_exact(
+    samples: list[ForceSample], emu: AtiCanEmulator, timeouts: int = 0
+) -> None:
+    """Every published sample is, exactly and in order, an answer the board sent, with
+    none left out but the answers of polls the driver gave up on (``timeouts``: on a
+    busy machine an answer can come after the driver stopped waiting for it)."""
     truth = expected(emu)
     got = [s.force + s.torque for s in samples]
     assert got
@@ -84,9 +89,13 @@ def assert_contiguous_exact(samples: list[ForceSample], emu: AtiCanEmulator) -> 
         range(len(truth)),
         key=lambda i: max(abs(a - b) for a, b in zip(truth[i], got[0], strict=True)),
     )
-    for g, e in zip(got, truth[start:], strict=False):
-        assert g == pytest.approx(e, rel=1e-12, abs=1e-12)
-    assert len(truth) - start >= len(got)
+    i, skipped = start, 0
+    for g in got:
+        while i < len(truth) and g != pytest.approx(truth[i], rel=1e-12, abs=1e-12):
+            i, skipped = i + 1, skipped + 1
+        assert i < len(truth), f"sample {g} is no answer the board sent (after {skipped} skipped)"
+        i += 1
+    assert skipped <= timeouts, f"{skipped} answers left out, {timeouts} polls timed out"
 
 
 def test_connect_reads_calibration_and_streams_exact_samples(
@@ -102,7 +111,8 @@ def test_connect_reads_calibration_and_streams_exact_samples(
         assert str(cal.firmware) == "3.1.42"
         assert wait_for(lambda: len(sink.samples) >= 100)
         rate = sensor.measured_rate_hz
-    assert_contiguous_exact(sink.samples, emu)
+        stats = sensor.stats()
+    assert_contiguous_exact(sink.samples, emu, stats.timeouts)
     # the rate said is the rate that came (a loaded machine polls slower: not a fault)
     span = sink.samples[-1].t - sink.samples[0].t
     assert rate < 700 and rate == pytest.approx((len(sink.samples) - 1) / span, rel=0.5)
@@ -156,7 +166,7 @@ def test_unplugged_sensor_faults_within_a_control_period_then_resumes(
     assert "no answer" in str(err)
     assert t_err - t_cut < 0.1
     assert stats.silences == 1 and stats.timeouts > 0
-    assert_contiguous_exact(sink.samples[n:], emu)
+    assert_contiguous_exact(sink.samples[n:], emu, stats.timeouts)
 
 
 def test_malformed_frames_and_half_answers_are_skipped(channel: str, emu: AtiCanEmulator) -> None:
@@ -174,7 +184,7 @@ def test_malformed_frames_and_half_answers_are_skipped(channel: str, emu: AtiCan
         stats = sensor.stats()
     assert stats.unexpected_frames >= 10
     assert stats.timeouts >= 1
-    assert_contiguous_exact(sink.samples, emu)
+    assert_contiguous_exact(sink.samples, emu, stats.timeouts)
     assert not sink.errors
 
 
