@@ -39,4 +39,5 @@ class AttemptResult:
             "tracking_error_mean_m": self.tracking_error_mean_m,
             "stop_detail": None if self.stop is None else self.stop.detail,
             "truth_outcome": self.truth_outcome,
+            **({"note": self.note} if self.note else {}),  # the answer's reason, when given
         }

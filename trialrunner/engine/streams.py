@@ -119,7 +119,9 @@ class Streams:
         self._tare = _Mean()
 
     def start_tare(self) -> None:
+        """Tare where the arm stands still, clear of the person (each attempt's start)."""
         self._tare = _Mean()
+        self.monitor.rebase_force()
 
     def tare_samples(self) -> int:
         return 0 if self._tare is None else self._tare.n

@@ -273,6 +273,11 @@ _RESULT = {
         "tracking_error_mean_m": _optional_number("mean |distance error| after settling (m)"),
         "stop_detail": {"type": "string", "description": "what stopped it; left out if none"},
         "truth_outcome": {"type": "string", "description": "dry runs: the simulator's result"},
+        "note": {
+            "type": "string",
+            "description": "why the answer is what it is, when said "
+            "(a success confirmed against a stop, an aborted attempt's halt)",
+        },
     },
     "additionalProperties": False,
 }

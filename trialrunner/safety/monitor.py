@@ -193,6 +193,12 @@ class SafetyMonitor:
         self._bias_f, self._bias_t = force, torque
         self._bias_known = True
 
+    def rebase_force(self) -> None:
+        """A tare begins where the arm holds still, clear of the person: until it ends
+        (``set_bias``), forces count from its first sample, not from the last tare (a
+        gown hung on the tool since is no force on anyone; a push during it still is)."""
+        self._bias_known = False
+
     def set_origin(self, origin: Pose | None) -> None:
         """The trial's workspace applies relative to ``origin`` (its start pose); the
         rig's box applies always."""

@@ -449,6 +449,7 @@ class Session:
                 stop_reason=str(result.stop_reason),
                 answered_by=result.answered_by,
                 file=file,
+                **({"note": result.note} if result.note else {}),  # why that answer
             )
         except (JournalError, OSError) as exc:
             raise self._cannot_record(trial, attempt, file, exc) from exc
