@@ -84,10 +84,11 @@ def _run_forked(spec: SessionSpec) -> int:
 
 def _resume(folder: Path) -> int:
     from trialrunner.modes.dry_run import resume_dry_run
+    from trialrunner.modes.faults import JournalOnlyStore
     from trialrunner.session.resume import open_for_resume
 
     try:
-        return exit_code(resume_dry_run(open_for_resume(folder)))
+        return exit_code(resume_dry_run(open_for_resume(folder, JournalOnlyStore)))
     except SessionError as exc:
         log.info("resume of %s: %s", folder, exc)
         return EXIT_FAILED

@@ -14,7 +14,9 @@ A backend whose ``Params`` model does not forbid unknown fields is refused
 
 from __future__ import annotations
 
+import functools
 import importlib
+import sys
 from importlib.metadata import entry_points
 from typing import Any, Literal
 
@@ -46,11 +48,19 @@ class UnknownBackend(LookupError):
 
 def _plugins(role: Role) -> dict[str, str]:
     found: dict[str, str] = {}
-    for ep in entry_points(group="trialrunner.devices"):
-        prefix, _, name = ep.name.partition(".")
+    for ep_name, value in _entry_points(tuple(sys.path)):
+        prefix, _, name = ep_name.partition(".")
         if prefix == role and name:
-            found[name] = ep.value
+            found[name] = value
     return found
+
+
+@functools.lru_cache(maxsize=8)
+def _entry_points(path: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    """The group's entry points on this import path: a scan of every installed
+    distribution (~10 ms), read once per path rather than once per device opened
+    (a campaign opens three per session); a folder put on the path is a new scan."""
+    return tuple((ep.name, ep.value) for ep in entry_points(group="trialrunner.devices"))
 
 
 def available(role: Role) -> dict[str, str]:

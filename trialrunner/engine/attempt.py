@@ -39,7 +39,7 @@ from trialrunner.inputs.protocol.model import SensorModelSpec, merge
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Workcell
 from trialrunner.live.scene import SceneRecorder, safety_message
-from trialrunner.recording.base import Recorder
+from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.topics import DIAGNOSTICS, SAFETY, device_counters, pose_in_frame
 from trialrunner.safety import SafetyMonitor
 from trialrunner.safety.limits import SafetyLimits
@@ -122,9 +122,11 @@ class Engine:
         self.monitor.configure(SafetyLimits.from_spec(trial.safety))
         self.monitor.set_origin(None)
         # the 3D scene and the /safety state, derived from what the attempt records
-        recorder = SceneRecorder(
-            recorder, self.monitor, self.config.workcell, participant, self.clock.to_ns
-        )
+        # (nothing to derive them for when nothing records: a campaign's journal-only run)
+        if type(recorder) is not NullRecorder:
+            recorder = SceneRecorder(
+                recorder, self.monitor, self.config.workcell, participant, self.clock.to_ns
+            )
         self.streams.begin(recorder, model)
         self._t = self.clock.now()
         started = self._t
@@ -411,6 +413,8 @@ class Engine:
         if result.sent is None:
             return False
         self._cmd = result.sent
+        if not self.streams.recording:
+            return True
         p = result.sent.position
         self.streams.write(
             "/command",
@@ -432,6 +436,8 @@ class Engine:
 
     def _log_pose(self) -> Pose:
         p = self._safe_pose()
+        if not self.streams.recording:
+            return p
         msg = pose_in_frame(
             self.clock.to_ns(self._t), *p.position, *p.orientation, self.config.frame_id
         )

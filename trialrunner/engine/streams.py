@@ -93,6 +93,11 @@ class Streams:
         self._contact_start: float | None = None
         self._contact_peak = 0.0
 
+    @property
+    def recording(self) -> bool:
+        """Whether anything records what is written now (else a message is not built)."""
+        return type(self.recorder) is not NullRecorder
+
     # ---- per-attempt lifecycle -----------------------------------------------
     def begin(self, recorder: Recorder, model: SensorModel) -> None:
         self.recorder = recorder

@@ -189,6 +189,12 @@ class FaultStore(SessionStore):
         return inner if self.windows is None else FaultyRecorder(inner, self.windows)
 
 
+class JournalOnlyStore(FaultStore):
+    """A campaign session's store when it is resumed: journal-only as its first run."""
+
+    journal_only = True
+
+
 class FaultInjector:
     def __init__(self, faults: tuple[Fault, ...], clock: SimClock, *, journal_only: bool = False):
         self.faults = faults

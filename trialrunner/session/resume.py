@@ -131,11 +131,13 @@ def _diff(a: Any, b: Any, path: str, out: list[str]) -> None:
         out.append(f"{path}: {a!r} -> {b!r}")
 
 
-def open_for_resume(session_dir: Path) -> Resumable:
+def open_for_resume(session_dir: Path, store_class: type[SessionStore] = SessionStore) -> Resumable:
+    """``store_class``: the store the session was created with, if not the plain one
+    (a campaign session's journal-only store)."""
     if not (session_dir / "session.json").is_file():
         raise _refuse(session_dir, "not a session folder (no session.json)")
     check_resumable(session_dir)  # journal missing, damaged or not the files': exit 2
-    store = SessionStore.open(session_dir)
+    store = store_class.open(session_dir)
     try:
         return _prepare(store)
     except BaseException:
