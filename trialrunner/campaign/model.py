@@ -19,9 +19,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from trialrunner.errors import InputError, Problem
-from trialrunner.inputs.files import read_text
-from trialrunner.inputs.protocol.validate import validate_document
-from trialrunner.inputs.yamlio import load_yaml
+from trialrunner.inputs.files import load_file
 from trialrunner.sim.faults import KINDS
 
 FORMAT = "trialrunner.campaign/1"
@@ -91,19 +89,8 @@ class Campaign(_Strict):
 def load_campaign(path: Path) -> Campaign:
     """The campaign file, validated (located errors, exit 2); its paths made absolute."""
     file = str(path)
-    doc = load_yaml(read_text(path), file)
-    if not isinstance(doc.data, dict):
-        raise InputError([Problem(file, 1, 1, "", "a campaign file is a mapping of fields")])
-    found = doc.data.get("format")
-    if found != FORMAT:
-        line, col = doc.locate(("format",)) if found is not None else (1, 1)
-        message = (
-            f"required field is missing: the first line of a campaign is 'format: {FORMAT}'"
-            if found is None
-            else f"unknown format {found!r}; this trialrunner reads {FORMAT}"
-        )
-        raise InputError([Problem(file, line, col, "format", message)])
-    campaign = validate_document(Campaign, doc, file)
+    loaded = load_file(Campaign, path, "campaign")
+    campaign, doc = loaded.model, loaded.document
     base = path.resolve().parent
     for name in ("protocol", "rig"):
         target = base / getattr(campaign, name)

@@ -26,13 +26,11 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, StrictBool, StrictFloat, StrictInt, StrictStr, model_validator
 
-from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.bounds import Paragraph, Text
-from trialrunner.inputs.files import read_text
+from trialrunner.inputs.files import load_file
 from trialrunner.inputs.protocol.model import FieldErrors, Slug
-from trialrunner.inputs.protocol.validate import validate_document
 from trialrunner.inputs.strict import Listed, Strict
-from trialrunner.inputs.yamlio import YamlDocument, load_yaml
+from trialrunner.inputs.yamlio import YamlDocument
 
 SWEEP_FORMAT = "trialrunner.sweep/1"
 RECORD_MODES = ("none", "summary", "full")
@@ -264,25 +262,8 @@ class LoadedSweep:
 
 def load_sweep(path: str | Path) -> LoadedSweep:
     path = Path(path)
-    return sweep_from_text(read_text(path), path)
-
-
-def sweep_from_text(text: str, path: Path) -> LoadedSweep:
-    file = str(path)
-    doc = load_yaml(text, file)
-    if not isinstance(doc.data, dict):
-        raise InputError([Problem(file, 1, 1, "", "a sweep file is a mapping of fields")])
-    found = doc.data.get("format")
-    if found != SWEEP_FORMAT:
-        line, col = doc.locate(("format",)) if found is not None else (1, 1)
-        message = (
-            f"required field is missing: the first line of a sweep is 'format: {SWEEP_FORMAT}'"
-            if found is None
-            else f"unknown format {found!r}; this trialrunner reads {SWEEP_FORMAT}"
-        )
-        raise InputError([Problem(file, line, col, "format", message)])
-    sweep = validate_document(Sweep, doc, file)
-    return LoadedSweep(sweep, text, path, doc)
+    loaded = load_file(Sweep, path, "sweep")
+    return LoadedSweep(loaded.model, loaded.text, path, loaded.document)
 
 
 def json_schema() -> dict[str, object]:
