@@ -34,6 +34,7 @@ from rich.text import Text
 from trialrunner.console.keys import KeyReader, Kind
 from trialrunner.errors import SessionError
 from trialrunner.recording.journal import JournalError, read_journal, replay
+from trialrunner.recording.store import JOURNAL, read_manifest, session_dirs
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,17 +48,16 @@ def unfinished_sessions(participant_dir: Path, session_number: int = 1) -> list[
     """Live sessions of this participant (and session number) that started and never
     completed, oldest first (dry runs are always complete and are not listed)."""
     found: list[Unfinished] = []
-    for folder in sorted(Path(participant_dir).glob("session-*")):
-        try:
-            manifest = json.loads((folder / "session.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+    for folder in session_dirs(participant_dir):
+        manifest = read_manifest(folder)
+        if manifest is None:
             continue  # not a session folder (or one whose creation failed)
-        if not isinstance(manifest, dict) or manifest.get("dry_run"):
+        if manifest.get("dry_run"):
             continue
         if int(manifest.get("session_number", 1)) != session_number:
             continue
         try:
-            state = replay(read_journal(folder / "journal.jsonl"))
+            state = replay(read_journal(folder / JOURNAL))
         except (OSError, JournalError):
             found.append(Unfinished(folder, 0, readable=False))
             continue

@@ -107,6 +107,28 @@ def _claim_session_dir(parent: Path) -> Path:
         return candidate
 
 
+def session_dirs(participant_dir: Path) -> list[Path]:
+    """A participant's session folders (``session-NN``, as the store claims them), in
+    the order they were claimed; none for a folder that does not exist."""
+    try:
+        entries = list(Path(participant_dir).iterdir())
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    found = [(int(m.group(1)), p) for p in entries
+             if (m := _SESSION_DIR.match(p.name)) and p.is_dir()]  # fmt: skip
+    return [p for _, p in sorted(found)]
+
+
+def read_manifest(session_dir: Path) -> dict[str, Any] | None:
+    """The session's manifest without opening the session (no lock taken); None when
+    it is missing, unreadable or not a JSON object (a folder whose creation failed)."""
+    try:
+        manifest = json.loads((Path(session_dir) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return manifest if isinstance(manifest, dict) else None
+
+
 def _missing_dirs(path: Path) -> list[Path]:
     """``path`` and those of its parents that do not exist yet, deepest first."""
     missing = []
