@@ -5,7 +5,9 @@ from __future__ import annotations
 import random
 import statistics
 
-from trialrunner.sim.noise import Ar1Noise, GaussianStream
+import pytest
+
+from trialrunner.sim.noise import Ar1Noise, GaussianStream, standard_normals
 
 
 def test_gaussian_stream_is_standard_normal_and_reproducible() -> None:
@@ -25,3 +27,18 @@ def test_ar1_noise_has_the_asked_sd_and_correlation() -> None:
     assert abs(statistics.pstdev(xs) - 0.5) < 0.05
     lag1 = statistics.correlation(xs[:-1], xs[1:])
     assert abs(lag1 - n.a) < 0.03 and 0.75 < lag1 < 0.9  # exp(-0.01/0.05) = 0.82
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 4096, 4097])
+@pytest.mark.parametrize("before", [0, 1])
+def test_the_table_is_exactly_what_random_gauss_draws(n: int, before: int) -> None:
+    """The unrolled table draw gives the stdlib's numbers and leaves the generator
+    where ``gauss`` would (also with half a pair pending): a seed's noise is unchanged."""
+    for seed in range(20):
+        a, b = random.Random(seed), random.Random(seed)
+        for _ in range(before):
+            a.gauss(0.0, 1.0), b.gauss(0.0, 1.0)
+        expected = [a.gauss(0.0, 1.0) for _ in range(n)]
+        assert standard_normals(b, n) == expected
+        assert b.getstate() == a.getstate()
+        assert b.gauss(0.0, 1.0) == a.gauss(0.0, 1.0)

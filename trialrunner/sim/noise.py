@@ -16,6 +16,36 @@ import math
 import random
 
 TABLE_SIZE = 4096
+_TWOPI = 2.0 * math.pi
+
+
+def standard_normals(rng: random.Random, n: int) -> list[float]:
+    """``[rng.gauss(0.0, 1.0) for _ in range(n)]``, the same numbers and the same
+    generator state after, ~4x faster: ``Random.gauss``'s Box-Muller pairs unrolled
+    (a table per device and attempt was ~5 % of a campaign session's CPU). Pinned
+    to the stdlib's by ``tests/sim/test_sim_noise.py``."""
+    if type(rng).gauss is not random.Random.gauss or not hasattr(rng, "gauss_next"):
+        return [rng.gauss(0.0, 1.0) for _ in range(n)]  # not the stdlib's gauss: ask it
+    out: list[float] = []
+    if n <= 0:
+        return out
+    z = getattr(rng, "gauss_next")  # noqa: B009 - a pair's second half left by gauss()
+    setattr(rng, "gauss_next", None)  # noqa: B010 - (typeshed does not declare it)
+    if z is not None:
+        out.append(0.0 + z)
+    rand, cos, sin, sqrt, log = rng.random, math.cos, math.sin, math.sqrt, math.log
+    pairs, odd = divmod(n - len(out), 2)
+    for _ in range(pairs):
+        x2pi = rand() * _TWOPI
+        g2rad = sqrt(-2.0 * log(1.0 - rand()))
+        out.append(0.0 + cos(x2pi) * g2rad)
+        out.append(0.0 + sin(x2pi) * g2rad)
+    if odd:
+        x2pi = rand() * _TWOPI
+        g2rad = sqrt(-2.0 * log(1.0 - rand()))
+        out.append(0.0 + cos(x2pi) * g2rad)
+        setattr(rng, "gauss_next", sin(x2pi) * g2rad)  # noqa: B010
+    return out
 
 
 class GaussianStream:
@@ -23,7 +53,7 @@ class GaussianStream:
         if size & (size - 1):
             raise ValueError("size must be a power of two")
         self._rng = rng
-        self._table = [rng.gauss(0.0, 1.0) for _ in range(size)]
+        self._table = standard_normals(rng, size)
         self._mask = size - 1
         self._left = 0
         self._i = 0
