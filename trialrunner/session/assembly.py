@@ -170,12 +170,14 @@ def run_spec(
 
 def _store(spec: SessionSpec, target: Path | Resumable) -> SessionStore:
     if not isinstance(target, Path):
-        return target.commit()  # nothing is journaled before the rig and outputs are up
-    extra = {"mode": spec.mode, **spec.extra}
-    if spec.plan.v2:  # resume re-derives the plan of this session, not the first
-        extra.setdefault("session_number", spec.plan.session)
-    store = create_store(target, spec.loaded, spec.rig, spec.participant, spec.plan,
-                         dry_run=spec.dry_run, extra=extra, cls=spec.store_class)  # fmt: skip
+        store = target.commit()  # nothing is journaled before the rig and outputs are up
+    else:
+        extra = {"mode": spec.mode, **spec.extra}
+        if spec.plan.v2:  # resume re-derives the plan of this session, not the first
+            extra.setdefault("session_number", spec.plan.session)
+        store = create_store(target, spec.loaded, spec.rig, spec.participant, spec.plan,
+                             dry_run=spec.dry_run, extra=extra, cls=spec.store_class)  # fmt: skip
+    # a resumed session's folder too (a faulted dry run's probe goes on in it)
     if spec.on_store is not None:
         spec.on_store(store)
     return store
