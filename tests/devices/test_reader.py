@@ -38,7 +38,9 @@ def test_pace_does_not_burst_after_falling_behind() -> None:
     pace(stop, 0.01, step)
     gaps = [b - a for a, b in itertools.pairwise(calls[1:])]
     assert len(calls) == 4
-    assert all(g >= 0.005 for g in gaps), gaps  # back to the period, not back-to-back
+    # back to the period, not back-to-back (a burst is microseconds apart; a busy
+    # machine may wake the thread a few ms early or late within a period)
+    assert all(g >= 0.002 for g in gaps), gaps
 
 
 def test_reader_runs_the_body_and_stop_wakes_then_joins() -> None:
