@@ -155,11 +155,18 @@ def _only_session(out: Path) -> Path:
     return found[0]
 
 
+def _person_acknowledges(question: str) -> str:
+    """The person at the terminal of a robot-in-the-loop rehearsal: clears a stop (a
+    busy machine's host_stall or stale-data stop is a real stop, asked on resume), but
+    cannot confirm a hardware stop it never used (``halt_failed`` fails the test)."""
+    return "y"
+
+
 def _resume_to_the_end(folder: Path) -> None:
     r = open_for_resume(folder)
     assert r.mode in ("dry_run", "sweep", "emulated_rehearsal", "robot_rehearsal")
-    done = resume(r)
-    assert done == folder
+    done = resume(r, prompt=_person_acknowledges)
+    assert done == folder, journal(folder)[-6:]
 
 
 POINTS = ["at_rating", "in_questionnaire", "in_break", "in_instructions", "at_outcome",

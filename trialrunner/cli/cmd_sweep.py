@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -31,8 +32,25 @@ class Terminated(BaseException):
     in a session running in this process swallows it), ending the workers too."""
 
 
+_TERM = threading.Event()  # SIGTERM arrived (its exception may have been swallowed)
+
+
 def _terminated(signum: int, frame: object) -> None:
+    _TERM.set()
     raise Terminated
+
+
+def _checked(progress: Any) -> Any:
+    """The progress callback, which also ends the sweep if SIGTERM came: the signal's
+    exception is raised wherever the main thread is, and where that is a finalizer
+    (``__del__``, at garbage collection) Python ignores it and the sweep went on."""
+
+    def report(p: Any) -> None:
+        if _TERM.is_set():
+            raise Terminated
+        progress(p)
+
+    return report
 
 
 def register(sub: Any) -> None:
@@ -117,9 +135,12 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.out)
     executor = _executor(args, len(prepared.points) * prepared.loaded.sweep.participants)
     progress = _progress()
+    _TERM.clear()
     previous = signal.signal(signal.SIGTERM, _terminated)
     try:
-        outcome = run_sweep(prepared, args.out, executor, progress)
+        outcome = run_sweep(prepared, args.out, executor, _checked(progress))
+        if _TERM.is_set():  # after the last point: still a SIGTERM, not a finished sweep
+            raise Terminated
     except (KeyboardInterrupt, Terminated) as exc:
         getattr(progress, "close", lambda: None)()
         cancelled = getattr(executor, "cancelled", 0)
