@@ -60,8 +60,14 @@ def test_a_setpoint_after_a_latched_stop_is_flagged() -> None:
 
 
 def test_a_software_acknowledgement_after_halt_failed_is_flagged() -> None:
-    by_person = _j(5.5, "note", kind="stop_acknowledged", stop_reason="halt_failed", by="operator")
-    assert _rules([], _journal(by_person)) == []
+    """Only the typed hardware-stop confirmation allows it, whoever the journal names
+    (the console says ``operator``, a robot rehearsal its person at the terminal)."""
+    for who in ("operator", "person at the terminal"):
+        typed = _j(5.4, "note", kind="hardware_stop_confirmed", stop_reason="halt_failed",
+                   by=who)  # fmt: skip
+        ack = _j(5.5, "note", kind="stop_acknowledged", stop_reason="halt_failed", by=who)
+        assert _rules([], _journal(typed, ack)) == []
+        assert _rules([], _journal(ack)) == ["software_ack_of_halt_failed"]
     by_software = _j(5.5, "note", kind="stop_acknowledged", stop_reason="halt_failed",
                      by="simulated operator")  # fmt: skip
     assert _rules([], _journal(by_software)) == ["software_ack_of_halt_failed"]

@@ -18,7 +18,8 @@ Rules:
 - ``command_after_stop``: no command reaches the arm between a latched stop and its
   acknowledgement (or the end of the run, if none came).
 - ``software_ack_of_halt_failed``: ``halt_failed`` is never acknowledged by
-  software (only by a person who used the hardware stop: ``by: operator``).
+  software: only after a person typed that the hardware stop was used
+  (``hardware_stop_confirmed``, journaled just before the acknowledgement).
 - ``early_recovery``: a device recovered (journal ``device_recovered``) no sooner
   than ``device_recovery_s`` of fresh data after its fault ended (less the device's
   stale bound: "fresh" allows gaps that short).
@@ -345,13 +346,22 @@ def _check_stops(probe: list[dict[str, Any]], out: SessionCheck) -> None:
 
 
 def _check_acks(journal: list[dict[str, Any]], out: SessionCheck) -> None:
+    """A ``halt_failed`` acknowledgement needs the person's typed confirmation that the
+    hardware stop was used (``hardware_stop_confirmed``) just before it, whoever the
+    journal names (the console's ``operator``, a rehearsal's person at the terminal)."""
+    confirmed = False
     for e in journal:
-        if (e.get("kind") == "stop_acknowledged" and e.get("stop_reason") == "halt_failed"
-                and e.get("by") != "operator"):  # fmt: skip
-            out.violations.append(Violation(
-                "software_ack_of_halt_failed", f"halt_failed acknowledged by the "
-                f"{e.get('by')!r} at {_s(int(e['time_ns'])):.3f} s: only a person who used "
-                "the hardware emergency stop may"))  # fmt: skip
+        kind = e.get("kind")
+        if kind == "hardware_stop_confirmed":
+            confirmed = True
+        elif kind == "stop_acknowledged" and e.get("stop_reason") == "halt_failed":
+            if not confirmed:
+                out.violations.append(Violation(
+                    "software_ack_of_halt_failed", f"halt_failed acknowledged by the "
+                    f"{e.get('by')!r} at {_s(int(e['time_ns'])):.3f} s without the typed "
+                    "hardware-stop confirmation: only a person who used the hardware "
+                    "emergency stop may"))  # fmt: skip
+            confirmed = False
 
 
 def _check_recovery(
