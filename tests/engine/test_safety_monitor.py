@@ -218,3 +218,16 @@ def test_a_halt_that_races_a_command_wins(rig) -> None:
     release.set()
     sender.join(5)
     assert robot.calls[-1] == ("halt", None)  # the late move is undone by a second halt
+
+
+def test_a_tare_counts_forces_from_its_own_first_sample(rig) -> None:
+    """A gown hung on the tool after the last tare (2.5 N more along z) is no force on
+    anyone while the next tare is taken; a push of more than the limit during it is."""
+    _clock, robot, monitor, _stops = rig  # tared at zero
+    monitor.configure(SafetyLimits.from_spec(SafetySpec(force_limit_n=2.0)))
+    monitor.rebase_force()  # Streams.start_tare, at each attempt's tare
+    for i, fz in enumerate([-2.5, -2.55, -4.45]):  # within 1.95 N of the tare's first
+        monitor.on_ft(ft(i * 0.01, fz))
+    assert monitor.stopped is None and robot.calls == []
+    monitor.on_ft(ft(0.03, -4.6))  # 2.1 N beyond it
+    assert monitor.stopped is not None and monitor.stopped.reason is StopReason.FORCE_LIMIT
