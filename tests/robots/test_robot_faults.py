@@ -231,7 +231,8 @@ def test_setpoints_never_jump_back_inside_a_motion(
     """Item 6: a motion starts only after the previous halt completed, so no halt's hold
     (the measured pose, which lags the setpoints) lands between two setpoints of the
     next motion. At the server no step reverses the step before it, except into a
-    hold: the end of a motion (a hold is the command just before a halt-service call)."""
+    hold: the end of a motion (a hold is the command just before a halt-service call),
+    or from one hold to the next (a busy machine may measure the arm coasting)."""
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
         rig = fast_rig(em, tmp_path)
         assert emulate(rig, tmp_path / "out") == 0, capsys.readouterr().err
@@ -243,7 +244,7 @@ def test_setpoints_never_jump_back_inside_a_motion(
             commands.append((parse_pose_stamped(r.msg).pose.position, hold))
     assert sum(hold for _, hold in commands) >= 2 and len(commands) > 100
     reversals = []
-    for (a, _), (b, b_hold), (c, c_hold) in zip(commands, commands[1:], commands[2:], strict=False):
+    for (a, _), (b, _), (c, c_hold) in zip(commands, commands[1:], commands[2:], strict=False):
         u = [b[i] - a[i] for i in range(3)]
         v = [c[i] - b[i] for i in range(3)]
         nu, nv = math.dist(a, b), math.dist(b, c)
@@ -252,7 +253,10 @@ def test_setpoints_never_jump_back_inside_a_motion(
             and nv > 5e-4
             and sum(x * y for x, y in zip(u, v, strict=True)) < -0.5 * nu * nv
         )
-        if back and not (c_hold and not b_hold):  # a motion may end in its hold, no more
+        # a motion may end in its hold (c), and two halts in a row hold the arm where it
+        # was measured each time (b, c: it may coast between them); a hold between two
+        # setpoints of a motion (c not a hold) is what must never happen
+        if back and not c_hold:
             reversals.append((a, b, c))
     assert reversals == []
     # Item 7: the pull streams at the log rate, its 2 cm control steps (quick.yaml, at
