@@ -6,8 +6,9 @@ or condition. But not every band here is a prediction: the open-loop split by he
 rests on garment constants fitted to it (``garment.hang_fraction`` and friends), and
 the start bump and calibration spread are fitted too (``sim/constants.py``,
 ``docs/validation.md``); capacitive success, the 4–6 cm band and the contacts are
-predictions. The bands are the paper's (docs/design.md), checked over several seeds
-for 10 simulated participants.
+predictions. The bands are the paper's (docs/design.md), checked here for 10
+simulated participants at seed 0; ``tests/sim/test_sim_closed_loop.py`` checks the
+same bands at seeds 1 and 2.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from trialrunner.types import CM
 from .simrig import paper_protocol, sim_bench
 
 PROTOCOL = paper_protocol()
-SEEDS = (0, 1)  # and tests/sim/test_sim_closed_loop.py: another seed, more repetitions
+SEEDS = (0,)  # tests/sim/test_sim_closed_loop.py checks the bands at seeds 1 and 2
 PARTICIPANTS = range(1, 11)
 
 
