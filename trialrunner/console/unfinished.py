@@ -15,12 +15,7 @@ lock (the OS drops it with the process).
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import hashlib
-import json
-import os
-import socket
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,6 +28,7 @@ from rich.text import Text
 
 from trialrunner.console.keys import KeyReader, Kind
 from trialrunner.errors import SessionError
+from trialrunner.recording import oslock
 from trialrunner.recording.journal import JournalError, read_journal, replay
 from trialrunner.recording.store import JOURNAL, read_manifest, session_dirs
 
@@ -81,30 +77,18 @@ class ParticipantLock:
 
     def acquire(self) -> None:
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            self._fd = oslock.take(self.path)
+        except oslock.LockHeld as held:
+            raise ConsoleBusyError(
+                f"Participant {self.participant} already has a console running "
+                f"({held.holder}). One participant, one console: finish or end that one first."
+            ) from None
         except OSError as exc:  # refuse rather than run unguarded
             raise ConsoleBusyError(f"cannot take the participant's console lock: {exc}") from exc
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = _holder(fd)
-            os.close(fd)
-            raise ConsoleBusyError(
-                f"Participant {self.participant} already has a console running ({holder}). "
-                "One participant, one console: finish or end that one first."
-            ) from None
-        with contextlib.suppress(OSError):
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname()})
-                      .encode(), 0)  # fmt: skip
-        self._fd = fd
 
     def release(self) -> None:
         fd, self._fd = self._fd, None
-        if fd is not None:
-            with contextlib.suppress(OSError):
-                fcntl.flock(fd, fcntl.LOCK_UN)
-            os.close(fd)
+        oslock.release(fd)
 
     def __enter__(self) -> ParticipantLock:
         self.acquire()
@@ -117,14 +101,6 @@ class ParticipantLock:
         tb: TracebackType | None,
     ) -> None:
         self.release()
-
-
-def _holder(fd: int) -> str:
-    try:
-        who = json.loads(os.pread(fd, 4096, 0) or b"{}")
-        return f"pid {int(who['pid'])} on host {str(who['host'])!r}"
-    except (OSError, ValueError, KeyError, TypeError):
-        return "pid not yet written"
 
 
 def offer_resume(

@@ -25,11 +25,9 @@ process (a second ``resume``, or a resume while the session still runs) gets
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import os
 import re
-import socket
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
@@ -37,6 +35,7 @@ from typing import Any
 
 from trialrunner.clock import Clock, SimClock
 from trialrunner.errors import OperationError, SessionError
+from trialrunner.recording import oslock
 from trialrunner.recording.base import Recorder
 from trialrunner.recording.durable import fsync_dir
 from trialrunner.recording.journal import (
@@ -174,41 +173,19 @@ class SessionLock:
     def __init__(self, session_dir: Path) -> None:
         path = Path(session_dir) / LOCK
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise SessionStoreError(f"cannot open the session lock {path}: {exc}") from exc
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = _holder(fd)
-            os.close(fd)
+            self._fd: int | None = oslock.take(path)
+        except oslock.LockHeld as held:
             raise SessionLockedError(
-                f"{session_dir} is in use by another trialrunner process ({holder}); only one "
-                "process may run a session. Wait for it to end (or stop it), then try again."
+                f"{session_dir} is in use by another trialrunner process ({held.holder}); "
+                "only one process may run a session. Wait for it to end (or stop it), then "
+                "try again."
             ) from None
-        who = {"pid": os.getpid(), "host": socket.gethostname()}
-        try:  # who holds it, for the message a second process prints
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, json.dumps(who).encode(), 0)
         except OSError as exc:
-            os.close(fd)
-            raise SessionStoreError(f"cannot write the session lock {path}: {exc}") from exc
-        self._fd: int | None = fd
+            raise SessionStoreError(f"cannot take the session lock {path}: {exc}") from exc
 
     def release(self) -> None:
         fd, self._fd = self._fd, None
-        if fd is not None:
-            with contextlib.suppress(OSError):
-                fcntl.flock(fd, fcntl.LOCK_UN)
-            os.close(fd)
-
-
-def _holder(fd: int) -> str:
-    try:
-        who = json.loads(os.pread(fd, 4096, 0) or b"{}")
-        return f"pid {int(who['pid'])} on host {str(who['host'])!r}"
-    except (OSError, ValueError, KeyError, TypeError):
-        return "pid and host not yet written"
+        oslock.release(fd)
 
 
 class SessionStore:
