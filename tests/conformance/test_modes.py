@@ -3,14 +3,14 @@ the same points where the mode allows it, then resumed; every session is held to
 the same invariants (``invariants.check_session``) and ``summarize`` gives the same
 table shape for all of them.
 
-The simulated-clock modes (dry run, sweep) are interrupted in-process at each point:
-an answer source, outcome source or clock that raises ``KeyboardInterrupt`` exactly
-where Ctrl-C would land, and real signals (SIGINT, SIGKILL) on a paced subprocess.
-The real-time modes (emulated rehearsal, robot-in-the-loop over the rosbridge
-emulator) and the console (in a pty) run on the wall clock, so each is run once,
-interrupted between trials, and resumed: each of their other points is listed below
-with the reason (``NOT_RUN``), and the in-process points are the same code paths
-(``run_spec``, ``Session``, ``Conductor``) they share with the dry run.
+The simulated-clock modes (dry run, sweep) are interrupted in-process at each point
+(``traps.py``: an answer source, outcome source or clock that raises
+``KeyboardInterrupt`` exactly where Ctrl-C would land), and by real signals (SIGINT,
+SIGKILL) on a paced subprocess. The wall-clock rehearsals (emulated, and
+robot-in-the-loop over the rosbridge emulator) are interrupted at every one of the
+same points too, in one session each (``test_rehearsals.py``: a gauntlet). The
+console (in a pty) is run once, interrupted between trials by Ctrl-C, and resumed;
+each (mode, point) not run is listed below with the reason (``NOT_RUN``).
 """
 
 from __future__ import annotations
@@ -21,25 +21,26 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
 from tests.conformance.invariants import check_session, journal, summary_shape
-from tests.conformance.protocol import FIRES_AFTER, PROTOCOL, REPO, RUN, fast_rig
+from tests.conformance.protocol import FIRES_AFTER, PROTOCOL, REPO, RUN
+from tests.conformance.traps import (
+    ALL_POINTS,
+    GAUNTLET,
+    IN_PROCESS,
+    Interrupt,
+    Trap,
+    TrappedClock,
+    trapped,
+)
 from trialrunner import open_for_resume, resume, run_spec, summarize_sessions
-from trialrunner.clock import SimClock
-from trialrunner.engine import OutcomeSource, Scene
 from trialrunner.inputs.loader import load_protocol, load_rig
-from trialrunner.inputs.protocol.measures import Item
 from trialrunner.modes.common import simulated
 from trialrunner.modes.dry_run import sim_spec
-from trialrunner.recording.measures import Asked
-from trialrunner.session.answers import AnswerSource, StepEnd, Value
 from trialrunner.session.spec import SessionSpec
 from trialrunner.sim.seeds import WALL_ANCHOR_NS
 
@@ -67,86 +68,13 @@ def _check(folder: Path, mode: str, threshold: int = FIRES_AFTER) -> None:
     assert shape == SHAPES["shape"]  # summarize: the same table shape in every mode
 
 
-# ---- interruptions (in-process: exactly where Ctrl-C would land) ------------------------------
-class Interrupt(KeyboardInterrupt):
-    """Ctrl-C, delivered at one chosen point."""
-
-
-@dataclasses.dataclass
-class Trap:
-    point: str
-    armed: bool = True
-
-    def spring(self, point: str) -> None:
-        if self.armed and point == self.point:
-            self.armed = False
-            raise Interrupt(point)
-
-
-class TrappedAnswers(AnswerSource):
-    def __init__(self, inner: AnswerSource, trap: Trap) -> None:
-        self.inner, self.trap = inner, trap
-        self.answered_by = inner.answered_by
-
-    def answer(self, items: Sequence[Item], asked: Asked) -> list[Value] | None:
-        self.trap.spring("at_rating" if asked.step == "after_trial" else "in_questionnaire")
-        return self.inner.answer(items, asked)
-
-    def show(self, kind: str, title: str, text: str, duration_s: float) -> StepEnd:
-        self.trap.spring(f"in_{kind}")
-        return self.inner.show(kind, title, text, duration_s)
-
-
-class TrappedOutcomes(OutcomeSource):
-    def __init__(self, inner: OutcomeSource, trap: Trap) -> None:
-        self.inner, self.trap = inner, trap
-
-    def ask(self, trial: Any, attempt: int, suggestion: str | None, truth: str | None) -> Any:
-        self.trap.spring("at_outcome")
-        return self.inner.ask(trial, attempt, suggestion, truth)
-
-
-class TrappedClock(SimClock):
-    """Ctrl-C 3 s of session time into the first trial: the robot is moving."""
-
-    def __init__(self, trap: Trap, **kw: Any) -> None:
-        super().__init__(**kw)
-        self.trap, self.moving_from = trap, None
-
-    def sleep_until(self, t: float) -> None:
-        if self.moving_from is not None and t - self.moving_from > 3.0:
-            self.trap.spring("while_moving")
-        super().sleep_until(t)
-
-
-class MovingScene(Scene):
-    def __init__(self, inner: Scene, clock: TrappedClock) -> None:
-        self.inner, self.clock = inner, clock
-
-    def begin_trial(self, trial: Any, attempt: int) -> None:
-        self.clock.moving_from = self.clock.now()
-        self.inner.begin_trial(trial, attempt)
-
-    def end_trial(self) -> str | None:
-        self.clock.moving_from = None
-        return self.inner.end_trial()
-
-    def truth(self) -> dict[str, Any] | None:
-        return self.inner.truth()
-
-
 def _dry_spec(folder: Path, trap: Trap | None, mode: str = "dry_run") -> SessionSpec:
     loaded = load_protocol(_protocol(folder))
     rig = load_rig(REPO / "rigs" / "sim.yaml")
     sim, plan = simulated(loaded, SEED, 1)
     clock = TrappedClock(trap or Trap(""), wall_anchor_ns=WALL_ANCHOR_NS)
     spec = sim_spec(loaded, rig, sim, sim.entry, plan, SEED, clock, mode=mode)  # type: ignore[arg-type]
-    if trap is None:
-        return spec
-    return dataclasses.replace(
-        spec, answers=TrappedAnswers(spec.answers, trap),
-        outcomes=TrappedOutcomes(spec.outcomes, trap), scene=MovingScene(spec.scene, clock),
-    )  # fmt: skip
+    return spec if trap is None else trapped(spec, trap)
 
 
 def _only_session(out: Path) -> Path:
@@ -169,17 +97,13 @@ def _resume_to_the_end(folder: Path) -> None:
     assert done == folder, journal(folder)[-6:]
 
 
-POINTS = ["at_rating", "in_questionnaire", "in_break", "in_instructions", "at_outcome",
-          "while_moving"]  # fmt: skip
-
-
 def test_dry_run_uninterrupted(tmp_path: Path) -> None:
     ran = run_spec(_dry_spec(tmp_path, None), tmp_path / "out")
     assert ran.folder is not None
     _check(ran.folder, "dry_run")
 
 
-@pytest.mark.parametrize("point", POINTS)
+@pytest.mark.parametrize("point", IN_PROCESS)
 def test_dry_run_interrupted_then_resumed(tmp_path: Path, point: str) -> None:
     trap = Trap(point)
     with pytest.raises(Interrupt):
@@ -198,6 +122,19 @@ def test_dry_run_interrupted_then_resumed(tmp_path: Path, point: str) -> None:
         assert len(late) == 1
         resumed_at = next(i for i, e in enumerate(entries) if e["event"] == "resume")
         assert entries.index(late[0]) > resumed_at
+
+
+def test_dry_run_interrupted_at_the_rating_the_rule_counts_then_resumed(tmp_path: Path) -> None:
+    """Ctrl-C at the rating of the trial after which the stopping rule fires: the rule
+    had not counted that trial yet; the resumed session counts it before anything
+    runs, so it fires at the same trial (trial 3 is skipped, not run)."""
+    trap = Trap("at_rating", passes=FIRES_AFTER - 1)
+    with pytest.raises(Interrupt):
+        run_spec(_dry_spec(tmp_path, trap), tmp_path / "out")
+    folder = _only_session(tmp_path / "out")
+    assert not any(e["event"] == "deviation" for e in journal(folder))  # not counted yet
+    _resume_to_the_end(folder)
+    _check(folder, "dry_run")
 
 
 def test_dry_run_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
@@ -281,64 +218,7 @@ def test_sweep_session_interrupted_then_resumed(tmp_path: Path) -> None:
     _check(folder, "sweep")
 
 
-# ---- the real-time modes: emulated rehearsal, robot in the loop ------------------------------
-def _emulated(tmp_path: Path) -> Path:
-    from tests.devices.test_rehearsal import free_udp_port
-    from trialrunner.modes.emulated_rehearsal import emulated_spec
-
-    data = yaml.safe_load((REPO / "rigs" / "emulated.yaml").read_text())
-    data["capacitive"]["params"]["port"] = str(tmp_path / "touchboard")
-    data["force_torque"]["params"]["port"] = free_udp_port()
-    data["force_torque"]["params"]["silence_error_s"] = 0.4  # as the protocol's stale limit
-    rig = load_rig(fast_rig(yaml.safe_dump(data), tmp_path / "emulated.yaml"))
-    loaded = load_protocol(_protocol(tmp_path, threshold=1))
-    sim, plan = simulated(loaded, SEED, 1)
-    spec, _ = emulated_spec(loaded, rig, sim, sim.entry, plan, SEED, attempts=1)
-    ran = run_spec(spec, tmp_path / "out")
-    assert ran.folder is not None
-    return ran.folder
-
-
-def _robot(tmp_path: Path) -> Path:
-    from tests.robots.conftest import rig_for
-    from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
-    from trialrunner.modes.robot_rehearsal import loop_spec
-
-    loaded = load_protocol(_protocol(tmp_path, threshold=1))
-    sim, plan = simulated(loaded, SEED, 1)
-    with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
-        path = rig_for(em, tmp_path / "robot.yaml")
-        rig = load_rig(fast_rig(path.read_text(), path))
-        spec = loop_spec(loaded, rig, sim, sim.entry, plan, SEED, attempts=1)
-        ran = run_spec(spec, tmp_path / "out")
-        assert ran.folder is not None
-        _resume_to_the_end(ran.folder)  # the robot is still there
-    return ran.folder
-
-
-@pytest.mark.slow
-def test_the_real_time_modes_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
-    """Both rehearsals at once (each mostly waits on the wall clock): one attempt, end
-    resumably, resume to the end. The stopping rule fires after trial 1 here (a
-    threshold of 1) to keep the wall-clock time short: trials 2 and 3 are skipped."""
-    (tmp_path / "emulated").mkdir()
-    (tmp_path / "robot").mkdir()
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        emulated = pool.submit(_emulated, tmp_path / "emulated")
-        robot = pool.submit(_robot, tmp_path / "robot")
-        first = emulated.result(timeout=120)
-        robot_folder = robot.result(timeout=120)
-    assert journal(first)[-1]["event"] != "session_end"  # ended resumably after 1 attempt
-    _resume_to_the_end(first)
-    _check(first, "emulated_rehearsal", threshold=1)
-    _check(robot_folder, "robot_rehearsal", threshold=1)
-
-
-WALL_CLOCK = (
-    "wall-clock mode: every interruption is a rerun in real time (~10 s a trial); "
-    "this point is the run_spec/Session/Conductor path the dry run is interrupted "
-    "at above, and the mode is interrupted between trials and resumed here"
-)
+# ---- the matrix ---------------------------------------------------------------------------
 PTY = (
     "console in a pty: each point needs its own key script and restart; the console is "
     "interrupted by Ctrl-C between trials and resumed here, the other points are the "
@@ -348,20 +228,18 @@ SWEEP = (
     "sweep: Ctrl-C/SIGKILL end the whole sweep (worker processes, no operator); its "
     "recorded sessions resume as a dry run of their point, run above at a rating"
 )
-ALL_POINTS = [*POINTS, "between_trials", "ctrl_c", "sigkill"]
-# Where each mode is interrupted in this module; every other (mode, point) says why not.
+# Where each mode is interrupted (here; the rehearsals' gauntlet in test_rehearsals.py);
+# every other (mode, point) says why not.
 INTERRUPTED_AT = {
     "dry_run": set(ALL_POINTS),
     "sweep": {"at_rating"},
-    "emulated_rehearsal": {"between_trials"},
-    "robot_rehearsal": {"between_trials"},
+    "emulated_rehearsal": set(GAUNTLET),
+    "robot_rehearsal": set(GAUNTLET),
     "console": {"between_trials", "ctrl_c"},
 }
 NOT_RUN = {
     **{("sweep", p): SWEEP for p in ALL_POINTS if p not in INTERRUPTED_AT["sweep"]},
-    **{("emulated_rehearsal", p): WALL_CLOCK for p in [*POINTS, "ctrl_c", "sigkill"]},
-    **{("robot_rehearsal", p): WALL_CLOCK for p in [*POINTS, "ctrl_c", "sigkill"]},
-    **{("console", p): PTY for p in [*POINTS, "sigkill"]},
+    **{("console", p): PTY for p in [*IN_PROCESS, "sigkill"]},
 }
 
 

@@ -14,7 +14,9 @@
 - Stopping rules: after each attempt every rule counts the attempts it watches (from
   the session's state, so a resumed session counts the same); a rule that fires is
   journaled as a ``deviation`` naming it, and the trials it cuts (the rest of the
-  block, or of the session) are journaled as ``trial_skipped`` with the rule.
+  block, or of the session) are journaled as ``trial_skipped`` with the rule. A
+  resumed session first counts after the last attempt the earlier run made (a
+  Ctrl-C at its rating cut the count off), so the rule fires at the same trial.
 
 Answers come from an ``AnswerSource``: the console (the participant, through the
 operator) or the simulated participant in a dry run; the record says which.
@@ -33,7 +35,7 @@ from trialrunner.inputs.protocol.plan import Plan, PlannedStep, PlannedTrial
 from trialrunner.recording.journal import Attempt, JournalError
 from trialrunner.recording.measures import Asked, MeasuresLog, Value
 from trialrunner.session.answers import AnswerSource, Missing
-from trialrunner.session.session import Go, Session
+from trialrunner.session.session import Go, Session, needs_attempt
 
 log = logging.getLogger(__name__)
 SKIPPED = "skipped"
@@ -50,6 +52,7 @@ class Conductor:
         self.answers = answers
         self.measures = measures
         self.session: Session | None = None
+        self._counted = False  # the rules after the earlier run's last attempt (resume)
         self.success = protocol.success_outcomes()  # every block's question (format /2.1)
         answers.bind(plan)  # simulated answers vary by session and may follow the factors
         # the last measure saved in this run (what "change the last answer" can amend)
@@ -67,6 +70,8 @@ class Conductor:
     def before_attempt(self, trial: PlannedTrial, attempt: int) -> Go:
         if not self._ask_left_over():
             return Go.END
+        if self._count_earlier_run() and not needs_attempt(trial, self._attempts(trial)):
+            return Go.REDO  # a rule cut this trial: the session looks again what runs next
         for step in self.plan.steps:
             if step.before <= trial.index and not self._run_step(step):
                 return Go.END
@@ -241,6 +246,27 @@ class Conductor:
         return f"{questions[0].measure}: {len(changed)} answer(s) changed"
 
     # ---- stopping rules ---------------------------------------------------------------
+    def _count_earlier_run(self) -> bool:
+        """Once a run: the rules after the last attempt made before it, whose count a
+        Ctrl-C at its rating cut off (counting again is idempotent: a rule that fired
+        has nothing left to skip). True if a rule skipped a trial now."""
+        if self._counted:
+            return False
+        self._counted = True
+        state = self._session().state
+        made = [i for i, done in state.attempts.items() if any(a.attempt > 0 for a in done)]
+        if not made:
+            return False
+        before = sum(len(done) for done in state.attempts.values())
+        last = self.plan.trial(max(made))
+        for rule in self.protocol.stopping_rules:
+            if self._fires(rule, last):
+                self._stop(rule, last)
+        return sum(len(done) for done in state.attempts.values()) > before
+
+    def _attempts(self, trial: PlannedTrial) -> list[Attempt]:
+        return self._session().state.attempts.get(trial.index, [])
+
     def _watched(self, rule: StoppingRule, trial: PlannedTrial) -> list[PlannedTrial]:
         blocks = set(rule.blocks) or {t.block for t in self.plan.trials if t.kind != "calibration"}
         if trial.block not in blocks:

@@ -16,7 +16,9 @@ Who decides what happens between attempts is pluggable through public hooks (the
 console, protocol screens and live sinks use them; nothing overrides this class):
 
 * ``before_attempt(trial, attempt) -> Go``: go, run a requested redo first, or end
-  (resumably). Every hook is asked in order; the first that does not say GO wins.
+  (resumably); REDO too when a hook changed what is done (an answer, a stopping rule
+  that cut this trial): the session looks again what runs next. Every hook is asked
+  in order; the first that does not say GO wins.
   A hook may be asked again for the same attempt (after a stop is acknowledged).
 * ``on_redo(trial, attempt, reason)``: a redo attempt is about to be asked for.
 * ``after_attempt(trial, result)``: an attempt ended and is journaled.
