@@ -173,15 +173,23 @@ def run_rehearsal(
     return ran.folder
 
 
-def resume_rehearsal(
-    r: Resumable, live: LiveOptions | None = None, announce: Callable[[str], None] | None = None
-) -> Path:
-    """Continue an interrupted rehearsal (``trialrunner resume``): the same simulated
-    participant and world, fresh emulators, the journal's state (no staged faults), and
-    the live outputs ``live`` asks for; journaled once all of them are open."""
+def resumed_spec(r: Resumable, live: LiveOptions | None = None) -> SessionSpec:
+    """The interrupted rehearsal ``r`` as a spec for ``run_spec(spec, r)``: the same
+    simulated participant and world, fresh emulators, no staged faults, and the live
+    outputs ``live`` asks for. A caller may replace its sources (``dataclasses.replace``)
+    before running it, as with a new session's ``emulated_spec``."""
     seed = int(r.store.manifest["sim_seed"])
     sim = sim_participant(seed, r.participant.number)
     spec, _ = emulated_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live)
+    return spec
+
+
+def resume_rehearsal(
+    r: Resumable, live: LiveOptions | None = None, announce: Callable[[str], None] | None = None
+) -> Path:
+    """Continue an interrupted rehearsal (``trialrunner resume``) on ``resumed_spec``,
+    the journal's state; journaled once the emulators, devices and outputs are open."""
+    spec = resumed_spec(r, live)
     run_spec(spec, r, announce)
     return r.store.dir
 

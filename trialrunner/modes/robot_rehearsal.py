@@ -56,7 +56,8 @@ from trialrunner.types import SafetyStop
 log = logging.getLogger(__name__)
 __all__ = [
     "LoopJob", "LoopWorld", "MeasuredArm", "is_robot_in_the_loop", "loop_spec", "loop_world",
-    "require_robot_in_the_loop", "resume_robot_rehearsal", "run_robot_rehearsal",
+    "require_robot_in_the_loop", "resume_robot_rehearsal", "resumed_loop_spec",
+    "run_robot_rehearsal",
 ]  # fmt: skip
 
 REHEARSAL = "robot-in-the-loop: real robot, simulated participant and sensors, wall clock"
@@ -146,15 +147,23 @@ def resume_robot_rehearsal(
     announce: Callable[[str], None] | None = None,
     prompt: Prompt = nobody,
 ) -> Path:
-    """Continue an interrupted robot-in-the-loop rehearsal (``trialrunner resume``): the
-    same simulated participant, the robot reconnected, the journal's state, and the live
-    outputs ``live`` asks for."""
+    """Continue an interrupted robot-in-the-loop rehearsal (``trialrunner resume``) on
+    ``resumed_loop_spec``."""
+    run_spec(resumed_loop_spec(r, live, prompt), r, announce)
+    return r.store.dir
+
+
+def resumed_loop_spec(
+    r: Resumable, live: LiveOptions | None = None, prompt: Prompt = nobody
+) -> SessionSpec:
+    """The interrupted rehearsal ``r`` as a spec for ``run_spec(spec, r)``: the same
+    simulated participant, the robot reconnected, the person at ``prompt`` clearing
+    every stop, and the live outputs ``live`` asks for. A caller may replace its
+    sources (``dataclasses.replace``) before running it, as for ``loop_spec``."""
     seed = int(r.store.manifest["sim_seed"])
     sim = sim_participant(seed, r.participant.number)
-    spec = loop_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live,
+    return loop_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live,
                      operator=PersonAtTheTerminal(prompt))  # fmt: skip
-    run_spec(spec, r, announce)
-    return r.store.dir
 
 
 class PersonAtTheTerminal(Operator):
