@@ -23,6 +23,7 @@ def pytest_configure(config: pytest.Config) -> None:
 # whole suite on 2 cores) start first, so the parallel workers finish together
 # instead of one running a long module at the end while the others idle.
 SLOWEST_FIRST = (
+    "tests/conformance/test_rehearsals.py",  # mostly waits on the wall clock: start it first
     "tests/engine/test_findings.py",
     "tests/campaign/test_campaign.py",
     "tests/conformance/test_modes.py",

@@ -22,6 +22,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -40,14 +41,13 @@ from tests.conformance.test_modes import (
     _cli,
     _dry_spec,
     _only_session,
-    _person_acknowledges,
     _protocol,
-    _resume_to_the_end,
 )
 from tests.conformance.traps import ALL_POINTS, GAUNTLET, Interrupt, Trap, trapped
-from trialrunner import open_for_resume, run_spec
+from trialrunner import open_for_resume, resume, run_spec
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
 from trialrunner.modes.common import simulated
+from trialrunner.session.person import HARDWARE_CONFIRMATION, Prompt, nobody
 from trialrunner.session.resume import Resumable
 from trialrunner.session.spec import SessionSpec
 
@@ -59,11 +59,29 @@ Entries = list[dict[str, Any]]
 
 @dataclasses.dataclass
 class Rehearsal:
-    """One wall-clock mode: its spec for a new session and for a resumed one."""
+    """One wall-clock mode: its spec for a new session and for a resumed one, and the
+    person at its terminal (a robot-in-the-loop rehearsal asks them at every stop)."""
 
     mode: str
     new: Callable[[], SessionSpec]
     resumed: Callable[[Resumable], SessionSpec]
+    person: Prompt = nobody
+
+
+class PersonAtTheRig:
+    """The person at a robot-in-the-loop rehearsal's terminal: clears a stop (a busy
+    machine's host stall or stale data is a real stop), and after ``halt_failed``
+    (the halt did not return in time: on a busy machine the process was not
+    scheduled) uses the arm's hardware stop, then types that they did."""
+
+    def __init__(self, arm: Any) -> None:
+        self.arm = arm  # the emulator's arm: ``hold()`` is its emergency stop
+
+    def __call__(self, question: str) -> str:
+        if question.startswith("HALT FAILED"):
+            self.arm.hold()
+            return HARDWARE_CONFIRMATION
+        return "y"
 
 
 def _loaded(folder: Path) -> LoadedProtocol:
@@ -105,11 +123,12 @@ def _robot(folder: Path) -> Path:
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:  # the whole time
         path = rig_for(em, folder / "robot.yaml")
         rig = load_rig(fast_rig(path.read_text(), path))
-        person = PersonAtTheTerminal(_person_acknowledges)
+        person = PersonAtTheRig(em.arm)
+        operator = PersonAtTheTerminal(person)
         return _gauntlet(Rehearsal(
             "robot_rehearsal",
-            lambda: loop_spec(loaded, rig, sim, sim.entry, plan, SEED, operator=person),
-            lambda r: resumed_loop_spec(r, prompt=_person_acknowledges),
+            lambda: loop_spec(loaded, rig, sim, sim.entry, plan, SEED, operator=operator),
+            lambda r: resumed_loop_spec(r, prompt=person), person,
         ), folder)  # fmt: skip
 
 
@@ -122,7 +141,8 @@ def _gauntlet(mode: Rehearsal, folder: Path) -> Path:
     for point in GAUNTLET:
         if point in ("ctrl_c", "sigkill"):
             assert session is not None, "a signal is sent to a resumed session"
-            _signalled(session, signal.SIGINT if point == "ctrl_c" else signal.SIGKILL)
+            sig = signal.SIGINT if point == "ctrl_c" else signal.SIGKILL
+            _signalled(session, sig, mode.person)
         elif session is None:  # the first point: a new session
             _interrupted(mode.new(), folder / "out", point)
             session = _only_session(folder / "out")
@@ -135,7 +155,7 @@ def _gauntlet(mode: Rehearsal, folder: Path) -> Path:
             _interrupted(mode.resumed(r), r, point)
         left.check(point, session)
     assert session is not None
-    _resume_to_the_end(session)
+    assert resume(open_for_resume(session), prompt=mode.person) == session
     left.check("end", session)
     _check(session, mode.mode, threshold=THRESHOLD)
     return session
@@ -148,13 +168,12 @@ def _interrupted(spec: SessionSpec, target: Path | Resumable, point: str) -> Non
     assert not trap.armed, f"the session never reached {point}"
 
 
-def _signalled(folder: Path, sig: signal.Signals) -> None:
+def _signalled(folder: Path, sig: signal.Signals, person: Prompt) -> None:
     """``trialrunner resume`` in a subprocess, sent ``sig`` once its first attempt has
-    moved ``SIGNAL_AFTER_S``. The person at its terminal (a pty) clears any stop a busy
-    machine causes, as ``_person_acknowledges`` does in-process."""
+    moved ``SIGNAL_AFTER_S``; ``person`` answers each question it asks on its
+    terminal (a pty), as in-process."""
     started = len(_trial_starts(folder))
-    person, terminal = os.openpty()
-    os.write(person, b"y\n" * 8)
+    keyboard, terminal = os.openpty()
     err = folder.parent / f"{sig.name}.stderr"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     with err.open("w") as sink:
@@ -163,9 +182,11 @@ def _signalled(folder: Path, sig: signal.Signals) -> None:
     os.close(terminal)
     try:
         deadline = time.monotonic() + 120  # a loaded machine starts a process slowly
+        answered = 0
         while not _moving(folder, started):
             assert proc.poll() is None, f"ended before the signal: {err.read_text()}"
             assert time.monotonic() < deadline, err.read_text()
+            answered += _answer(err.read_text(), answered, person, keyboard)
             time.sleep(0.05)
         time.sleep(SIGNAL_AFTER_S)
         proc.send_signal(sig)
@@ -174,8 +195,17 @@ def _signalled(folder: Path, sig: signal.Signals) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-        os.close(person)
+        os.close(keyboard)
     assert code == (130 if sig == signal.SIGINT else -signal.SIGKILL), err.read_text()
+
+
+def _answer(stderr: str, answered: int, person: Prompt, keyboard: int) -> int:
+    """Type ``person``'s answer to each question on ``stderr`` after the first
+    ``answered``; how many were answered now."""
+    asked = [m.start() for m in re.finditer(r"^(STOP \(|HALT FAILED:)", stderr, re.MULTILINE)]
+    for start in asked[answered:]:
+        os.write(keyboard, f"{person(stderr[start:])}\n".encode())
+    return len(asked) - answered
 
 
 def _trial_starts(folder: Path) -> Entries:
@@ -205,6 +235,7 @@ class Left:
 
     def __init__(self) -> None:
         self.torn: set[tuple[int, int]] = set()  # by earlier points
+        self.rated: tuple[int, int] | None = None  # the attempt whose rating was cut off
 
     def check(self, point: str, folder: Path) -> None:
         entries = journal(folder)
@@ -236,19 +267,20 @@ class Left:
         assert len(hello) == 1 and hello[0] > resumed  # asked again, once, on the resume
 
     def ctrl_c(self, entries: Entries) -> None:
-        pass  # torn and closed: checked for every point that tears
+        pass  # torn, and closed on the next resume: checked for every point that tears
 
     while_moving = at_outcome = ctrl_c
 
     def at_rating(self, entries: Entries) -> None:
-        last = [e for e in entries if e["event"] == "trial_end" and e["index"] == 1][-1]
-        assert last["outcome"] != "interrupted"
-        assert (1, last["attempt"]) not in _answered(entries, "comfort")
+        last = [e for e in entries if e["event"] == "trial_end"][-1]
+        assert last["index"] == 1 and last["outcome"] != "interrupted", last
+        self.rated = (1, last["attempt"])
+        assert self.rated not in _answered(entries, "comfort")
+        assert not [e for e in entries if e["event"] == "measure_missing"]  # nor missing
 
     def in_questionnaire(self, entries: Entries) -> None:
-        last = [e for e in entries if e["event"] == "trial_end" and e["index"] == 1][-1]
         late = _after_last_resume(entries)
-        assert (1, last["attempt"]) in _answered(late, "comfort")  # asked on the resume
+        assert self.rated in _answered(late, "comfort")  # asked on the resume
         # the rule counted trial 1 (on this resume, or after an attempt a busy machine's
         # host stall ended: the rule counts faults too), once
         rules = [e for e in entries if e["event"] == "deviation" and e["kind"] == "stopping_rule"]
