@@ -142,7 +142,7 @@ def _gauntlet(mode: Rehearsal, folder: Path) -> Path:
         if point in ("ctrl_c", "sigkill"):
             assert session is not None, "a signal is sent to a resumed session"
             sig = signal.SIGINT if point == "ctrl_c" else signal.SIGKILL
-            _signalled(session, sig, mode.person)
+            _signalled(session, sig, mode.person, folder / f"{point}.stderr")
         elif session is None:  # the first point: a new session
             _interrupted(mode.new(), folder / "out", point)
             session = _only_session(folder / "out")
@@ -168,13 +168,12 @@ def _interrupted(spec: SessionSpec, target: Path | Resumable, point: str) -> Non
     assert not trap.armed, f"the session never reached {point}"
 
 
-def _signalled(folder: Path, sig: signal.Signals, person: Prompt) -> None:
+def _signalled(folder: Path, sig: signal.Signals, person: Prompt, err: Path) -> None:
     """``trialrunner resume`` in a subprocess, sent ``sig`` once its first attempt has
     moved ``SIGNAL_AFTER_S``; ``person`` answers each question it asks on its
-    terminal (a pty), as in-process."""
+    terminal (a pty), as in-process; its stderr goes to ``err``."""
     started = len(_trial_starts(folder))
     keyboard, terminal = os.openpty()
-    err = folder.parent / f"{sig.name}.stderr"
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     with err.open("w") as sink:
         proc = subprocess.Popen(_cli("resume", str(folder)), cwd=REPO, env=env, stdin=terminal,
@@ -241,7 +240,7 @@ class Left:
         entries = journal(folder)
         if point != "end":
             assert entries[-1]["event"] != "session_end", f"{point}: the session ended"
-        self._closed(entries)
+        self._closed(entries, folder)
         torn = _torn(entries)
         if point in TEARS:  # interrupted in trial 1's attempt; its recording is kept
             assert [index for index, _ in torn] == [1], (point, torn)
@@ -251,12 +250,13 @@ class Left:
         self.torn |= set(torn)
         getattr(self, point)(entries)
 
-    def _closed(self, entries: Entries) -> None:
+    def _closed(self, entries: Entries, folder: Path) -> None:
         for index, attempt in self.torn:
             [k] = [k for k, e in enumerate(entries) if e["event"] == "trial_end"
                    and (e["index"], e["attempt"]) == (index, attempt)]  # fmt: skip
             assert entries[k]["outcome"] == entries[k]["stop_reason"] == "interrupted"
             assert entries[k + 1]["event"] == "resume"  # closed as that run resumed
+            assert (folder / entries[k]["file"]).stat().st_size > 0  # its recording kept
 
     def in_instructions(self, entries: Entries) -> None:
         assert not any(e["event"] in ("trial_start", "step") for e in entries)
