@@ -36,11 +36,37 @@ from trialrunner.recording.journal import Attempt, JournalError
 from trialrunner.recording.measures import Asked, MeasuresLog, Value
 from trialrunner.session.answers import AnswerSource, Missing
 from trialrunner.session.session import Go, Session, needs_attempt
+from trialrunner.types import StopReason
 
 log = logging.getLogger(__name__)
 SKIPPED = "skipped"
 CRASHED = "interrupted"  # outcome and stop reason of an attempt the process died in
 NOT_COUNTED = frozenset({"interrupted", SKIPPED})  # a crash or a skip is no result
+
+
+def rule_fires(rule: StoppingRule, done: list[Attempt], success: frozenset[str]) -> bool:
+    """Whether ``rule`` fires on the attempts ``done`` (in order) of the trials it
+    watches. A crash or a skip is no result, and neither is a stop this machine caused
+    (``host_stall``: an overloaded host, not the participant or the trial), unless the
+    rule counts that reason by name."""
+    c = rule.count
+
+    def counted(a: Attempt) -> bool:
+        if c.stop_reason is not None:
+            return a.stop_reason == c.stop_reason
+        if c.outcome:
+            return a.outcome in c.outcome
+        return a.outcome not in success
+
+    machine = c.stop_reason != StopReason.HOST_STALL  # a host stall is not counted
+    results = [a for a in done if a.outcome not in NOT_COUNTED
+               and not (machine and a.stop_reason == StopReason.HOST_STALL)]  # fmt: skip
+    if rule.consecutive:
+        run = 0
+        for a in results:
+            run = run + 1 if counted(a) else 0
+        return run >= rule.threshold
+    return sum(map(counted, results)) >= rule.threshold
 
 
 class Conductor:
@@ -275,28 +301,10 @@ class Conductor:
             blocks = {trial.block}
         return [t for t in self.plan.trials if t.block in blocks]
 
-    def _counts(self, rule: StoppingRule, attempt: Attempt) -> bool:
-        c = rule.count
-        if c.stop_reason is not None:
-            return attempt.stop_reason == c.stop_reason
-        if c.outcome:
-            return attempt.outcome in c.outcome
-        return attempt.outcome not in self.success
-
     def _fires(self, rule: StoppingRule, trial: PlannedTrial) -> bool:
         state = self._session().state
-        done = [
-            a
-            for t in self._watched(rule, trial)
-            for a in state.attempts.get(t.index, [])
-            if a.outcome not in NOT_COUNTED
-        ]
-        if rule.consecutive:
-            run = 0
-            for a in done:
-                run = run + 1 if self._counts(rule, a) else 0
-            return run >= rule.threshold
-        return sum(self._counts(rule, a) for a in done) >= rule.threshold
+        done = [a for t in self._watched(rule, trial) for a in state.attempts.get(t.index, [])]
+        return rule_fires(rule, done, self.success)
 
     def _stop(self, rule: StoppingRule, trial: PlannedTrial) -> None:
         session = self._session()
