@@ -281,8 +281,8 @@ class Left:
     def in_questionnaire(self, entries: Entries) -> None:
         late = _after_last_resume(entries)
         assert self.rated in _answered(late, "comfort")  # asked on the resume
-        # the rule counted trial 1 (on this resume, or after an attempt a busy machine's
-        # host stall ended: the rule counts faults too), once
+        # the rule counted trial 1's result on this resume, once (an attempt a busy
+        # machine's host stall ended is no result: the trial is attempted again)
         rules = [e for e in entries if e["event"] == "deviation" and e["kind"] == "stopping_rule"]
         assert [(r["index"], r["skipped"]) for r in rules] == [(1, [2, 3])]
         assert not _answered(entries, "effort")
