@@ -68,14 +68,25 @@ class SimClock(Clock):
 
     def schedule(self, t: float, event: Event) -> None:
         """Run ``event(t)`` when the clock reaches ``t`` (not before now)."""
-        heapq.heappush(self._queue, (max(t, self._now), next(self._order), event))
+        now = self._now  # max(t, now), spelt out: three events per tick are scheduled
+        heapq.heappush(self._queue, (now if now > t else t, next(self._order), event))
 
     def sleep_until(self, t: float) -> None:
-        while self._queue and self._queue[0][0] <= t:
-            te, _, event = heapq.heappop(self._queue)
-            self._advance(te)
+        queue = self._queue
+        if self._pace is not None:
+            while queue and queue[0][0] <= t:
+                te, _, event = heapq.heappop(queue)
+                self._advance(te)
+                event(te)
+            self._advance(max(t, self._now))
+            return
+        # unpaced (every dry run and campaign): _advance is only ``self._now = t``
+        while queue and queue[0][0] <= t:
+            te, _, event = heapq.heappop(queue)
+            self._now = te
             event(te)
-        self._advance(max(t, self._now))
+        now = self._now
+        self._now = now if now > t else t
 
     def repace(self) -> None:
         """From now on ``pace`` × real time again, without catching up on a wait (e.g.

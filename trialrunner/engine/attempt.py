@@ -335,9 +335,10 @@ class Engine:
         dx, dy, dz = b.x - a.x, b.y - a.y, b.z - a.z
         length = math.sqrt(dx * dx + dy * dy + dz * dz)
         n = max(1, math.ceil(length / (speed * self._dt)))
+        ax, ay, az = a.position
         for i in range(1, n + 1):
             f = i / n
-            p = Pose((a.x + f * dx, a.y + f * dy, a.z + f * dz), b.orientation)
+            p = Pose((ax + f * dx, ay + f * dy, az + f * dz), b.orientation)
             if not self._send(p, "transit") or not self._tick(self._dt):
                 return False
         return True
@@ -425,14 +426,17 @@ class Engine:
 
     def _tick(self, dt: float) -> bool:
         """Advance the session clock one tick: watchdogs, then the pose record."""
-        self._t = next_tick(self._t, dt)
-        self.clock.sleep_until(self._t)
-        self._t = max(self._t, self.clock.now())
-        self.monitor.heartbeat()
-        self.monitor.check_watchdogs(self._t)
+        clock, monitor = self.clock, self.monitor
+        t = self._t = next_tick(self._t, dt)
+        clock.sleep_until(t)
+        now = clock.now()
+        if now > t:  # max(t, now): a blocking call overran the tick
+            t = self._t = now
+        monitor.heartbeat()
+        monitor.check_watchdogs(t)
         p = self._log_pose()
-        self.monitor.check_following(p, self._t)
-        return self.monitor.stopped is None
+        monitor.check_following(p, t)
+        return monitor.stopped is None
 
     def _log_pose(self) -> Pose:
         p = self._safe_pose()
@@ -516,8 +520,25 @@ def next_tick(t: float, dt: float) -> float:
     """``t + dt`` on the nanosecond grid. Log times and stamps are whole nanoseconds,
     and a plain float sum of ticks drifts off that grid over a session (by a
     nanosecond after some 70,000 ticks of the paper's study: ``…849999999`` ns stamps,
-    and a tick then sorts before the sensor samples of its own instant)."""
-    return round(t + dt, 9)
+    and a tick then sorts before the sensor samples of its own instant).
+
+    Computed as ``round(x * 1e9) / 1e9`` when ``x * 1e9`` is within a quarter of a
+    nanosecond of its integer (every tick: ``t`` is on the grid): then ``round(x, 9)``
+    rounds to that same integer, and both return the float nearest n·10⁻⁹, at half
+    the cost; anywhere near a half nanosecond ``round(x, 9)`` decides."""
+    x = t + dt
+    if -_EXACT_S < x < _EXACT_S:  # (not NaN nor infinite)
+        ns = x * 1e9
+        n = round(ns)
+        if abs(ns - n) < 0.25:
+            return n / 1e9
+    return round(x, 9)
+
+
+# Below 1e6 s (1e15 ns < 2**50): x * 1e9 is off the exact product by at most 1/8 ns,
+# so within 1/4 of n it is exactly within 3/8, and n is the nearest integer either way
+# (and exact as a float, so n / 1e9 is one correct rounding).
+_EXACT_S = 1e6
 
 
 def _contact_json(c: ContactEvent) -> dict[str, float]:

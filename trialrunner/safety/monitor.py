@@ -146,6 +146,7 @@ class SafetyMonitor:
         self._trip_lock = threading.Lock()  # the latch and the gate's admission; never the halt
         self._send_done = threading.Condition(self._trip_lock)
         self._sending: int | None = None  # thread handing an admitted setpoint to the adapter
+        self._halts_waiting = 0  # halts waiting for that send (``_wait_for_send``)
         self._late_send = False  # a halt stopped waiting for that send: halt again after it
         self._send_started = 0.0  # monotonic time that send was admitted
         self._command_lock = threading.Lock()
@@ -168,6 +169,8 @@ class SafetyMonitor:
         self._state_arrivals: collections.deque[float] = collections.deque()
         self._rate_since: float | None = None  # when the rate's window began
         self._stall: tuple[float, float] | None = None  # the latest gap in its runs
+        # an adapter that counts its state arrivals itself (looked up once: every tick)
+        self._counted_rate = getattr(robot, "state_rate_hz", None)
 
     # ---- configuration -------------------------------------------------
     def add_listener(self, listener: StopListener) -> None:
@@ -427,7 +430,7 @@ class SafetyMonitor:
             arrivals.popleft()
         if now - self._rate_since < STATE_RATE_WINDOW_S:
             return None
-        counted = getattr(self._robot, "state_rate_hz", None)
+        counted = self._counted_rate
         if callable(counted):  # the adapter counts each arrival itself: exact under load
             try:
                 return float(counted(STATE_RATE_WINDOW_S))
@@ -507,8 +510,16 @@ class SafetyMonitor:
                 return
             # a send admitted long ago is blocked in the adapter: the halt does not wait
             left = self._send_started + SEND_WAIT_S - time.monotonic()
-            if left <= 0 or not self._send_done.wait_for(lambda: self._sending is None, left):
+            if left <= 0:
                 self._late_send = True  # the sender halts again once its send returns
+                return
+            self._halts_waiting += 1  # under the lock: the sender sees it and notifies
+            try:
+                sent = self._send_done.wait_for(lambda: self._sending is None, left)
+            finally:
+                self._halts_waiting -= 1
+            if not sent:
+                self._late_send = True
 
     def _halt_failed(self, detail: str) -> None:
         """The halt raised every retry or hangs: the software cannot stop the robot. The
@@ -579,10 +590,11 @@ class SafetyMonitor:
 
     def _sent(self) -> bool:
         """The admitted setpoint is with the adapter; True if a halt went ahead of it."""
-        with self._send_done:
+        with self._trip_lock:  # the condition's lock (a plain lock: one per setpoint)
             self._sending = None
             late, self._late_send = self._late_send, False
-            self._send_done.notify_all()
+            if self._halts_waiting:  # none but a halter thread's halt ever waits
+                self._send_done.notify_all()
         return late
 
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
@@ -645,9 +657,11 @@ class SafetyMonitor:
         return self.max_speed_m_s * dt
 
     def _clamp(self, start: Pose, target: Pose, max_step: float) -> tuple[Pose, bool]:
-        dx = target.x - start.x
-        dy = target.y - start.y
-        dz = target.z - start.z
+        sx, sy, sz = start.position
+        tx, ty, tz = target.position
+        dx = tx - sx
+        dy = ty - sy
+        dz = tz - sz
         clamped = False
         zmax = self.limits.max_z_step_m
         if abs(dz) > zmax:
@@ -660,7 +674,7 @@ class SafetyMonitor:
             clamped = True
         if not clamped:
             return target, False
-        return Pose((start.x + dx, start.y + dy, start.z + dz), target.orientation), True
+        return Pose((sx + dx, sy + dy, sz + dz), target.orientation), True
 
 
 def _robot_failure(exc: Exception) -> tuple[StopReason]:
@@ -674,7 +688,8 @@ def _robot_failure(exc: Exception) -> tuple[StopReason]:
 
 
 def _inside(w: Workspace, origin: Pose, p: Pose) -> bool:
-    dx, dy, dz = p.x - origin.x, p.y - origin.y, p.z - origin.z
+    (x, y, z), (ox, oy, oz) = p.position, origin.position
+    dx, dy, dz = x - ox, y - oy, z - oz
     return w.x_min <= dx <= w.x_max and abs(dy) <= w.y_abs_max and w.z_min <= dz <= w.z_max
 
 

@@ -517,7 +517,7 @@ class SimRobot(RobotAdapter):
     def _faulty_move(self, t: float, target: Pose) -> None:
         fx, probe = self._fx, self._probe
         state = self.state_time()
-        age = 0.0 if state is None else round(t - state, 6)
+        age = 0.0 if state is None or state == t else round(t - state, 6)  # (fresh: 0.0)
         if "drop" in fx.on:
             if probe is not None:
                 probe.command(age, ok=False, error="link dropped")

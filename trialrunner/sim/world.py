@@ -305,7 +305,7 @@ class SimWorld:
     def _update_geometry(self) -> None:
         m = self._motion
         r = self.robot
-        x, _, z = r.position()
+        x, y, z = r.position()
         if self._placement is not None and z - self.fist_top > self._place_clearance:
             self._hold, self._placement = self._placement, None
             self._drop = 0.0
@@ -321,7 +321,7 @@ class SimWorld:
         self._x, self._z = x, z
         z_rel = z - self.fist_top + self._drop
         gap = self.arm.plate_distance(x - self.fist_x, z_rel, self._hand)
-        side = r.position()[1] - self.fist_y  # a start offset sideways (/2 lateral_offset_cm)
+        side = y - self.fist_y  # a start offset sideways (/2 lateral_offset_cm)
         if abs(side) > 1e-6:  # the limb as a round section: distance from its axis
             radius = self.arm.radius_at(min(max(x - self.fist_x, 0.0), self.arm.end))
             gap = math.hypot(gap + radius, side) - radius
