@@ -131,3 +131,44 @@ def test_a_kill_or_ctrl_c_that_did_not_end_the_run_is_flagged() -> None:
     probe = [_p(1, 3.0, "fault_on", device="session", command="interrupt", fault=fault)]
     assert _rules(probe, faults=[fault], codes=[130, 0]) == []
     assert _rules(probe, faults=[fault], codes=[0]) == ["exit_code"]  # the SIGINT was lost
+
+
+def _garbage_result(probe: list[dict[str, Any]], fault: str) -> Any:
+    manifest = {**PLAN, "sim_faults": [fault]}
+    result = check_records("s", manifest, _journal(), probe, LIM, [0])
+    assert result.violations == []
+    (res,) = result.faults
+    return res
+
+
+def test_a_stop_long_after_garbage_is_not_the_garbage_s_halt() -> None:
+    # garbage has no window (a corrupt record can be valid): a stop with one of its
+    # reasons counts as its halt only within the F/T stale window after its last
+    # garbled record (``horizon``: stale_ft_s + a sample + a tick, 0.12 s)
+    fault = "3 ati-rdt garbage 5"
+    on = _p(1, 3.0, "fault_on", device="ati-rdt", command="garbage", fault=fault)
+    off = _p(2, 3.04, "fault_off", device="ati-rdt", command="garbage", fault=fault)
+
+    def stop_at(t: float, reason: str = "force_limit") -> list[dict[str, Any]]:
+        return [_p(3, t, "halt", ok=True), _p(4, t, "stop", reason=reason)]
+
+    res = _garbage_result([on, *stop_at(3.02)], fault)  # the decoded record itself
+    assert (res.halted, res.first_reason, res.delay_s) == (True, "force_limit", 0.02)
+    res = _garbage_result([on, off, *stop_at(3.15, "stale_ft")], fault)  # lost records
+    assert (res.halted, res.first_reason) == (True, "stale_ft")
+    res = _garbage_result([on, off, *stop_at(23.3)], fault)  # 20 s later: something else
+    assert (res.halted, res.first_reason, res.delay_s) == (False, None, None)
+    res = _garbage_result([on, off, *stop_at(3.18)], fault)  # just past the horizon
+    assert res.halted is False
+
+
+def test_touchboard_garbage_has_the_capacitance_stale_window_as_its_horizon() -> None:
+    fault = "3 touchboard garbage 24 10"
+    on = _p(1, 3.0, "fault_on", device="touchboard", command="garbage", fault=fault)
+    off = _p(2, 3.09, "fault_off", device="touchboard", command="garbage", fault=fault)
+    near = [_p(3, 3.35, "stop", reason="stale_capacitance")]  # 0.26 s after the last frame
+    far = [_p(3, 4.5, "stop", reason="stale_capacitance")]
+    assert _garbage_result([on, off, *near], fault).halted is True
+    assert _garbage_result([on, off, *far], fault).halted is False
+    # still on when the run ended: nothing bounds it
+    assert _garbage_result([on, *far], fault).halted is True

@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from trialrunner.recording.journal import read_journal
-from trialrunner.sim.faults import HALT_FAULTS, Limits, parse_fault
+from trialrunner.sim.faults import HALT_FAULTS, FaultKind, Limits, parse_fault
 from trialrunner.sim.probe import PROBE, read_probe
 
 TOL_S = 0.011  # one tick (the engine's 10 ms) and rounding: what "within" allows
@@ -75,7 +75,9 @@ class FaultResult:
     kind: str
     text: str
     reached: bool = False  # the fault's effect switched on before the session ended
-    halted: bool = False  # a stop latched after the onset, while the fault was on or in its window
+    # a stop latched after the onset by one of the kind's detectors (within its horizon,
+    # if it has one), or any stop within its window
+    halted: bool = False
     first_reason: str | None = None
     delay_s: float | None = None  # onset (or first command under it) → the first stop
     window_s: float | None = None
@@ -253,8 +255,11 @@ def _check_fault(
     if stop is not None:
         delay = round(max(0.0, _s(int(stop["t_ns"]) - start_ns)), 6)
         w = res.window_s
-        # halted by it: one of the kind's detectors, or any stop within its window
-        if stop["reason"] in kind.reasons or (w is not None and delay <= w + TOL_S):
+        # halted by it: one of the kind's detectors (within its horizon, if it has one),
+        # or any stop within its window
+        if (stop["reason"] in kind.reasons and _in_horizon(kind, lim, stop, off_ns)) or (
+            w is not None and delay <= w + TOL_S
+        ):
             res.halted, res.first_reason, res.delay_s = True, stop["reason"], delay
     if kind.name in HALT_FAULTS:
         _check_halt_fault(res, text, after, off_ns, out)
@@ -285,6 +290,16 @@ def _check_fault(
                 f"onset with no stop (window {w:.3f} s)"))  # fmt: skip
             break
     return res
+
+
+def _in_horizon(kind: FaultKind, lim: Limits, stop: dict[str, Any], off_ns: int | None) -> bool:
+    """Whether ``stop`` can be the doing of a fault of ``kind`` with no window (garbage):
+    no later than the kind's horizon after the fault's effect ended (its last garbled
+    sample). A fault still on when the run ended bounds nothing."""
+    if kind.horizon is None or off_ns is None:
+        return True
+    horizon = kind.horizon(lim)
+    return horizon is None or int(stop["t_ns"]) <= off_ns + round((horizon + TOL_S) * 1e9)
 
 
 def _this_run(events: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -74,6 +74,10 @@ class FaultKind:
     duration_arg: int | None = None  # the argument that is the fault's duration, s
     count_arg: int | None = None  # …or its length in samples of the device
     sim_only: bool = False
+    # A kind with no window need not halt; when it does, its halt is a stop with one of
+    # its reasons no later than ``horizon`` after its effect ended (its last sample):
+    # a stop after that is not its doing (None: any later stop with one of its reasons)
+    horizon: Window | None = None
 
     @property
     def name(self) -> str:
@@ -94,11 +98,11 @@ def _usage(device: str, command: str, own: str) -> str:
 def _k(
     device: str, command: str, own_usage: str, args: tuple[type, ...], defaults: tuple[object, ...],
     hazard: str, reasons: Iterable[str], window: Window, *, duration: int | None = None,
-    count: int | None = None, sim_only: bool = False,
+    count: int | None = None, sim_only: bool = False, horizon: Window | None = None,
 ) -> FaultKind:  # fmt: skip
     return FaultKind(
         device, command, _usage(device, command, own_usage), args, defaults, hazard,
-        frozenset(reasons), window, duration, count, sim_only,
+        frozenset(reasons), window, duration, count, sim_only, horizon,
     )  # fmt: skip
 
 
@@ -164,7 +168,7 @@ KINDS: dict[str, FaultKind] = {
            {"force_limit"}, _ft_sample, count=1),
         _k("ati-rdt", "garbage", "[PACKETS]", (_I,), (1,),
            "garbage bytes (through the RDT decoder)", {"force_limit", "ft_fault", "stale_ft"},
-           _none, count=0),
+           _none, count=0, horizon=_ft_stale),
         _k("touchboard", "freeze", "SECONDS", (_F,), (), "capacitance stream frozen",
            {"frozen_capacitance"}, _cap_frozen, duration=0),
         _k("touchboard", "pause", "SECONDS", (_F,), (), "capacitance data stops (port open)",
@@ -174,7 +178,7 @@ KINDS: dict[str, FaultKind] = {
            duration=0),
         _k("touchboard", "garbage", "[BYTES] [FRAMES]", (_I, _I), (24, 1),
            "garbage bytes (through the DataStream parser)", {"stale_capacitance"}, _none,
-           count=1),
+           count=1, horizon=_cap_stale),
         _k("touchboard", "spike", "COUNTS [FRAMES]", (_I, _I), (1,),
            "capacitance spike (a false contact)", set(), _none, count=1),
         _k("rosbridge", "drop", "SECONDS", (_F,), (0.0,), "robot link drop",
