@@ -14,7 +14,8 @@ a dry run and a fault campaign leave, with the code on ``PYTHONPATH`` (run throu
   study ``bench/dry_run_speed.py`` times, recorded in full, the same way.
 
 Wall-clock fields are left out (the simulated clock stamps journals, probes and
-recordings; absolute paths are written relative to the checkout).
+recordings; absolute paths are written relative to the checkout), and so is the
+source line an ``/events`` entry names (it moves with every edit of the engine).
 
     PYTHONPATH=/path/to/base python bench/golden_outputs.py --write /tmp/golden.json
     PYTHONPATH=$PWD python bench/golden_outputs.py --compare /tmp/golden.json
@@ -60,6 +61,8 @@ def _mcap_topics(path: Path) -> dict[str, str]:
     hashes: dict[str, Any] = {}
     counts: dict[str, int] = {}
     for topic, t_ns, msg in read_messages(path, log_time_order=False):
+        if topic == "/events":  # a log entry names its source line: not an output
+            msg = {k: v for k, v in msg.items() if k != "line"}
         h = hashes.setdefault(topic, hashlib.sha256())
         h.update(f"{t_ns}:".encode())
         h.update(json.dumps(msg, sort_keys=True).encode())

@@ -460,6 +460,9 @@ class Engine:
         return 0.0 if math.isnan(x) else x
 
     def _write_truth(self) -> None:
+        if not self.streams.recording:  # nothing records it: do not build it
+            self.scene.settle()
+            return
         truth = self.scene.truth()
         if truth is not None:
             self.streams.write("/sim/truth", self._t, truth)

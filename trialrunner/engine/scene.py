@@ -35,6 +35,11 @@ class Scene(ABC):
         """Ground truth for the ``/sim/truth`` stream, if any."""
         return None
 
+    def settle(self) -> None:
+        """What ``truth`` does to the scene, without building the truth (when nothing
+        records it): a scene whose ``truth`` brings it up to now must be brought there."""
+        self.truth()
+
 
 class NoScene(Scene):
     """A live rig: the operator prepares each trial; nothing to simulate."""

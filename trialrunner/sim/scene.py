@@ -32,6 +32,9 @@ class SimScene(Scene):
     def truth(self) -> dict[str, Any] | None:
         return self.world.truth()
 
+    def settle(self) -> None:
+        self.world.advance_to(self.world.clock.now())  # what truth() does first
+
 
 def sim_world(clock: Clock, loaded: LoadedProtocol, workcell: Any, sim: SimParticipant,
               seed: int, constants: SimConstants = DEFAULT) -> SimWorld:  # fmt: skip
