@@ -98,14 +98,13 @@ def record(erickson: bool) -> dict[str, Any]:
     golden: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        _cli(["dry-run", str(HERE / "protocols/smoke.yaml"), "--participants", "2",
-              "--workers", "1", "--out", str(t / "dry")], HERE)  # fmt: skip
+        smoke, campaign = HERE / "protocols/smoke.yaml", HERE / "campaigns/smoke-faults.yaml"
+        one = ["--workers", "1", "--out"]
+        _cli(["dry-run", str(smoke), "--participants", "2", *one, str(t / "dry")], HERE)
         golden["dry_run"] = _sessions(t / "dry")
         golden["dry_run_summary"] = json.loads(_cli(["summarize", str(t / "dry"), "--json"], HERE))
-        report = json.loads(
-            _cli(["campaign", str(HERE / "campaigns/smoke-faults.yaml"), "--out",
-                  str(t / "camp"), "--sessions", "20", "--json"], HERE)  # fmt: skip
-        )
+        camp = ["campaign", str(campaign), "--out", str(t / "camp"), "--sessions", "20", "--json"]
+        report = json.loads(_cli(camp, HERE))
         report.pop("wall_s", None)
         golden["campaign_report"] = report
         rows = []
@@ -116,8 +115,8 @@ def record(erickson: bool) -> dict[str, Any]:
         golden["campaign_rows"] = sorted(rows, key=lambda r: int(r["number"]))
         golden["campaign_sessions"] = _sessions(t / "camp")
         if erickson:
-            _cli(["dry-run", str(HERE / "protocols/erickson2018-dressing.yaml"),
-                  "--participants", "1", "--workers", "1", "--out", str(t / "er")], HERE)  # fmt: skip
+            study = HERE / "protocols/erickson2018-dressing.yaml"
+            _cli(["dry-run", str(study), "--participants", "1", *one, str(t / "er")], HERE)
             golden["erickson"] = _sessions(t / "er")
     text = json.dumps(golden, sort_keys=True, default=str)
     for path in sorted({root, str(HERE)}, key=len, reverse=True):  # either checkout's
