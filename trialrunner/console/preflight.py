@@ -15,10 +15,12 @@ from __future__ import annotations
 import math
 import statistics
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.model import Protocol
+from trialrunner.inputs.registry import load_registry
 from trialrunner.types import CapacitanceFrame, ForceSample
 
 if TYPE_CHECKING:
@@ -58,6 +60,24 @@ def consent_refusal(participant: Participant, protocol: Protocol) -> str | None:
             f"'{need}'. Obtain consent on form version '{need}' first."
         )
     return None
+
+
+def consent_on_resume(
+    participant: Participant, registry: str | None, protocol: Protocol
+) -> str | None:
+    """Why this participant's interrupted session may not go on, or None: consent as
+    the registry the session started with says *now* (it may have been withdrawn)."""
+    if registry is None or not Path(registry).is_dir():
+        return consent_refusal(participant, protocol)
+    current = load_registry(Path(registry)).get(participant.id)
+    if current is None:
+        return f"Participant {participant.id} is no longer in the registry {registry}."
+    if current.number != participant.number:
+        return (
+            f"The registry entry of {participant.id} now has enrollment number "
+            f"{current.number}, the session was planned for {participant.number}."
+        )
+    return consent_refusal(current, protocol)
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,6 +26,7 @@ from rich.console import Console, Group
 from rich.panel import Panel
 from rich.text import Text
 
+from trialrunner.console.framing import EXIT_REFUSED
 from trialrunner.console.keys import KeyReader, Kind
 from trialrunner.errors import SessionError
 from trialrunner.recording import oslock
@@ -138,3 +139,37 @@ def _said(u: Unfinished) -> str:
     if not u.readable:
         return "its journal could not be read: see trialrunner resume"
     return f"{u.attempts} attempt(s) journaled, not complete"
+
+
+def one_console(
+    console: Console,
+    participant_dir: Path,
+    participant: str,
+    run: Callable[[], int],
+    *,
+    panel: bool = True,
+) -> int:
+    """``run`` under the participant's console lock; another console running them is
+    refused on screen (``panel``: in a SESSION REFUSED panel) with exit code 1."""
+    try:
+        with ParticipantLock(participant_dir, participant):
+            return run()
+    except ConsoleBusyError as exc:
+        said = Text(str(exc), style="bold")
+        console.print(Panel(said, title="SESSION REFUSED") if panel else said)
+        return EXIT_REFUSED
+
+
+def start_or_offer_resume(
+    console: Console,
+    found: list[Unfinished],
+    new_session: bool,
+    command: str,
+    start: Callable[[], int],
+    resume: Callable[[Path], int],
+) -> int:
+    """An unfinished session is offered to be resumed (``offer_resume``) unless the
+    operator asked for a new one (``--new-session``); otherwise ``start``."""
+    if found and not new_session:
+        return offer_resume(console, KeyReader(on_halt=lambda: None), found, command, resume)
+    return start()

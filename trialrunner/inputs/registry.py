@@ -119,6 +119,17 @@ def load_registry(
     return found
 
 
+def registry_entry(pid: str, directory: Path) -> Participant:
+    """Participant ``pid`` of the registry ``directory`` (a live session's participant)."""
+    registry = load_registry(directory)
+    if pid not in registry:
+        known = ", ".join(sorted(registry)) or "none"
+        raise InputError(
+            f"--participant {pid}: not in the registry {directory} (registered: {known})"
+        )
+    return registry[pid]
+
+
 def resolve_participant(pid: str, registry: str | Path) -> Participant:
     """The participant to plan for: a simulated one (SIM01 …) or a registry entry."""
     if re.fullmatch(SIM_ID_PATTERN, pid):

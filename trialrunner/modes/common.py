@@ -1,18 +1,24 @@
-"""What the simulated modes share: who the simulated participant is, and their plan.
+"""What the modes share: who takes part, and their plan.
 
 Participant SIM<n> of seed S is the same simulated person, with the same plan, in a
 dry run, a rehearsal, the console on the simulated rig and a sweep: the body and
-the plan seed derive from (S, n) here and nowhere else.
+the plan seed derive from (S, n) here and nowhere else. A registered participant
+(the console) comes from the registry, planned with a fresh seed unless one is given.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import re
+import secrets
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 from trialrunner.errors import InputError
 from trialrunner.inputs.loader import LoadedProtocol
-from trialrunner.inputs.participant import Participant
+from trialrunner.inputs.participant import SIM_ID_PATTERN, Participant
 from trialrunner.inputs.protocol.plan import Plan, plan_session, session_count
+from trialrunner.inputs.registry import registry_entry
+from trialrunner.inputs.rig import Rig
 from trialrunner.sim.constants import DEFAULT, SimConstants
 from trialrunner.sim.participants import SimParticipant
 from trialrunner.sim.seeds import derive_seed, sim_participant
@@ -48,3 +54,38 @@ def body_of(
     the simulated rig) one with that participant's measurements."""
     sim = sim_participant(seed, participant.number, constants)
     return sim if sim.entry.id == participant.id else replace(sim, entry=participant)
+
+
+def sim_number(pid: str) -> int | None:
+    """``SIM03`` → 3; None for any other (a registered participant's) ID."""
+    return int(pid[3:]) if re.fullmatch(SIM_ID_PATTERN, pid) else None
+
+
+@dataclass(frozen=True, slots=True)
+class TakingPart:
+    """Who takes part in a session, their plan, and (on a simulated rig) their body."""
+
+    participant: Participant
+    plan: Plan
+    sim: SimParticipant | None  # the simulated body, on a simulated rig
+    sim_seed: int | None
+    from_registry: bool  # False for SIM01 …: no person, no consent
+
+
+def taking_part(
+    loaded: LoadedProtocol, rig: Rig, pid: str, registry: Path, seed: int | None, session: int
+) -> TakingPart:
+    """Simulated participant ``pid`` (SIM01 …, seed 0 unless given), or the registry's
+    entry ``pid``, planned with ``seed`` (fresh unless given) on its measurements."""
+    number = sim_number(pid)
+    if number is not None:
+        seed = 0 if seed is None else seed
+        sim, plan = simulated(loaded, seed, number, session)
+        return TakingPart(sim.entry, plan, sim, seed, from_registry=False)
+    participant = registry_entry(pid, registry)
+    seed = secrets.randbelow(2**31) if seed is None else seed
+    plan = plan_session(loaded.protocol, participant.id, participant.number, seed, session,
+                        measurements=participant.values())  # fmt: skip
+    if rig.simulated:
+        return TakingPart(participant, plan, body_of(participant, seed), seed, True)
+    return TakingPart(participant, plan, None, None, True)

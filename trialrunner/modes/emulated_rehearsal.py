@@ -14,19 +14,18 @@ link goes there) and ``ati-rdt`` on 127.0.0.1 (the emulator serves that port).
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trialrunner.clock import Clock, WallClock
+from trialrunner.clock import WallClock
 from trialrunner.emulators.ati_rdt import AtiRdtEmulator
-from trialrunner.emulators.faults import BY_DEVICE, Emulator, apply_fault
+from trialrunner.emulators.faults import Emulator
+from trialrunner.emulators.schedule import FaultSchedule
 from trialrunner.emulators.touchboard import TouchBoardEmulator
 from trialrunner.emulators.world import capacitance_source, wrench_source
 from trialrunner.engine.scene import GroundTruthOutcomes
-from trialrunner.engine.streams import Streams
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
 from trialrunner.inputs.participant import Participant
@@ -184,51 +183,3 @@ def resume_rehearsal(
     spec, _ = emulated_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, live=live)
     run_spec(spec, r, announce)
     return r.store.dir
-
-
-class FaultSchedule:
-    """Injects each scheduled fault at its session time and logs it in the open attempt's
-    recording (``/events``, warning), so the record says which faults were staged."""
-
-    def __init__(
-        self,
-        clock: Clock,
-        emulators: dict[str, Emulator],
-        faults: tuple[tuple[float, str, str], ...],
-        streams: Streams,
-    ) -> None:
-        self.check(emulators, faults)
-        self._clock = clock
-        self._emulators = emulators
-        self._faults = sorted(faults)
-        self._streams = streams
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="rehearsal-faults", daemon=True)
-
-    @staticmethod
-    def check(emulators: dict[str, Emulator], faults: tuple[tuple[float, str, str], ...]) -> None:
-        """Refuse (``InputError``) a fault no emulator here can inject."""
-        for _, device, command in faults:
-            if device not in emulators:
-                raise InputError(f"fault {command!r}: no emulator {device!r} (touchboard, ati-rdt)")
-            name = command.split()[0] if command.split() else ""
-            if name not in BY_DEVICE[device]:
-                raise InputError(f"fault {command!r}: {device} has no fault {name!r}")
-
-    def __enter__(self) -> FaultSchedule:
-        if self._faults:
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(2.0)
-
-    def _run(self) -> None:
-        for t, device, command in self._faults:
-            if self._stop.wait(max(0.0, t - self._clock.now())):
-                return
-            apply_fault(self._emulators[device], command)
-            msg = f"rehearsal: {device} fault injected: {command}"
-            self._streams.event(self._clock.now(), 4, "rehearsal.fault", msg)

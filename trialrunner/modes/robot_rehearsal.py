@@ -32,7 +32,7 @@ from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.plan import Plan
-from trialrunner.inputs.rig import Rig
+from trialrunner.inputs.rig import is_robot_in_the_loop
 from trialrunner.live.outputs import LiveOptions
 from trialrunner.modes.common import simulated
 from trialrunner.recording.journal import SessionState
@@ -60,14 +60,6 @@ __all__ = [
 ]  # fmt: skip
 
 REHEARSAL = "robot-in-the-loop: real robot, simulated participant and sensors, wall clock"
-
-
-def is_robot_in_the_loop(rig: Rig) -> bool:
-    """A real robot with both sensors simulated."""
-    return (
-        rig.robot.driver != "sim" and rig.capacitive.driver == "sim"
-        and rig.force_torque.driver == "sim"
-    )  # fmt: skip
 
 
 def require_robot_in_the_loop(rig: LoadedRig) -> None:

@@ -43,7 +43,7 @@ class Operator:
     a stop, and how the session is run. This base is the simulated operator of dry
     runs, rehearsals and sweeps: always ready, it acknowledges every stop as the
     simulated operator (the journal says so) and runs the session in this thread.
-    The console's operator (``modes/console.py``) overrides every method."""
+    The console's operator (``console/operator.py``) overrides every method."""
 
     def opened(self, rt: Runtime) -> None:
         """The devices are open (keys may now halt the robot)."""
