@@ -36,7 +36,7 @@ def check_session(folder: Path, mode: str, run: list[int], skipped: list[int],
     # every planned trial finished exactly once: its attempts run 1..n, each before the
     # last one the repeat policy had to repeat (an interruption, a fault on a loaded
     # machine), the last one needs no other; or it was skipped once by the rule
-    ends = [e for e in entries if e["event"] == "trial_end"]
+    ends = [_amended(e, entries) for e in entries if e["event"] == "trial_end"]
     plan = {t.index: t for t in _plan(folder).trials}
     by_index: dict[int, list[Attempt]] = {}
     for e in ends:
@@ -81,6 +81,17 @@ def check_session(folder: Path, mode: str, run: list[int], skipped: list[int],
         if stop_ns is not None:
             moved = [ns for topic, ns, m in msgs if topic == COMMAND and ns > stop_ns]
             assert moved == [], f"{path.name}: {len(moved)} command(s) after the stop"
+
+
+def _amended(end: dict[str, Any], entries: list[dict[str, Any]]) -> dict[str, Any]:
+    """``end`` with the outcome its last amendment gave it (an outcome question the
+    interruption took, answered on resume): what decides whether the trial is done,
+    as in the summary."""
+    for e in entries:
+        if (e["event"] == "deviation" and e.get("kind") == "amendment"
+                and (e["index"], e["attempt"]) == (end["index"], end["attempt"])):  # fmt: skip
+            end = {**end, "outcome": e["amended"]}
+    return end
 
 
 def _plan(folder: Path) -> Plan:

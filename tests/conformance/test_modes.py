@@ -7,10 +7,12 @@ The simulated-clock modes (dry run, sweep) are interrupted in-process at each po
 an answer source, outcome source or clock that raises ``KeyboardInterrupt`` exactly
 where Ctrl-C would land, and real signals (SIGINT, SIGKILL) on a paced subprocess.
 The real-time modes (emulated rehearsal, robot-in-the-loop over the rosbridge
-emulator) and the console (in a pty) run on the wall clock, so each is run once,
-interrupted between trials, and resumed: each of their other points is listed below
-with the reason (``NOT_RUN``), and the in-process points are the same code paths
-(``run_spec``, ``Session``, ``Conductor``) they share with the dry run.
+emulator) run on the wall clock, so each is run once, interrupted between trials,
+and resumed: each of their other points is listed below with the reason
+(``NOT_RUN``), and the in-process points are the same code paths (``run_spec``,
+``Session``, ``Conductor``) they share with the dry run. The console runs in a pty
+as an operator drives it: one session, Ctrl-C at every point in turn (SIGKILL once
+while moving), ``trialrunner resume`` after each (a gauntlet).
 """
 
 from __future__ import annotations
@@ -339,11 +341,6 @@ WALL_CLOCK = (
     "this point is the run_spec/Session/Conductor path the dry run is interrupted "
     "at above, and the mode is interrupted between trials and resumed here"
 )
-PTY = (
-    "console in a pty: each point needs its own key script and restart; the console is "
-    "interrupted by Ctrl-C between trials and resumed here, the other points are the "
-    "shared path the dry run covers (and tests/console/test_resume.py for the console)"
-)
 SWEEP = (
     "sweep: Ctrl-C/SIGKILL end the whole sweep (worker processes, no operator); its "
     "recorded sessions resume as a dry run of their point, run above at a rating"
@@ -355,13 +352,12 @@ INTERRUPTED_AT = {
     "sweep": {"at_rating"},
     "emulated_rehearsal": {"between_trials"},
     "robot_rehearsal": {"between_trials"},
-    "console": {"between_trials", "ctrl_c"},
+    "console": set(ALL_POINTS),  # the gauntlet below: Ctrl-C at each point, SIGKILL once
 }
 NOT_RUN = {
     **{("sweep", p): SWEEP for p in ALL_POINTS if p not in INTERRUPTED_AT["sweep"]},
     **{("emulated_rehearsal", p): WALL_CLOCK for p in [*POINTS, "ctrl_c", "sigkill"]},
     **{("robot_rehearsal", p): WALL_CLOCK for p in [*POINTS, "ctrl_c", "sigkill"]},
-    **{("console", p): PTY for p in [*POINTS, "sigkill"]},
 }
 
 
@@ -422,3 +418,163 @@ def _console_trial(t: Any, index: int, rate: str) -> None:
     t.send(rate)
     t.expect(r"Save these answers\?")
     t.send("\r")  # saved now, not after the undo window: the next Ctrl-C is between trials
+
+
+def _console_resumed(t: Any) -> None:
+    t.expect(r"Resuming")
+    t.expect(r"Start the session\?")
+    t.send("y")
+
+
+# the live view's phases of an attempt's motion, the first one shown (``console/view.py``)
+MOVING = r"moving to the start|descending to the start|RUNNING along the arm"
+
+
+def _console_moving(t: Any, index: int, attempt: int) -> None:
+    t.expect(rf"Next: trial {index} of 4 · block \w+ \(trial\) · attempt {attempt}")
+    t.expect(r"Ready\?")
+    t.send("g")
+    t.expect(MOVING, timeout=30)
+
+
+def _console_answer_outcome(t: Any) -> None:
+    t.send("s")
+    t.expect(r"Save this answer")
+    t.send("\r")
+
+
+def _console_rate(t: Any, rate: str) -> None:
+    t.expect(r"How comfortable was it\?")
+    t.send(rate)
+    t.expect(r"Save these answers\?")
+    t.send("\r")
+
+
+@pytest.mark.slow
+def test_console_in_a_pty_interrupted_at_every_point_then_resumed(tmp_path: Path) -> None:
+    """A gauntlet: one console session, Ctrl-C at each point in the order the session
+    reaches them (and SIGKILL once while moving), ``trialrunner resume`` after each,
+    then to the end; the same invariants as every mode, and at each point what the dry
+    run asserts there (the attempt in progress kept and closed; the answer the
+    interruption took asked again after the resume)."""
+    from tests.console.term import Term
+
+    protocol = _protocol(tmp_path)
+    out = tmp_path / "out"
+    args = ["run", str(protocol), "--participant", "SIM01", "--rig",
+            str(REPO / "rigs" / "sim.yaml"), "--out", str(out), "--pace", "10"]  # fmt: skip
+    cut: dict[str, int] = {}  # point -> journal entries when the console there was gone
+
+    def interrupted(t: Any, point: str) -> list[dict[str, Any]]:
+        t.send("\x03")  # Ctrl-C through the terminal: SIGINT to the console
+        assert t.wait_exit() == 130, t.text[-2000:]
+        entries = journal(_only_session(out))
+        cut[point] = len(entries)
+        return entries
+
+    t = Term(args, cwd=tmp_path)
+    t.expect(r"Start the session\?")
+    t.send("y")
+    t.expect(r"Welcome")
+    entries = interrupted(t, "in_instructions")
+    folder = _only_session(out)
+    assert not any(e["event"] == "step" for e in entries)  # not read out: asked again
+
+    def resumed(*pace: str) -> Any:
+        r = Term(["resume", str(folder), *pace], cwd=tmp_path)
+        _console_resumed(r)
+        return r
+
+    # while moving: at 2 × real time the motion lasts seconds, time enough on a busy machine
+    t = resumed("--pace", "2")
+    t.expect(r"Welcome")  # the instruction the interruption took is read out again
+    t.send("\r")
+    _console_moving(t, 1, 1)
+    entries = interrupted(t, "while_moving")
+    ends = [e for e in entries if e["event"] == "trial_end"]
+    assert [(e["index"], e["attempt"]) for e in ends] == [(1, 1)]  # kept, and closed
+    # as interrupted: the halt ended the motion (not the outcome question: "completed")
+    assert (ends[0]["outcome"], ends[0]["stop_reason"]) == ("interrupted", "operator")
+    assert (folder / ends[0]["file"]).is_file()
+    assert not [e for e in entries if e["event"] == "measure"]  # no rating for a cut-off motion
+
+    t = resumed("--pace", "2")
+    _console_moving(t, 1, 2)
+    t.child.kill(signal.SIGKILL)
+    t.child.wait()
+    entries = journal(folder)
+    cut["sigkill"] = len(entries)
+    assert [e["event"] for e in entries if (e.get("index"), e.get("attempt")) == (1, 2)] == [
+        "trial_start"
+    ]  # killed while moving: trial 1 attempt 2 started, never ended
+
+    t = resumed()
+    _console_moving(t, 1, 3)
+    t.expect(r"Trial 1 attempt 3 ran to the end", timeout=30)
+    entries = interrupted(t, "at_outcome")
+    torn = [e for e in entries if e["event"] == "trial_end" and e["attempt"] == 2]
+    assert [e["outcome"] for e in torn] == ["interrupted"]  # the torn attempt, closed on resume
+    (end,) = [e for e in entries if e["event"] == "trial_end" and e["attempt"] == 3]
+    assert (end["outcome"], end["stop_reason"]) == ("interrupted", "completed")
+
+    t = resumed()  # the rating is asked first, then the outcome (docs/operator-guide.md)
+    t.expect(r"comfort · after trial 1 attempt 3")
+    t.expect(r"How comfortable was it\?")
+    entries = interrupted(t, "at_rating")
+
+    t = resumed()
+    _console_rate(t, "4")  # the rating the interruption took is asked again
+    t.expect(r"Trial 1 attempt 3 ran to the end, but the session was interrupted")
+    t.send("s")  # and the outcome (saved at once: an amendment, journaled)
+    t.expect(r"Next: trial 2 of 4")
+    t.expect(r"Ready\?")
+    entries = interrupted(t, "between_trials")
+    assert not [e for e in entries if e["event"] == "trial_start" and e["index"] == 2]
+
+    t = resumed()
+    _console_moving(t, 2, 1)
+    t.expect(r"Trial 2 attempt 1 ran to the end", timeout=30)
+    _console_answer_outcome(t)
+    _console_rate(t, "4")
+    t.expect(r"How much effort was it\?")
+    entries = interrupted(t, "in_questionnaire")
+
+    t = resumed()
+    t.expect(r"How much effort was it\?")  # asked again
+    t.send("3\r")
+    t.expect(r"BREAK")
+    entries = interrupted(t, "in_break")
+
+    t = resumed()
+    t.expect(r"BREAK")  # the break the interruption took is held again
+    _console_moving(t, 4, 1)
+    t.expect(r"Trial 4 attempt 1 ran to the end", timeout=30)
+    _console_answer_outcome(t)
+    _console_rate(t, "5")
+    t.expect(r"All 4 planned trials are done")
+    t.send("\r")
+    t.expect(r"Attempts this run")
+    assert t.wait_exit() == 0
+    _check(folder, "console")
+    assert list(cut) == CONSOLE_POINTS  # every point fired, in the session's order
+    assert {*cut, "ctrl_c"} == INTERRUPTED_AT["console"]  # each but sigkill by Ctrl-C
+    entries = journal(folder)
+    assert sum(e["event"] == "resume" for e in entries) == len(cut)  # each one resumed
+
+    def asked_again(point: str, match: Any) -> None:
+        """What the interruption at ``point`` took is journaled once, after its resume."""
+        (hit,) = [i for i, e in enumerate(entries) if match(e)]
+        assert hit > cut[point], (point, entries[hit])
+
+    asked_again("in_instructions", lambda e: e["event"] == "step" and e["step"] == "hello")
+    asked_again("at_outcome", lambda e: e["event"] == "deviation" and e["kind"] == "amendment"
+                and (e["index"], e["attempt"], e["amended"]) == (1, 3, "success"))  # fmt: skip
+    asked_again("at_rating", lambda e: e["event"] == "measure" and e["measure"] == "comfort"
+                and (e["index"], e["attempt"]) == (1, 3))  # fmt: skip
+    asked_again("in_questionnaire", lambda e: e["event"] == "measure"
+                and e["measure"] == "effort")  # fmt: skip
+    asked_again("in_break", lambda e: e["event"] == "step" and e["step"] == "rest")
+
+
+CONSOLE_POINTS = ["in_instructions", "while_moving", "sigkill", "at_outcome", "at_rating",
+                  "between_trials", "in_questionnaire", "in_break"]  # fmt: skip

@@ -71,6 +71,9 @@ class EngineParts:
     def abort(self, detail: str = "operator halt") -> None:  # as Engine.abort
         self.monitor.trip(StopReason.OPERATOR, self.clock.now(), detail)
 
+    def interrupt(self, detail: str) -> None:  # as Engine.interrupt
+        self.abort(detail)
+
 
 @dataclass
 class Store:

@@ -1,7 +1,8 @@
 """Ctrl-C halts the robot and ends the session cleanly; ``trialrunner resume`` finishes it.
 
-A real process in a pty: Ctrl-C while trial 1 runs must end that attempt as an
-operator abort (no ``trial_start`` without its ``trial_end``), journal the
+A real process in a pty: Ctrl-C while trial 1 runs must halt the robot and close that
+attempt as ``interrupted`` (stop reason ``operator``; no ``trial_start`` without its
+``trial_end``; run again on resume, as in every mode), journal the
 interruption as a deviation, write no ``session_end`` and exit 130; ``resume``
 then runs the console again on the same folder (serving the live view again) and
 completes the plan.
@@ -44,7 +45,7 @@ def test_ctrl_c_then_resume(tmp_path: Path) -> None:
     starts = [(e["index"], e["attempt"]) for e in entries if e["event"] == "trial_start"]
     ends = [e for e in entries if e["event"] == "trial_end"]
     assert starts == [(e["index"], e["attempt"]) for e in ends] == [(1, 1)]
-    assert (ends[0]["outcome"], ends[0]["stop_reason"]) == ("aborted", "operator")
+    assert (ends[0]["outcome"], ends[0]["stop_reason"]) == ("interrupted", "operator")
     assert [e["kind"] for e in entries if e["event"] == "deviation"] == ["interrupted"]
     assert not any(e["event"] == "session_end" for e in entries)
     assert (folder / "trial-001-a1.mcap").is_file()
@@ -67,7 +68,8 @@ def test_ctrl_c_then_resume(tmp_path: Path) -> None:
     kinds = [e["event"] for e in entries]
     assert kinds.count("resume") == 1 and kinds[-1] == "session_end"
     ends = [(e["index"], e["attempt"], e["outcome"]) for e in entries if e["event"] == "trial_end"]
-    assert ends == [(1, 1, "aborted"), (1, 2, "success"), (2, 1, "success"), (3, 1, "success")]
+    assert ends == [(1, 1, "interrupted"), (1, 2, "success"), (2, 1, "success"),
+                    (3, 1, "success")]  # fmt: skip
     assert kinds.count("session_start") == 1
 
 
@@ -84,7 +86,7 @@ def test_hangup_halts_and_leaves_the_journal_consistent(tmp_path: Path) -> None:
     assert t.wait_exit() == 130
     entries = journal(session_dir(tmp_path))
     ends = [e for e in entries if e["event"] == "trial_end"]
-    assert [(e["index"], e["attempt"], e["outcome"]) for e in ends] == [(1, 1, "aborted")]
+    assert [(e["index"], e["attempt"], e["outcome"]) for e in ends] == [(1, 1, "interrupted")]
     assert sum(e["event"] == "trial_start" for e in entries) == 1
     (dev,) = [e for e in entries if e["event"] == "deviation"]
     assert dev["kind"] == "interrupted" and dev["reason"].startswith("SIGHUP")

@@ -139,3 +139,24 @@ def test_operator_abort(t_run: float) -> None:
     assert result.stop_reason is StopReason.OPERATOR and result.outcome == "aborted"
     assert result.stop is not None
     assert_no_command_after(b, result.stop.t)
+
+
+def test_the_session_interrupted_mid_attempt_is_no_result(t_run: float) -> None:
+    """Ctrl-C (``Engine.interrupt``) halts as the halt key does, but the attempt is
+    ``interrupted``, as one a crash cut off (run again, counted by no rule)."""
+    with sim_bench(number=2) as b:
+        b.clock.schedule(t_run + 1.5, lambda t: b.engine.interrupt("Ctrl-C"))
+        result, _ = run(b)
+    assert result.stop_reason is StopReason.OPERATOR and result.outcome == "interrupted"
+    assert result.stop is not None and result.stop.detail == "Ctrl-C"
+    assert_no_command_after(b, result.stop.t)
+
+
+def test_a_halt_before_the_interruption_keeps_its_abort(t_run: float) -> None:
+    """The first stop decides: the operator's halt was a result before the Ctrl-C."""
+    with sim_bench(number=2) as b:
+        b.clock.schedule(t_run + 1.5, lambda t: b.engine.abort("the halt key"))
+        b.clock.schedule(t_run + 1.6, lambda t: b.engine.interrupt("Ctrl-C"))
+        result, _ = run(b)
+    assert result.stop_reason is StopReason.OPERATOR and result.outcome == "aborted"
+    assert result.stop is not None and result.stop.detail == "the halt key"

@@ -4,8 +4,9 @@ asked and has no answer for.
 Two kinds: an item journaled ``measure_missing`` (declined by the participant, or
 left, with the operator's reason), and an after-trial measure of an attempt that was
 made but never answered nor journaled missing (a Ctrl-C cut it off and the session
-was not resumed yet). An attempt the process died in (outcome ``interrupted``, stop
-reason ``interrupted``) and a trial a stopping rule skipped expect no answers.
+was not resumed yet). An attempt cut off during its motion (outcome ``interrupted``:
+stop reason ``interrupted`` when the process died, ``operator`` when the session was
+interrupted) and a trial a stopping rule skipped expect no answers.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import yaml
 from trialrunner.analysis.sessions import read_session
 
 Entry = dict[str, Any]
-CRASHED = ("interrupted", "interrupted")
+CUT_OFF = frozenset({("interrupted", "interrupted"), ("interrupted", "operator")})
 
 
 def _after_trial(protocol_copy: Path) -> dict[str, list[str]]:
@@ -54,7 +55,7 @@ def missing_answers(session_dirs: Iterable[Path]) -> list[Entry]:
         for e in s.journal:
             if e.get("event") != "trial_end":
                 continue
-            if (e.get("outcome"), e.get("stop_reason")) == CRASHED:
+            if (e.get("outcome"), e.get("stop_reason")) in CUT_OFF:
                 continue
             index, attempt = int(e["index"]), int(e["attempt"])
             for measure in after.get(index, []):

@@ -5,8 +5,9 @@ redraws at most 10 times a second, routes keys (to the prompt on screen, else to
 the running-trial commands) and shows the prompts the worker posts. The halt keys
 never pass through here: the key thread calls ``Engine.abort`` directly. Ctrl-C,
 SIGTERM and SIGHUP (an SSH session dropping) halt the robot first, then end the
-session cleanly: the attempt in progress ends as aborted, every open prompt is
-cancelled, and the journal is left resumable.
+session cleanly: the attempt in progress ends as ``interrupted`` (``Engine.interrupt``:
+run again on resume, as in every mode), every open prompt is cancelled, and the
+journal is left resumable.
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ class LiveUI:
     # ---- stopping ------------------------------------------------------------------
     def interrupt(self, detail: str = INTERRUPT_DETAIL) -> None:
         """Halt first, then wind the session down (safe to call repeatedly)."""
-        self.engine.abort(detail)
+        self.engine.interrupt(detail)
         if not self.status.interrupted:
             self.status.interrupt_reason = detail
         self.status.interrupted = True

@@ -698,7 +698,7 @@ class ConsoleScene(Scene):
             engine = self.flow.engine
             st = self.status
             if st.interrupted:  # interrupted between the "go" and here: nothing moves
-                engine.abort("the session was interrupted as the attempt started")
+                engine.interrupt("the session was interrupted as the attempt started")
             repace = getattr(engine.clock, "repace", None)
             if repace is not None:  # a rehearsal clock: this trial runs at the set pace
                 repace()

@@ -93,12 +93,21 @@ class Engine:
         self._dt = 1.0 / config.log_rate_hz
         self._cmd: Pose | None = None
         self.phase = "idle"
+        self._interrupts: set[str] = set()  # the details of interrupt(): the session's end
         self.on_phase: Callable[[str], None] | None = None
 
     # ---- operator ------------------------------------------------------------------
     def abort(self, detail: str = "operator halt") -> None:
         """Halt now (from any thread); the attempt ends as aborted."""
         self.monitor.trip(StopReason.OPERATOR, self.clock.now(), detail)
+
+    def interrupt(self, detail: str) -> None:
+        """Halt now (from any thread): the session is being interrupted (Ctrl-C, a
+        hang-up). The attempt this stop ends is ``interrupted``, as one a crash cut
+        off: no result (run again without using up ``max_attempts``, counted by no
+        stopping rule, no answers asked for it); an earlier stop keeps its own outcome."""
+        self._interrupts.add(detail)
+        self.abort(detail)
 
     def publish_safety(self, state: str = "idle") -> None:
         """Record the safety state now (between attempts: after a stop is cleared)."""
@@ -186,7 +195,8 @@ class Engine:
         if trial.kind == "calibration":
             return Answer("completed" if stop is None else "fault", "engine")
         if stop is not None and stop.reason is StopReason.OPERATOR:
-            return Answer("aborted", "engine", stop.detail)
+            cut_off = stop.detail in self._interrupts  # by the session's interruption
+            return Answer("interrupted" if cut_off else "aborted", "engine", stop.detail)
         if stop is not None and stop.reason is not StopReason.FORCE_LIMIT:
             return Answer("fault", "engine", stop.detail)
         suggestion = "caught" if stop is not None else None

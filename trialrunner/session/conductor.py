@@ -39,6 +39,9 @@ log = logging.getLogger(__name__)
 SKIPPED = "skipped"
 CRASHED = "interrupted"  # outcome and stop reason of an attempt the process died in
 NOT_COUNTED = frozenset({"interrupted", SKIPPED})  # a crash or a skip is no result
+# (outcome, stop reason) of an attempt whose motion was cut off, by the process dying or
+# by the session's interruption (``Engine.interrupt``): no answers are asked for it
+CUT_OFF = frozenset({(CRASHED, CRASHED), (CRASHED, "operator")})
 
 
 class Conductor:
@@ -74,7 +77,8 @@ class Conductor:
 
     def after_attempt(self, trial: PlannedTrial, result: AttemptResult) -> None:
         session = self._session()
-        if trial.after_trial and not session.ended_early:  # ending: asked on resume
+        cut_off = (result.outcome, str(result.stop_reason)) in CUT_OFF  # nothing to rate
+        if trial.after_trial and not session.ended_early and not cut_off:  # ending: on resume
             asked = Asked("after_trial", trial.block, trial.index, result.attempt)
             if not self._ask(trial.after_trial, asked):
                 session.end_early()
@@ -130,8 +134,8 @@ class Conductor:
             if not trial.after_trial:
                 continue
             for a in state.attempts.get(trial.index, []):
-                if a.attempt == 0 or (a.outcome, a.stop_reason) == (CRASHED, CRASHED):
-                    continue  # skipped by a rule, or the process died during the motion
+                if a.attempt == 0 or (a.outcome, a.stop_reason) in CUT_OFF:
+                    continue  # skipped by a rule, or cut off during the motion
                 asked = Asked("after_trial", trial.block, trial.index, a.attempt, late=True)
                 if not self._ask(trial.after_trial, asked):
                     return False
