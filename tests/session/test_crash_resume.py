@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -69,3 +70,8 @@ def test_interrupted_attempts_do_not_use_up_the_repeat_policy() -> None:
     assert needs_attempt(trial, [fault, crash, fault])  # two counted attempts of three
     assert not needs_attempt(trial, [fault, fault, fault])  # the protocol's limit
     assert not needs_attempt(trial, [crash, ok])
+    # an interruption is no result, whatever the protocol's repeat.when lists
+    narrow = replace(trial, repeat=trial.repeat.model_copy(update={"when": ["fault"]}))
+    cut = Attempt(1, "interrupted", "operator", "f")  # Ctrl-C while moving
+    assert needs_attempt(narrow, [cut]) and needs_attempt(narrow, [fault, crash])
+    assert not needs_attempt(narrow, [Attempt(1, "aborted", "operator", "f")])

@@ -142,15 +142,18 @@ def _mark_final(entries: list[Entry]) -> None:
 
 def needs_attempt(outcomes: list[str], when: tuple[str, ...], max_attempts: int) -> bool:
     """The session's rule (``trialrunner.session.session.needs_attempt``) on recorded outcomes:
-    the last outcome is final unless the repeat policy asks again; an attempt a crash
-    interrupted does not use up ``max_attempts``."""
+    the last outcome is final unless the repeat policy asks again; an ``interrupted``
+    attempt (a crash, the session's interruption) is always attempted again and does
+    not use up ``max_attempts``."""
     if not outcomes:
         return True
     last = outcomes[-1]
+    if last == "interrupted":
+        return True
     if last not in when:
         return False
     used = sum(1 for o in outcomes if o != "interrupted")
-    return last == "interrupted" or used < max_attempts
+    return used < max_attempts
 
 
 def _done_n(trials: list[Entry]) -> int:

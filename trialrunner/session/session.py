@@ -72,15 +72,18 @@ MANIFEST_FORMAT = "trialrunner.session/1"
 def needs_attempt(trial: PlannedTrial, done: list[Attempt]) -> bool:
     """Whether ``trial`` needs another attempt given the attempts already made.
 
-    An attempt a crash interrupted is kept but does not use up one of the protocol's
-    ``max_attempts``: the software failed, not the trial."""
+    An attempt a crash or the session's interruption cut off (``interrupted``) is kept,
+    is no result, and is always attempted again without using up one of the
+    protocol's ``max_attempts``: the software or the session stopped, not the trial."""
     if not done:
         return True
     last = done[-1].outcome
+    if last == "interrupted":
+        return True
     if last not in trial.repeat.when:
         return False
     used = sum(1 for a in done if a.outcome != "interrupted" and not _host_stall(a, done))
-    return last == "interrupted" or used < trial.repeat.max_attempts
+    return used < trial.repeat.max_attempts
 
 
 FREE_HOST_STALLS = 3  # per trial: an overloaded machine, not the trial, stopped these
