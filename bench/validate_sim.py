@@ -146,9 +146,10 @@ def _trials(job: Job) -> tuple[Any, list[PlannedTrial]]:
             if t.kind in ("trial", "demo")
             or (job.calibrate and t.kind == "calibration" and t.location_cm in REDUCED_LOCATIONS_CM)
         ]
-    if job.only:
-        trials = [t for t in trials if (t.kind == "demo" and "demo" in job.only)
-                  or (t.kind == "trial" and t.method in job.only)]  # fmt: skip
+    if job.only:  # "calibration": every place of the sweep, as in the main study
+        trials = [t for t in plan.trials if (t.kind == "demo" and "demo" in job.only)
+                  or (t.kind == "trial" and t.method in job.only)
+                  or (t.kind == "calibration" and "calibration" in job.only)]  # fmt: skip
     if job.demos_kp is not None:
         trials = [
             replace(t, controller=t.controller.model_copy(update={"kp": job.demos_kp}))
@@ -387,22 +388,61 @@ def _scaled(info: ConstantInfo, factor: float) -> Any:
     return v * factor
 
 
-# The constants the sensitivity study varies at ±25 %: the fitted ones behind the
-# open-loop split, the bump and the demos' contacts, and the chosen ones on the path of
-# a finding (the demos' hand speed, the arm's lags, the fist's size). The rig's lead-in
-# is varied too (below). Not here (too slow for this machine at 10 participants): the
-# other garment constants, the coupling spread (calibration sweeps), the sag's spread
-# and the other chosen constants (sweeps/sim-sensitivity.yaml varies them).
+LEAD_IN = "rig.workcell.lead_in_cm"
+SUDDEN = (
+    "behaviour.sudden_rate_per_min",
+    "behaviour.sudden_amplitude_range_m",
+    "behaviour.sudden_speed_range_m_s",
+    "behaviour.sudden_hold_range_s",
+    "behaviour.sudden_p_up",
+)
+# Every fitted constant, and every chosen (or assumed) one on the path of a finding, at
+# ±25 %, each on the trials it acts on; the rig's lead-in too (below). In order of
+# priority (a run stopped early keeps the rows before): the fitted ones first.
 SENSITIVITY: dict[str, tuple[str, ...]] = {
+    # fitted: the open-loop split (garment), the bump (sag), the calibration spread,
+    # the demos' contacts (sudden movements)
     "garment.hang_fraction": ("open_loop",),
-    "population.hand_breadth_m": ("open_loop",),
+    "garment.top_below_plate_m": ("open_loop",),
+    "garment.slide_top_m": ("open_loop",),
+    "garment.slide_bottom_m": ("open_loop",),
     "manipulator.kappa0_s": ("open_loop",),
+    "manipulator.sag_trial_sd": ("open_loop",),
+    "population.alpha_sd": ("calibration",),
+    "population.beta_sd": ("calibration",),
+    # (the sudden movements only when they are on: at a rate of 0 the others act on nothing)
+    **(dict.fromkeys(SUDDEN, ("demo",)) if DEFAULT.behaviour.sudden_rate_per_min > 0.0 else {}),
+    # chosen (or assumed) and on the path of a finding
     "population.tilt_speed_fraction_range": ("demo",),
     "motion.cruise_fraction_range": ("demo",),
     "manipulator.tau_s": ("demo",),
+    "contact.withdraw_press_m": ("demo",),
+    "contact.withdraw_speed_m_s": ("demo",),
+    "contact.withdraw_clear_m": ("demo",),
+    "motion.ramp_s": ("demo",),
+    "motion.pause_range_s": ("demo",),
+    "motion.min_move_m": ("demo",),
+    "population.lift_fraction_range": ("demo",),
+    LEAD_IN: ("capacitive",),  # the rig's, at LEAD_INS_CM rather than ±25 %
+    "population.hand_breadth_m": ("open_loop",),
+    "population.hold_sd_range_m": ("open_loop",),
+}
+# Not varied here: constants taken from the paper, the literature or the real sweeps
+# (not fitted), display resolutions (integers), behaviours off by default (0 × 1.25 is
+# 0), and the chosen constants listed in NOT_VARIED (why: the document says).
+NOT_VARIED: dict[str, str] = {
+    "population.p_left_handed": "recorded only; nothing simulated reads it",
+    "population.fist_height_m": "the robot-frame height of the fist; every trial starts "
+    "relative to the fist, so no finding depends on it",
+    "population.fist_height_sd_m": "as fist_height_m",
+    "population.fist_height_range_m": "as fist_height_m",
+    "sensing.baseline_counts": "the raw reading with nothing near; ΔC is taken from the "
+    "baseline, so no finding depends on it",
+    "force_torque.bias_n": "tared out before every trial",
 }
 LEAD_INS_CM = (0.0, 2.0)  # rigs/sim.yaml ships 5 cm; run on the capacitive trials
 SCOPE = {
+    "calibration": "the calibration sweeps",
     "open_loop": "open-loop trials",
     "capacitive": "capacitive trials",
     "demo": "the three demos",
@@ -420,6 +460,12 @@ def sensitivity_jobs(
     jobs = [] if base_given else [Job(n, seed, (), True) for n in numbers]
     infos = {c.name: c for c in constants()}
     for name, only in SENSITIVITY.items():
+        if name == LEAD_IN:
+            for lead in LEAD_INS_CM:
+                keys.append((LEAD_IN, lead))
+                jobs += [Job(n, seed, (), True, lead_in_cm=lead, calibrate=False, only=only)
+                         for n in numbers]  # fmt: skip
+            continue
         info = infos[name]
         for factor in (0.75, 1.25):
             value = _scaled(info, factor)
@@ -431,17 +477,14 @@ def sensitivity_jobs(
                 keys.append((info.name, factor, "out of range"))
                 continue
             keys.append((info.name, factor))
-            jobs += [Job(n, seed, ((info.name, value),), True, calibrate=False, only=only)
+            calib = "calibration" in only
+            jobs += [Job(n, seed, ((info.name, value),), True, calibrate=calib, only=only)
                      for n in numbers]  # fmt: skip
-    for lead in LEAD_INS_CM:
-        keys.append(("rig.workcell.lead_in_cm", lead))
-        jobs += [Job(n, seed, (), True, lead_in_cm=lead, calibrate=False, only=("capacitive",))
-                 for n in numbers]  # fmt: skip
     return keys, jobs
 
 
 def scope_of(name: str) -> str:
-    only = ("capacitive",) if name.startswith("rig.") else SENSITIVITY.get(name, ())
+    only = SENSITIVITY.get(name, ())
     return ", ".join(SCOPE[o] for o in only) if only else "the whole study"
 
 
@@ -741,6 +784,7 @@ def document(
         "- Calibration consistency across people (R², distance SD) follows from the "
         "between-person spread of the coupling, `population.alpha_sd` and "
         "`population.beta_sd`, chosen to match the paper's 'SD < 0.2 cm'.",
+        *_sudden_fitted(sens),
         "- The tilt demos' hand speed (the protocol's `max_speed_cm_s: 5`) was derived "
         "from the paper's ~1.5 cm tracking error and the PD loop's lag (about speed/3), "
         "so the tracking error is a consequence of that choice, not an independent "
@@ -748,8 +792,11 @@ def document(
         "",
         "**Predicted** (no constant was tuned for them): that capacitive control "
         "succeeds from every height, the estimated-distance band during capacitive "
-        "control, the length and force of contacts, and the tracking error's "
-        "dependence on clothing and garment. "
+        "control, "
+        + ("and " if _sudden_on() else "")
+        + "the tracking error's dependence on clothing and garment"
+        + ("" if _sudden_on() else ", and the demos' contacts (none: see *Assumed*)")
+        + ". "
         + _movers_sentence(sens, ("cap_success",), "Capacitive success"),
         "",
         "**Taken, not fitted**: constants from the paper itself (the sensor model α, β, the "
@@ -757,16 +804,12 @@ def document(
         "anthropometry, material properties) or measured from the shipped calibration "
         "sweeps (`tests/data/hrl-calibration`: noise, contact saturation).",
         "",
-        "**Assumed** (no source; off by default, each sweepable by name): sudden arm "
-        "movements (in the demos and while the arm is held still), fist-height drift over "
-        "a session, learning across trials, an operator who records a wrong outcome, "
-        "drop-out (`behaviour.*`). With them off the paper's design table is what it was. "
-        "Sudden movements are off although the paper's contacts came from human motion: "
-        "at `behaviour.sudden_rate_per_min` = 3 the demos make about the paper's count of "
-        "contacts (measured while choosing it, seed 0: 2 in the gown demos, 1 in the "
-        "cardigan's), but with the assumed amplitude (4-7 cm) and speed (8-15 cm/s) some "
-        "reach 7.5 N, and the paper's were under 5 N, so they fail the project's contact "
-        "bands (`tests/engine/test_findings.py`) until their speed is known.",
+        "**Assumed** (no source; off by default, each sweepable by name): sudden "
+        "movements while the arm is held still (`behaviour.sudden_static_rate_per_min`: "
+        "the paper reports contacts only in the demos), fist-height drift over a session, "
+        "learning across trials, an operator who records a wrong outcome, drop-out "
+        "(`behaviour.*`). With them off the paper's design table is what it was."
+        + ("" if _sudden_on() else " " + SUDDEN_OFF),
         "",
         "**Not modelled**, so a study that depends on them cannot be designed with this simulator:",
         "",
@@ -855,6 +898,66 @@ def document(
         out += _sensitivity_md(sens, args, trials_per_demo_reduced(sens))
     out += _constants_md()
     return "\n".join(out) + "\n"
+
+
+# Measured by `python bench/fit_sudden.py` (the demos only, 10 participants, seeds
+# 0-3; the figures are per run of 10 demos of each kind): why the sudden movements of
+# the demos stay off. Rewrite it when they are refitted.
+SUDDEN_OFF = (
+    "The sudden movements of the demos (`behaviour.sudden_rate_per_min`, with their "
+    "amplitude, speed and hold) are off too, although the paper's contacts came from "
+    "human motion (3 contacts of 0.1-0.4 s under 5 N with 2 of 10 people in the gown "
+    "demo, 2 under 2 N in the cardigan's): no setting measured gives the paper's count "
+    "with contacts that light. Measured with `python bench/fit_sudden.py --seeds 0,1,2,3 "
+    "--set NAME=VALUE…` (the demos only, 10 participants, 4 seeds; mean contacts per run "
+    "of 10 demos): at 3/min, 4-7 cm, 8-15 cm/s the gown tilt demo makes 0.8, the "
+    "long-sleeve demo 1.2 and the cardigan demo 0.5, and 4 of the 8 gown contacts reach "
+    "6.2-10.9 N (force stops at 10 N); gentler movements (4-6 cm at 6-10 cm/s, 0.1-0.4 s) "
+    "at 12/min, a sudden movement every 5 s, keep the gown tilt demo's under 5 N (peak "
+    "2.6 N) but make only 0.8 per run there (paper: 3), and a long-sleeve contact still "
+    "reaches 8.7 N and a cardigan one 3.5 N; slower than ~9 cm/s (4-7 or 5-8 cm at "
+    "4-9 cm/s, 12/min, seeds 0-1) the loop follows and there is at most one contact in "
+    "60 demos. "
+    "The simulated contact turns on steeply with the movement's speed: below ~9-10 cm/s "
+    "the loop follows, above it the plate presses in by the speed's excess times the "
+    "loop's lag at 1.5 N/mm (`contact.skin_stiffness_n_m`), and a movement during the "
+    "engine's 0.3 s hold at the end of the pull, when nothing follows the arm, presses "
+    "hardest. The paper's count at its force would need the movements' speed tuned to "
+    "within about 1 cm/s of that threshold, which is no description of people, or an arm "
+    "that yields when pressed (at the elbow and shoulder, not only the skin), which the "
+    "contact model does not have. So the contact findings below are not reproduced."
+)
+
+
+def _sudden_on() -> bool:
+    return DEFAULT.behaviour.sudden_rate_per_min > 0.0
+
+
+def _sudden_fitted(sens: SensRows | None) -> list[str]:
+    """The model card's line on the sudden movements when they are on (fitted)."""
+    if not _sudden_on():
+        return []
+    b = DEFAULT.behaviour
+
+    def pair(v: tuple[float, float], scale: float, unit: str) -> str:
+        return f"{v[0] * scale:g}-{v[1] * scale:g} {unit}"
+
+    return [
+        "- The demos' contacts (their count, length and force) follow from the sudden "
+        "arm movements in the random-tilt demos, `behaviour.sudden_rate_per_min` "
+        f"({b.sudden_rate_per_min:g}/min), `behaviour.sudden_amplitude_range_m` "
+        f"({pair(b.sudden_amplitude_range_m, 100, 'cm')}), "
+        f"`behaviour.sudden_speed_range_m_s` ({pair(b.sudden_speed_range_m_s, 100, 'cm/s')}) "
+        f"and `behaviour.sudden_hold_range_s` ({pair(b.sudden_hold_range_s, 1, 's')}), "
+        "fitted to the paper's few contacts in the demos (3 of 0.1-0.4 s under 5 N in the "
+        "gown demo, 2 in the cardigan's) with `python bench/fit_sudden.py` (the demos "
+        "only, 10 participants, several seeds: the figures are in each constant's source "
+        "below). The contact findings are therefore **not predictions**: the sim "
+        "reproduces them because they were fitted. The force of a contact is the F/T "
+        "sensor's reading of the simulated skin contact (`contact.skin_stiffness_n_m` "
+        "times the depth the plate presses in, with the participant's withdrawal), never "
+        "clipped. " + _movers_sentence(sens, ("gown_contacts", "cardigan_contacts"), "It")
+    ]
 
 
 def _real_md(rows: Sequence[Row], figure: str) -> list[str]:
@@ -1018,9 +1121,16 @@ def _mismatches(
         "(random targets at 85-100 % of 5 cm/s) is a guess at that (section *Tracking "
         "error*).",
         "gown_contacts": "contacts need the arm to move toward the plate faster than the "
-        "loop follows; by default the simulated participants make no sudden movements "
-        "(`behaviour.sudden_rate_per_min` = 0: see the model card), and the paper's few "
-        "contacts came from such movements.",
+        "loop follows: the sudden movements (fitted to the paper's few contacts: see the "
+        "model card). A few per 10 demos is a rare event: the count of one run of 10 "
+        "participants varies from seed to seed (`python bench/fit_sudden.py`), and 0 is "
+        "a likely draw."
+        if _sudden_on()
+        else "contacts need the arm to move toward the plate faster than the loop follows; "
+        "the simulated participants make no sudden movements by default "
+        "(`behaviour.sudden_rate_per_min` = 0), because no setting measured gives the "
+        "paper's count with contacts under 5 N (the model card, *Assumed*, has the "
+        "figures).",
         "cardigan_contacts": "as for the gown.",
         "calib_r2": "the simulated sensor follows the paper's model by construction "
         "(α, β are the paper's), so its only misfit is noise and quantization.",
@@ -1065,25 +1175,29 @@ def _sensitivity_md(
         else ""
     )
     lines = [
-        "## Sensitivity: the fitted constants, the motion and arm constants, the rig's lead-in",
+        "## Sensitivity: every fitted constant, the chosen ones on a finding's path, the rig's "
+        "lead-in",
         "",
         f"{args.sensitivity_participants} participants (SIM01…), seed {args.seed}, every "
         "repetition (5 per start height and method; each demo once), the same seeds for "
         "every row (common random numbers: a change is the setting's effect, not a new "
         "draw). The base row is the main study above. Each other row sets one constant to "
         "0.75 or 1.25 of its value (a pair, men and women or low and high, as a whole) or "
-        "the rig's `workcell.lead_in_cm` (5 cm in `rigs/sim.yaml`, in no table before) to "
-        "another value, and runs the trials the setting acts on (column *runs*): the "
-        "demos for the arm-motion constants, the open-loop trials for the garment's hang, "
-        "the fist's size and the sag, the capacitive trials for the lead-in; a finding "
-        "those trials do not measure is n/a. Each cell is the finding with its 95 % "
+        "the rig's `workcell.lead_in_cm` (5 cm in `rigs/sim.yaml`) to another value, and "
+        "runs every repetition of the trials the setting acts on (column *runs*): the "
+        "demos for the arm-motion, sudden-movement and withdrawal constants, the open-loop "
+        "trials for the garment's geometry, the fist's size, the placement error and the "
+        "sag, the calibration sweeps (all six places) for the coupling's spread, the "
+        "capacitive trials for the lead-in; a finding those trials do not measure is n/a. "
+        "The coupling's spread (`population.alpha_sd`, `beta_sd`) also moves each "
+        "person's estimate in the capacitive trials; its rows measure only the "
+        "calibration findings it was fitted to. Each cell is the finding with its 95 % "
         f"interval over participants (percentile bootstrap, {BOOTSTRAP} resamples of the "
-        "participants with their trials); **bold** where the value no longer agrees with "
-        "the paper (the side-by-side bands). The interval says how well a study of this "
-        "size pins the finding down; a `population.*` constant also changes who is drawn. "
-        "Only the listed settings were varied at this size, on this shared machine: the "
-        "other constants (the other garment constants, the coupling spread, the sag's "
-        "spread, the contact model) are varied by `sweeps/sim-sensitivity.yaml`." + partial,
+        "participants with their trials; the calibration findings without one); **bold** "
+        "where the value no longer agrees with the paper (the side-by-side bands). The "
+        "interval says how well a study of this size pins the finding down; a "
+        "`population.*` constant also changes who is drawn. Every fitted constant is "
+        "varied. " + _not_varied_sentence() + partial,
         "",
         "| " + " | ".join(head) + " |",
         "| " + " | ".join("---" for _ in head) + " |",
@@ -1116,10 +1230,14 @@ def _sensitivity_md(
         "× `motion.cruise_fraction_range` (`sim/motion.py`), so the two motion constants "
         "act only through their product: scaling either is the same setting, and their "
         "rows agree to the digit (the same draws, scaled). At × 1.25 the hand moves faster "
-        "than the protocol's 5 cm/s (the fraction exceeds 1). Contact counts are rare "
-        "events (and need sudden movements, off here): their flips say little; the "
-        "tracking error's do: it agrees with the paper's ~1.5 cm only because of the "
-        "chosen hand speed, and leaves the band when the speed is 25 % lower.",
+        "than the protocol's 5 cm/s (the fraction exceeds 1). "
+        + (
+            "Contact counts are rare events (a few in 10 demos): their flips say little. "
+            if _sudden_on()
+            else "There are no contacts to count (the sudden movements are off: the model "
+            "card says why), so the contact cells are 0 in every row. "
+        )
+        + _speed_sentence(sens, demo_trials),
         "",
         "Settings that change whether a finding agrees with the paper: "
         + (", ".join(moved) if moved else "none")
@@ -1127,6 +1245,47 @@ def _sensitivity_md(
         "",
     ]
     return lines
+
+
+def _speed_sentence(sens: SensRows, demo_trials: int) -> str:
+    """What the hand speed's ±25 % does to the tracking finding, from the rows."""
+    found = {(k[0], k[1]): f.get("track_cm") for k, f in sens if len(k) == 2}
+    name = "population.tilt_speed_fraction_range"
+    lo, hi = found.get((name, 0.75)), found.get((name, 1.25))
+    if lo is None or hi is None:
+        return ""
+    out = [
+        f"{label} ({v:.2f} cm)"
+        for label, v in (("25 % slower", lo), ("25 % faster", hi))
+        if not matches("track_cm", v, demo_trials)
+    ]
+    return (
+        f"The tracking error follows the chosen hand speed: {lo:.2f} cm 25 % slower, "
+        f"{hi:.2f} cm 25 % faster"
+        + (f"; it leaves the paper's band {' and '.join(out)}." if out else ", both in the band.")
+    )
+
+
+def _not_varied_sentence() -> str:
+    """Which chosen constants the table leaves out, and why."""
+    varied = set(SENSITIVITY)
+    chosen = [c for c in constants() if c.provenance.value in ("chosen", "assumed", "fitted")
+              and c.name not in varied and not isinstance(c.default, int)]  # fmt: skip
+    off = [c.name for c in chosen if c.default == 0 or c.default == (0, 0)
+           or (c.name in SUDDEN and not _sudden_on())]  # fmt: skip
+    why = [f"`{c.name}` ({NOT_VARIED[c.name]})" for c in chosen if c.name in NOT_VARIED]
+    rest = [f"`{c.name}`" for c in chosen if c.name not in NOT_VARIED and c.name not in off]
+    return (
+        "Not varied: the constants taken from the paper, the literature or the real sweeps "
+        "(not fitted: the table at the end); the behaviours off by default ("
+        + ", ".join(f"`{n}`" for n in off)
+        + ": at 0 a rate or share stays 0, and the sudden movements' shape acts on "
+        "nothing while their rate is 0); "
+        + "; ".join(why)
+        + "; and these chosen constants, not varied in this one run on a shared 2-core "
+        "machine (some may act on a finding; sweep them with `trialrunner sweep` and a "
+        "`sim:` axis, as `sweeps/sim-sensitivity.yaml` does for some): " + ", ".join(rest) + "."
+    )
 
 
 def _flips(base: dict[str, Any], f: dict[str, Any], demo_trials: int) -> bool:

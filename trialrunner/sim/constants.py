@@ -249,14 +249,17 @@ class Behaviour(_Group):
 
     Each is a rate or a probability a sweep can set; the defaults are what the paper
     supports, or off where the model does not yet match the paper: no sudden movements
-    (at 3/min in the demos they give the paper's few contacts, but some too hard), no
-    drift, learning, wrong answers or drop-out (the paper reports none)."""
+    (no setting measured by ``bench/fit_sudden.py`` gives the paper's few contacts in
+    the demos with all of them under 5 N: docs/validation.md), no drift, learning,
+    wrong answers or drop-out (the paper reports none)."""
 
     sudden_rate_per_min: float = _c(
         0.0, "1/min", A, "sudden arm movements while the participant moves the arm "
-        "(random-tilt demos). Off by default: 3/min gives about the paper's contact count "
-        "(3 in its gown demos, 2 in the cardigan's), but with the assumed amplitude and "
-        "speed some contacts reach 7.5 N, above the paper's 'under 5 N'", ge=0, le=600,
+        "(random-tilt demos). Off by default: no setting measured gives the paper's count "
+        "(3 in its gown demo, 2 in the cardigan's) with every contact under 5 N "
+        "(bench/fit_sudden.py, seeds 0-3: at 3/min with the amplitude and speed below, "
+        "0.8 gown-tilt contacts per 10 demos and half the gown contacts 6-11 N; at 12/min, "
+        "4-6 cm, 6-10 cm/s, 0.8 per 10, still one of 8.7 N)", ge=0, le=600,
     )  # fmt: skip
     sudden_static_rate_per_min: float = _c(
         0.0, "1/min", A, "sudden movements while the arm is held still (static trials); "
