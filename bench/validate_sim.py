@@ -389,6 +389,13 @@ def _scaled(info: ConstantInfo, factor: float) -> Any:
 
 
 LEAD_IN = "rig.workcell.lead_in_cm"
+_SUDDEN_ON = DEFAULT.behaviour.sudden_rate_per_min > 0.0
+WITHDRAW = (
+    "contact.withdraw_press_m",
+    "contact.withdraw_speed_m_s",
+    "contact.withdraw_clear_m",
+    "contact.withdraw_max_m",
+)
 SUDDEN = (
     "behaviour.sudden_rate_per_min",
     "behaviour.sudden_amplitude_range_m",
@@ -410,18 +417,17 @@ SENSITIVITY: dict[str, tuple[str, ...]] = {
     "manipulator.sag_trial_sd": ("open_loop",),
     "population.alpha_sd": ("calibration",),
     "population.beta_sd": ("calibration",),
-    # (the sudden movements only when they are on: at a rate of 0 the others act on nothing)
-    **(dict.fromkeys(SUDDEN, ("demo",)) if DEFAULT.behaviour.sudden_rate_per_min > 0.0 else {}),
+    # (the sudden movements and the withdrawal from a contact only when the sudden
+    # movements are on: at a rate of 0 the demos make no contact to withdraw from)
+    **(dict.fromkeys((*SUDDEN, *WITHDRAW), ("demo",)) if _SUDDEN_ON else {}),
     # chosen (or assumed) and on the path of a finding
     "population.tilt_speed_fraction_range": ("demo",),
     "motion.cruise_fraction_range": ("demo",),
     "manipulator.tau_s": ("demo",),
-    "contact.withdraw_press_m": ("demo",),
-    "contact.withdraw_speed_m_s": ("demo",),
-    "contact.withdraw_clear_m": ("demo",),
     "motion.ramp_s": ("demo",),
     "motion.pause_range_s": ("demo",),
     "motion.min_move_m": ("demo",),
+    "motion.start_delay_range_s": ("demo",),
     "population.lift_fraction_range": ("demo",),
     LEAD_IN: ("capacitive",),  # the rig's, at LEAD_INS_CM rather than ±25 %
     "population.hand_breadth_m": ("open_loop",),
@@ -1273,14 +1279,20 @@ def _not_varied_sentence() -> str:
               and c.name not in varied and not isinstance(c.default, int)]  # fmt: skip
     off = [c.name for c in chosen if c.default == 0 or c.default == (0, 0)
            or (c.name in SUDDEN and not _sudden_on())]  # fmt: skip
+    idle = [c.name for c in chosen if c.name in WITHDRAW and not _sudden_on()]
     why = [f"`{c.name}` ({NOT_VARIED[c.name]})" for c in chosen if c.name in NOT_VARIED]
-    rest = [f"`{c.name}`" for c in chosen if c.name not in NOT_VARIED and c.name not in off]
+    rest = [f"`{c.name}`" for c in chosen
+            if c.name not in NOT_VARIED and c.name not in off and c.name not in idle]  # fmt: skip
     return (
         "Not varied: the constants taken from the paper, the literature or the real sweeps "
         "(not fitted: the table at the end); the behaviours off by default ("
         + ", ".join(f"`{n}`" for n in off)
         + ": at 0 a rate or share stays 0, and the sudden movements' shape acts on "
         "nothing while their rate is 0); "
+        + "".join(
+            f"`{n}` (the withdrawal from a contact: without sudden movements the demos make none); "
+            for n in idle
+        )
         + "; ".join(why)
         + "; and these chosen constants, not varied in this one run on a shared 2-core "
         "machine (some may act on a finding; sweep them with `trialrunner sweep` and a "
