@@ -389,6 +389,7 @@ def _scaled(info: ConstantInfo, factor: float) -> Any:
 
 
 LEAD_IN = "rig.workcell.lead_in_cm"
+CALIB_BASE = "base, the calibration sweeps alone"  # the base of the calibration-only rows
 _SUDDEN_ON = DEFAULT.behaviour.sudden_rate_per_min > 0.0
 WITHDRAW = (
     "contact.withdraw_press_m",
@@ -466,6 +467,12 @@ def sensitivity_jobs(
     jobs = [] if base_given else [Job(n, seed, (), True) for n in numbers]
     infos = {c.name: c for c in constants()}
     for name, only in SENSITIVITY.items():
+        if only == ("calibration",) and CALIB_BASE not in [k[0] for k in keys]:
+            # the sweeps alone read differently from the sweeps at the end of a whole
+            # session (measured: R² 0.951, SD 0.144 cm alone, 0.958 and 0.112 cm at the
+            # end of the session, seed 0): their own base
+            keys.append((CALIB_BASE, 1.0))
+            jobs += [Job(n, seed, (), True, only=only) for n in numbers]
         if name == LEAD_IN:
             for lead in LEAD_INS_CM:
                 keys.append((LEAD_IN, lead))
@@ -490,7 +497,7 @@ def sensitivity_jobs(
 
 
 def scope_of(name: str) -> str:
-    only = SENSITIVITY.get(name, ())
+    only = ("calibration",) if name == CALIB_BASE else SENSITIVITY.get(name, ())
     return ", ".join(SCOPE[o] for o in only) if only else "the whole study"
 
 
@@ -1061,12 +1068,27 @@ def _tracking_md(
     ]
 
 
+def _base_of(key: Any, sens: SensRows) -> dict[str, Any]:
+    """The row a setting is compared with: the calibration sweeps' own base for the
+    settings that run only them, else the main study."""
+    if SENSITIVITY.get(key[0]) == ("calibration",):
+        for k, f in sens:
+            if k[0] == CALIB_BASE:
+                return f
+    return sens[0][1]
+
+
+def _is_setting(key: Any) -> bool:
+    return len(key) == 2 and key[0] != CALIB_BASE
+
+
 def _movers(sens: list[tuple[Any, dict[str, float | None]]], names: Sequence[str]) -> list[str]:
     """Constants whose ±25 % changes whether any of ``names`` agrees with the paper."""
-    base, demo = sens[0][1], trials_per_demo_reduced(sens)
+    demo = trials_per_demo_reduced(sens)
     out = []
     for key, f in sens[1:]:
-        if len(key) == 2 and any(
+        base = _base_of(key, sens)
+        if _is_setting(key) and any(
             matches(k, base[k], demo) != matches(k, f[k], demo)
             for k in names
             if f.get(k) is not None
@@ -1197,7 +1219,10 @@ def _sensitivity_md(
         "capacitive trials for the lead-in; a finding those trials do not measure is n/a. "
         "The coupling's spread (`population.alpha_sd`, `beta_sd`) also moves each "
         "person's estimate in the capacitive trials; its rows measure only the "
-        "calibration findings it was fitted to. Each cell is the finding with its 95 % "
+        "calibration findings it was fitted to, against their own base (the row "
+        f"*{CALIB_BASE}*, the shipped constants): the sweeps alone read differently from "
+        "the sweeps at the end of a whole session (compare the two base rows). Each cell "
+        "is the finding with its 95 % "
         f"interval over participants (percentile bootstrap, {BOOTSTRAP} resamples of the "
         "participants with their trials; the calibration findings without one); **bold** "
         "where the value no longer agrees with the paper (the side-by-side bands). The "
@@ -1224,11 +1249,12 @@ def _sensitivity_md(
                 text += f" [{lo:.{digits}f}–{hi:.{digits}f}]"
             cells.append(f"**{text}**" if ok is False else text)
         shown = f"{factor:g} cm" if name.startswith("rig.") else f"× {factor}"
+        shown = "shipped" if name == CALIB_BASE else shown
         runs = "the study (main run)" if name == "base" else scope_of(name)
         lines.append(f"| `{name}` | {shown} | {runs} | " + " | ".join(cells) + " |")
     moved = sorted(
         {f"`{key[0]}` {key[1]:g}" for key, f in sens[1:]
-         if len(key) == 2 and _flips(sens[0][1], f, demo_trials)}
+         if _is_setting(key) and _flips(_base_of(key, sens), f, demo_trials)}
     )  # fmt: skip
     lines += [
         "",
