@@ -38,6 +38,14 @@ SLOWEST_FIRST = (
     "tests/safety/test_recovery.py",
     "tests/console/test_resume.py",
     "tests/recording/test_kill_resume.py",
+    "tests/console/test_steps.py",
+    "tests/robots/test_gate_race.py",
+    "tests/devices/test_rehearsal.py",
+    "tests/robots/test_robot_rehearsal.py",
+    "tests/console/test_hardware_stop.py",
+    "tests/console/test_mistakes.py",
+    "tests/live/test_live_resume.py",
+    "tests/console/test_e2e.py",
 )
 
 

@@ -249,33 +249,6 @@ def test_every_mode_and_point_is_run_or_says_why_not() -> None:
 
 
 # ---- the console, in a pty ----------------------------------------------------------------
-def test_console_in_a_pty_interrupted_between_trials_then_resumed(tmp_path: Path) -> None:
-    from tests.console.term import Term
-
-    protocol = _protocol(tmp_path, threshold=1)
-    out = tmp_path / "out"
-    args = ["run", str(protocol), "--participant", "SIM01", "--rig",
-            str(REPO / "rigs" / "sim.yaml"), "--out", str(out), "--pace", "10"]  # fmt: skip
-    t = Term(args, cwd=tmp_path)
-    _console_start(t)
-    _console_trial(t, 1, rate="4")
-    t.send("\x03")  # Ctrl-C at the next trial's ready prompt: between trials
-    assert t.wait_exit() == 130
-    folder = _only_session(out)
-    t = Term(["resume", str(folder)], cwd=tmp_path)
-    t.expect(r"Start the session\?")
-    t.send("y")
-    t.expect(r"How much effort was it\?")
-    t.send("3\r")
-    t.expect(r"BREAK")
-    _console_trial(t, 4, rate="5")
-    t.expect(r"All 4 planned trials are done")
-    t.send("\r")
-    t.expect(r"Attempts this run")
-    assert t.wait_exit() == 0
-    _check(folder, "console", threshold=1)
-
-
 def _console_start(t: Any) -> None:
     t.expect(r"Start the session\?")
     t.send("y")

@@ -25,6 +25,13 @@ def short_waits(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(bringup, "ARRIVE_TIMEOUT_S", 1.0)
 
 
+# For the jog tests about where the arm goes, not about stale state: the emulator's
+# state thread shares this process (and its GIL) with the client, so on a loaded
+# machine it can publish 0.25 s late, which a separate robot would not (the stale-state
+# stop itself is tested with the rig's own limit below and in test_robot_faults.py).
+BUSY_HOST = {"state_timeout_s": 1.0}
+
+
 def test_check_reports_pose_and_rate_and_moves_nothing(
     emulator: RosbridgeEmulator, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -104,7 +111,7 @@ def test_check_without_a_server_exits_1_saying_so(
 def test_jog_moves_the_arm_by_dz_through_the_gate(
     emulator: RosbridgeEmulator, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    rig = str(rig_for(emulator, tmp_path / "r.yaml"))
+    rig = str(rig_for(emulator, tmp_path / "r.yaml", **BUSY_HOST))
     z0 = emulator.arm.pose().z
     t0 = time.monotonic()
     assert main(["robot", "jog", "--rig", rig, "--dz-cm", "-2", "--yes", "--json"]) == 0
@@ -124,7 +131,7 @@ def test_jog_ends_on_its_target_and_its_closing_hold_does_not_pull_it_back(
     short (1.3-2.9 mm of a 2 cm jog). Now it waits for the arm to settle within the
     adapter's position resolution (0.1 mm) first: the arm ends there and stays."""
     monkeypatch.setattr(bringup, "ARRIVE_TIMEOUT_S", 3.0)  # the real settling time
-    rig = str(rig_for(emulator, tmp_path / "r.yaml"))
+    rig = str(rig_for(emulator, tmp_path / "r.yaml", **BUSY_HOST))
     z0 = emulator.arm.pose().z
     target, resolution = z0 - 0.02, 1e-4
     t0 = time.monotonic()
@@ -286,7 +293,7 @@ def test_every_jog_setpoint_carries_the_rigs_tool_orientation(
 ) -> None:
     down = (1.0, 0.0, 0.0, 0.0)  # the tool pointing down: 180° about x
     with RosbridgeEmulator(RosbridgeSetup(home=Pose((0.55, -0.5, 1.0), down))) as em:
-        rig = rig_for(em, tmp_path / "r.yaml")
+        rig = rig_for(em, tmp_path / "r.yaml", **BUSY_HOST)
         rig.write_text(rig.read_text().replace("[0, 0, 0, 1]", "[1, 0, 0, 0]"))
         assert main(["robot", "jog", "--rig", str(rig), "--dz-cm", "1", "--yes", "--json"]) == 0
         sent = [parse_pose_stamped(c.msg).pose.orientation for c in em.commands()]
