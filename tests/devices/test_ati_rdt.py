@@ -222,6 +222,8 @@ def test_device_bias_and_units() -> None:
             assert wait_for(lambda: len(sink.samples) >= 20)
             s = sink.samples[-1]
             assert s.sequence is not None
+            # the emulator logs a record just after sending it: wait for the log, too
+            assert wait_for(lambda: any(r.rdt_sequence == s.sequence for r in emu.sent))
             sent = {r.rdt_sequence: r.counts for r in emu.sent}
             assert s.force[0] == pytest.approx(sent[s.sequence][0] / CPF * LBF)
             sensor.device_bias()
