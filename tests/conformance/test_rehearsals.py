@@ -267,7 +267,8 @@ class Left:
         assert len(hello) == 1 and hello[0] > resumed  # asked again, once, on the resume
 
     def ctrl_c(self, entries: Entries) -> None:
-        pass  # torn, and closed on the next resume: checked for every point that tears
+        """Nothing of its own: the attempt it tears is checked as every torn one is
+        (kept, and closed as ``interrupted`` on the next resume)."""
 
     while_moving = at_outcome = ctrl_c
 

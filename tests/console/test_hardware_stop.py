@@ -27,23 +27,44 @@ def holds_only(received: list[Received]) -> bool:
                for i, k in enumerate(kinds))  # fmt: skip
 
 
+def _halt_that_hangs(em: RosbridgeEmulator, tmp_path: Path, out: Path) -> Term:
+    """A console session on ``em`` whose controller's halt service never answers,
+    halted by the operator during the first attempt's motion: the halt hangs and
+    escalates."""
+    rig = rig_for(em, tmp_path / "rig.yaml")
+    rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
+    em.inject_hang_halt(600.0)
+    t = Term(["run", str(QUICK), "--participant", "SIM01", "--rig", str(rig),
+              "--out", str(out)], cwd=tmp_path, timeout=30, size=(40, 100))  # fmt: skip
+    try:
+        t.expect(r"Start the session\?")
+        t.send("y")
+        t.expect(r"Ready\?")
+        t.send("g")
+        t.expect(r"moving to the start|descending|RUNNING")
+        t.send(" ")
+    except BaseException:
+        t.child.terminate(force=True)
+        raise
+    return t
+
+
+def _end_early(t: Term) -> None:
+    t.send("q")
+    t.expect(r"End the session\?")
+    t.send("y")
+    t.expect(r"Why end early")
+    t.send("test over\r")
+    t.wait_exit()
+
+
 def test_halt_failed_at_the_console_takes_the_typed_hardware_stop_confirmation(
     tmp_path: Path,
 ) -> None:
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
-        rig = rig_for(em, tmp_path / "rig.yaml")
-        rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
-        em.inject_hang_halt(600.0)  # the controller's halt service never answers
         out = tmp_path / "out"
-        t = Term(["run", str(QUICK), "--participant", "SIM01", "--rig", str(rig),
-                  "--out", str(out)], cwd=tmp_path, timeout=30, size=(40, 100))  # fmt: skip
+        t = _halt_that_hangs(em, tmp_path, out)
         try:
-            t.expect(r"Start the session\?")
-            t.send("y")
-            t.expect(r"Ready\?")
-            t.send("g")
-            t.expect(r"moving to the start|descending|RUNNING")
-            t.send(" ")  # the operator halts: the halt hangs and escalates
             t.expect(r"HALT FAILED")
             t.expect(rf"Type '{CONFIRMATION}' to go on")
             # no acknowledge key: the typed confirmation, and nothing moves meanwhile
@@ -55,12 +76,7 @@ def test_halt_failed_at_the_console_takes_the_typed_hardware_stop_confirmation(
             em.inject_hang_halt(0.0)  # the arm is checked and re-enabled
             t.send(CONFIRMATION + "\r")
             t.expect(r"Ready\?")  # reconnected, fresh state: the next attempt may start
-            t.send("q")
-            t.expect(r"End the session\?")
-            t.send("y")
-            t.expect(r"Why end early")
-            t.send("test over\r")
-            t.wait_exit()
+            _end_early(t)
         finally:
             t.child.terminate(force=True)
         received = list(em.received)
@@ -91,19 +107,9 @@ def test_a_console_session_that_ended_on_an_unconfirmed_halt_failed_asks_again_o
     """Anything but the confirmation ends the session, resumably, with the stop not
     cleared; ``resume`` puts it to the operator again before anything moves."""
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
-        rig = rig_for(em, tmp_path / "rig.yaml")
-        rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
-        em.inject_hang_halt(600.0)
         out = tmp_path / "out"
-        t = Term(["run", str(QUICK), "--participant", "SIM01", "--rig", str(rig),
-                  "--out", str(out)], cwd=tmp_path, timeout=30, size=(40, 100))  # fmt: skip
+        t = _halt_that_hangs(em, tmp_path, out)
         try:
-            t.expect(r"Start the session\?")
-            t.send("y")
-            t.expect(r"Ready\?")
-            t.send("g")
-            t.expect(r"moving to the start|descending|RUNNING")
-            t.send(" ")
             t.expect(rf"Type '{CONFIRMATION}' to go on")
             at_prompt = len(em.received)
             t.send("y\r")  # the answer to a yes/no question, not the confirmation
@@ -127,12 +133,7 @@ def test_a_console_session_that_ended_on_an_unconfirmed_halt_failed_asks_again_o
             assert len(em.received) == before  # asked before anything is sent
             t.send(CONFIRMATION + "\r")
             t.expect(r"Ready\?")
-            t.send("q")
-            t.expect(r"End the session\?")
-            t.send("y")
-            t.expect(r"Why end early")
-            t.send("test over\r")
-            t.wait_exit()
+            _end_early(t)
         finally:
             t.child.terminate(force=True)
     events = [(e["event"], e.get("kind"), e.get("by")) for e in journal(session)]
