@@ -796,7 +796,8 @@ def document(
         "and its trial-to-trial spread `manipulator.sag_trial_sd`, fitted to exactly that.",
         "- Calibration consistency across people (R², distance SD) follows from the "
         "between-person spread of the coupling, `population.alpha_sd` and "
-        "`population.beta_sd`, chosen to match the paper's 'SD < 0.2 cm'.",
+        "`population.beta_sd`, fitted to the paper's 'SD < 0.2 cm' (so this finding is "
+        "a fit, not a prediction).",
         *_sudden_fitted(sens),
         "- The tilt demos' hand speed (the protocol's `max_speed_cm_s: 5`) was derived "
         "from the paper's ~1.5 cm tracking error and the PD loop's lag (about speed/3), "
