@@ -233,28 +233,18 @@ def test_a_tare_counts_forces_from_its_own_first_sample(rig) -> None:
     assert monitor.stopped is not None and monitor.stopped.reason is StopReason.FORCE_LIMIT
 
 
-def test_a_stall_longer_than_a_watched_bound_stops_though_the_reader_caught_up(rig) -> None:
-    """After a stall, the reader thread may run before the watchdog and deliver the
-    buffered samples: nothing looks stale, yet nothing checked the forces in real time
-    for longer than the rig allows. The stall itself is the stop, whichever runs first."""
-    _clock, robot, monitor, _ = rig
+def test_a_stall_whose_samples_are_read_before_the_watchdog_runs_is_no_stop(rig) -> None:
+    """After a stall the reader may deliver the buffered samples before the watchdog
+    runs: nothing is missing, each buffered force is checked as it is read, and the
+    arm held its last setpoint meanwhile (no setpoint was sent). The stall is logged
+    and remembered (a detector of missing data firing now blames the host), not a stop."""
+    _clock, _robot, monitor, _ = rig
     monitor.watch(ft=True, capacitance=False)
     monitor.scheduled(1.0)
     monitor.on_ft(ft(1.15, 0.0))  # the reader caught up first
+    monitor.scheduled(1.15)
     monitor.check_watchdogs(1.15)
     assert monitor.stopped is None
-    monitor.scheduled(1.15)  # 0.15 s without a run > stale_ft_s 0.1 s
-    stop = monitor.stopped
-    assert stop is not None and stop.reason is StopReason.HOST_STALL, stop
-    assert "not scheduled for 0.150 s" in stop.detail and "stale_ft_s 0.1" in stop.detail
-    assert robot.calls[-1] == ("halt", None)
-
-
-def test_a_stall_within_the_bounds_or_unwatched_is_no_stop(rig) -> None:
-    _clock, _robot, monitor, _ = rig
-    monitor.scheduled(1.0)
-    monitor.scheduled(2.0)  # between attempts: no sensor watched
-    assert monitor.stopped is None and monitor.host_stall(2.0, 1.0) == pytest.approx(1.0)
-    monitor.watch(ft=True, capacitance=True)
-    monitor.scheduled(2.08)  # 0.08 s: a stall, within stale_ft_s 0.1 s
-    assert monitor.stopped is None
+    assert monitor.host_stall(1.15, 0.2) == pytest.approx(0.15)
+    monitor.on_ft(ft(1.16, 11.0))  # a buffered sample over the limit still stops
+    assert monitor.stopped is not None and monitor.stopped.reason is StopReason.FORCE_LIMIT

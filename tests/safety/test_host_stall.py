@@ -33,12 +33,16 @@ def test_a_process_that_was_not_scheduled_stops_as_host_stall(rdt: RdtChain) -> 
     assert wait_for(lambda: rdt.monitor.host_stall(rdt.clock.now(), 0.0) is None)
     if rdt.monitor.stopped is not None:  # a loaded machine's own stop before the test's
         rdt.monitor.acknowledge(rdt.monitor.stopped)
+    # The box falls silent as the process stalls, so no sample it buffered can reach the
+    # reader before the watchdog runs again (which thread runs first after a stall is
+    # the scheduler's choice); the stall covers most of the ~1.2 s the data is missing.
+    apply_fault(rdt.emulator, "disconnect 1.2")
     starve(0.8)  # longer than stale_ft_s (0.5 s): every F/T detector would fire
     assert wait_for(lambda: rdt.monitor.stopped is not None, 2.0)
     stop = rdt.monitor.stopped
     assert stop is not None and stop.reason is StopReason.HOST_STALL, stop
     assert "not scheduled" in stop.detail and "overloaded" in stop.detail
-    assert stop.value is not None and stop.value >= 0.5
+    assert stop.value is not None and stop.value >= 0.5  # the stall, not the silence
     assert wait_for(lambda: bool(rdt.robot.halts))  # halting is still right (halter thread)
 
 

@@ -320,31 +320,9 @@ class SafetyMonitor:
         """The watchdog thread ran at ``now`` (session clock). A gap since its last run
         longer than ``HOST_STALL_S`` means this process was not scheduled."""
         last, self._sched_t = self._sched_t, now
-        if last is None or now - last <= HOST_STALL_S:
-            return
-        gap = now - last
-        self._stall = (last, now)
-        log.warning("this process was not scheduled for %.3f s", gap)
-        bound = self._watched_bound()
-        # Longer than a staleness bound, nothing checked the data in real time for
-        # longer than the rig allows, whether or not a reader catches up first.
-        if bound is not None and gap > bound[1]:
-            text = (
-                f"this process was not scheduled for {gap:.3f} s: the machine is "
-                f"overloaded (close other programs; nothing read the sensors for longer "
-                f"than {bound[0]} {bound[1]:g} s)"
-            )
-            self.trip(StopReason.HOST_STALL, now, text, gap)
-
-    def _watched_bound(self) -> tuple[str, float] | None:
-        """The shortest staleness bound of the sensors watched now (None: none)."""
-        lim = self.limits
-        bounds = []
-        if self._watch_ft:
-            bounds.append(("stale_ft_s", lim.stale_ft_s))
-        if self._watch_cap:
-            bounds.append(("stale_capacitance_s", lim.stale_capacitance_s))
-        return min(bounds, key=lambda b: b[1]) if bounds else None
+        if last is not None and now - last > HOST_STALL_S:
+            self._stall = (last, now)
+            log.warning("this process was not scheduled for %.3f s", now - last)
 
     def host_stall(
         self, now: float, window_s: float, least_s: float = HOST_STALL_S
