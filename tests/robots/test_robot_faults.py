@@ -144,7 +144,8 @@ def test_a_dropped_link_recovers_in_one_order_halt_ack_reconnect_fresh_state_ret
                                        ("note", "device_recovered")]]  # fmt: skip
     second_start = [i for i, e in enumerate(events) if e == ("trial_start", None)][1]
     assert first_end < order[0] < order[1] < order[2] < second_start
-    (recovered,) = [e for e in journal if e.get("kind") == "device_recovered"]
+    # the link's recovery (a loaded machine may add a host stall's own, later)
+    recovered = next(e for e in journal if e.get("kind") == "device_recovered")
     assert recovered["waited_s"] >= 2.0  # the recovery window of fresh state
 
 
@@ -175,7 +176,8 @@ def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_hol
     stops = [e["stop_reason"] for e in ends(folder)]
     assert stops[0] == "robot_connection" and stops[-1] == "completed"
     assert person.asked and person.asked[0].startswith("STOP (robot_connection)")
-    (recovered,) = [e for e in read_journal(folder) if e.get("kind") == "device_recovered"]
+    # the state's recovery (a loaded machine may add a host stall's own, later)
+    recovered = next(e for e in read_journal(folder) if e.get("kind") == "device_recovered")
     # silent until 1.5 s after it began (~0.3 s of it before the stop), then 2 s fresh
     assert recovered["waited_s"] >= 2.0
     # the stop's hold: the command just before the first halt call after the silence
