@@ -11,12 +11,11 @@ simulated operator may answer wrong (``behaviour.p_operator_wrong``) and the
 participant may withdraw (``behaviour.p_dropout_per_trial``: the session ends
 there, ``dropped_out_before``).
 
-Each attempt's recorder tees what the engine writes into memory; when the attempt
-closes, the messages become a ``Recording`` and go through the analysis code of
-``summarize`` (``streams_from_recording``, ``summarize_attempt``), so a sweep's
-figures are the summary's figures. ``record: full`` also writes the usual session
-folder with its MCAP files; otherwise the session folder (journal, manifest) lives
-in a temporary folder removed when the session ends, and nothing is encoded to MCAP.
+Each attempt is analysed in memory as it is recorded (``session_store.py``) with the
+analysis code of ``summarize`` (``entries.py``), so a sweep's figures are the
+summary's figures. ``record: full`` also writes the usual session folder with its
+MCAP files; otherwise the session folder (journal, manifest) lives in a temporary
+folder removed when the session ends, and nothing is encoded to MCAP.
 
 Tasks and results are plain data (JSON-ready), so any executor can carry them.
 """
@@ -25,23 +24,18 @@ from __future__ import annotations
 
 import dataclasses
 import tempfile
-from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trialrunner.analysis.attempt import DRESSING_FAILURES, summarize_attempt
 from trialrunner.analysis.read import Recording
-from trialrunner.analysis.streams import streams_from_recording
-from trialrunner.analysis.summary import LAZY, TOPICS, spec_fields
-from trialrunner.clock import Clock, SimClock
+from trialrunner.clock import SimClock
 from trialrunner.inputs.files import parse_file
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, protocol_from_text
 from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Rig
 from trialrunner.modes.common import simulated
 from trialrunner.modes.dry_run import sim_spec
-from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.journal import JOURNAL_FILE, read_journal
 from trialrunner.recording.store import SessionStore
 from trialrunner.session.assembly import run_spec
@@ -51,9 +45,10 @@ from trialrunner.sim.behaviour import DropOut, FallibleOperator
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.participants import sim_id
 from trialrunner.sim.seeds import WALL_ANCHOR_NS
+from trialrunner.sweep.entries import Entry, add_measures, attempt_entry, mark_final
+from trialrunner.sweep.session_store import SweepStore
 
-ANALYSED = frozenset((*TOPICS, *LAZY))
-Entry = dict[str, Any]
+__all__ = ["Task", "run_task"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,105 +63,6 @@ class Task:
     sim: tuple[tuple[str, Any], ...] = ()
     sessions_dir: str | None = None  # record: full — where the session folder goes
     replicate: int = 1  # which simulated study (seed is that replicate's seed)
-
-
-class AnalysisRecorder(Recorder):
-    """Tees an attempt's messages into memory (topics the analysis reads), passes them
-    on to ``inner`` when there is one, and hands the ``Recording`` over on close."""
-
-    def __init__(
-        self,
-        name: str,
-        to_ns: Callable[[float], int],
-        metadata: Mapping[str, Mapping[str, str]],
-        inner: Recorder | None,
-        done: Callable[[Recording], None],
-    ) -> None:
-        self.name, self.to_ns, self.inner, self.done = name, to_ns, inner, done
-        self.metadata = {k: dict(v) for k, v in metadata.items()}
-        self.topics: dict[str, list[tuple[int, dict[str, Any]]]] = {t: [] for t in ANALYSED}
-        self.closed = False
-
-    def write(self, topic: str, t: float, message: Mapping[str, Any]) -> None:
-        if self.inner is not None:
-            self.inner.write(topic, t, message)
-        kept = self.topics.get(topic)
-        if kept is not None:
-            kept.append((self.to_ns(t), dict(message)))
-
-    def flush(self) -> None:
-        if self.inner is not None:
-            self.inner.flush()
-
-    def close(self) -> None:
-        if self.closed:
-            return
-        self.closed = True
-        if self.inner is not None:
-            self.inner.close()
-        self.done(Recording(Path(self.name), topics=self.topics, metadata=self.metadata))
-
-
-class SweepStore(SessionStore):
-    """A session folder whose attempts are analysed in memory as they are recorded;
-    with ``keep_files`` False nothing is encoded to MCAP (the journal still is kept)."""
-
-    keep_files: bool = False
-    on_recording: Callable[[int, int, Recording], None] | None = None
-
-    def open_recorder(
-        self,
-        index: int,
-        attempt: int,
-        clock: Clock,
-        metadata: Mapping[str, Mapping[str, str]],
-        attachments: Sequence[tuple[str, str, bytes]] | None = None,
-        **options: Any,
-    ) -> Recorder:
-        inner = (
-            super().open_recorder(index, attempt, clock, metadata, attachments, **options)
-            if self.keep_files
-            else None
-        )
-        hand_over = self.on_recording
-
-        def done(rec: Recording) -> None:
-            if hand_over is not None:
-                hand_over(index, attempt, rec)
-
-        name = self.attempt_path(index, attempt).name
-        return AnalysisRecorder(name, clock.to_ns, metadata, inner, done)
-
-    def open_session_recorder(
-        self, clock: Clock, metadata: Mapping[str, Mapping[str, str]]
-    ) -> Recorder:
-        """The between-attempts recording only when files are kept."""
-        if self.keep_files:
-            return super().open_session_recorder(clock, metadata)
-        return NullRecorder()
-
-
-def attempt_entry(rec: Recording, success: frozenset[str]) -> Entry:
-    """One attempt as ``summarize`` reports it (its ``trials`` entries' fields)."""
-    streams = streams_from_recording(rec)
-    summary = summarize_attempt(streams)
-    spec = streams.spec
-    dressing = summary["outcome"] not in DRESSING_FAILURES
-    return {
-        "index": spec.get("index"),
-        "attempt": streams.attempt,
-        **spec_fields(spec),
-        **summary,
-        "success": (summary["outcome"] in success) if dressing else None,
-    }
-
-
-def _mark_final(entries: list[Entry]) -> None:
-    last: dict[int, int] = {}
-    for e in entries:
-        last[e["index"]] = max(last.get(e["index"], 0), e["attempt"])
-    for e in entries:
-        e["final"] = e["attempt"] == last[e["index"]]
 
 
 def _rig(task: Task) -> LoadedRig:
@@ -200,29 +96,10 @@ def _session(
                     operator=_Withdrawing(dropout))  # fmt: skip
     wrong = FallibleOperator(task.seed, sim.entry.id, behaviour.p_operator_wrong)
     ran = run_spec(dataclasses.replace(spec, outcomes=wrong), out)
-    _mark_final(entries)
+    mark_final(entries)
     if ran.folder is not None:
-        _add_measures(entries, read_journal(ran.folder / JOURNAL_FILE))
+        add_measures(entries, read_journal(ran.folder / JOURNAL_FILE))
     return entries, dropout.at_trial
-
-
-def measure_column(measure: str, item: str) -> str:
-    """A measure's answers as an attempt column: ``comfort`` for a one-item measure
-    named like its item, else ``measure.item``."""
-    return measure if item == measure else f"{measure}.{item}"
-
-
-def _add_measures(entries: list[Entry], journal: list[dict[str, Any]]) -> None:
-    """The numeric answers asked after a trial, as columns of that attempt's entry, so a
-    sweep's table and power analysis can rehearse a measure's analysis (with the
-    protocol's response model; without one the simulated answers carry no signal)."""
-    by_attempt = {(e["index"], e["attempt"]): e for e in entries}
-    for e in journal:
-        if e.get("event") != "measure" or e.get("value_kind") != "number":
-            continue
-        entry = by_attempt.get((e.get("index"), e.get("attempt")))
-        if entry is not None:
-            entry.setdefault("measures", {})[measure_column(e["measure"], e["item"])] = e["number"]
 
 
 def run_task(task: Task) -> dict[str, Any]:
