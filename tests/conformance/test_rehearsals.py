@@ -47,7 +47,12 @@ from tests.conformance.traps import ALL_POINTS, GAUNTLET, Interrupt, Trap, trapp
 from trialrunner import open_for_resume, resume, run_spec
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig, load_protocol, load_rig
 from trialrunner.modes.common import simulated
-from trialrunner.session.person import HARDWARE_CONFIRMATION, Prompt, nobody
+from trialrunner.session.person import (
+    HARDWARE_CONFIRMATION,
+    PersonAtTheTerminal,
+    Prompt,
+    nobody,
+)
 from trialrunner.session.resume import Resumable
 from trialrunner.session.spec import SessionSpec
 
@@ -112,11 +117,7 @@ def _emulated(folder: Path) -> Path:
 def _robot(folder: Path) -> Path:
     from tests.robots.conftest import rig_for
     from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
-    from trialrunner.modes.robot_rehearsal import (
-        PersonAtTheTerminal,
-        loop_spec,
-        resumed_loop_spec,
-    )
+    from trialrunner.modes.robot_rehearsal import loop_spec, resumed_loop_spec
 
     loaded = _loaded(folder)
     sim, plan = simulated(loaded, SEED, 1)

@@ -67,7 +67,7 @@ def ends(folder: Path) -> list[dict[str, object]]:
 
 def test_the_shipped_rig_loads_and_its_params_are_valid() -> None:
     loaded = load_rig(REPO / "rigs/emulated.yaml")
-    from trialrunner.modes.emulated_rehearsal import endpoints
+    from trialrunner.emulators.endpoints import endpoints
 
     e = endpoints(loaded)
     assert e.link == Path("/tmp/trialrunner-touchboard") and e.rdt_port == 49152

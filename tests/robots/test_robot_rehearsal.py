@@ -135,7 +135,7 @@ def ends(folder: Path) -> list[dict[str, Any]]:
 
 def test_a_rig_with_the_sim_robot_is_not_robot_in_the_loop(tmp_path: Path) -> None:
     from trialrunner.inputs.loader import load_rig
-    from trialrunner.modes.robot_rehearsal import is_robot_in_the_loop
+    from trialrunner.inputs.rig_kinds import is_robot_in_the_loop
 
     assert not is_robot_in_the_loop(load_rig(REPO / "rigs" / "sim.yaml").rig)
     assert is_robot_in_the_loop(load_rig(REPO / "rigs" / "robot-in-the-loop.yaml").rig)

@@ -358,7 +358,7 @@ def _resolve_session_arguments(args: argparse.Namespace) -> None:
 
 def _robot_in_the_loop(rig_path: Path) -> bool:
     from trialrunner.inputs.loader import load_rig
-    from trialrunner.inputs.rig import is_robot_in_the_loop
+    from trialrunner.inputs.rig_kinds import is_robot_in_the_loop
 
     return is_robot_in_the_loop(load_rig(rig_path).rig)
 

@@ -19,12 +19,17 @@ EXIT_OK, EXIT_REFUSED, EXIT_INTERRUPTED = 0, 1, 130
 
 
 def refuse_consent(
-    console: Console, refusal: str, outcome: str = "Nothing was opened or written."
-) -> None:
+    console: Console, refusal: str | None, outcome: str = "Nothing was opened or written."
+) -> bool:
+    """Say why the participant may not take part (``refusal``, ``console/preflight.py``),
+    and ``outcome``; True if refused (False, printing nothing, if ``refusal`` is None)."""
+    if refusal is None:
+        return False
     console.print(
         Panel(Text(refusal, style="bold"), title="SESSION REFUSED: CONSENT", border_style="bold")
     )
     console.print(outcome)
+    return True
 
 
 def finish(

@@ -2,14 +2,16 @@
 go, the halt keys, the outcome question and every acknowledgement, and the live view
 around the run.
 
-``modes/console.py`` builds the console's ``SessionSpec`` with this operator in it
-and hands it to ``run_spec``; everything the operator sees and presses is here and
-in the modules it uses (flow, keys, prompts, view).
+``modes/console.py`` prepares the session (``Prepared``: the files, who takes part,
+the plan), builds the console's ``SessionSpec`` with this operator in it and hands
+it to ``run_spec``; everything the operator sees and presses is here and in the
+modules it uses (flow, keys, prompts, view).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -37,7 +39,7 @@ from trialrunner.engine import Scene
 from trialrunner.inputs.loader import LoadedProtocol, LoadedRig
 from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.plan import Plan
-from trialrunner.inputs.rig import is_robot_in_the_loop
+from trialrunner.inputs.rig_kinds import is_robot_in_the_loop
 from trialrunner.recording.base import RecordTap
 from trialrunner.recording.journal import SessionState
 from trialrunner.session.assembly import Ran, Runtime
@@ -45,11 +47,32 @@ from trialrunner.session.conductor import Conductor
 from trialrunner.session.person import earlier_stop_cleared, hardware_stop_first
 from trialrunner.session.session import Acknowledge, Session, SessionHooks
 from trialrunner.session.spec import Operator
+from trialrunner.sim.participants import SimParticipant
 from trialrunner.types import SafetyStop, StopReason
 
-__all__ = ["HALT_DETAIL", "OPERATOR", "ConsoleOperator"]
+__all__ = ["HALT_DETAIL", "OPERATOR", "ConsoleOperator", "Prepared"]
 HALT_DETAIL = "the operator pressed the halt key"
 OPERATOR = "operator"  # who acknowledges at the console (the journal's ``by``)
+
+
+@dataclass
+class Prepared:
+    """The session the console is about to run: the checked files, who takes part and
+    their plan, and (on a simulated rig) their simulated body."""
+
+    loaded: LoadedProtocol
+    rig: LoadedRig
+    participant: Participant
+    plan: Plan
+    sim: SimParticipant | None  # the simulated body, on a simulated rig
+    sim_seed: int | None
+    from_registry: bool = True  # False for SIM01 …: no person, no consent
+    new_session: dict[str, Any] | None = None  # journaled: why a new one, despite which
+
+    def operator(self, console: Console) -> ConsoleOperator:
+        return ConsoleOperator(console, self.loaded, self.rig, self.participant, self.plan,
+                               from_registry=self.from_registry,
+                               new_session=self.new_session)  # fmt: skip
 
 
 class ConsoleOperator(Operator):

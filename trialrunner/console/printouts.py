@@ -32,6 +32,14 @@ def resumed_text(plan: Plan, state: SessionState) -> str:
     return f"RESUMED {where} · {done_trials(plan, state)} of {len(plan.trials)} done before"
 
 
+def print_resuming(console: Console, folder: Path, plan: Plan, state: SessionState) -> None:
+    """Before a resumed session's rig opens: what was journaled, where it picks up."""
+    console.print(
+        f"Resuming {folder}: {sum(len(v) for v in state.attempts.values())} "
+        f"attempt(s) already journaled. {resumed_text(plan, state)}."
+    )
+
+
 def print_report(console: Console, report: RigReport) -> None:
     table = Table(title="Rig check", title_justify="left", show_edge=False, pad_edge=False)
     for col in ("check", "result", "value", "detail"):

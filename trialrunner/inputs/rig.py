@@ -213,16 +213,3 @@ class Rig(Strict):
     watchdogs: Watchdogs = Field(
         default_factory=Watchdogs, description="Bounds of the safety watchdogs."
     )
-
-
-def is_robot_in_the_loop(rig: Rig) -> bool:
-    """A real robot with both sensors simulated (a robot-in-the-loop rehearsal rig)."""
-    return (
-        rig.robot.driver != "sim" and rig.capacitive.driver == "sim"
-        and rig.force_torque.driver == "sim"
-    )  # fmt: skip
-
-
-def all_simulated(rig: Rig) -> bool:
-    """Every device is the simulator's (the simulated rig)."""
-    return all(spec.driver == "sim" for spec in (rig.robot, rig.capacitive, rig.force_torque))

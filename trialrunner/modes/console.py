@@ -1,8 +1,9 @@
 """``trialrunner run``: a live session at the operator console, and its resume.
 
-This recipe checks the three files, chooses the world for the rig and builds the
-console's ``SessionSpec`` around the operator (``console/operator.py``: the rig
-check, the go, the keys, the live view), then ``run_spec`` runs it. Order matters
+This recipe takes the checked request (``modes/run_request.py``: the three files,
+the rig's kind, who takes part), chooses the world for the rig (``modes/worlds.py``)
+and builds the console's ``SessionSpec`` around the operator (``console/operator.py``:
+the rig check, the go, the keys, the live view), then ``run_spec`` runs it. Order matters
 for the participant's safety and the data: consent is checked before any device
 opens, the rig before the plan is shown, and nothing is written until the operator
 confirms the plan; an interrupted session stays resumable.
@@ -17,41 +18,26 @@ compared with a dry run.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 
-from trialrunner.clock import WallClock
 from trialrunner.console.amendments import apply_amendments
 from trialrunner.console.framing import EXIT_INTERRUPTED, EXIT_OK, EXIT_REFUSED, refuse_consent
-from trialrunner.console.operator import ConsoleOperator
+from trialrunner.console.operator import ConsoleOperator, Prepared
 from trialrunner.console.pacing import RehearsalClock
 from trialrunner.console.preflight import consent_on_resume, consent_refusal
-from trialrunner.console.printouts import resumed_text
+from trialrunner.console.printouts import print_resuming
 from trialrunner.console.unfinished import one_console, start_or_offer_resume, unfinished_sessions
-from trialrunner.engine.scene import NoScene
-from trialrunner.errors import InputError
-from trialrunner.inputs.loader import (
-    LoadedProtocol,
-    LoadedRig,
-    check_against_rig,
-    load_protocol,
-    load_rig,
-)
-from trialrunner.inputs.participant import Participant
-from trialrunner.inputs.protocol.plan import Plan, session_count
-from trialrunner.inputs.rig import all_simulated, is_robot_in_the_loop
+from trialrunner.inputs.rig_kinds import is_robot_in_the_loop
 from trialrunner.live.outputs import LiveOptions
-from trialrunner.modes.common import body_of, sim_number, taking_part
+from trialrunner.modes import worlds
+from trialrunner.modes.run_request import RunRequest, manifest_extra, prepare, prepared_again
 from trialrunner.session.assembly import run_spec
 from trialrunner.session.resume import Resumable, open_for_resume
 from trialrunner.session.spec import SessionSpec
-from trialrunner.sim.devices import SimContext
-from trialrunner.sim.loop import loop_world
-from trialrunner.sim.participants import SimParticipant
-from trialrunner.sim.scene import SimScene, sim_world
 
 __all__ = [
     "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_REFUSED", "Prepared", "RunRequest", "console_spec",
@@ -59,107 +45,11 @@ __all__ = [
 ]  # fmt: skip
 
 
-@dataclass(frozen=True, slots=True)
-class RunRequest:
-    protocol: Path
-    rig: Path
-    participant: str
-    participants_dir: Path
-    out: Path
-    pace: float | None = None
-    seed: int | None = None
-    live: LiveOptions | None = None  # --foxglove / --lsl
-    session: int = 1  # which of the participant's sessions (format /2)
-    new_session: str | None = None  # --new-session REASON: despite an unfinished one
-
-
-@dataclass
-class Prepared:
-    loaded: LoadedProtocol
-    rig: LoadedRig
-    participant: Participant
-    plan: Plan
-    sim: SimParticipant | None  # the simulated body, on a simulated rig
-    sim_seed: int | None
-    from_registry: bool = True  # False for SIM01 …: no person, no consent
-    new_session: dict[str, Any] | None = None  # journaled: why a new one, despite which
-
-    def operator(self, console: Console) -> ConsoleOperator:
-        return ConsoleOperator(console, self.loaded, self.rig, self.participant, self.plan,
-                               from_registry=self.from_registry,
-                               new_session=self.new_session)  # fmt: skip
-
-
-def prepare(req: RunRequest) -> Prepared:
-    """Load and check the three files; raise ``InputError`` for the user's mistakes."""
-    if req.pace is not None and req.pace <= 0:
-        raise InputError("--pace must be positive")
-    if req.new_session is not None and not req.new_session.strip():
-        raise InputError("--new-session needs a reason (it is journaled in the new session)")
-    loaded = load_protocol(req.protocol)
-    sessions = session_count(loaded.protocol)
-    if not 1 <= req.session <= sessions:
-        raise InputError(f"--session {req.session}: {req.protocol} has {sessions} session(s)")
-    rig = load_rig(req.rig)
-    _check_rig(req, loaded, rig)
-    who = taking_part(loaded, rig.rig, req.participant, req.participants_dir, req.seed,
-                      req.session)  # fmt: skip
-    return Prepared(loaded, rig, who.participant, who.plan, who.sim, who.sim_seed,
-                    who.from_registry)  # fmt: skip
-
-
-def _check_rig(req: RunRequest, loaded: LoadedProtocol, rig: LoadedRig) -> None:
-    """The console runs a real rig, the simulated one, or a robot-in-the-loop rehearsal
-    (a real robot with simulated sensors: simulated participants only, in real time)."""
-    problems = check_against_rig(loaded, rig)
-    if problems:
-        raise InputError(problems)
-    simulated_person = sim_number(req.participant) is not None
-    if is_robot_in_the_loop(rig.rig):
-        if not simulated_person:  # nobody sits next to an arm whose sensors are not real
-            raise InputError(
-                f"--participant {req.participant}: {req.rig} is a robot-in-the-loop REHEARSAL "
-                "rig (real robot, simulated sensors): it runs simulated participants "
-                "(SIM01 …) only, never a registered participant"
-            )
-        if req.pace is not None:
-            raise InputError(f"--pace: {req.rig} drives a real robot, which moves in real time")
-    elif rig.rig.simulated and not all_simulated(rig.rig):
-        raise InputError(
-            f"{req.rig}: this rig mixes simulated and real devices; the console runs either "
-            "a real rig or the fully simulated one (rehearse this one with "
-            "`trialrunner emulate session`)"
-        )
-    if req.pace is not None and not rig.rig.simulated:
-        raise InputError(f"--pace only applies to a simulated rig; {req.rig} is real hardware")
-    if simulated_person and not rig.rig.simulated:
-        raise InputError(
-            f"--participant {req.participant}: simulated participants run only on a "
-            f"simulated rig, and {req.rig} is real hardware"
-        )
-
-
-def manifest_extra(prepared: Prepared, req: RunRequest) -> dict[str, Any]:
-    """What a console session adds to ``session.json``: what resume needs to continue it."""
-    registry = str(req.participants_dir.resolve())  # resume re-checks consent there
-    extra: dict[str, Any] = {"console": True, "participants_dir": registry}
-    if prepared.plan.v2:  # resume re-derives the plan of this session, not the first
-        extra["session_number"] = prepared.plan.session
-    if prepared.sim_seed is not None:
-        extra.update(sim_seed=prepared.sim_seed, sim_pace=req.pace or 1.0)
-    if is_robot_in_the_loop(prepared.rig.rig):  # resumed by the console, as live
-        extra.update(robot_in_the_loop=True)
-    return extra
-
-
-# ---- the session ---------------------------------------------------------------------------
 def run_session(req: RunRequest, console: Console) -> int:
     p = prepare(req)
-    if p.from_registry:
-        refusal = consent_refusal(p.participant, p.loaded.protocol)
-        if refusal is not None:
-            refuse_consent(console, refusal)
-            return EXIT_REFUSED
+    if p.from_registry and refuse_consent(console, consent_refusal(p.participant,
+                                                                   p.loaded.protocol)):  # fmt: skip
+        return EXIT_REFUSED
     folder = req.out / p.loaded.protocol.study.id / p.participant.id
     command = f"trialrunner run {req.protocol} --participant {req.participant} ..."
 
@@ -192,26 +82,16 @@ def resume_session(
 
 def _resume(r: Resumable, console: Console, pace: float | None, live: LiveOptions | None) -> int:
     apply_amendments(r.state)  # changed answers decide what is done, as in the summary
-    manifest, participant = r.store.manifest, r.participant
-    sim = sim_seed = None
-    from_registry = sim_number(participant.id) is None
-    if from_registry:
-        registry = manifest.get("participants_dir")
-        refusal = consent_on_resume(participant, registry, r.loaded.protocol)
-        if refusal is not None:
-            refuse_consent(console, refusal, "The session was not continued; nothing moved.")
-            return EXIT_REFUSED
+    p, registry = prepared_again(r), r.store.manifest.get("participants_dir")
+    if p.from_registry and refuse_consent(  # consent as that registry says now
+        console, consent_on_resume(p.participant, registry, p.loaded.protocol),
+        "The session was not continued; nothing moved.",
+    ):  # fmt: skip
+        return EXIT_REFUSED
     if r.rig.rig.simulated:
-        sim_seed = int(manifest.get("sim_seed", 0))
-        sim = body_of(participant, sim_seed)
-        pace = pace or float(manifest.get("sim_pace", 1.0))
-    p = Prepared(r.loaded, r.rig, r.participant, r.plan, sim, sim_seed, from_registry)
-    console.print(
-        f"Resuming {r.store.dir}: {sum(len(v) for v in r.state.attempts.values())} "
-        f"attempt(s) already journaled. {resumed_text(r.plan, r.state)}."
-    )
-    anchor_ns = int(r.last_time_ns) + 1_000_000_000
-    return _live(p, console, r, pace, live, {}, anchor_ns)
+        pace = pace or float(r.store.manifest.get("sim_pace", 1.0))
+    print_resuming(console, r.store.dir, r.plan, r.state)
+    return _live(p, console, r, pace, live, {}, int(r.last_time_ns) + 1_000_000_000)
 
 
 def _live(
@@ -238,32 +118,20 @@ def console_spec(
     live: LiveOptions | None,
     extra: dict[str, Any],
 ) -> SessionSpec:
-    """The console's session on one of three rigs: real hardware on the wall clock; the
-    simulated rig's world on a rehearsal clock; a real robot with the world following
-    it (robot in the loop, wall clock)."""
-    common: dict[str, Any] = dict(
-        operator=operator, dry_run=False, extra=extra, live=live, reconnect=True
-    )
-    who = (p.loaded, p.rig, p.participant, p.plan)
-    answers, outcomes = operator.answers, operator.outcomes
-    if p.sim is not None and is_robot_in_the_loop(p.rig.rig):
-        assert p.sim_seed is not None
-        wall = WallClock()  # a real robot moves in real time
-        loop = loop_world(wall, p.loaded, p.rig, p.sim, p.sim_seed)
-        scene = operator.scene_for(SimScene(loop.world, p.sim_seed))
-        return SessionSpec(
-            "console", *who, wall, scene, outcomes, answers, contexts=loop.contexts,
-            on_open=lambda rt: loop.arm.attach(rt.robot), **common,
-        )  # fmt: skip
+    """The console's session on one of three rigs (``modes/worlds.py``): real hardware;
+    the simulated rig's world on a rehearsal clock paced at ``pace`` (anchored after
+    ``anchor_ns``); a real robot with the world following it. The operator's view
+    wraps the world's scene."""
     if p.sim is None:
-        scene = operator.scene_for(NoScene())
-        return SessionSpec("console", *who, WallClock(), scene, outcomes, answers, **common)
-    assert p.sim_seed is not None
-    rate = pace or 1.0
-    clock = RehearsalClock(wall_anchor_ns=max(time.time_ns(), anchor_ns), pace=rate)
-    world = sim_world(clock, p.loaded, p.rig.rig.workcell, p.sim, p.sim_seed)
-    scene = operator.scene_for(SimScene(world, p.sim_seed))
-    return SessionSpec(
-        "console", *who, clock, scene, outcomes, answers, context=SimContext(clock, world),
-        live_pace=rate, **common,
-    )  # fmt: skip
+        world = worlds.real_rig()
+    elif is_robot_in_the_loop(p.rig.rig):
+        assert p.sim_seed is not None
+        world = worlds.robot_in_the_loop(p.loaded, p.rig, p.sim, p.sim_seed)
+    else:
+        assert p.sim_seed is not None
+        clock = RehearsalClock(wall_anchor_ns=max(time.time_ns(), anchor_ns), pace=pace or 1.0)
+        world = worlds.simulated_rig(clock, p.loaded, p.rig, p.sim, p.sim_seed, pace=clock.pace)
+    world = replace(world, scene=operator.scene_for(world.scene))
+    return world.spec("console", p.loaded, p.rig, p.participant, p.plan, operator.outcomes,
+                      operator.answers, operator=operator, dry_run=False, extra=extra,
+                      live=live, reconnect=True)  # fmt: skip

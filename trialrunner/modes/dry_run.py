@@ -24,20 +24,17 @@ from trialrunner.inputs.participant import Participant
 from trialrunner.inputs.protocol.plan import Plan
 from trialrunner.inputs.simulable import require_simulable
 from trialrunner.live.outputs import LiveOptions
-from trialrunner.modes.common import simulated
+from trialrunner.modes import worlds
+from trialrunner.modes.common import resumed_sim, run_to_folder, simulated
 from trialrunner.modes.faults import FaultInjector
 from trialrunner.session.answers import SimulatedAnswers
-from trialrunner.session.assembly import run_spec
 from trialrunner.session.resume import Resumable
-from trialrunner.session.session import simulated_operator
-from trialrunner.session.spec import Mode, Operator, SessionSpec
+from trialrunner.session.spec import Mode, SessionSpec
 from trialrunner.sim.constants import DEFAULT, SimConstants
-from trialrunner.sim.devices import SimContext
 from trialrunner.sim.faults import parse_faults
 from trialrunner.sim.participants import SimParticipant
-from trialrunner.sim.scene import SimScene, manifest_constants, sim_world
-from trialrunner.sim.seeds import WALL_ANCHOR_NS, sim_participant
-from trialrunner.types import SafetyStop
+from trialrunner.sim.scene import manifest_constants
+from trialrunner.sim.seeds import WALL_ANCHOR_NS
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,34 +72,19 @@ def sim_spec(
     the world, the simulated answers and outcomes, and ``faults`` if any (the devices,
     the watchdog on session time, the store and the acknowledgement under them);
     ``more`` are ``SessionSpec`` fields."""
-    world = sim_world(clock, loaded, rig.rig.workcell, sim, seed, constants)
     extra = {"sim_seed": seed, **(extra or {})}
     if constants.overrides():  # the shipped simulation leaves the manifest as it was
         extra["sim_constants"] = constants.overrides()
-    if faults is None:
-        more.setdefault("context", SimContext(clock, world))
-    else:
-        if faults.faults:
-            extra["sim_faults"] = faults.plan.texts
-        more.update(context=faults.context(world), on_open=faults.attach_runtime,
-                    store_class=faults.store_class, on_store=faults.attach_store,
-                    operator=FaultedOperator(faults))  # fmt: skip
-    return SessionSpec(
-        mode, loaded, rig, participant, plan, clock, SimScene(world, seed),
+    if faults is not None:
+        extra.update(faults.manifest())
+        more.update(faults.spec_fields())
+    world = worlds.simulated_rig(clock, loaded, rig, sim, seed, constants, pace=pace,
+                                 context=None if faults is None else faults.context)  # fmt: skip
+    return world.spec(
+        mode, loaded, rig, participant, plan,
         GroundTruthOutcomes(),  # in the protocol's words: planned into each trial
-        SimulatedAnswers(seed, participant.id), extra=extra, live_pace=pace, **more,
+        SimulatedAnswers(seed, participant.id), extra=extra, **more,
     )  # fmt: skip
-
-
-class FaultedOperator(Operator):
-    """The simulated operator under faults: never clears a stop only a person may
-    clear (``halt_failed``: the session ends there, resumably)."""
-
-    def __init__(self, faults: FaultInjector) -> None:
-        self._acknowledge = faults.acknowledge(simulated_operator)
-
-    def acknowledge(self, stop: SafetyStop) -> str | None:
-        return self._acknowledge(stop)
 
 
 def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = None) -> Path:
@@ -119,13 +101,7 @@ def run_participant(job: DryRunJob, announce: Callable[[str], None] | None = Non
         faults = FaultInjector(parse_faults(job.faults), clock, journal_only=job.journal_only)
     spec = sim_spec(loaded, rig, sim, sim.entry, plan, job.seed, clock, job.constants,
                     pace=job.pace, live=job.live, faults=faults)  # fmt: skip
-    try:
-        ran = run_spec(spec, job.out, announce)
-    finally:
-        if faults is not None:
-            faults.close()  # after the devices closed: the probe hears the last halt
-    assert ran.folder is not None  # the simulated operator always starts
-    return ran.folder
+    return run_to_folder(spec, job.out, announce)
 
 
 def resume_dry_run(
@@ -136,19 +112,12 @@ def resume_dry_run(
 ) -> Path:
     """Continue an interrupted dry run (or a sweep's recorded session) where its
     journal ends (journaled once the devices and the live outputs are open)."""
-    manifest = r.store.manifest
-    seed = int(manifest["sim_seed"])
-    constants = manifest_constants(manifest)
-    sim = sim_participant(seed, r.participant.number, constants)
+    constants = manifest_constants(r.store.manifest)
+    sim, seed = resumed_sim(r, constants)
     # Anchor the new simulated clock after the journal's last entry: time stays monotonic.
     clock = SimClock(wall_anchor_ns=r.last_time_ns + 1_000_000_000, pace=pace)
     # a session that ran under faults goes on without them, still probed and watched
-    faults = FaultInjector((), clock) if "sim_faults" in manifest else None
+    faults = FaultInjector((), clock) if "sim_faults" in r.store.manifest else None
     spec = sim_spec(r.loaded, r.rig, sim, r.participant, r.plan, seed, clock, constants,
                     pace=pace, live=live, faults=faults)  # fmt: skip
-    try:
-        run_spec(spec, r, announce)
-    finally:
-        if faults is not None:
-            faults.close()
-    return r.store.dir
+    return run_to_folder(spec, r, announce)

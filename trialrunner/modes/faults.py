@@ -42,7 +42,8 @@ from trialrunner.recording.store import SessionStore
 from trialrunner.safety.halt import Halter, HaltFailed
 from trialrunner.safety.monitor import SafetyMonitor
 from trialrunner.session.assembly import Runtime
-from trialrunner.session.session import Acknowledge
+from trialrunner.session.session import Acknowledge, simulated_operator
+from trialrunner.session.spec import Operator
 from trialrunner.sim.devices import SimContext
 from trialrunner.sim.faults import SIM_WATCHDOG_S, WATCHDOG_S, Fault, FaultPlan
 from trialrunner.sim.probe import PROBE, Probe
@@ -259,6 +260,25 @@ class FaultInjector:
 
         return hook
 
+    def spec_fields(self) -> dict[str, Any]:
+        """The ``SessionSpec`` fields of a session under these faults (the devices'
+        context is ``context``): the runtime and the store attached, the faulted
+        operator, and this injector around the devices (closed after them: the probe
+        hears the last halt)."""
+        return {"on_open": self.attach_runtime, "store_class": self.store_class,
+                "on_store": self.attach_store, "operator": FaultedOperator(self),
+                "started_first": (self,)}  # fmt: skip
+
+    def manifest(self) -> dict[str, Any]:
+        """What the faults add to ``session.json`` (none: a resumed session's injector)."""
+        return {"sim_faults": self.plan.texts} if self.faults else {}
+
+    def __enter__(self) -> FaultInjector:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def close(self) -> None:
         if self._watchdog is not None:
             self._watchdog.close()
@@ -283,6 +303,17 @@ class FaultInjector:
                 rt.engine.abort("operator halt (injected)")
 
         return event
+
+
+class FaultedOperator(Operator):
+    """The simulated operator under faults: never clears a stop only a person may
+    clear (``halt_failed``: the session ends there, resumably)."""
+
+    def __init__(self, faults: FaultInjector) -> None:
+        self._acknowledge = faults.acknowledge(simulated_operator)
+
+    def acknowledge(self, stop: SafetyStop) -> str | None:
+        return self._acknowledge(stop)
 
 
 def probe_path(session_dir: Path) -> Path:

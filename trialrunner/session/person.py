@@ -13,7 +13,8 @@ person types that the hardware emergency stop was used and the arm checked
 console asks the same (``hardware_stop_first``) on any rig whose robot is real, its
 prompt a line the operator types, and a resumed session puts a stop its earlier run
 left unacknowledged to the same question before anything moves
-(``earlier_stop_cleared``).
+(``earlier_stop_cleared``). ``PersonAtTheTerminal`` is the rehearsal's ``Operator``
+made of these rules.
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from trialrunner.recording.journal import SessionState
 from trialrunner.session.session import Acknowledge, Session
+from trialrunner.session.spec import Operator
 from trialrunner.types import SafetyStop, StopReason
 
 # Shows the question, returns what the person typed; None: nobody can answer.
@@ -123,3 +126,30 @@ def earlier_stop_cleared(session: Session, acknowledge: Acknowledge) -> bool:
     session.journal("note", kind="stop_acknowledged", stop_reason=str(stop.reason), by=by,
                     text=f"stop acknowledged by the {by}: {stop.detail}")  # fmt: skip
     return True
+
+
+class PersonAtTheTerminal(Operator):
+    """A real arm moves, so the person at the terminal (never the software) clears
+    every stop; on resume, a stop the earlier run left latched is put to them before
+    anything moves."""
+
+    def __init__(self, prompt: Prompt) -> None:
+        self.prompt = prompt
+        self.session: Session | None = None
+        self._acknowledge = person_acknowledges(prompt, self._journal)
+
+    def _journal(self, *args: Any, **fields: Any) -> None:
+        assert self.session is not None, "a stop is acknowledged inside a session"
+        self.session.journal(*args, **fields)
+
+    def acknowledge(self, stop: SafetyStop) -> str | None:
+        return self._acknowledge(stop)
+
+    def attach(self, session: Session) -> None:
+        self.session = session
+
+    def run(self, session: Session, state: SessionState | None) -> None:
+        if state is not None and not earlier_stop_cleared(session, self.acknowledge):
+            session.ended_early = True  # nothing moves: the stop was not cleared
+            return
+        session.run(state)

@@ -79,11 +79,12 @@ SIMULATED = Operator()
 @dataclass(frozen=True, slots=True)
 class SessionSpec:
     """Everything that makes one session, as data. ``run_spec`` opens and runs it:
-    ``started_first`` (emulators the drivers connect to), the devices (``context``
-    for every role, ``contexts`` per role), ``on_open``, the operator's gate, the live
-    outputs, the session folder (``store_class``, then ``on_store``), the session on
-    its hooks, the protocol's steps and measures (``conduct``), ``session_start``,
-    and the run (inside ``while_running``)."""
+    ``started_first`` (emulators the drivers connect to, a dry run's fault injector:
+    closed after the devices), the devices (``context`` for every role, ``contexts``
+    per role), ``on_open``, the operator's gate, the live outputs, the session folder
+    (``store_class``, then ``on_store``), the session on its hooks, the protocol's
+    steps and measures (``conduct``), ``session_start``, and the run (inside
+    ``while_running``)."""
 
     mode: Mode
     loaded: LoadedProtocol

@@ -109,7 +109,7 @@ class SimWorld:
         manipulator: Manipulator | None = None,
     ) -> None:
         """``manipulator`` replaces the simulated arm, e.g. with a real robot's measured
-        pose (the robot-in-the-loop rehearsal, ``robot_rehearsal.MeasuredArm``)."""
+        pose (the robot-in-the-loop rehearsal, ``sim.loop.MeasuredArm``)."""
         self.clock = clock
         self.constants = constants
         c = constants.contact
