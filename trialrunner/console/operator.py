@@ -2,10 +2,10 @@
 go, the halt keys, the outcome question and every acknowledgement, and the live view
 around the run.
 
-``modes/console.py`` prepares the session (``Prepared``: the files, who takes part,
-the plan), builds the console's ``SessionSpec`` with this operator in it and hands
-it to ``run_spec``; everything the operator sees and presses is here and in the
-modules it uses (flow, keys, prompts, view).
+``modes/run_request.py`` prepares the session (``Prepared``: the checked files, who
+takes part, the plan); ``modes/console.py`` builds the console's ``SessionSpec`` with
+this operator in it and hands it to ``run_spec``; everything the operator sees and
+presses is here and in the modules it uses (flow, keys, prompts, view).
 """
 
 from __future__ import annotations
