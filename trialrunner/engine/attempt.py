@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 from trialrunner.clock import Clock
 from trialrunner.devices.base import CapacitiveSensor, ForceTorqueSensor, RobotAdapter
@@ -43,7 +44,7 @@ from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.topics import DIAGNOSTICS, SAFETY, device_counters, pose_in_frame
 from trialrunner.safety import SafetyMonitor
 from trialrunner.safety.limits import SafetyLimits
-from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason
+from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason, Vec3
 
 SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
 TRANSIT_SPEED_M_S = 0.15  # moves between trials, near a seated person
@@ -91,6 +92,7 @@ class Engine:
         monitor.add_listener(self._on_stop)
         self._t = 0.0
         self._dt = 1.0 / config.log_rate_hz
+        self._tool = config.workcell.tool_orientation_xyzw  # every setpoint carries it
         self._cmd: Pose | None = None
         self.phase = "idle"
         self._interrupts: set[str] = set()  # the details of interrupt(): the session's end
@@ -419,7 +421,7 @@ class Engine:
     def _send(self, target: Pose, source: str) -> bool:
         # every setpoint carries the rig's tool orientation: never the measured one,
         # never the identity by default (a tool pointing down must stay pointing down)
-        target = Pose(target.position, self.config.workcell.tool_orientation_xyzw)
+        target = _new_pose((target.position, self._tool))  # Pose(position, tool), cheaply
         result = self.monitor.command(target)
         if result.sent is None:
             return False
@@ -444,7 +446,14 @@ class Engine:
             t = self._t = now
         monitor.heartbeat()
         monitor.check_watchdogs(t)
-        p = self._log_pose()
+        if self.streams.recording:
+            p = self._log_pose()
+        else:  # nothing to log it to: the pose for the following check
+            try:  # _safe_pose(), spelt out (every tick)
+                p = self.robot.pose()
+            except Exception as exc:  # an adapter that cannot report its pose is a fault
+                monitor.robot_failed(exc, t, "pose()")
+                p = self._cmd or Pose((math.nan, math.nan, math.nan))
         monitor.check_following(p, t)
         return monitor.stopped is None
 
@@ -527,6 +536,12 @@ class _Tracking:
 
     def mean(self) -> float | None:
         return self._sum / self._n if self._n else None
+
+
+# Pose(position, orientation) without the named tuple's generated __new__ (a Python
+# call of its own): the same object, for the setpoint every tick sends
+_Fields = tuple[Vec3, tuple[float, float, float, float]]
+_new_pose: Callable[[_Fields], Pose] = partial(tuple.__new__, Pose)
 
 
 def next_tick(t: float, dt: float) -> float:

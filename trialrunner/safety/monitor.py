@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 from trialrunner.clock import Clock
 from trialrunner.devices.base import RobotAdapter, RobotConnectionError, RobotFault
-from trialrunner.safety.envelope import Envelope, angle_between
+from trialrunner.safety.envelope import Envelope, Quat, angle_between
 from trialrunner.safety.frozen import FrozenRun
 from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
 from trialrunner.safety.limits import SafetyLimits, Workspace
@@ -62,6 +62,11 @@ def ahead_of_clock(stamped: float, now: float) -> str:
         f"the robot adapter's state_time() is {stamped - now:.3f} s ahead of the session "
         "clock: it must be on the session clock (the context's), not time.monotonic()"
     )
+
+
+# ``Cls(*fields)`` without a named tuple's generated ``__new__`` (a Python call of its
+# own), for the two built per sample and per setpoint: every field given
+_new_tuple = tuple.__new__
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -171,6 +176,8 @@ class SafetyMonitor:
         self._stall: tuple[float, float] | None = None  # the latest gap in its runs
         # an adapter that counts its state arrivals itself (looked up once: every tick)
         self._counted_rate = getattr(robot, "state_rate_hz", None)
+        # the last setpoint orientation's angles (``_angles``)
+        self._known_angles: tuple[Quat, Envelope, float, float] | None = None
 
     # ---- configuration -------------------------------------------------
     def add_listener(self, listener: StopListener) -> None:
@@ -279,7 +286,7 @@ class SafetyMonitor:
         if run is not None:
             msg = f"F/T frozen: {run} identical samples in all six channels"
             self.trip(StopReason.FROZEN_FT, sample.t, msg, value=float(run))
-        return Tared(f, tq, mag)
+        return _new_tuple(Tared, (f, tq, mag))
 
     def _provisional_bias(self, sample: ForceSample) -> None:
         """Until the first tare, the first finite sample stands in for it: a sensor's
@@ -583,7 +590,9 @@ class SafetyMonitor:
             now = self._clock.now()
             if not self._orientation_ok(start, target, now, measured=first):
                 return GateResult(None, False)
-            sent, clamped = self._clamp(start, target, self._allowed_step(now))
+            last = self._last_command_t  # _allowed_step(now), spelt out (every setpoint)
+            dt = MAX_STEP_S if last is None else min(max(now - last, MIN_STEP_S), MAX_STEP_S)
+            sent, clamped = self._clamp(start, target, self.max_speed_m_s * dt)
             if not self._inside(sent, now):
                 return GateResult(None, clamped)
             admitted = self._admit()
@@ -599,7 +608,7 @@ class SafetyMonitor:
                 self.halter.halt()
             self._last_target = sent
             self._last_command_t = now
-        return GateResult(sent, clamped, admitted)
+        return _new_tuple(GateResult, (sent, clamped, admitted))
 
     def _admit(self) -> float | None:
         """Admit one setpoint unless a stop is latched: the same lock as the latch."""
@@ -619,9 +628,24 @@ class SafetyMonitor:
                 self._send_done.notify_all()
         return late
 
+    def _angles(self, start: Pose, target: Pose, env: Envelope) -> tuple[float, float]:
+        """``angle_between(target.orientation, env.tool)`` and ``angle_between(start
+        .orientation, target.orientation)``, each the same number: every setpoint
+        carries the same orientation tuple, so its angles are kept with it (an
+        immutable tuple of floats, checked by identity, with the envelope's)."""
+        o = target.orientation
+        known = self._known_angles
+        if known is None or known[0] is not o or known[1] is not env:
+            tilt = angle_between(o, env.tool)
+            if type(o) is not tuple or any(type(v) is not float for v in o):
+                return tilt, angle_between(start.orientation, o)  # nothing to keep
+            known = self._known_angles = (o, env, tilt, angle_between(o, o))
+        so = start.orientation
+        return known[2], known[3] if so is o else angle_between(so, o)
+
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
         env = self.envelope
-        tilt = angle_between(target.orientation, env.tool)
+        tilt, turn = self._angles(start, target, env)
         if not tilt <= env.max_tilt_rad:
             self.trip(
                 StopReason.ORIENTATION,
@@ -631,7 +655,6 @@ class SafetyMonitor:
                 value=math.degrees(tilt),
             )
             return False
-        turn = angle_between(start.orientation, target.orientation)
         if measured and not turn <= env.max_tilt_rad:
             self.trip(
                 StopReason.ORIENTATION,

@@ -96,6 +96,13 @@ class ForceTorqueParams(_Params):
     bias_n: float | None = Field(None, ge=0, le=50, description="Scale of the untared offset (N).")
 
 
+# A named tuple's generated ``__new__`` is a Python call of its own: the hottest
+# samples are built with ``tuple.__new__(Cls, fields)``, every field given (the same
+# object ``Cls(*fields)`` makes).
+_new_tuple: Any = tuple.__new__
+_LEVEL = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation, that object
+
+
 def _or(value: float | None, default: float) -> float:
     return default if value is None else value
 
@@ -299,7 +306,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
             return self._faulty(t)
         counts = self.read_counts(t) if self._frozen is None else self._frozen
         self._last = counts
-        self._publish(CapacitanceFrame(t, counts))
+        self._publish(_new_tuple(CapacitanceFrame, (t, counts, ())))  # CapacitanceFrame(t, counts)
         return True
 
     def _faulty(self, t: float) -> bool:
@@ -444,21 +451,20 @@ class SimForceTorqueSensor(ForceTorqueSensor):
             seed = f"trialrunner.sim.force_torque:{self.world.rng_key}:{self.name}:{key}"
             self._gauss = GaussianStream(random.Random(seed))
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
-        b = self.bias
+        b0, b1, b2, b3, b4, b5 = self.bias
         nf, nt = self.noise_n, self.noise_nm
         gx, gy, gz, hx, hy, hz = self._gauss.next6()
-        self._seq += 1
-        force = (fx + b[0] + nf * gx, fy + b[1] + nf * gy, fz + b[2] + nf * gz + spike)
-        torque = (tx + b[3] + nt * hx, ty + b[4] + nt * hy, tz + b[5] + nt * hz)
-        if math.isfinite(spike):  # an injected NaN or infinity is passed on as it is
+        seq = self._seq = self._seq + 1
+        fx, fy, fz = fx + b0 + nf * gx, fy + b1 + nf * gy, fz + b2 + nf * gz + spike
+        tx, ty, tz = tx + b3 + nt * hx, ty + b4 + nt * hy, tz + b5 + nt * hz
+        if spike == 0.0 or math.isfinite(spike):  # an injected NaN or inf is passed on as it is
             qf, qt = self._qf, self._qt  # the sensor reports to its resolution
-            force = (
-                round(force[0] * qf) / qf, round(force[1] * qf) / qf, round(force[2] * qf) / qf
-            )  # fmt: skip
-            torque = (
-                round(torque[0] * qt) / qt, round(torque[1] * qt) / qt, round(torque[2] * qt) / qt
-            )  # fmt: skip
-        sample = ForceSample(t, force, torque, 0, self._seq)
+            force = (round(fx * qf) / qf, round(fy * qf) / qf, round(fz * qf) / qf)
+            torque = (round(tx * qt) / qt, round(ty * qt) / qt, round(tz * qt) / qt)
+        else:
+            force, torque = (fx, fy, fz), (tx, ty, tz)
+        # ForceSample(t, force, torque, 0, seq) without its generated __new__ (every sample)
+        sample: ForceSample = _new_tuple(ForceSample, (t, force, torque, 0, seq))
         self._last = sample
         return sample
 
@@ -502,15 +508,20 @@ class SimRobot(RobotAdapter):
 
     def _move_to(self, target: Pose) -> None:
         t = self.clock.now()
-        self.commands.append(ReceivedCommand(t, target))
+        self.commands.append(_new_tuple(ReceivedCommand, (t, target)))  # ReceivedCommand(t, target)
         if t >= self._error_at:
             raise DeviceError(f"{self.name}: controller rejected the command (injected)")
         fx = self._fx
         if fx.next_t <= t:
             fx.update(t)
-        if fx.on or self._probe is not None:
+        if fx.on:
             self._faulty_move(t, target)
             return
+        probe = self._probe
+        if probe is not None:  # _faulty_move with nothing on: a fresh state, delivered
+            if self._scheduled:
+                self._stale = None  # (what state_time() does with nothing on)
+            probe.command(0.0)
         x, y, z = target.position
         self.world.command(t, x, y, z)
 
@@ -592,7 +603,11 @@ class SimRobot(RobotAdapter):
             if "silence" in fx.on or "freeze" in fx.on:
                 return self._stale_state(t)[1]  # the last state that arrived
         self._stale = None
-        return self._measured(t)
+        x, y, z = self.world.ee_position(t)  # _measured(t), inlined (every tick)
+        q = self._q  # Pose(position), as in _measured, without the generated __new__
+        position = (round(x * q) / q, round(y * q) / q, round(z * q) / q)
+        pose: Pose = _new_tuple(Pose, (position, _LEVEL))
+        return pose
 
     def _measured(self, t: float) -> Pose:
         x, y, z = self.world.ee_position(t)

@@ -35,6 +35,7 @@ class Probe:
         self._lines: list[str] = []
         self._file: IO[str] | None = None
         self._run: dict[str, Any] | None = None  # consecutive accepted commands
+        self._run_last_t = 0.0  # session time of the run's last command (its last_ns, lazily)
         self.events: list[dict[str, Any]] = []  # kept in memory too (tests, dry-run --check)
         if path is not None:
             self.attach(path)
@@ -59,13 +60,14 @@ class Probe:
         if not ok or fields:
             self.event("cmd", ok=ok, state_age_s=state_age_s, **fields)
             return
-        t_ns = self.clock.to_ns(self.clock.now())
         run = self._run
         if run is None:
+            t_ns = self.clock.to_ns(self.clock.now())
             self._run = {"t_ns": t_ns, "ev": "cmds", "last_ns": t_ns, "n": 1,
                          "state_age_s": state_age_s}  # fmt: skip
             return
-        run["last_ns"] = t_ns
+        # the last one's time, converted once the run ends (~10⁴ commands a session)
+        self._run_last_t = self.clock.now()
         run["n"] += 1
         if state_age_s > run["state_age_s"]:
             run["state_age_s"] = state_age_s
@@ -73,6 +75,8 @@ class Probe:
     def _end_run(self) -> None:
         run, self._run = self._run, None
         if run is not None:
+            if run["n"] > 1:
+                run["last_ns"] = self.clock.to_ns(self._run_last_t)
             self._add(run)
 
     def _add(self, entry: dict[str, Any]) -> None:

@@ -426,7 +426,8 @@ class SimWorld:
 
     def command(self, t: float, x: float, y: float, z: float) -> None:
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:  # (else the same instant: _advance's own test)
+                self._advance(t)
             self.robot.set_target(x, y, z)
 
     def halt(self, t: float) -> None:
