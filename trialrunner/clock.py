@@ -81,8 +81,9 @@ class SimClock(Clock):
             self._advance(max(t, self._now))
             return
         # unpaced (every dry run and campaign): _advance is only ``self._now = t``
+        pop = heapq.heappop
         while queue and queue[0][0] <= t:
-            te, _, event = heapq.heappop(queue)
+            te, _, event = pop(queue)
             self._now = te
             event(te)
         now = self._now

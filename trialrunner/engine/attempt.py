@@ -249,7 +249,7 @@ class Engine:
         x_end = start.x + length_m
         cmd = origin = goal = self._cmd or start
         tick = 0
-        while cmd.x < x_end - 1e-9:
+        while cmd.position[0] < x_end - 1e-9:  # (cmd.x: a property, every tick)
             if tick % k == 0:
                 d = self.streams.live.distance_m
                 step = law.step(d)
@@ -275,8 +275,8 @@ class Engine:
             # rate, interpolated over its k ticks, every setpoint through the gate.
             f = (tick % k + 1) / k
             o, g = origin.position, goal.position
-            target = Pose((o[0] + f * (g[0] - o[0]), o[1] + f * (g[1] - o[1]),
-                           o[2] + f * (g[2] - o[2])))  # fmt: skip
+            target = _new_pose(((o[0] + f * (g[0] - o[0]), o[1] + f * (g[1] - o[1]),
+                                 o[2] + f * (g[2] - o[2])), _IDENTITY))  # fmt: skip
             if not self._send(target, "controller"):
                 return
             cmd = self._cmd or target
@@ -350,7 +350,7 @@ class Engine:
         ax, ay, az = a.position
         for i in range(1, n + 1):
             f = i / n
-            p = Pose((ax + f * dx, ay + f * dy, az + f * dz), b.orientation)
+            p = _new_pose(((ax + f * dx, ay + f * dy, az + f * dz), b.orientation))
             if not self._send(p, "transit") or not self._tick(self._dt):
                 return False
         return True
@@ -542,6 +542,7 @@ class _Tracking:
 # call of its own): the same object, for the setpoint every tick sends
 _Fields = tuple[Vec3, tuple[float, float, float, float]]
 _new_pose: Callable[[_Fields], Pose] = partial(tuple.__new__, Pose)
+_IDENTITY = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation
 
 
 def next_tick(t: float, dt: float) -> float:

@@ -144,16 +144,17 @@ class Streams:
     # ---- the callbacks -------------------------------------------------------------
     def on_ft(self, s: ForceSample) -> None:
         tared = self.monitor.on_ft(s)  # the force check comes before anything else
+        mag = tared.magnitude_n
         live = self.live
         live.t = s.t
-        live.force_n = tared.magnitude_n
+        live.force_n = mag
         live.ft_samples += 1
         if self._tare is not None:
             self._tare.add(s.force, s.torque)
-        if tared.magnitude_n > self.peak_force_n:
-            self.peak_force_n = tared.magnitude_n
-        if self._contact_start is not None and tared.magnitude_n > self._contact_peak:
-            self._contact_peak = tared.magnitude_n
+        if mag > self.peak_force_n:
+            self.peak_force_n = mag
+        if self._contact_start is not None and mag > self._contact_peak:
+            self._contact_peak = mag
         if type(self.recorder) is NullRecorder:  # nothing records it: do not build it
             return
         f, tq = s.force, s.torque
@@ -175,20 +176,21 @@ class Streams:
 
     def on_capacitance(self, frame: CapacitanceFrame) -> None:
         self.monitor.on_capacitance(frame)  # freshness and the frozen-frame count first
+        t, raw = frame.t, frame.raw_counts
         live = self.live
         live.cap_frames += 1
-        live.raw_counts = frame.raw_counts
+        live.raw_counts = raw
         baseline = self.baseline
         delta_c = distance = None
         base_value = None
         if baseline is not None:
             if baseline.value is None:
-                baseline.add(frame.raw_counts)
+                baseline.add(raw)
             else:
                 base_value = baseline.value
-                delta_c = base_value - frame.raw_counts
+                delta_c = base_value - raw
                 distance = self.model.distance_m(delta_c)
-                self._track_contact(frame.t, distance)
+                self._track_contact(t, distance)
         live.delta_c, live.distance_m = delta_c, distance
         if type(self.recorder) is NullRecorder:  # nothing records it: do not build it
             return

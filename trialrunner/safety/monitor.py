@@ -268,10 +268,13 @@ class SafetyMonitor:
         self._last_ft_t = sample.t
         if not self._bias_known:
             self._provisional_bias(sample)
-        bf, bt = self._bias_f, self._bias_t
-        f = (sample.force[0] - bf[0], sample.force[1] - bf[1], sample.force[2] - bf[2])
-        tq = (sample.torque[0] - bt[0], sample.torque[1] - bt[1], sample.torque[2] - bt[2])
-        mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        t, force, torque, status, _ = sample
+        (bx, by, bz), (cx, cy, cz) = self._bias_f, self._bias_t
+        fx, fy, fz = force
+        fx, fy, fz = fx - bx, fy - by, fz - bz
+        tx, ty, tz = torque
+        f, tq = (fx, fy, fz), (tx - cx, ty - cy, tz - cz)
+        mag = math.sqrt(fx * fx + fy * fy + fz * fz)
         limit = self._force_limit_n
         if mag > limit or not math.isfinite(mag):
             self.trip(
@@ -280,9 +283,9 @@ class SafetyMonitor:
                 f"|F| = {mag:.2f} N over the {limit:g} N limit",
                 value=mag,
             )
-        if sample.status != 0:
-            self.trip(StopReason.FT_FAULT, sample.t, f"F/T status word 0x{sample.status:08x}")
-        run = self._frozen_ft.see((sample.force, sample.torque))
+        if status != 0:
+            self.trip(StopReason.FT_FAULT, t, f"F/T status word 0x{status:08x}")
+        run = self._frozen_ft.see((force, torque))
         if run is not None:
             msg = f"F/T frozen: {run} identical samples in all six channels"
             self.trip(StopReason.FROZEN_FT, sample.t, msg, value=float(run))
@@ -460,7 +463,7 @@ class SafetyMonitor:
         if now - self._rate_since < STATE_RATE_WINDOW_S:
             return None
         counted = self._counted_rate
-        if callable(counted):  # the adapter counts each arrival itself: exact under load
+        if counted is not None and callable(counted):  # the adapter counts each arrival itself
             try:
                 return float(counted(STATE_RATE_WINDOW_S))
             except TypeError:  # a state_rate_hz() without a window: poll instead
@@ -591,7 +594,14 @@ class SafetyMonitor:
             if not self._orientation_ok(start, target, now, measured=first):
                 return GateResult(None, False)
             last = self._last_command_t  # _allowed_step(now), spelt out (every setpoint)
-            dt = MAX_STEP_S if last is None else min(max(now - last, MIN_STEP_S), MAX_STEP_S)
+            if last is None:
+                dt = MAX_STEP_S
+            else:  # min(max(now - last, MIN_STEP_S), MAX_STEP_S), NaN passing as there
+                dt = now - last
+                if dt < MIN_STEP_S:
+                    dt = MIN_STEP_S
+                if dt > MAX_STEP_S:
+                    dt = MAX_STEP_S
             sent, clamped = self._clamp(start, target, self.max_speed_m_s * dt)
             if not self._inside(sent, now):
                 return GateResult(None, clamped)
@@ -645,7 +655,11 @@ class SafetyMonitor:
 
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
         env = self.envelope
-        tilt, turn = self._angles(start, target, env)
+        known, o = self._known_angles, target.orientation
+        if known is not None and known[0] is o and known[1] is env and start.orientation is o:
+            tilt, turn = known[2], known[3]  # the usual case: _angles' answer, kept
+        else:
+            tilt, turn = self._angles(start, target, env)
         if not tilt <= env.max_tilt_rad:
             self.trip(
                 StopReason.ORIENTATION,

@@ -152,9 +152,10 @@ class ArmSurface:
         # knots under the footprint (straight down) or near it (diagonally)
         n = self._n
         i = bisect_left(ks, lo - FRINGE_M)
+        reach = hi + FRINGE_M
         while i < n:
             s = ks[i]
-            if s > hi + FRINGE_M:
+            if s > reach:
                 break
             off = lo - s if s < lo else (s - hi if s > hi else 0.0)
             if off > 0.0 and off >= best:  # a diagonal is at least the horizontal offset

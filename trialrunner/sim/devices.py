@@ -581,6 +581,9 @@ class SimRobot(RobotAdapter):
         fx = self._fx
         if fx.next_t <= t:
             fx.update(t)
+        if not fx.on:  # (every watchdog check of a session without a robot fault on)
+            self._stale = None
+            return t
         if "silence" in fx.on or "drop" in fx.on:
             return self._stale_state(t)[0]
         if "freeze" not in fx.on:  # a frozen state still arrives (the same message again)

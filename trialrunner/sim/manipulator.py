@@ -55,6 +55,9 @@ class Manipulator:
         self.t = 0.0
         self._dt = -1.0
         self._a = self._k = self._b = 0.0
+        # the step's coefficients per dt: the world's steps take a dozen distinct dt
+        # (0.01 s and its float neighbours), so each is computed once
+        self._coefs: dict[float, tuple[float, float, float]] = {}
 
     def set_target(self, x: float, y: float, z: float) -> None:
         self.target[0], self.target[1], self.target[2] = x, y, z
@@ -73,9 +76,13 @@ class Manipulator:
             return
         if dt != self._dt:  # sensors at a fixed rate: the same dt almost every time
             self._dt = dt
-            self._a = math.exp(-dt / self.tau)
-            self._k = dt / self.tau
-            self._b = 1.0 - math.exp(-dt / self._sag_tau)
+            coefs = self._coefs.get(dt)
+            if coefs is None:
+                coefs = (math.exp(-dt / self.tau), dt / self.tau,
+                         1.0 - math.exp(-dt / self._sag_tau))  # fmt: skip
+                if len(self._coefs) < 64:
+                    self._coefs[dt] = coefs
+            self._a, self._k, self._b = coefs
         a, k = self._a, self._k
         tgt, s1, s2 = self.target, self._s1, self._s2
         u = tgt[0]

@@ -322,7 +322,7 @@ class SimWorld:
         z_rel = z - self.fist_top + self._drop
         gap = self.arm.plate_distance(x - self.fist_x, z_rel, self._hand)
         side = y - self.fist_y  # a start offset sideways (/2 lateral_offset_cm)
-        if abs(side) > 1e-6:  # the limb as a round section: distance from its axis
+        if side > 1e-6 or side < -1e-6:  # (abs(side) > 1e-6) the limb as a round section
             radius = self.arm.radius_at(min(max(x - self.fist_x, 0.0), self.arm.end))
             gap = math.hypot(gap + radius, side) - radius
         self._gap = gap - self._thickness
