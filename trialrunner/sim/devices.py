@@ -264,10 +264,10 @@ class SimCapacitiveSensor(CapacitiveSensor):
 
     def read_counts(self, t: float) -> int:
         """The FDAT the board would report at ``t`` (advances the filter and noise)."""
-        m = self.model
-        if self.world.trial_key is not self._trial_key:
+        m, world = self.model, self.world
+        if world.trial_key is not self._trial_key:
             self._reseed()
-        d = self.world.sensing_gap(t)
+        d = world.sensing_gap(t)
         dc = m.alpha / (d + m.d0) - m.beta  # CapacitanceModel.delta_c, inlined (hot path)
         if dc < 0.0:
             dc = 0.0

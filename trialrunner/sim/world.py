@@ -400,7 +400,10 @@ class SimWorld:
         with self._lock:
             if t - self._t >= MIN_STEP_S:
                 self._advance(t)
-            fx, fy, fz = self._interaction()
+            if self._garment is None and not self._gap < 0.0:  # nothing on the tool (fast)
+                fx = fy = fz = 0.0  # what _interaction() gives then
+            else:
+                fx, fy, fz = self._interaction()
             mag = math.sqrt(fx * fx + fy * fy + fz * fz)
             if mag > self._max_force:
                 self._max_force = mag
