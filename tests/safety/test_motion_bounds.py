@@ -112,6 +112,47 @@ def test_an_arm_that_stops_following_halts(tmp_path: Path, monkeypatch: pytest.M
     assert received > 185  # it stopped following mid-pull, then was caught
 
 
+def test_the_gates_kept_angles_never_pass_a_turn_a_tilt_or_a_broken_orientation() -> None:
+    """The gate keeps the angles of the orientation every setpoint carries (checked
+    by identity): many setpoints with one tuple, then a turn, a tilt, a NaN and a
+    list in its place are each judged afresh, and an equal new tuple passes."""
+    from trialrunner.clock import SimClock
+
+    robot = BenchArm()
+    clock = SimClock()
+    monitor = SafetyMonitor(robot, SafetyLimits.from_spec(SafetySpec()), clock,
+                            max_speed_m_s=0.1, envelope=Envelope())  # fmt: skip
+    tool = (0.0, 0.0, 0.0, 1.0)
+    turn = math.radians(1.0)  # 1° in 10 ms = 100°/s: over the 30°/s bound
+    tilt = math.radians(8.0)  # over the 5° bound
+    for wrong, says in [
+        ((0.0, 0.0, math.sin(turn / 2), math.cos(turn / 2)), "°/s"),
+        ((math.sin(tilt / 2), 0.0, 0.0, math.cos(tilt / 2)), "from the tool orientation"),
+        ((0.0, 0.0, 0.0, math.nan), "from the tool orientation"),
+    ]:
+        with robot:
+            p = (0.55, -0.5, 1.0)
+            for i in range(20):  # the same orientation object: the kept angles
+                clock.sleep_until(clock.now() + 0.01)
+                assert monitor.command(Pose(p, tool)).sent is not None, i
+            clock.sleep_until(clock.now() + 0.01)
+            assert monitor.command(Pose(p, (0.0, 0.0, 0.0, 1.0))).sent is not None  # equal
+            clock.sleep_until(clock.now() + 0.01)
+            assert monitor.command(Pose(p, wrong)).sent is None
+            stop = monitor.stopped
+            assert stop is not None and stop.reason is StopReason.ORIENTATION
+            assert says in stop.detail
+            assert monitor.acknowledge(stop)
+    with robot:  # a list (mutable) is never kept: changed in place, it is judged again
+        p = (0.55, -0.5, 1.0)
+        q = [0.0, 0.0, 0.0, 1.0]
+        assert monitor.command(Pose(p, q)).sent is not None  # type: ignore[arg-type]
+        q[0], q[3] = math.sin(tilt / 2), math.cos(tilt / 2)
+        clock.sleep_until(clock.now() + 0.01)
+        assert monitor.command(Pose(p, q)).sent is None  # type: ignore[arg-type]
+        assert monitor.stopped is not None and monitor.stopped.reason is StopReason.ORIENTATION
+
+
 def test_the_angular_rate_and_the_tilt_are_bounded_at_the_gate() -> None:
     from trialrunner.clock import SimClock
 
