@@ -539,7 +539,8 @@ class _Tracking:
 
 
 # Pose(position, orientation) without the named tuple's generated __new__ (a Python
-# call of its own): the same object, for the setpoint every tick sends
+# call of its own): the same object, for the setpoint every tick sends (its fields
+# are pinned by tests/sim/test_built_tuples.py)
 _Fields = tuple[Vec3, tuple[float, float, float, float]]
 _new_pose: Callable[[_Fields], Pose] = partial(tuple.__new__, Pose)
 _IDENTITY = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation

@@ -65,7 +65,8 @@ def ahead_of_clock(stamped: float, now: float) -> str:
 
 
 # ``Cls(*fields)`` without a named tuple's generated ``__new__`` (a Python call of its
-# own), for the two built per sample and per setpoint: every field given
+# own), for the two built per sample and per setpoint: every field given (their
+# fields are pinned by tests/sim/test_built_tuples.py)
 _new_tuple = tuple.__new__
 
 

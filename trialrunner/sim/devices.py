@@ -98,7 +98,7 @@ class ForceTorqueParams(_Params):
 
 # A named tuple's generated ``__new__`` is a Python call of its own: the hottest
 # samples are built with ``tuple.__new__(Cls, fields)``, every field given (the same
-# object ``Cls(*fields)`` makes).
+# object ``Cls(*fields)`` makes; tests/sim/test_built_tuples.py pins the fields).
 _new_tuple: Any = tuple.__new__
 _LEVEL = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation, that object
 
