@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 from trialrunner.clock import Clock
 from trialrunner.devices.base import CapacitiveSensor, ForceTorqueSensor, RobotAdapter
@@ -43,7 +44,7 @@ from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.topics import DIAGNOSTICS, SAFETY, device_counters, pose_in_frame
 from trialrunner.safety import SafetyMonitor
 from trialrunner.safety.limits import SafetyLimits
-from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason
+from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason, Vec3
 
 SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
 TRANSIT_SPEED_M_S = 0.15  # moves between trials, near a seated person
@@ -91,6 +92,7 @@ class Engine:
         monitor.add_listener(self._on_stop)
         self._t = 0.0
         self._dt = 1.0 / config.log_rate_hz
+        self._tool = config.workcell.tool_orientation_xyzw  # every setpoint carries it
         self._cmd: Pose | None = None
         self.phase = "idle"
         self._interrupts: set[str] = set()  # the details of interrupt(): the session's end
@@ -247,7 +249,7 @@ class Engine:
         x_end = start.x + length_m
         cmd = origin = goal = self._cmd or start
         tick = 0
-        while cmd.x < x_end - 1e-9:
+        while cmd.position[0] < x_end - 1e-9:  # (cmd.x: a property, every tick)
             if tick % k == 0:
                 d = self.streams.live.distance_m
                 step = law.step(d)
@@ -273,8 +275,8 @@ class Engine:
             # rate, interpolated over its k ticks, every setpoint through the gate.
             f = (tick % k + 1) / k
             o, g = origin.position, goal.position
-            target = Pose((o[0] + f * (g[0] - o[0]), o[1] + f * (g[1] - o[1]),
-                           o[2] + f * (g[2] - o[2])))  # fmt: skip
+            target = _new_pose(((o[0] + f * (g[0] - o[0]), o[1] + f * (g[1] - o[1]),
+                                 o[2] + f * (g[2] - o[2])), _IDENTITY))  # fmt: skip
             if not self._send(target, "controller"):
                 return
             cmd = self._cmd or target
@@ -348,7 +350,7 @@ class Engine:
         ax, ay, az = a.position
         for i in range(1, n + 1):
             f = i / n
-            p = Pose((ax + f * dx, ay + f * dy, az + f * dz), b.orientation)
+            p = _new_pose(((ax + f * dx, ay + f * dy, az + f * dz), b.orientation))
             if not self._send(p, "transit") or not self._tick(self._dt):
                 return False
         return True
@@ -419,7 +421,7 @@ class Engine:
     def _send(self, target: Pose, source: str) -> bool:
         # every setpoint carries the rig's tool orientation: never the measured one,
         # never the identity by default (a tool pointing down must stay pointing down)
-        target = Pose(target.position, self.config.workcell.tool_orientation_xyzw)
+        target = _new_pose((target.position, self._tool))  # Pose(position, tool), cheaply
         result = self.monitor.command(target)
         if result.sent is None:
             return False
@@ -444,7 +446,14 @@ class Engine:
             t = self._t = now
         monitor.heartbeat()
         monitor.check_watchdogs(t)
-        p = self._log_pose()
+        if self.streams.recording:
+            p = self._log_pose()
+        else:  # nothing to log it to: the pose for the following check
+            try:  # _safe_pose(), spelt out (every tick)
+                p = self.robot.pose()
+            except Exception as exc:  # an adapter that cannot report its pose is a fault
+                monitor.robot_failed(exc, t, "pose()")
+                p = self._cmd or Pose((math.nan, math.nan, math.nan))
         monitor.check_following(p, t)
         return monitor.stopped is None
 
@@ -527,6 +536,14 @@ class _Tracking:
 
     def mean(self) -> float | None:
         return self._sum / self._n if self._n else None
+
+
+# Pose(position, orientation) without the named tuple's generated __new__ (a Python
+# call of its own): the same object, for the setpoint every tick sends (its fields
+# are pinned by tests/sim/test_built_tuples.py)
+_Fields = tuple[Vec3, tuple[float, float, float, float]]
+_new_pose: Callable[[_Fields], Pose] = partial(tuple.__new__, Pose)
+_IDENTITY = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation
 
 
 def next_tick(t: float, dt: float) -> float:

@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 from trialrunner.clock import Clock
 from trialrunner.devices.base import RobotAdapter, RobotConnectionError, RobotFault
-from trialrunner.safety.envelope import Envelope, angle_between
+from trialrunner.safety.envelope import Envelope, Quat, angle_between
 from trialrunner.safety.frozen import FrozenRun
 from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
 from trialrunner.safety.limits import SafetyLimits, Workspace
@@ -62,6 +62,12 @@ def ahead_of_clock(stamped: float, now: float) -> str:
         f"the robot adapter's state_time() is {stamped - now:.3f} s ahead of the session "
         "clock: it must be on the session clock (the context's), not time.monotonic()"
     )
+
+
+# ``Cls(*fields)`` without a named tuple's generated ``__new__`` (a Python call of its
+# own), for the two built per sample and per setpoint: every field given (their
+# fields are pinned by tests/sim/test_built_tuples.py)
+_new_tuple = tuple.__new__
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -171,6 +177,8 @@ class SafetyMonitor:
         self._stall: tuple[float, float] | None = None  # the latest gap in its runs
         # an adapter that counts its state arrivals itself (looked up once: every tick)
         self._counted_rate = getattr(robot, "state_rate_hz", None)
+        # the last setpoint orientation's angles (``_angles``)
+        self._known_angles: tuple[Quat, Envelope, float, float] | None = None
 
     # ---- configuration -------------------------------------------------
     def add_listener(self, listener: StopListener) -> None:
@@ -261,10 +269,13 @@ class SafetyMonitor:
         self._last_ft_t = sample.t
         if not self._bias_known:
             self._provisional_bias(sample)
-        bf, bt = self._bias_f, self._bias_t
-        f = (sample.force[0] - bf[0], sample.force[1] - bf[1], sample.force[2] - bf[2])
-        tq = (sample.torque[0] - bt[0], sample.torque[1] - bt[1], sample.torque[2] - bt[2])
-        mag = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        t, force, torque, status, _ = sample
+        (bx, by, bz), (cx, cy, cz) = self._bias_f, self._bias_t
+        fx, fy, fz = force
+        fx, fy, fz = fx - bx, fy - by, fz - bz
+        tx, ty, tz = torque
+        f, tq = (fx, fy, fz), (tx - cx, ty - cy, tz - cz)
+        mag = math.sqrt(fx * fx + fy * fy + fz * fz)
         limit = self._force_limit_n
         if mag > limit or not math.isfinite(mag):
             self.trip(
@@ -273,13 +284,13 @@ class SafetyMonitor:
                 f"|F| = {mag:.2f} N over the {limit:g} N limit",
                 value=mag,
             )
-        if sample.status != 0:
-            self.trip(StopReason.FT_FAULT, sample.t, f"F/T status word 0x{sample.status:08x}")
-        run = self._frozen_ft.see((sample.force, sample.torque))
+        if status != 0:
+            self.trip(StopReason.FT_FAULT, t, f"F/T status word 0x{status:08x}")
+        run = self._frozen_ft.see((force, torque))
         if run is not None:
             msg = f"F/T frozen: {run} identical samples in all six channels"
             self.trip(StopReason.FROZEN_FT, sample.t, msg, value=float(run))
-        return Tared(f, tq, mag)
+        return _new_tuple(Tared, (f, tq, mag))
 
     def _provisional_bias(self, sample: ForceSample) -> None:
         """Until the first tare, the first finite sample stands in for it: a sensor's
@@ -431,7 +442,7 @@ class SafetyMonitor:
         if now - self._rate_since < STATE_RATE_WINDOW_S:
             return None
         counted = self._counted_rate
-        if callable(counted):  # the adapter counts each arrival itself: exact under load
+        if counted is not None and callable(counted):  # the adapter counts each arrival itself
             try:
                 return float(counted(STATE_RATE_WINDOW_S))
             except TypeError:  # a state_rate_hz() without a window: poll instead
@@ -561,7 +572,16 @@ class SafetyMonitor:
             now = self._clock.now()
             if not self._orientation_ok(start, target, now, measured=first):
                 return GateResult(None, False)
-            sent, clamped = self._clamp(start, target, self._allowed_step(now))
+            last = self._last_command_t  # _allowed_step(now), spelt out (every setpoint)
+            if last is None:
+                dt = MAX_STEP_S
+            else:  # min(max(now - last, MIN_STEP_S), MAX_STEP_S), NaN passing as there
+                dt = now - last
+                if dt < MIN_STEP_S:
+                    dt = MIN_STEP_S
+                if dt > MAX_STEP_S:
+                    dt = MAX_STEP_S
+            sent, clamped = self._clamp(start, target, self.max_speed_m_s * dt)
             if not self._inside(sent, now):
                 return GateResult(None, clamped)
             admitted = self._admit()
@@ -577,7 +597,7 @@ class SafetyMonitor:
                 self.halter.halt()
             self._last_target = sent
             self._last_command_t = now
-        return GateResult(sent, clamped, admitted)
+        return _new_tuple(GateResult, (sent, clamped, admitted))
 
     def _admit(self) -> float | None:
         """Admit one setpoint unless a stop is latched: the same lock as the latch."""
@@ -597,9 +617,28 @@ class SafetyMonitor:
                 self._send_done.notify_all()
         return late
 
+    def _angles(self, start: Pose, target: Pose, env: Envelope) -> tuple[float, float]:
+        """``angle_between(target.orientation, env.tool)`` and ``angle_between(start
+        .orientation, target.orientation)``, each the same number: every setpoint
+        carries the same orientation tuple, so its angles are kept with it (an
+        immutable tuple of floats, checked by identity, with the envelope's)."""
+        o = target.orientation
+        known = self._known_angles
+        if known is None or known[0] is not o or known[1] is not env:
+            tilt = angle_between(o, env.tool)
+            if type(o) is not tuple or any(type(v) is not float for v in o):
+                return tilt, angle_between(start.orientation, o)  # nothing to keep
+            known = self._known_angles = (o, env, tilt, angle_between(o, o))
+        so = start.orientation
+        return known[2], known[3] if so is o else angle_between(so, o)
+
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
         env = self.envelope
-        tilt = angle_between(target.orientation, env.tool)
+        known, o = self._known_angles, target.orientation
+        if known is not None and known[0] is o and known[1] is env and start.orientation is o:
+            tilt, turn = known[2], known[3]  # the usual case: _angles' answer, kept
+        else:
+            tilt, turn = self._angles(start, target, env)
         if not tilt <= env.max_tilt_rad:
             self.trip(
                 StopReason.ORIENTATION,
@@ -609,7 +648,6 @@ class SafetyMonitor:
                 value=math.degrees(tilt),
             )
             return False
-        turn = angle_between(start.orientation, target.orientation)
         if measured and not turn <= env.max_tilt_rad:
             self.trip(
                 StopReason.ORIENTATION,

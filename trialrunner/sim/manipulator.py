@@ -55,6 +55,9 @@ class Manipulator:
         self.t = 0.0
         self._dt = -1.0
         self._a = self._k = self._b = 0.0
+        # the step's coefficients per dt: the world's steps take a dozen distinct dt
+        # (0.01 s and its float neighbours), so each is computed once
+        self._coefs: dict[float, tuple[float, float, float]] = {}
 
     def set_target(self, x: float, y: float, z: float) -> None:
         self.target[0], self.target[1], self.target[2] = x, y, z
@@ -73,26 +76,32 @@ class Manipulator:
             return
         if dt != self._dt:  # sensors at a fixed rate: the same dt almost every time
             self._dt = dt
-            self._a = math.exp(-dt / self.tau)
-            self._k = dt / self.tau
-            self._b = 1.0 - math.exp(-dt / self._sag_tau)
+            coefs = self._coefs.get(dt)
+            if coefs is None:
+                coefs = (math.exp(-dt / self.tau), dt / self.tau,
+                         1.0 - math.exp(-dt / self._sag_tau))  # fmt: skip
+                if len(self._coefs) < 64:
+                    self._coefs[dt] = coefs
+            self._a, self._k, self._b = coefs
         a, k = self._a, self._k
-        tgt, s1, s2 = self.target, self._s1, self._s2
-        u = tgt[0]
-        e1 = s1[0] - u
-        s2[0] = u + (s2[0] - u + e1 * k) * a
-        s1[0] = u + e1 * a
-        u = tgt[1]
-        e1 = s1[1] - u
-        s2[1] = u + (s2[1] - u + e1 * k) * a
-        s1[1] = u + e1 * a
-        u = tgt[2]
-        e1 = s1[2] - u
-        s2[2] = u + (s2[2] - u + e1 * k) * a
-        s1[2] = u + e1 * a
-        vx = (s1[0] - s2[0]) / self.tau
+        u0, u1, u2 = self.target
+        s1, s2 = self._s1, self._s2
+        p0, p1, p2 = s1  # (unpacked once: every step; the same arithmetic per axis)
+        q0, q1, q2 = s2
+        e = p0 - u0
+        q0 = u0 + (q0 - u0 + e * k) * a
+        p0 = u0 + e * a
+        e = p1 - u1
+        q1 = u1 + (q1 - u1 + e * k) * a
+        p1 = u1 + e * a
+        e = p2 - u2
+        q2 = u2 + (q2 - u2 + e * k) * a
+        p2 = u2 + e * a
+        s1[0], s1[1], s1[2] = p0, p1, p2
+        s2[0], s2[1], s2[2] = q0, q1, q2
+        vx = (p0 - q0) / self.tau
         self._vbar += (vx - self._vbar) * self._b
-        reach2 = (s2[0] * s2[0] + s2[1] * s2[1]) * self._inv_reach0_sq
+        reach2 = (q0 * q0 + q1 * q1) * self._inv_reach0_sq
         self.sag = self._kappa0 * reach2 * self.kappa_trial * (vx - self._vbar)
         self.t += dt
 

@@ -322,7 +322,7 @@ class SimWorld:
         z_rel = z - self.fist_top + self._drop
         gap = self.arm.plate_distance(x - self.fist_x, z_rel, self._hand)
         side = y - self.fist_y  # a start offset sideways (/2 lateral_offset_cm)
-        if abs(side) > 1e-6:  # the limb as a round section: distance from its axis
+        if side > 1e-6 or side < -1e-6:  # (abs(side) > 1e-6) the limb as a round section
             radius = self.arm.radius_at(min(max(x - self.fist_x, 0.0), self.arm.end))
             gap = math.hypot(gap + radius, side) - radius
         self._gap = gap - self._thickness
@@ -400,7 +400,10 @@ class SimWorld:
         with self._lock:
             if t - self._t >= MIN_STEP_S:
                 self._advance(t)
-            fx, fy, fz = self._interaction()
+            if self._garment is None and not self._gap < 0.0:  # nothing on the tool (fast)
+                fx = fy = fz = 0.0  # what _interaction() gives then
+            else:
+                fx, fy, fz = self._interaction()
             mag = math.sqrt(fx * fx + fy * fy + fz * fz)
             if mag > self._max_force:
                 self._max_force = mag
@@ -426,7 +429,8 @@ class SimWorld:
 
     def command(self, t: float, x: float, y: float, z: float) -> None:
         with self._lock:
-            self._advance(t)
+            if t - self._t >= MIN_STEP_S:  # (else the same instant: _advance's own test)
+                self._advance(t)
             self.robot.set_target(x, y, z)
 
     def halt(self, t: float) -> None:
