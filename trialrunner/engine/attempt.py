@@ -446,14 +446,8 @@ class Engine:
             t = self._t = now
         monitor.heartbeat()
         monitor.check_watchdogs(t)
-        if self.streams.recording:
-            p = self._log_pose()
-        else:  # nothing to log it to: the pose for the following check
-            try:  # _safe_pose(), spelt out (every tick)
-                p = self.robot.pose()
-            except Exception as exc:  # an adapter that cannot report its pose is a fault
-                monitor.robot_failed(exc, t, "pose()")
-                p = self._cmd or Pose((math.nan, math.nan, math.nan))
+        # nothing to log the pose to: only what the following check needs
+        p = self._log_pose() if self.streams.recording else self._safe_pose()
         monitor.check_following(p, t)
         return monitor.stopped is None
 
