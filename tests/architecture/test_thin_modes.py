@@ -26,7 +26,7 @@ RECIPES = (
     "modes/emulated_rehearsal.py",
     "modes/robot_rehearsal.py",
     "modes/console.py",
-    "sweep/task.py",
+    "modes/sweep.py",
 )
 WORLDS = "modes/worlds.py"
 WORLD_BUILDERS = frozenset({"sim_world", "loop_world", "SimWorld"})

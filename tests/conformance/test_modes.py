@@ -193,7 +193,7 @@ def test_dry_run_killed_then_resumed(tmp_path: Path, sig: signal.Signals) -> Non
 # ---- the sweep ---------------------------------------------------------------------------
 def test_sweep_with_full_recording(tmp_path: Path) -> None:
     """The sweep's session is the dry run's, conducted: steps, measures and the rule."""
-    from trialrunner.sweep.task import Task, run_task
+    from trialrunner.modes.sweep import Task, run_task
 
     protocol = _protocol(tmp_path)
     rig = REPO / "rigs" / "sim.yaml"

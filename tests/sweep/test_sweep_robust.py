@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 
 from trialrunner.errors import InputError
+from trialrunner.modes.sweep import Task, run_task
 from trialrunner.sweep.model import load_sweep
 from trialrunner.sweep.report import axis_cells
 from trialrunner.sweep.runner import prepare
-from trialrunner.sweep.task import Task, run_task
 
 from .conftest import DATA, RIG, sweep_text, write
 

@@ -16,11 +16,11 @@ import pytest
 
 from trialrunner.analysis.summary import summarize_sessions
 from trialrunner.cli import main
+from trialrunner.modes.sweep import Task, run_task
 from trialrunner.sweep import executors
 from trialrunner.sweep.model import load_sweep
 from trialrunner.sweep.runner import Outcome, prepare
 from trialrunner.sweep.table import ATTEMPT_COLUMNS, TRACKING
-from trialrunner.sweep.task import Task, run_task
 
 from .conftest import KP_AXIS, RIG, run_local, sweep_text, write
 

@@ -28,7 +28,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from typing import Any, Protocol
 
 from trialrunner.errors import InputError
-from trialrunner.sweep.task import Task, run_task
+from trialrunner.modes.sweep import Task, run_task
 
 log = logging.getLogger(__name__)
 Outcome = tuple[Task, dict[str, Any] | BaseException]

@@ -18,13 +18,13 @@ from typing import Any
 
 from trialrunner.errors import InputError, Problem
 from trialrunner.inputs.loader import LoadedRig, load_protocol, load_rig
+from trialrunner.modes.sweep import Task
 from trialrunner.sim.seeds import derive_seed
 from trialrunner.sweep import power, report, table
 from trialrunner.sweep.design import Point, build_points
 from trialrunner.sweep.executors import Executor
 from trialrunner.sweep.model import LoadedSweep
 from trialrunner.sweep.store import SweepDir
-from trialrunner.sweep.task import Task
 
 DEFAULT_RIG = Path("rigs/sim.yaml")
 

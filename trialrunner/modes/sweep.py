@@ -11,8 +11,8 @@ simulated operator may answer wrong (``behaviour.p_operator_wrong``) and the
 participant may withdraw (``behaviour.p_dropout_per_trial``: the session ends
 there, ``dropped_out_before``).
 
-Each attempt is analysed in memory as it is recorded (``session_store.py``) with the
-analysis code of ``summarize`` (``entries.py``), so a sweep's figures are the
+Each attempt is analysed in memory as it is recorded (``sweep_store.py``) with the
+analysis code of ``summarize`` (``sweep_entries.py``), so a sweep's figures are the
 summary's figures. ``record: full`` also writes the usual session folder with its
 MCAP files; otherwise the session folder (journal, manifest) lives in a temporary
 folder removed when the session ends, and nothing is encoded to MCAP.
@@ -36,6 +36,8 @@ from trialrunner.inputs.protocol.plan import PlannedTrial
 from trialrunner.inputs.rig import Rig
 from trialrunner.modes.common import simulated
 from trialrunner.modes.dry_run import sim_spec
+from trialrunner.modes.sweep_entries import Entry, add_measures, attempt_entry, mark_final
+from trialrunner.modes.sweep_store import SweepStore
 from trialrunner.recording.journal import JOURNAL_FILE, read_journal
 from trialrunner.recording.store import SessionStore
 from trialrunner.session.assembly import run_spec
@@ -45,8 +47,6 @@ from trialrunner.sim.behaviour import DropOut, FallibleOperator
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.participants import sim_id
 from trialrunner.sim.seeds import WALL_ANCHOR_NS
-from trialrunner.sweep.entries import Entry, add_measures, attempt_entry, mark_final
-from trialrunner.sweep.session_store import SweepStore
 
 __all__ = ["Task", "run_task"]
 
