@@ -228,13 +228,16 @@ def test_a_robot_whose_state_is_too_slow_is_refused_at_the_start_and_stopped_mid
 
 
 def test_setpoints_never_jump_back_inside_a_motion(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Item 6: a motion starts only after the previous halt completed, so no halt's hold
     (the measured pose, which lags the setpoints) lands between two setpoints of the
     next motion. At the server no step reverses the step before it, except into a
     hold: the end of a motion (a hold is the command just before a halt-service call),
     or from one hold to the next (a busy machine may measure the arm coasting)."""
+    # a person at the terminal: a loaded machine's host stall is acknowledged, as an
+    # operator would, instead of ending the session (the promise is about setpoints)
+    monkeypatch.setattr("trialrunner.cli.cmd_emulate.terminal_prompt", Person())
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
         rig = fast_rig(em, tmp_path)
         assert emulate(rig, tmp_path / "out") == 0, capsys.readouterr().err
