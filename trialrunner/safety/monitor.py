@@ -289,7 +289,7 @@ class SafetyMonitor:
         run = self._frozen_ft.see((force, torque))
         if run is not None:
             msg = f"F/T frozen: {run} identical samples in all six channels"
-            self.trip(StopReason.FROZEN_FT, sample.t, msg, value=float(run))
+            self.trip(StopReason.FROZEN_FT, t, msg, value=float(run))
         return _new_tuple(Tared, (f, tq, mag))
 
     def _provisional_bias(self, sample: ForceSample) -> None:
@@ -572,16 +572,7 @@ class SafetyMonitor:
             now = self._clock.now()
             if not self._orientation_ok(start, target, now, measured=first):
                 return GateResult(None, False)
-            last = self._last_command_t  # _allowed_step(now), spelt out (every setpoint)
-            if last is None:
-                dt = MAX_STEP_S
-            else:  # min(max(now - last, MIN_STEP_S), MAX_STEP_S), NaN passing as there
-                dt = now - last
-                if dt < MIN_STEP_S:
-                    dt = MIN_STEP_S
-                if dt > MAX_STEP_S:
-                    dt = MAX_STEP_S
-            sent, clamped = self._clamp(start, target, self.max_speed_m_s * dt)
+            sent, clamped = self._clamp(start, target, self._allowed_step(now))
             if not self._inside(sent, now):
                 return GateResult(None, clamped)
             admitted = self._admit()
@@ -634,11 +625,7 @@ class SafetyMonitor:
 
     def _orientation_ok(self, start: Pose, target: Pose, now: float, *, measured: bool) -> bool:
         env = self.envelope
-        known, o = self._known_angles, target.orientation
-        if known is not None and known[0] is o and known[1] is env and start.orientation is o:
-            tilt, turn = known[2], known[3]  # the usual case: _angles' answer, kept
-        else:
-            tilt, turn = self._angles(start, target, env)
+        tilt, turn = self._angles(start, target, env)
         if not tilt <= env.max_tilt_rad:
             self.trip(
                 StopReason.ORIENTATION,
