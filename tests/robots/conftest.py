@@ -22,6 +22,7 @@ pytest.importorskip("roslibpy", reason="the 'ros' extra is not installed")
 
 REPO = Path(__file__).resolve().parents[2]
 SETUP = RosbridgeSetup(halt_service="/arm/halt")
+BUSY_HOST_STATE_TIMEOUT_S = 1.0
 
 
 def params_for(emulator: RosbridgeEmulator, **extra: Any) -> dict[str, Any]:
@@ -68,6 +69,9 @@ def robot_for() -> Iterator[Callable[..., RosbridgeRobot]]:
     robots: list[RosbridgeRobot] = []
 
     def make(emulator: RosbridgeEmulator, **extra: Any) -> RosbridgeRobot:
+        # a loaded CI host can leave the state thread unscheduled for 0.3 s; only the
+        # tests about staleness ask for the tight bound, and they pass their own
+        extra.setdefault("state_timeout_s", BUSY_HOST_STATE_TIMEOUT_S)
         robot = RosbridgeRobot("robot", params_for(emulator, **extra))
         robots.append(robot)
         robot.open()

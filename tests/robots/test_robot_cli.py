@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.robots.conftest import rig_for
+from tests.robots.conftest import BUSY_HOST_STATE_TIMEOUT_S, rig_for
 from trialrunner.cli import main
 from trialrunner.drivers.ros_msgs import parse_pose_stamped
 from trialrunner.emulators.rosbridge import RosbridgeEmulator, RosbridgeSetup
@@ -29,7 +29,7 @@ def short_waits(monkeypatch: pytest.MonkeyPatch) -> None:
 # state thread shares this process (and its GIL) with the client, so on a loaded
 # machine it can publish 0.25 s late, which a separate robot would not (the stale-state
 # stop itself is tested with the rig's own limit below and in test_robot_faults.py).
-BUSY_HOST = {"state_timeout_s": 1.0}
+BUSY_HOST = {"state_timeout_s": BUSY_HOST_STATE_TIMEOUT_S}
 
 
 def test_check_reports_pose_and_rate_and_moves_nothing(
