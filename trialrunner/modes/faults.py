@@ -99,6 +99,9 @@ class SimWatchdog:
         self.clock, self.monitor, self.period_s = clock, monitor, period_s
         self.checks = 0
         self._on = True
+        # looked up once: the event runs once per tick of every campaign session
+        self._sensors, self._liveness = monitor.check_watchdogs, monitor.check_liveness
+        self._schedule, self._next = clock.schedule, self._event
         # between the engine's ticks (which check the sensors too): 5 ms after each
         clock.schedule(clock.now() + WATCHDOG_S, self._event)
 
@@ -106,9 +109,9 @@ class SimWatchdog:
         if not self._on:
             return
         self.checks += 1
-        self.monitor.check_watchdogs(t)
-        self.monitor.check_liveness(t)
-        self.clock.schedule(t + self.period_s, self._event)
+        self._sensors(t)
+        self._liveness(t)
+        self._schedule(t + self.period_s, self._next)
 
     def close(self) -> None:
         self._on = False

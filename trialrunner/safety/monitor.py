@@ -395,8 +395,8 @@ class SafetyMonitor:
 
     def check_liveness(self, now_mono: float) -> None:
         """Called by the watchdog thread: a silent control loop, a stale robot state."""
-        beat = self._beat
-        if beat is not None and now_mono - beat > self.watchdogs.control_overrun_s:
+        beat, wd = self._beat, self.watchdogs
+        if beat is not None and now_mono - beat > wd.control_overrun_s:
             silent = now_mono - beat
             self._beat = None  # one trip per overrun
             self.trip_missing(
@@ -413,11 +413,11 @@ class SafetyMonitor:
             age = now - stamped
             if age < -CLOCK_SLACK_S:  # not on the session clock: it would never look stale
                 self.trip(StopReason.ADAPTER_ERROR, now, ahead_of_clock(stamped, now))
-            elif age > self.watchdogs.stale_robot_state_s:
+            elif age > wd.stale_robot_state_s:
                 msg = f"no robot state for {age:.3f} s"
                 self.trip_missing(StopReason.ROBOT_CONNECTION, now, msg, age, age)
-            elif rate is not None and rate < self.watchdogs.min_robot_state_hz:
-                least = self.watchdogs.min_robot_state_hz
+            elif rate is not None and rate < wd.min_robot_state_hz:
+                least = wd.min_robot_state_hz
                 msg = (f"the robot's state arrives at {rate:.1f} Hz, below the rig's "
                        f"watchdogs.min_robot_state_hz {least:g}")  # fmt: skip
                 window = STATE_RATE_WINDOW_S
@@ -437,7 +437,8 @@ class SafetyMonitor:
         if stamped != self._state_seen:
             self._state_seen = stamped
             arrivals.append(now)
-        while arrivals and arrivals[0] < now - STATE_RATE_WINDOW_S:
+        since = now - STATE_RATE_WINDOW_S
+        while arrivals and arrivals[0] < since:
             arrivals.popleft()
         if now - self._rate_since < STATE_RATE_WINDOW_S:
             return None
