@@ -13,7 +13,7 @@ import json
 import logging
 import shutil
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -82,10 +82,10 @@ def run_local(specs: Sequence[SessionSpec], limits: Limits, workers: int) -> Ite
         pending: dict[Future[dict[str, Any]], SessionSpec] = {
             pool.submit(_task, s, limits): s for s in specs
         }
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield pending.pop(future), future.result()
+        # as_completed waits on each future once; a wait() per result walks all that
+        # are pending (a thousand), in the process the workers share the cores with
+        for future in as_completed(pending):
+            yield pending.pop(future), future.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
