@@ -94,6 +94,7 @@ class Engine:
         self._dt = 1.0 / config.log_rate_hz
         self._tool = config.workcell.tool_orientation_xyzw  # every setpoint carries it
         self._cmd: Pose | None = None
+        self._tick_pose = Pose((math.nan, math.nan, math.nan))  # the pose the last tick read
         self.phase = "idle"
         self._interrupts: set[str] = set()  # the details of interrupt(): the session's end
         self.on_phase: Callable[[str], None] | None = None
@@ -365,12 +366,13 @@ class Engine:
 
     def _arrive(self, target: Pose) -> bool:
         deadline = self._t + ARRIVE_TIMEOUT_S
+        p = self._safe_pose()
         while self._t < deadline:
-            p = self._safe_pose()
             if math.dist(p.position, target.position) < ARRIVE_TOL_M:
                 return True
             if not self._tick(self._dt):
                 return False
+            p = self._tick_pose  # read by the tick, at this same instant
         return True  # a compliant arm may sag: the start error is part of the record
 
     def _hold(self, seconds: float) -> bool:
@@ -447,7 +449,7 @@ class Engine:
         monitor.heartbeat()
         monitor.check_watchdogs(t)
         # nothing to log the pose to: only what the following check needs
-        p = self._log_pose() if self.streams.recording else self._safe_pose()
+        p = self._tick_pose = self._log_pose() if self.streams.recording else self._safe_pose()
         monitor.check_following(p, t)
         return monitor.stopped is None
 
