@@ -565,7 +565,11 @@ class SafetyMonitor:
         """Send ``target`` to the robot if safe; clamp it to the step limits."""
         if self._stop is not None:
             return GateResult(None, False)
-        with self._command_lock:
+        # the gate's locks are taken with acquire/release, not `with`: the same lock
+        # over the same code, at half the cost (every setpoint, three locks each)
+        lock = self._command_lock
+        lock.acquire()
+        try:
             first = self._last_target is None
             start = self._last_target or self._robot_pose()
             if start is None:
@@ -589,24 +593,34 @@ class SafetyMonitor:
                 self.halter.halt()
             self._last_target = sent
             self._last_command_t = now
+        finally:
+            lock.release()
         return _new_tuple(GateResult, (sent, clamped, admitted))
 
     def _admit(self) -> float | None:
         """Admit one setpoint unless a stop is latched: the same lock as the latch."""
-        with self._trip_lock:
+        lock = self._trip_lock
+        lock.acquire()
+        try:
             if self._stop is not None:
                 return None
             self._sending = threading.get_ident()
             self._send_started = time.monotonic()
             return self._clock.now()
+        finally:
+            lock.release()
 
     def _sent(self) -> bool:
         """The admitted setpoint is with the adapter; True if a halt went ahead of it."""
-        with self._trip_lock:  # the condition's lock (a plain lock: one per setpoint)
+        lock = self._trip_lock  # the condition's lock (a plain lock: one per setpoint)
+        lock.acquire()
+        try:
             self._sending = None
             late, self._late_send = self._late_send, False
             if self._halts_waiting:  # none but a halter thread's halt ever waits
                 self._send_done.notify_all()
+        finally:
+            lock.release()
         return late
 
     def _angles(self, start: Pose, target: Pose, env: Envelope) -> tuple[float, float]:
