@@ -31,7 +31,8 @@ class SensorModel:
         )
 
     def distance_m(self, delta_c: float) -> float:
-        return self.alpha_m / (max(delta_c, self.floor_counts) + self.beta_counts)
+        floor = self.floor_counts  # max(delta_c, floor), spelt out: every capacitance frame
+        return self.alpha_m / ((floor if floor > delta_c else delta_c) + self.beta_counts)
 
     def delta_c_at(self, distance_m: float) -> float:
         """The inverse model: the ΔC a plate at ``distance_m`` should read."""

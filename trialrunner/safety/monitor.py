@@ -660,7 +660,9 @@ class SafetyMonitor:
             )
             return False
         last = self._last_command_t
-        dt = MAX_STEP_S if last is None else max(now - last, MIN_STEP_S)
+        dt = MAX_STEP_S if last is None else now - last
+        if last is not None and dt < MIN_STEP_S:  # max(now - last, MIN_STEP_S), spelt out
+            dt = MIN_STEP_S
         if not measured and turn / dt > env.max_angular_speed_rad_s:
             self.trip(
                 StopReason.ORIENTATION,
@@ -693,8 +695,11 @@ class SafetyMonitor:
         """The rig's speed limit as a step: speed × time since the last command,
         bounded to [10 ms, 200 ms] so a long pause cannot license a jump."""
         last = self._last_command_t
-        dt = MAX_STEP_S if last is None else min(max(now - last, MIN_STEP_S), MAX_STEP_S)
-        return self.max_speed_m_s * dt
+        if last is None:
+            return self.max_speed_m_s * MAX_STEP_S
+        dt = now - last  # min(max(dt, MIN_STEP_S), MAX_STEP_S), without two builtin calls
+        dt = MIN_STEP_S if dt < MIN_STEP_S else dt
+        return self.max_speed_m_s * (MAX_STEP_S if dt > MAX_STEP_S else dt)
 
     def _clamp(self, start: Pose, target: Pose, max_step: float) -> tuple[Pose, bool]:
         sx, sy, sz = start.position
@@ -704,7 +709,7 @@ class SafetyMonitor:
         dz = tz - sz
         clamped = False
         zmax = self.limits.max_z_step_m
-        if abs(dz) > zmax:
+        if dz > zmax or -dz > zmax:  # abs(dz) > zmax
             dz = math.copysign(zmax, dz)
             clamped = True
         step = math.sqrt(dx * dx + dy * dy + dz * dz)
