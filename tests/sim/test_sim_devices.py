@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import random
 import time
 from pathlib import Path
 
@@ -234,3 +235,49 @@ def test_same_seed_same_streams_other_participant_other_noise(protocol: Protocol
 
     assert streams(3) == streams(3)  # deterministic for a seed
     assert streams(3)[1] != streams(5)[1]  # each participant's rig has its own noise
+
+
+def test_the_spelt_out_rounding_is_round() -> None:
+    """The F/T's and the robot's hot paths round by adding and taking off 1.5·2⁵²
+    (``sim/devices.py``): the very float ``round(v)`` gives, ties to even included."""
+    from trialrunner.sim.devices import _RINT, _RINT_MAX
+
+    rng = random.Random(5)
+    values = [k + 0.5 for k in range(-20, 20)] + [k - 0.5 for k in range(-20, 20)]
+    values += [rng.uniform(-1.0, 1.0) * 10.0 ** rng.randint(-8, 15) for _ in range(20000)]
+    values += [-0.0, 0.0, 0.49999999999999994, -0.49999999999999994, _RINT_MAX - 0.5]
+    values += [-_RINT_MAX + 0.5, _RINT_MAX - 1.5, 2.0**50 + 0.5, -(2.0**50) - 0.5]
+    for v in values:
+        assert -_RINT_MAX < v < _RINT_MAX
+        got, want = v + _RINT - _RINT, float(round(v))
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want), v
+
+
+def test_fault_free_samples_are_what_the_checked_path_makes(protocol: Protocol) -> None:
+    """A sample with nothing due takes a spelt-out path; with a zero spike due at every
+    sample the checked path (``_make``) builds them: the same samples, and the robot's
+    pose is its measured position rounded as ``round()`` rounds it."""
+
+    def run(checked: bool) -> tuple[list[ForceSample], list[Pose]]:
+        r = Rig(sample_participant(2, 1), protocol, 1)
+        forces: list[ForceSample] = []
+        poses: list[tuple[Pose, tuple[float, float, float]]] = []
+        r.ft.subscribe(forces.append)
+        r.ft.subscribe(lambda s: poses.append((r.robot.pose(), r.world.ee_position(s.t))))
+        if checked:  # due just before each sample time k / 100 of the next 12 s
+            k0 = math.ceil(r.clock.now() * 100)
+            for k in range(k0, k0 + 600):
+                r.ft.inject("spike", k / 100 - 1e-7, 0.0)
+        w = r.world
+        r.move_gated(w.fist_x + 0.05, w.fist_y, w.fist_top + 0.03)
+        r.move_gated(w.fist_x + 0.05, w.fist_y, w.fist_top - 0.01)  # pressed into the arm
+        q = 10.0**w.constants.manipulator.position_decimals
+        for pose, (x, y, z) in poses:
+            assert pose == Pose((round(x * q) / q, round(y * q) / q, round(z * q) / q))
+        r.close()
+        return forces[:400], [p for p, _ in poses[:400]]
+
+    fast, checked = run(False), run(True)
+    assert len(fast[0]) == 400 and fast == checked
+    fz = [s.force[2] for s in fast[0]]
+    assert max(fz) - min(fz) > 5.0  # the plate pressed on the arm: forces, not just noise

@@ -103,6 +103,15 @@ _new_tuple: Any = tuple.__new__
 _LEVEL = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation, that object
 
 
+# round(v) (half to even) as a float, without round()'s call and int (~4x cheaper; 9
+# values a tick): adding and taking off 1.5·2⁵² leaves v rounded to an integer, half
+# to even (IEEE doubles round to nearest, ties to even), exactly for |v| < 2⁵¹. The hot
+# paths spell it out, and give anything else (NaN, inf, huge) to round() itself.
+# tests/sim/test_sim_devices.py pins it to round().
+_RINT = 1.5 * 2.0**52
+_RINT_MAX = 2.0**51
+
+
 def _or(value: float | None, default: float) -> float:
     return default if value is None else value
 
@@ -388,6 +397,37 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._sampler.stop()
 
     def _sample(self, t: float) -> bool:  # the sampler stops calling it on close
+        effects = self._fx
+        if self._faults.next_t <= t or effects.next_t <= t or effects.on:
+            return self._checked_sample(t)
+        # Nothing due and nothing on (all but a few samples): _make(t, 0.0) spelt out,
+        # a call layer less per sample (one per engine tick). A zero spike changes no
+        # rounded value, so the sum skips it (tests/sim/test_sim_devices.py compares).
+        world = self.world
+        if world.trial_key is not self._trial_key:
+            self._reseed()
+        fx, fy, fz, tx, ty, tz = world.sensor_wrench(t)
+        b0, b1, b2, b3, b4, b5 = self.bias
+        nf, nt, qf, qt = self.noise_n, self.noise_nm, self._qf, self._qt
+        gx, gy, gz, hx, hy, hz = self._gauss.next6()
+        seq = self._seq = self._seq + 1
+        f0, f1, f2 = (fx + b0 + nf * gx) * qf, (fy + b1 + nf * gy) * qf, (fz + b2 + nf * gz) * qf
+        t0, t1, t2 = (tx + b3 + nt * hx) * qt, (ty + b4 + nt * hy) * qt, (tz + b5 + nt * hz) * qt
+        m, r = _RINT_MAX, _RINT  # round(v) / q, spelt out (see _RINT)
+        if (-m < f0 < m and -m < f1 < m and -m < f2 < m
+                and -m < t0 < m and -m < t1 < m and -m < t2 < m):  # fmt: skip
+            force = ((f0 + r - r) / qf, (f1 + r - r) / qf, (f2 + r - r) / qf)
+            torque = ((t0 + r - r) / qt, (t1 + r - r) / qt, (t2 + r - r) / qt)
+        else:  # NaN, inf, huge: round() itself (which raises as it always did)
+            force = (round(f0) / qf, round(f1) / qf, round(f2) / qf)
+            torque = (round(t0) / qt, round(t1) / qt, round(t2) / qt)
+        sample: ForceSample = _new_tuple(ForceSample, (t, force, torque, 0, seq))
+        self._last = sample
+        self._publish(sample)
+        return True
+
+    def _checked_sample(self, t: float) -> bool:
+        """A sample with an injected or scheduled fault due or on."""
         spike = 0.0
         if self._faults.next_t <= t:
             for kind, value in self._faults.due(t):
@@ -445,11 +485,15 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         self._status_bad = False
         self._publish(sample)
 
+    def _reseed(self) -> None:
+        """A new attempt: its own noise."""
+        key = self._trial_key = self.world.trial_key
+        seed = f"trialrunner.sim.force_torque:{self.world.rng_key}:{self.name}:{key}"
+        self._gauss = GaussianStream(random.Random(seed))
+
     def _make(self, t: float, spike: float) -> ForceSample:
         if self.world.trial_key is not self._trial_key:
-            key = self._trial_key = self.world.trial_key  # a new attempt: its own noise
-            seed = f"trialrunner.sim.force_torque:{self.world.rng_key}:{self.name}:{key}"
-            self._gauss = GaussianStream(random.Random(seed))
+            self._reseed()
         fx, fy, fz, tx, ty, tz = self.world.sensor_wrench(t)
         b0, b1, b2, b3, b4, b5 = self.bias
         nf, nt = self.noise_n, self.noise_nm
@@ -608,7 +652,12 @@ class SimRobot(RobotAdapter):
         self._stale = None
         x, y, z = self.world.ee_position(t)  # _measured(t), inlined (every tick)
         q = self._q  # Pose(position), as in _measured, without the generated __new__
-        position = (round(x * q) / q, round(y * q) / q, round(z * q) / q)
+        x, y, z = x * q, y * q, z * q
+        m, r = _RINT_MAX, _RINT  # round(v) / q, spelt out (see _RINT)
+        if -m < x < m and -m < y < m and -m < z < m:
+            position = ((x + r - r) / q, (y + r - r) / q, (z + r - r) / q)
+        else:  # NaN, inf, huge: round() itself (which raises as it always did)
+            position = (round(x) / q, round(y) / q, round(z) / q)
         pose: Pose = _new_tuple(Pose, (position, _LEVEL))
         return pose
 
