@@ -42,3 +42,50 @@ def test_the_table_is_exactly_what_random_gauss_draws(n: int, before: int) -> No
         assert standard_normals(b, n) == expected
         assert b.getstate() == a.getstate()
         assert b.gauss(0.0, 1.0) == a.gauss(0.0, 1.0)
+
+
+def _eager_stream(rng: random.Random, draws: list[int]) -> list[float]:
+    """What a stream over the whole table, computed up front, reads (the reference)."""
+    table = standard_normals(rng, 4096)
+    out: list[float] = []
+    i = stride = left = 0
+    for k in draws:
+        if left < k:
+            i, stride, left = rng.randrange(4096), 2 * rng.randrange(2048) + 1, 4096
+        left -= k
+        for _ in range(k):
+            i = (i + stride) & 4095
+            out.append(table[i])
+    return out
+
+
+@pytest.mark.parametrize("lazy", [False, True])
+@pytest.mark.parametrize("pending", [False, True])
+def test_the_lazily_filled_table_reads_what_the_whole_table_gives(
+    pending: bool, lazy: bool
+) -> None:
+    """Entries computed on first read are the table's; the generator is left where the
+    whole table would leave it (a device draws more from it after the stream)."""
+    draws = [1, 6, 3, 6, 1] * 900 + [6] * 1500  # a partly read pass, then more passes
+    for seed in range(5):
+        a, b = random.Random(seed), random.Random(seed)
+        if pending:  # half a pair left by gauss(): the table starts with it
+            a.gauss(0.0, 1.0), b.gauss(0.0, 1.0)
+        s = GaussianStream(b, lazy=lazy)
+        got: list[float] = []
+        for i, k in enumerate(draws):
+            got.extend([s.next()] if k == 1 else s.next3() if k == 3 else s.next6())
+            if i == 10:  # what the device draws next comes from where the table left it
+                expected_state = _state_after_table(seed, pending)
+                assert b.getstate() == expected_state
+        assert got == _eager_stream(a, draws)
+        assert b.getstate() == a.getstate()
+
+
+def _state_after_table(seed: int, pending: bool) -> object:
+    r = random.Random(seed)
+    if pending:
+        r.gauss(0.0, 1.0)
+    standard_normals(r, 4096)
+    r.randrange(4096), r.randrange(2048)  # the first pass
+    return r.getstate()

@@ -227,7 +227,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
             body.alpha_factor, body.beta_factor, c.d0_m,
         )  # fmt: skip
         rng = random.Random(f"trialrunner.sim.capacitive:{self.world.rng_key}:{name}")
-        self._gauss = GaussianStream(rng)
+        self._gauss = GaussianStream(rng, lazy=True)  # one draw a frame: part of a table
         self._noise = Ar1Noise(_or(p.noise_counts, c.noise_counts), c.noise_tau_s, p.rate_hz)
         self._trial_key = self.world.trial_key  # common random numbers: noise per attempt
         self._lpf = 1.0 - math.exp(-1.0 / (c.filter_tau_s * p.rate_hz))
@@ -295,7 +295,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
         attempt's noise does not depend on how long the earlier attempts ran."""
         key = self._trial_key = self.world.trial_key
         rng = random.Random(f"trialrunner.sim.capacitive:{self.world.rng_key}:{self.name}:{key}")
-        self._gauss = GaussianStream(rng)
+        self._gauss = GaussianStream(rng, lazy=True)
         noise = self._noise
         noise.value = rng.gauss(0.0, noise.b / math.sqrt(1.0 - noise.a * noise.a))
 

@@ -14,9 +14,16 @@ from __future__ import annotations
 
 import math
 import random
+from itertools import repeat, starmap
+from typing import Any
 
 TABLE_SIZE = 4096
 _TWOPI = 2.0 * math.pi
+
+
+def _draws_like_gauss(rng: random.Random) -> bool:
+    """Whether ``rng.gauss`` is the stdlib's (so its arithmetic can be spelt out)."""
+    return type(rng).gauss is random.Random.gauss and hasattr(rng, "gauss_next")
 
 
 def standard_normals(rng: random.Random, n: int) -> list[float]:
@@ -24,7 +31,7 @@ def standard_normals(rng: random.Random, n: int) -> list[float]:
     generator state after, ~4x faster: ``Random.gauss``'s Box-Muller pairs unrolled
     (a table per device and attempt was ~5 % of a campaign session's CPU). Pinned
     to the stdlib's by ``tests/sim/test_sim_noise.py``."""
-    if type(rng).gauss is not random.Random.gauss or not hasattr(rng, "gauss_next"):
+    if not _draws_like_gauss(rng):
         return [rng.gauss(0.0, 1.0) for _ in range(n)]  # not the stdlib's gauss: ask it
     out: list[float] = []
     if n <= 0:
@@ -49,11 +56,29 @@ def standard_normals(rng: random.Random, n: int) -> list[float]:
 
 
 class GaussianStream:
-    def __init__(self, rng: random.Random, size: int = TABLE_SIZE) -> None:
+    """Standard normals from the table ``standard_normals(rng, size)`` draws, read in
+    passes (see the module's docstring).
+
+    ``lazy``: the same numbers, each Box-Muller pair computed when ``next()`` first
+    reads it, from the uniforms the table takes (drawn at construction, in the
+    table's order: ``rng`` is left where the table leaves it). For a stream read one
+    draw at a time that often reads a fraction of its table (capacitance noise, one
+    draw a frame: an attempt's stream reads ~40 % of it); the tables were ~5 % of a
+    campaign session's instructions. Three or six draws at a time compute the rest.
+    """
+
+    def __init__(self, rng: random.Random, size: int = TABLE_SIZE, *, lazy: bool = False) -> None:
         if size & (size - 1):
             raise ValueError("size must be a power of two")
         self._rng = rng
-        self._table = standard_normals(rng, size)
+        self._table: list[Any]  # float, or None while not computed
+        self._uniforms: list[float] | None = None  # the table's draws, while not computed
+        if lazy and _draws_like_gauss(rng) and getattr(rng, "gauss_next") is None and size > 1:  # noqa: B009
+            # two uniforms a pair, no half pair left (size is even), as the table draws
+            self._uniforms = list(starmap(rng.random, repeat((), size)))
+            self._table = [None] * size
+        else:
+            self._table = standard_normals(rng, size)
         self._mask = size - 1
         self._left = 0
         self._i = 0
@@ -65,18 +90,42 @@ class GaussianStream:
         self._stride = 2 * self._rng.randrange((self._mask + 1) // 2) + 1
         self._left = self._mask + 1
 
+    def _pair(self, i: int) -> float:
+        """Entry ``i``, with the other of its pair, as ``standard_normals`` computes them."""
+        u = self._uniforms
+        assert u is not None
+        p = i & ~1
+        x2pi = u[p] * _TWOPI
+        g2rad = math.sqrt(-2.0 * math.log(1.0 - u[p + 1]))
+        tab = self._table
+        tab[p] = 0.0 + math.cos(x2pi) * g2rad
+        tab[p + 1] = 0.0 + math.sin(x2pi) * g2rad
+        value: float = tab[i]
+        return value
+
+    def _fill(self) -> None:
+        """Every entry not computed yet."""
+        tab, pair = self._table, self._pair
+        for p in range(0, len(tab), 2):
+            if tab[p] is None:
+                pair(p)
+        self._uniforms = None
+
     def next(self) -> float:
         if self._left == 0:
             self._new_pass()
         self._left -= 1
-        self._i = (self._i + self._stride) & self._mask
-        return self._table[self._i]
+        i = self._i = (self._i + self._stride) & self._mask
+        v: float | None = self._table[i]
+        return self._pair(i) if v is None else v
 
     def next3(self) -> tuple[float, float, float]:
         """Three draws at once (one call per force or torque vector)."""
         if self._left < 3:
             self._new_pass()
         self._left -= 3
+        if self._uniforms is not None:
+            self._fill()
         i, st, m, tab = self._i, self._stride, self._mask, self._table
         a = tab[(i + st) & m]
         b = tab[(i + 2 * st) & m]
@@ -89,6 +138,8 @@ class GaussianStream:
         if self._left < 6:
             self._new_pass()
         self._left -= 6
+        if self._uniforms is not None:
+            self._fill()
         i, st, m, tab = self._i, self._stride, self._mask, self._table
         self._i = (i + 6 * st) & m
         return (
