@@ -281,3 +281,29 @@ def test_fault_free_samples_are_what_the_checked_path_makes(protocol: Protocol) 
     assert len(fast[0]) == 400 and fast == checked
     fz = [s.force[2] for s in fast[0]]
     assert max(fz) - min(fz) > 5.0  # the plate pressed on the arm: forces, not just noise
+
+
+def test_a_published_frame_is_what_read_counts_gives(protocol: Protocol) -> None:
+    """The frame path spells ``read_counts`` out: a twin (same name, same world: the
+    same noise) reading at each frame's time gets the counts the sensor published."""
+    clock = SimClock()
+    world = _world(clock, protocol)
+    ctx = SimContext(clock, world)
+    cap, twin = (SimCapacitiveSensor("cap", {"rate_hz": 100}, ctx) for _ in range(2))
+    robot = SimRobot("robot", {}, ctx)
+    pairs: list[tuple[int, int]] = []
+    cap.subscribe(lambda f: pairs.append((f.raw_counts, twin.read_counts(f.t))))
+    twin.open()  # its filter starts where the sensor's does; it publishes nothing
+    twin.close()
+    cap.open()
+    robot.open()
+    _, y, z = robot.pose().position
+    for k in range(1, 41):  # down onto the arm and along it, 1 cm a step
+        z_k = max(world.fist_top + 0.005, z - 0.01 * k)
+        robot.move_to(Pose((world.fist_x - 0.05 + 0.005 * k, y, z_k)))
+        clock.sleep_until(clock.now() + 0.1)
+    cap.close()
+    robot.close()
+    counts = [c for c, _ in pairs]
+    assert len(pairs) >= 390 and max(counts) - min(counts) > 50  # it saw the arm
+    assert all(c == r for c, r in pairs)

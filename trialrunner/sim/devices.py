@@ -101,6 +101,7 @@ class ForceTorqueParams(_Params):
 # object ``Cls(*fields)`` makes; tests/sim/test_built_tuples.py pins the fields).
 _new_tuple: Any = tuple.__new__
 _LEVEL = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation, that object
+_FDAT_MAX = sensing.FDAT_MAX
 
 
 # round(v) (half to even) as a float, without round()'s call and int (~4x cheaper; 9
@@ -313,7 +314,26 @@ class SimCapacitiveSensor(CapacitiveSensor):
             fx.update(t)
         if fx.on or self._unplugged or (self._wire is not None and self._wire.dirty):
             return self._faulty(t)
-        counts = self.read_counts(t) if self._frozen is None else self._frozen
+        if self._frozen is not None:
+            counts = self._frozen
+        else:  # read_counts(t), spelt out: a call layer less per frame (one per engine
+            # tick); tests/sim/test_sim_devices.py compares the two
+            m, world = self.model, self.world
+            if world.trial_key is not self._trial_key:
+                self._reseed()
+            dc = m.alpha / (world.sensing_gap(t) + m.d0) - m.beta
+            if dc < 0.0:
+                dc = 0.0
+            self._dc += (dc - self._dc) * self._lpf
+            self._n += 1
+            if self._n & 63 == 0:
+                self._drift = self._drift_counts * math.sin(self._drift_w * t + self._drift_phase)
+            noise = self._noise
+            noise.value = noise.a * noise.value + noise.b * self._gauss.next()
+            raw = self._baseline + self._drift - self._dc + noise.value
+            counts = int(raw + 0.5) if raw > 0.0 else 0
+            if counts > _FDAT_MAX:
+                counts = _FDAT_MAX
         self._last = counts
         self._publish(_new_tuple(CapacitanceFrame, (t, counts, ())))  # CapacitanceFrame(t, counts)
         return True
@@ -565,7 +585,7 @@ class SimRobot(RobotAdapter):
         if probe is not None:  # _faulty_move with nothing on: a fresh state, delivered
             if self._scheduled:
                 self._stale = None  # (what state_time() does with nothing on)
-            probe.command(0.0)
+            probe.accepted(0.0)
         x, y, z = target.position
         self.world.command(t, x, y, z)
 

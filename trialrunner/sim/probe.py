@@ -59,7 +59,11 @@ class Probe:
         robot state any of them was sent on (a session has ~10⁴ commands)."""
         if not ok or fields:
             self.event("cmd", ok=ok, state_age_s=state_age_s, **fields)
-            return
+        else:
+            self.accepted(state_age_s)
+
+    def accepted(self, state_age_s: float) -> None:
+        """``command(state_age_s)``: an accepted command (the robot's every tick)."""
         run = self._run
         if run is None:
             t_ns = self.clock.to_ns(self.clock.now())

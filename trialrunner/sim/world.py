@@ -401,12 +401,12 @@ class SimWorld:
             if t - self._t >= MIN_STEP_S:
                 self._advance(t)
             if self._garment is None and not self._gap < 0.0:  # nothing on the tool (fast)
-                fx = fy = fz = 0.0  # what _interaction() gives then
+                fx = fy = fz = 0.0  # what _interaction() gives then (no force to record)
             else:
                 fx, fy, fz = self._interaction()
-            mag = math.sqrt(fx * fx + fy * fy + fz * fz)
-            if mag > self._max_force:
-                self._max_force = mag
+                mag = math.sqrt(fx * fx + fy * fy + fz * fz)
+                if mag > self._max_force:
+                    self._max_force = mag
             # torques about the sensor: garment forces act at the gripper, contact at
             # the plate; one lever arm (the gripper's) is close enough for both.
             tx = self._lever * fy
