@@ -140,16 +140,14 @@ class GaussianStream:
         self._left -= 6
         if self._uniforms is not None:
             self._fill()
-        i, st, m, tab = self._i, self._stride, self._mask, self._table
-        self._i = (i + 6 * st) & m
-        return (
-            tab[(i + st) & m],
-            tab[(i + 2 * st) & m],
-            tab[(i + 3 * st) & m],
-            tab[(i + 4 * st) & m],
-            tab[(i + 5 * st) & m],
-            tab[self._i],
-        )
+        st, m, tab = self._stride, self._mask, self._table
+        j1 = self._i + st  # i + k·stride by additions (fewer operations than products)
+        j2 = j1 + st
+        j3 = j2 + st
+        j4 = j3 + st
+        j5 = j4 + st
+        j6 = self._i = (j5 + st) & m
+        return tab[j1 & m], tab[j2 & m], tab[j3 & m], tab[j4 & m], tab[j5 & m], tab[j6]
 
 
 class Ar1Noise:

@@ -326,7 +326,8 @@ class SimWorld:
         ):
             m.start(self._t)
             self.trial_key = f"{self.trial_key}:pull"  # the pull's noise: aligned to its start
-        self._hand = self._hold + (m.offset(self._t) if m is not None else 0.0)
+        # (HandMotion.offset is 0.0 until the motion starts: not asked until then)
+        self._hand = self._hold + (m.offset(self._t) if m is not None and m.t0 is not None else 0.0)
         self._x, self._z = x, z
         z_rel = z - self.fist_top + self._drop
         gap = self.arm.plate_distance(x - self.fist_x, z_rel, self._hand)
