@@ -15,6 +15,7 @@ from trialrunner.clock import SimClock
 from trialrunner.inputs.protocol.model import MotionSpec, Protocol
 from trialrunner.inputs.protocol.plan import PlannedTrial, plan_session
 from trialrunner.inputs.rig import Workcell
+from trialrunner.sim.behaviour import Pulse
 from trialrunner.sim.constants import DEFAULT
 from trialrunner.sim.motion import HandMotion
 from trialrunner.sim.participants import sample_participant
@@ -186,6 +187,20 @@ def test_static_arm_sways_a_little() -> None:
     )
     h = [m.offset(k * 0.05) for k in range(400)]
     assert h[0] == pytest.approx(0.0, abs=1e-12) and 0.001 < max(map(abs, h)) <= 0.006
+
+
+def test_a_static_arms_sudden_movement_is_added_to_its_sway() -> None:
+    """``behaviour.sudden_static_rate_per_min``: the sway used to replace the pulse."""
+    pulse = Pulse(start=1.0, amplitude_m=0.05, ramp_s=0.1, hold_s=0.3)
+
+    def motion(pulses: list[Pulse]) -> HandMotion:
+        return HandMotion(MotionSpec(), 0.0, random.Random(0), sway_m=0.003,
+                          sway_period_s=5.0, speed_fraction=1.0, pulses=pulses)  # fmt: skip
+
+    swaying, moving = motion([]), motion([pulse])
+    for t in (0.5, 1.05, 1.2, 1.4, 2.0):
+        assert moving.offset(t) == pytest.approx(swaying.offset(t) + pulse.offset(t), abs=1e-12)
+    assert moving.offset(1.2) - swaying.offset(1.2) == pytest.approx(0.05)  # held up
 
 
 def test_open_loop_start_dip_matches_the_paper(rig: Rig, still: PlannedTrial) -> None:

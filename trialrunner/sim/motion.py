@@ -81,8 +81,8 @@ class HandMotion:
             return 0.0
         tau = t - self.t0
         h = self._pulse(tau) if self._pulses else 0.0
-        if self._sway:
-            h = self._sway * (math.sin(self._sway_w * tau + self._sway_phase) - self._sway0)
+        if self._sway:  # added to the sudden movements (a static arm's are on top of it)
+            h += self._sway * (math.sin(self._sway_w * tau + self._sway_phase) - self._sway0)
         segs = self._segs
         if not segs:
             return h
