@@ -272,3 +272,30 @@ def test_the_console_banner_of_a_failed_halt_sends_the_operator_to_the_emergency
     assert max(map(len, lines)) <= 80
     text = " ".join(" ".join(line.strip("┃ ").split()) for line in lines)
     assert "HALT FAILED: PRESS THE HARDWARE EMERGENCY STOP NOW" in text
+
+
+def test_a_halt_still_running_after_its_budget_is_halt_failed_even_with_no_watchdog() -> None:
+    """The engine's halt (the end of a motion) waits for the halt to finish or be
+    escalated; if neither happens within its retries' budget (the watchdog thread
+    that escalates a hang late, or not running), the halt failed: the next motion is
+    refused. Seen in CI at load: the engine moved on while the halt still hung."""
+    from trialrunner.clock import WallClock
+    from trialrunner.inputs.protocol.model import SafetySpec
+    from trialrunner.safety.limits import SafetyLimits
+
+    robot = BenchArm(halt="hang")
+    monitor = SafetyMonitor(
+        robot, SafetyLimits.from_spec(SafetySpec()), WallClock(), max_speed_m_s=0.1,
+        watchdogs=WatchdogLimits(halt_timeout_s=0.1, halt_retries=1), threaded_halt=True,
+    )  # fmt: skip
+    with robot:  # no SafetyWatchdog: nothing calls check() to escalate the hang
+        t0 = time.monotonic()
+        monitor.halt()
+        waited = time.monotonic() - t0
+        stop = monitor.stopped
+        assert stop is not None and stop.reason is StopReason.HALT_FAILED
+        assert "did not finish within 0.40 s" in stop.detail
+        assert 0.4 <= waited < 2.0
+        assert monitor.command(Pose((0.551, -0.5, 1.0))).sent is None  # nothing moves
+        robot.release.set()
+    monitor.close()

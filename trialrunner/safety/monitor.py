@@ -500,7 +500,13 @@ class SafetyMonitor:
         ``halt_failed`` latched, so the next motion is refused and the attempt's record
         says so), so the next motion's setpoints never overtake it."""
         self.halter.halt()
-        self.halter.settled(self._halt_budget_s(), self._halt_escalated)
+        budget = self._halt_budget_s()
+        if not self.halter.settled(budget, self._halt_escalated):
+            # Still running after the whole budget of its retries, and nothing escalated
+            # it (the watchdog thread late on a loaded host, or not running): a halt that
+            # has not returned is a halt that failed. Else the next motion would go out
+            # while the arm may still be moving.
+            self._halt_failed(f"halt did not finish within {budget:.2f} s (it hangs)")
         self._last_target = None
         self._error_since = None
 
