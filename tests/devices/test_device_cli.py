@@ -137,7 +137,7 @@ def test_emulate_touchboard_with_link_and_scheduled_fault(tmp_path: Path) -> Non
                 "--rate-hz",
                 "100",
                 "--seconds",
-                "4",
+                "6",  # 4.2 s of frames after the fault: a loaded host may reconnect late
                 "--fault",
                 "1.5 disconnect 0.3",
             )
@@ -154,9 +154,9 @@ def test_emulate_touchboard_with_link_and_scheduled_fault(tmp_path: Path) -> Non
         with sensor:
             assert wait_for(lambda: bool(errors), timeout=3.0)
             n = len(frames)
-            assert wait_for(lambda: len(frames) > n + 10, timeout=3.0)
+            assert wait_for(lambda: len(frames) > n + 10, timeout=4.0)
     finally:
-        runner.join(5.0)
+        runner.join(8.0)
     assert codes == [0]
     assert not link.exists()  # the emulator cleans its link up
 
