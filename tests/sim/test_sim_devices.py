@@ -254,9 +254,9 @@ def test_the_spelt_out_rounding_is_round() -> None:
 
 
 def test_fault_free_samples_are_what_the_checked_path_makes(protocol: Protocol) -> None:
-    """A sample with nothing due takes a spelt-out path; with a zero spike due at every
-    sample the checked path (``_make``) builds them: the same samples, and the robot's
-    pose is its measured position rounded as ``round()`` rounds it."""
+    """A sample with nothing due skips the fault checks; with a zero spike due at every
+    sample the checked path builds them: the same samples, and the robot's pose is its
+    measured position rounded as ``round()`` rounds it."""
 
     def run(checked: bool) -> tuple[list[ForceSample], list[Pose]]:
         r = Rig(sample_participant(2, 1), protocol, 1)
@@ -284,8 +284,8 @@ def test_fault_free_samples_are_what_the_checked_path_makes(protocol: Protocol) 
 
 
 def test_a_published_frame_is_what_read_counts_gives(protocol: Protocol) -> None:
-    """The frame path spells ``read_counts`` out: a twin (same name, same world: the
-    same noise) reading at each frame's time gets the counts the sensor published."""
+    """A twin (same name, same world: the same noise) reading ``read_counts`` at each
+    frame's time gets the counts the sensor published."""
     clock = SimClock()
     world = _world(clock, protocol)
     ctx = SimContext(clock, world)

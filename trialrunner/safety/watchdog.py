@@ -8,9 +8,9 @@ tick for longer than ``watchdogs.control_overrun_s`` while an attempt runs) and 
 halt that hangs; and its own schedule: a gap in its runs longer than
 ``monitor.HOST_STALL_S`` means this process was not scheduled (an overloaded
 machine), and a detector of missing data that fires then records ``host_stall``
-instead of blaming the device. It only trips the monitor (which never blocks), so it cannot be
-blocked by what it watches. It runs on real-time sessions; a dry run's simulated
-clock has no real time to watch (the loop's own checks run there).
+instead of blaming the device. It only trips the monitor (which never blocks), so
+it cannot be blocked by what it watches. It runs on real-time sessions; a dry run's
+simulated clock has no real time to watch (the loop's own checks run there).
 """
 
 from __future__ import annotations

@@ -101,7 +101,6 @@ class ForceTorqueParams(_Params):
 # object ``Cls(*fields)`` makes; tests/sim/test_built_tuples.py pins the fields).
 _new_tuple: Any = tuple.__new__
 _LEVEL = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation, that object
-_FDAT_MAX = sensing.FDAT_MAX
 
 
 # round(v) (half to even) as a float, without round()'s call and int (~4x cheaper; 9
@@ -314,26 +313,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
             fx.update(t)
         if fx.on or self._unplugged or (self._wire is not None and self._wire.dirty):
             return self._faulty(t)
-        if self._frozen is not None:
-            counts = self._frozen
-        else:  # read_counts(t), spelt out: a call layer less per frame (one per engine
-            # tick); tests/sim/test_sim_devices.py compares the two
-            m, world = self.model, self.world
-            if world.trial_key is not self._trial_key:
-                self._reseed()
-            dc = m.alpha / (world.sensing_gap(t) + m.d0) - m.beta
-            if dc < 0.0:
-                dc = 0.0
-            self._dc += (dc - self._dc) * self._lpf
-            self._n += 1
-            if self._n & 63 == 0:
-                self._drift = self._drift_counts * math.sin(self._drift_w * t + self._drift_phase)
-            noise = self._noise
-            noise.value = noise.a * noise.value + noise.b * self._gauss.next()
-            raw = self._baseline + self._drift - self._dc + noise.value
-            counts = int(raw + 0.5) if raw > 0.0 else 0
-            if counts > _FDAT_MAX:
-                counts = _FDAT_MAX
+        counts = self.read_counts(t) if self._frozen is None else self._frozen
         self._last = counts
         self._publish(_new_tuple(CapacitanceFrame, (t, counts, ())))  # CapacitanceFrame(t, counts)
         return True
@@ -420,30 +400,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         effects = self._fx
         if self._faults.next_t <= t or effects.next_t <= t or effects.on:
             return self._checked_sample(t)
-        # Nothing due and nothing on (all but a few samples): _make(t, 0.0) spelt out,
-        # a call layer less per sample (one per engine tick). A zero spike changes no
-        # rounded value, so the sum skips it (tests/sim/test_sim_devices.py compares).
-        world = self.world
-        if world.trial_key is not self._trial_key:
-            self._reseed()
-        fx, fy, fz, tx, ty, tz = world.sensor_wrench(t)
-        b0, b1, b2, b3, b4, b5 = self.bias
-        nf, nt, qf, qt = self.noise_n, self.noise_nm, self._qf, self._qt
-        gx, gy, gz, hx, hy, hz = self._gauss.next6()
-        seq = self._seq = self._seq + 1
-        f0, f1, f2 = (fx + b0 + nf * gx) * qf, (fy + b1 + nf * gy) * qf, (fz + b2 + nf * gz) * qf
-        t0, t1, t2 = (tx + b3 + nt * hx) * qt, (ty + b4 + nt * hy) * qt, (tz + b5 + nt * hz) * qt
-        m, r = _RINT_MAX, _RINT  # round(v) / q, spelt out (see _RINT)
-        if (-m < f0 < m and -m < f1 < m and -m < f2 < m
-                and -m < t0 < m and -m < t1 < m and -m < t2 < m):  # fmt: skip
-            force = ((f0 + r - r) / qf, (f1 + r - r) / qf, (f2 + r - r) / qf)
-            torque = ((t0 + r - r) / qt, (t1 + r - r) / qt, (t2 + r - r) / qt)
-        else:  # NaN, inf, huge: round() itself (which raises as it always did)
-            force = (round(f0) / qf, round(f1) / qf, round(f2) / qf)
-            torque = (round(t0) / qt, round(t1) / qt, round(t2) / qt)
-        sample: ForceSample = _new_tuple(ForceSample, (t, force, torque, 0, seq))
-        self._last = sample
-        self._publish(sample)
+        self._publish(self._make(t, 0.0))  # nothing due, nothing on: all but a few
         return True
 
     def _checked_sample(self, t: float) -> bool:
@@ -523,8 +480,15 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         tx, ty, tz = tx + b3 + nt * hx, ty + b4 + nt * hy, tz + b5 + nt * hz
         if spike == 0.0 or math.isfinite(spike):  # an injected NaN or inf is passed on as it is
             qf, qt = self._qf, self._qt  # the sensor reports to its resolution
-            force = (round(fx * qf) / qf, round(fy * qf) / qf, round(fz * qf) / qf)
-            torque = (round(tx * qt) / qt, round(ty * qt) / qt, round(tz * qt) / qt)
+            f0, f1, f2, t0, t1, t2 = fx * qf, fy * qf, fz * qf, tx * qt, ty * qt, tz * qt
+            m, r = _RINT_MAX, _RINT  # round(v) / q, spelt out (see _RINT)
+            if (-m < f0 < m and -m < f1 < m and -m < f2 < m
+                    and -m < t0 < m and -m < t1 < m and -m < t2 < m):  # fmt: skip
+                force = ((f0 + r - r) / qf, (f1 + r - r) / qf, (f2 + r - r) / qf)
+                torque = ((t0 + r - r) / qt, (t1 + r - r) / qt, (t2 + r - r) / qt)
+            else:  # NaN, inf, huge: round() itself (which raises as it always did)
+                force = (round(f0) / qf, round(f1) / qf, round(f2) / qf)
+                torque = (round(t0) / qt, round(t1) / qt, round(t2) / qt)
         else:
             force, torque = (fx, fy, fz), (tx, ty, tz)
         # ForceSample(t, force, torque, 0, seq) without its generated __new__ (every sample)

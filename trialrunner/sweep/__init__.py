@@ -7,5 +7,6 @@ one point × simulated participant as an ordinary dry-run session and turns each
 attempt into table rows with the analysis code ``summarize`` uses; ``executors.py``
 runs tasks in local processes or as Ray tasks; ``store.py`` keeps each finished
 point atomically (so a rerun resumes); ``table.py`` and ``report.py`` write the
-table, figures and summary; ``runner.py`` ties them together. Only ``cli/cmd_sweep.py`` prints.
+table, figures and summary; ``runner.py`` ties them together. Only
+``cli/cmd_sweep.py`` prints.
 """
