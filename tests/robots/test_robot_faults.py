@@ -173,11 +173,15 @@ def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_hol
         received = list(em.received)
     assert code == 0, out.err
     folder = Path(out.out.strip())
-    stops = [e["stop_reason"] for e in ends(folder)]
+    # On an overloaded machine this process may not be scheduled: such an attempt stops
+    # as host_stall (labelled, repeated, acknowledged) and is no part of what is checked.
+    stops = [e["stop_reason"] for e in ends(folder) if e["stop_reason"] != "host_stall"]
     assert stops[0] == "robot_connection" and stops[-1] == "completed"
-    assert person.asked and person.asked[0].startswith("STOP (robot_connection)")
-    # the state's recovery (a loaded machine may add a host stall's own, later)
-    recovered = next(e for e in read_journal(folder) if e.get("kind") == "device_recovered")
+    asked = [q for q in person.asked if not q.startswith("STOP (host_stall)")]
+    assert asked and asked[0].startswith("STOP (robot_connection)")
+    # the state's recovery (not a host stall's own, which a loaded machine may add)
+    recovered = next(e for e in read_journal(folder) if e.get("kind") == "device_recovered"
+                     and e["stop_reason"] == "robot_connection")  # fmt: skip
     # silent until 1.5 s after it began (~0.3 s of it before the stop), then 2 s fresh
     assert recovered["waited_s"] >= 2.0
     # the stop's hold: the command just before the first halt call after the silence
