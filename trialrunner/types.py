@@ -11,11 +11,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 Vec3 = tuple[float, float, float]
 
 CM = 0.01  # metres per centimetre: input files are in cm, the engine runs in SI
+
+# ``new_tuple(Cls, fields)`` is ``Cls(*fields)`` without the named tuple's generated
+# ``__new__`` (a Python call of its own), for the types built per sample and per
+# setpoint: every field given (tests/sim/test_built_tuples.py pins their fields)
+new_tuple: Any = tuple.__new__
 
 
 class CapacitanceFrame(NamedTuple):

@@ -44,7 +44,7 @@ from trialrunner.recording.base import NullRecorder, Recorder
 from trialrunner.recording.topics import DIAGNOSTICS, SAFETY, device_counters, pose_in_frame
 from trialrunner.safety import SafetyMonitor
 from trialrunner.safety.limits import SafetyLimits
-from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason, Vec3
+from trialrunner.types import CM, ContactEvent, Pose, SafetyStop, StopReason, Vec3, new_tuple
 
 SETTLE_S = 0.3  # let the compliant arm come to rest before a baseline or a start
 TRANSIT_SPEED_M_S = 0.15  # moves between trials, near a seated person
@@ -534,11 +534,9 @@ class _Tracking:
         return self._sum / self._n if self._n else None
 
 
-# Pose(position, orientation) without the named tuple's generated __new__ (a Python
-# call of its own): the same object, for the setpoint every tick sends (its fields
-# are pinned by tests/sim/test_built_tuples.py)
+# Pose(position, orientation), cheaply (``types.new_tuple``): the setpoint every tick sends
 _Fields = tuple[Vec3, tuple[float, float, float, float]]
-_new_pose: Callable[[_Fields], Pose] = partial(tuple.__new__, Pose)
+_new_pose: Callable[[_Fields], Pose] = partial(new_tuple, Pose)
 _IDENTITY = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation
 
 

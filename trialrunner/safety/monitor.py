@@ -43,7 +43,15 @@ from trialrunner.safety.envelope import Envelope, Quat, angle_between
 from trialrunner.safety.frozen import FrozenRun
 from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
 from trialrunner.safety.limits import SafetyLimits, Workspace
-from trialrunner.types import CapacitanceFrame, ForceSample, Pose, SafetyStop, StopReason, Vec3
+from trialrunner.types import (
+    CapacitanceFrame,
+    ForceSample,
+    Pose,
+    SafetyStop,
+    StopReason,
+    Vec3,
+    new_tuple,
+)
 
 log = logging.getLogger(__name__)
 StopListener = Callable[[SafetyStop], None]
@@ -62,12 +70,6 @@ def ahead_of_clock(stamped: float, now: float) -> str:
         f"the robot adapter's state_time() is {stamped - now:.3f} s ahead of the session "
         "clock: it must be on the session clock (the context's), not time.monotonic()"
     )
-
-
-# ``Cls(*fields)`` without a named tuple's generated ``__new__`` (a Python call of its
-# own), for the two built per sample and per setpoint: every field given (their
-# fields are pinned by tests/sim/test_built_tuples.py)
-_new_tuple = tuple.__new__
 
 
 class Tared(NamedTuple):  # one per force sample
@@ -290,7 +292,8 @@ class SafetyMonitor:
         if run is not None:
             msg = f"F/T frozen: {run} identical samples in all six channels"
             self.trip(StopReason.FROZEN_FT, t, msg, value=float(run))
-        return _new_tuple(Tared, (f, tq, mag))
+        tared: Tared = new_tuple(Tared, (f, tq, mag))
+        return tared
 
     def _provisional_bias(self, sample: ForceSample) -> None:
         """Until the first tare, the first finite sample stands in for it: a sensor's
@@ -601,7 +604,8 @@ class SafetyMonitor:
             self._last_command_t = now
         finally:
             lock.release()
-        return _new_tuple(GateResult, (sent, clamped, admitted))
+        result: GateResult = new_tuple(GateResult, (sent, clamped, admitted))
+        return result
 
     def _admit(self) -> float | None:
         """Admit one setpoint unless a stop is latched: the same lock as the latch."""

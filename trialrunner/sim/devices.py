@@ -59,7 +59,7 @@ from trialrunner.sim.faults import FaultPlan
 from trialrunner.sim.noise import Ar1Noise, GaussianStream
 from trialrunner.sim.probe import Probe
 from trialrunner.sim.world import SimWorld
-from trialrunner.types import CapacitanceFrame, ForceSample, Pose
+from trialrunner.types import CapacitanceFrame, ForceSample, Pose, new_tuple
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,10 +96,6 @@ class ForceTorqueParams(_Params):
     bias_n: float | None = Field(None, ge=0, le=50, description="Scale of the untared offset (N).")
 
 
-# A named tuple's generated ``__new__`` is a Python call of its own: the hottest
-# samples are built with ``tuple.__new__(Cls, fields)``, every field given (the same
-# object ``Cls(*fields)`` makes; tests/sim/test_built_tuples.py pins the fields).
-_new_tuple: Any = tuple.__new__
 _LEVEL = Pose._field_defaults["orientation"]  # Pose((x, y, z))'s orientation, that object
 
 
@@ -315,7 +311,7 @@ class SimCapacitiveSensor(CapacitiveSensor):
             return self._faulty(t)
         counts = self.read_counts(t) if self._frozen is None else self._frozen
         self._last = counts
-        self._publish(_new_tuple(CapacitanceFrame, (t, counts, ())))  # CapacitanceFrame(t, counts)
+        self._publish(new_tuple(CapacitanceFrame, (t, counts, ())))  # CapacitanceFrame(t, counts)
         return True
 
     def _faulty(self, t: float) -> bool:
@@ -492,7 +488,7 @@ class SimForceTorqueSensor(ForceTorqueSensor):
         else:
             force, torque = (fx, fy, fz), (tx, ty, tz)
         # ForceSample(t, force, torque, 0, seq) without its generated __new__ (every sample)
-        sample: ForceSample = _new_tuple(ForceSample, (t, force, torque, 0, seq))
+        sample: ForceSample = new_tuple(ForceSample, (t, force, torque, 0, seq))
         self._last = sample
         return sample
 
@@ -536,7 +532,7 @@ class SimRobot(RobotAdapter):
 
     def _move_to(self, target: Pose) -> None:
         t = self.clock.now()
-        self.commands.append(_new_tuple(ReceivedCommand, (t, target)))  # ReceivedCommand(t, target)
+        self.commands.append(new_tuple(ReceivedCommand, (t, target)))  # ReceivedCommand(t, target)
         if t >= self._error_at:
             raise DeviceError(f"{self.name}: controller rejected the command (injected)")
         fx = self._fx
@@ -642,7 +638,7 @@ class SimRobot(RobotAdapter):
             position = ((x + r - r) / q, (y + r - r) / q, (z + r - r) / q)
         else:  # NaN, inf, huge: round() itself (which raises as it always did)
             position = (round(x) / q, round(y) / q, round(z) / q)
-        pose: Pose = _new_tuple(Pose, (position, _LEVEL))
+        pose: Pose = new_tuple(Pose, (position, _LEVEL))
         return pose
 
     def _measured(self, t: float) -> Pose:
