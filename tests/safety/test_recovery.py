@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import socket
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -47,21 +48,35 @@ def _free_udp_port() -> int:
         return port
 
 
+def _rehearse_a_disconnect(base: Path) -> tuple[Path, list[dict[str, Any]]]:
+    """Two attempts of a rehearsal whose F/T box goes silent for 3 s at 1.0 s."""
+    base.mkdir()
+    protocol = base / "protocol.yaml"
+    protocol.write_text(PROTOCOL)
+    data = yaml.safe_load((REPO / "rigs/emulated.yaml").read_text())
+    data["capacitive"]["params"]["port"] = str(base / "touchboard")
+    data["force_torque"]["params"]["port"] = _free_udp_port()
+    data["force_torque"]["params"]["silence_error_s"] = 0.4
+    rig = base / "rig.yaml"
+    rig.write_text(yaml.safe_dump(data))
+    job = RehearsalJob(protocol, rig, base / "out", attempts=2,
+                       faults=((1.0, "ati-rdt", "disconnect 3"),))  # fmt: skip
+    folder = run_rehearsal(job)
+    return folder, [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
+
+
 def test_a_3_s_rdt_disconnect_waits_for_the_box_and_the_rehearsal_stays_resumable(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    protocol = tmp_path / "protocol.yaml"
-    protocol.write_text(PROTOCOL)
-    data = yaml.safe_load((REPO / "rigs/emulated.yaml").read_text())
-    data["capacitive"]["params"]["port"] = str(tmp_path / "touchboard")
-    data["force_torque"]["params"]["port"] = _free_udp_port()
-    data["force_torque"]["params"]["silence_error_s"] = 0.4
-    rig = tmp_path / "rig.yaml"
-    rig.write_text(yaml.safe_dump(data))
-    job = RehearsalJob(protocol, rig, tmp_path / "out", attempts=2,
-                       faults=((1.0, "ati-rdt", "disconnect 3"),))  # fmt: skip
-    folder = run_rehearsal(job)
-    entries = [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
+    # If this process is not scheduled when the box falls silent (an overloaded host:
+    # it happened once in a local CI run), the first attempt stops as host_stall,
+    # rightly, and the device's own fault this test is about never comes: rehearse
+    # again, at most three times in all.
+    for n in range(3):
+        folder, entries = _rehearse_a_disconnect(tmp_path / f"run{n}")
+        first_end = next(e for e in entries if e["event"] == "trial_end")
+        if first_end["stop_reason"] != "host_stall":
+            break
     # On an overloaded machine this process may not be scheduled: such an attempt stops
     # as host_stall (labelled, repeated, not counted) and is no part of what is checked.
     ends = [(e["index"], e["attempt"], e["outcome"], e["stop_reason"]) for e in entries
