@@ -149,17 +149,14 @@ def test_a_dropped_link_recovers_in_one_order_halt_ack_reconnect_fresh_state_ret
     assert recovered["waited_s"] >= 2.0  # the recovery window of fresh state
 
 
-def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_holds_a_stale_pose(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Item 4: the state topic goes silent for 1.5 s with the link up. The stop's hold
-    is the last setpoint sent, not the stale measured pose; recovery waits until the
-    state is fresh for the recovery window (not "fresh data again after 0.0 s"), and
-    the person is asked before anything moves."""
+def _silence_once(
+    base: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> tuple[int, str, Path, list[Received], float, Person]:
+    """A rehearsal whose state topic goes silent for 1.5 s mid-transit, link up."""
     person = Person()
     monkeypatch.setattr("trialrunner.cli.cmd_emulate.terminal_prompt", person)
     with RosbridgeEmulator(RosbridgeSetup(halt_service="/arm/halt")) as em:
-        rig = fast_rig(em, tmp_path)
+        rig = fast_rig(em, base)
         silenced: list[float] = []
 
         def silence() -> None:
@@ -167,15 +164,34 @@ def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_hol
             em.inject_silence(1.5)
 
         cutter = after_commands(em, 60, silence)
-        code = emulate(rig, tmp_path / "out")
+        code = emulate(rig, base / "out")
         cutter.join()
         out = capsys.readouterr()
         received = list(em.received)
-    assert code == 0, out.err
-    folder = Path(out.out.strip())
+    return code, out.err, Path(out.out.strip()), received, silenced[0], person
+
+
+def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_holds_a_stale_pose(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Item 4: the state topic goes silent for 1.5 s with the link up. The stop's hold
+    is the last setpoint sent, not the stale measured pose; recovery waits until the
+    state is fresh for the recovery window (not "fresh data again after 0.0 s"), and
+    the person is asked before anything moves."""
     # On an overloaded machine this process may not be scheduled: such an attempt stops
     # as host_stall (labelled, repeated, acknowledged) and is no part of what is checked.
-    stops = [e["stop_reason"] for e in ends(folder) if e["stop_reason"] != "host_stall"]
+    # A stall just as the state fell silent takes the silence's stop with it (rightly):
+    # then the silence this test is about was never detected, and it runs again (at
+    # most three times in all).
+    for n in range(3):
+        base = tmp_path / f"run{n}"
+        base.mkdir()
+        code, err, folder, received, silenced_at, person = _silence_once(base, capsys, monkeypatch)
+        assert code == 0, err
+        reasons = [e["stop_reason"] for e in ends(folder)]
+        if "robot_connection" in reasons or "host_stall" not in reasons:
+            break
+    stops = [r for r in reasons if r != "host_stall"]
     assert stops[0] == "robot_connection" and stops[-1] == "completed"
     asked = [q for q in person.asked if not q.startswith("STOP (host_stall)")]
     assert asked and asked[0].startswith("STOP (robot_connection)")
@@ -185,7 +201,7 @@ def test_a_silent_state_topic_on_a_live_link_waits_for_fresh_state_and_never_hol
     # silent until 1.5 s after it began (~0.3 s of it before the stop), then 2 s fresh
     assert recovered["waited_s"] >= 2.0
     # the stop's hold: the command just before the first halt call after the silence
-    i = next(k for k, r in enumerate(received) if r.kind == "halt_service" and r.t > silenced[0])
+    i = next(k for k, r in enumerate(received) if r.kind == "halt_service" and r.t > silenced_at)
     hold = parse_pose_stamped(received[i - 1].msg).pose
     setpoints = [r for r in received[: i - 1] if r.kind == "command"]
     assert hold == parse_pose_stamped(setpoints[-1].msg).pose  # the last setpoint, not stale
