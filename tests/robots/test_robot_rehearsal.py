@@ -40,18 +40,29 @@ def test_a_rehearsal_cut_off_mid_attempt_faults_then_resumes_with_the_robot_back
         rig = rig_for(em, tmp_path / "rig.yaml")
         rig.write_text(rig.read_text().replace("max_speed_cm_s: 10", "max_speed_cm_s: 25"))
 
-        def cut_mid_transit() -> None:
-            deadline = time.monotonic() + 30
-            while len(em.commands()) < 50 and time.monotonic() < deadline:
-                time.sleep(0.005)
-            em.inject_drop(60.0)  # and it stays away
+        def cut_mid_transit(after: int, ended: threading.Event) -> None:
+            while len(em.commands()) < after and not ended.wait(0.005):
+                pass
+            if not ended.is_set():
+                em.inject_drop(60.0)  # and it stays away
 
-        cutter = threading.Thread(target=cut_mid_transit)
-        cutter.start()
-        code = main(["emulate", "session", "--protocol", str(QUICK), "--rig", str(rig),
-                     "--out", str(tmp_path / "out")])  # fmt: skip
-        cutter.join()
-        first = capsys.readouterr()
+        # On an overloaded machine this process may not be scheduled: the attempt then
+        # stops as host_stall before the cut (and, with nobody at a terminal, the run
+        # ends there) or as the cut comes (the stall takes the stop): the halt this test
+        # is about never fails. Then the link comes back and it runs again (at most
+        # three times in all).
+        for n in range(3):
+            ended = threading.Event()
+            cutter = threading.Thread(target=cut_mid_transit, args=(len(em.commands()) + 50, ended))
+            cutter.start()
+            code = main(["emulate", "session", "--protocol", str(QUICK), "--rig", str(rig),
+                         "--out", str(tmp_path / f"out{n}")])  # fmt: skip
+            ended.set()
+            cutter.join()
+            first = capsys.readouterr()
+            if "HALT FAILED" in first.err:
+                break
+            em.inject_drop(0.0)
         assert code == 1, first.err  # the plan did not run
         assert "REHEARSAL (robot in the loop)" in first.err
         assert "HALT FAILED" in first.err and "no terminal to answer on" in first.err
