@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 from pathlib import Path
 
 import pytest
@@ -24,9 +25,13 @@ def test_every_append_is_fsynced_and_on_disk_when_it_returns(
 ) -> None:
     synced: list[int] = []
     real_fsync = os.fsync
+    caller = threading.get_ident()
 
     def counting_fsync(fd: int) -> None:
-        synced.append(fd)
+        # this thread's only: os.fsync is the process's, and a thread another test left
+        # behind in this worker (a recorder's writer) may fsync its own file meanwhile
+        if threading.get_ident() == caller:
+            synced.append(fd)
         real_fsync(fd)
 
     monkeypatch.setattr(journal_module.os, "fsync", counting_fsync)
