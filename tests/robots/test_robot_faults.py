@@ -76,21 +76,8 @@ def holds_only(received: list[Received]) -> bool:
 
 
 def only_holds_after_the_first_halt(received: list[Received]) -> bool:
-    """After the first halt's service call, nothing but holds: commands each followed by
-    a halt's service call, or at the first hold's pose (a retry's hold whose call the
-    closing link cut off: the arm told again to stay where it is)."""
     kinds = [r.kind for r in received]
-    if "halt_service" not in kinds:
-        return False
-    first = kinds.index("halt_service")
-    held = parse_pose_stamped(received[first - 1].msg).pose if first > 0 else None
-    after = received[first + 1 :]
-    return all(
-        r.kind == "halt_service"
-        or (i + 1 < len(after) and after[i + 1].kind == "halt_service")
-        or parse_pose_stamped(r.msg).pose == held
-        for i, r in enumerate(after)
-    )
+    return "halt_service" in kinds and holds_only(received[kinds.index("halt_service") + 1 :])
 
 
 def test_a_halt_service_that_never_answers_moves_nothing_until_the_person_confirms(
