@@ -16,18 +16,16 @@ import pytest
 
 from tests.robots.conftest import params_for, rig_for
 from tests.robots.test_robot_rehearsal import QUICK, ends, read_journal
-from tests.safety.test_halt_and_watchdog import wait_for
-from tests.safety.test_host_stall import starve
 from trialrunner.cli import main
 from trialrunner.clock import WallClock
 from trialrunner.drivers.ros_msgs import parse_pose_stamped
-from trialrunner.drivers.rosbridge import RobotStateStale, RosbridgeRobot
+from trialrunner.drivers.rosbridge import RosbridgeRobot
 from trialrunner.emulators.rosbridge import Received, RosbridgeEmulator, RosbridgeSetup
 from trialrunner.inputs.protocol.model import SafetySpec
 from trialrunner.recording.reader import read_messages
 from trialrunner.safety import SafetyMonitor, SafetyWatchdog
 from trialrunner.safety.limits import SafetyLimits
-from trialrunner.types import SafetyStop, StopReason
+from trialrunner.types import StopReason
 
 
 class Person:
@@ -294,59 +292,3 @@ def test_setpoints_never_jump_back_inside_a_motion(
     pull = [(m["x"], m["y"], m["z"]) for m in msgs if m["source"] == "controller"]
     steps = [math.dist(a, b) for a, b in itertools.pairwise(pull)]
     assert len(pull) > 100 and max(steps) <= 0.0021  # 2 mm a tick at most
-
-
-def _stale_pose(robot: RosbridgeRobot) -> RobotStateStale | None:
-    try:
-        robot.pose()
-    except RobotStateStale as exc:
-        return exc
-    return None
-
-
-def _age(exc: RobotStateStale | None) -> float:
-    return 0.0 if exc is None or exc.age_s is None else exc.age_s
-
-
-def test_a_robot_state_old_only_from_a_host_stall_is_the_hosts_not_the_robots() -> None:
-    """The adapter's own stale-state check (``pose()`` raising ``RobotStateStale``, as
-    the engine's tick meets it) is missing data: if this process itself was not
-    scheduled for that long, the stop is ``host_stall``; the same check while the
-    process runs and the state topic is silent is the robot's connection."""
-    with RosbridgeEmulator(RosbridgeSetup()) as em:
-        clock = WallClock()
-        robot = RosbridgeRobot("robot", params_for(em, state_timeout_s=0.25), clock)
-        limits = SafetyLimits.from_spec(SafetySpec())
-        with robot:
-            stalled = SafetyMonitor(robot, limits, clock, max_speed_m_s=0.1)
-            # what is decided (the halt may then fail too: no fresh pose to hold at)
-            stops: list[SafetyStop] = []
-            stalled.add_listener(stops.append)
-            with SafetyWatchdog(stalled) as watchdog:
-                assert wait_for(lambda: watchdog.checks > 2)  # it keeps its schedule
-                assert stalled.host_stall(clock.now(), 0.0) is None
-                assert _stale_pose(robot) is None
-                starve(0.8)  # nothing else of this process runs: no state arrives either
-                exc = _stale_pose(robot)
-                assert exc is not None and exc.age_s is not None and exc.age_s > 0.5
-                stalled.robot_failed(exc, clock.now(), "pose()")
-            (stop,) = [s for s in stops if s.reason is not StopReason.HALT_FAILED]
-            assert stop.reason is StopReason.HOST_STALL, stop
-            assert "not scheduled" in stop.detail and "robot_connection" in stop.detail
-
-            running = SafetyMonitor(robot, limits, clock, max_speed_m_s=0.1)
-            decided: list[SafetyStop] = []
-            running.add_listener(decided.append)
-            with SafetyWatchdog(running) as watchdog:
-                assert wait_for(lambda: watchdog.checks > 2)
-                assert wait_for(lambda: _stale_pose(robot) is None)  # fresh again
-                em.inject_silence(2.5)
-                # 1.2 s old: only a stall of 0.6 s or more would explain it (a loaded
-                # host's few tenths of a second do not)
-                assert wait_for(lambda: _age(_stale_pose(robot)) > 1.2, 2.0)
-                exc = _stale_pose(robot)
-                assert exc is not None
-                running.robot_failed(exc, clock.now(), "pose()")
-            (stop,) = [s for s in decided if s.reason is not StopReason.HALT_FAILED]
-            assert stop.reason is StopReason.ROBOT_CONNECTION, stop
-            assert "RobotStateStale" in stop.detail

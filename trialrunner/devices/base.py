@@ -39,16 +39,6 @@ class RobotConnectionError(DeviceError, OperationError):
     reason ``robot_connection``."""
 
 
-class RobotStateStale(RobotConnectionError):
-    """The robot's measured state is not being updated: ``robot_connection``. With
-    ``age_s`` (how old the state is) it is missing data, which a host stall that long
-    explains: the safety monitor then stops as ``host_stall`` instead."""
-
-    def __init__(self, message: str, age_s: float | None = None) -> None:
-        super().__init__(message)
-        self.age_s = age_s
-
-
 class SubscriberError(OperationError):
     """A subscriber raised on a sample: a software fault on the data path (stop
     reason ``sensor_error``), not the device's."""

@@ -51,12 +51,7 @@ from typing import Any
 
 from pydantic import Field, field_validator, model_validator
 
-from trialrunner.devices.base import (
-    DeviceError,
-    RobotAdapter,
-    RobotConnectionError,
-    RobotStateStale,
-)
+from trialrunner.devices.base import DeviceError, RobotAdapter, RobotConnectionError
 from trialrunner.drivers._common import DriverParams, host_clock, validate_params
 from trialrunner.drivers.ros_msgs import (
     COMMAND_TYPES,
@@ -81,6 +76,10 @@ TOPIC = r"^/?[A-Za-z~][A-Za-z0-9_/~]*$"
 
 class RobotConnectionLost(RobotConnectionError):
     """The rosbridge connection is gone (or was never made): ``robot_connection``."""
+
+
+class RobotStateStale(RobotConnectionError):
+    """The robot's measured pose is not being updated: ``robot_connection``."""
 
 
 class RobotHaltError(DeviceError, OperationError):
@@ -341,8 +340,7 @@ class RosbridgeRobot(RobotAdapter):
         if age > self.params.state_timeout_s:
             raise RobotStateStale(
                 f"{self.name}: {self.params.state_topic} not updated for {age:.3f} s "
-                f"(limit {self.params.state_timeout_s:g} s)",
-                age,
+                f"(limit {self.params.state_timeout_s:g} s)"
             )
 
     def pose(self) -> Pose:

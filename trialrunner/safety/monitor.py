@@ -38,12 +38,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from trialrunner.clock import Clock
-from trialrunner.devices.base import (
-    RobotAdapter,
-    RobotConnectionError,
-    RobotFault,
-    RobotStateStale,
-)
+from trialrunner.devices.base import RobotAdapter, RobotConnectionError, RobotFault
 from trialrunner.safety.envelope import Envelope, Quat, angle_between
 from trialrunner.safety.frozen import FrozenRun
 from trialrunner.safety.halt import Halter, InlineHalter, ThreadedHalter
@@ -498,15 +493,9 @@ class SafetyMonitor:
             self._tell(stop)
 
     def robot_failed(self, exc: Exception, t: float, call: str) -> None:
-        """An adapter call raised (the gate's ``move_to``, a ``pose()``): trip with the
-        stop reason of its type (robot_fault, robot_connection, adapter_error). A state
-        that is only old is missing data: a host stall as long explains it."""
-        detail = f"{call} failed: {exc!r}"
-        age = exc.age_s if isinstance(exc, RobotStateStale) else None
-        if age is not None:
-            self.trip_missing(StopReason.ROBOT_CONNECTION, t, detail, age, age)
-            return
-        self.trip(*_robot_failure(exc), t, detail)
+        """An adapter call outside the gate raised (the engine's ``pose()``): trip with
+        the stop reason of its type (robot_fault, robot_connection, adapter_error)."""
+        self.trip(*_robot_failure(exc), t, f"{call} failed: {exc!r}")
 
     def halt(self) -> None:
         """Hold still without latching a stop (the normal end of a motion, and the end
@@ -607,7 +596,7 @@ class SafetyMonitor:
                 self._robot.move_to(sent)
             except Exception as exc:  # any adapter failure halts: ask questions after
                 self._sent()
-                self.robot_failed(exc, self._clock.now(), "move_to")
+                self.trip(*_robot_failure(exc), self._clock.now(), f"move_to failed: {exc!r}")
                 return GateResult(None, clamped)
             if self._sent():  # a halt did not wait for this send: make sure the halt wins
                 self.halter.halt()
@@ -709,7 +698,7 @@ class SafetyMonitor:
         try:
             return self._robot.pose()
         except Exception as exc:
-            self.robot_failed(exc, self._clock.now(), "pose()")
+            self.trip(*_robot_failure(exc), self._clock.now(), f"pose() failed: {exc!r}")
             return None
 
     def _allowed_step(self, now: float) -> float:
